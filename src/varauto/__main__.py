@@ -1,0 +1,7 @@
+"""``python -m varauto``: the command-line interface."""
+
+from __future__ import annotations
+
+from varauto.interfaces.cli.app import main
+
+main()
