@@ -1,0 +1,37 @@
+"""The ``varauto`` command line (Typer). Each command group lives in its own module."""
+
+from __future__ import annotations
+
+import typer
+
+import varauto
+
+app = typer.Typer(
+    name="varauto",
+    help="Variable autonomy: a robot that learns a task and that anyone can steer safely.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"varauto {varauto.__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: bool = typer.Option(
+        False, "--version", callback=_version, is_eager=True, help="Print the version."
+    ),
+) -> None:
+    """Variable autonomy by reinforcement learning with user commands."""
+
+
+# Command groups register themselves here, one import per module (see docs/architecture.md).
+
+
+def main() -> None:
+    app()

@@ -1,0 +1,1 @@
+"""rendering: JSON-able scenes and their matplotlib renderer."""
