@@ -8,3 +8,14 @@ Layers, each a subpackage, imports pointing down the list only (MODEL.md §1):
 from __future__ import annotations
 
 __version__ = "0.1.0"
+
+
+def _register_envs() -> None:
+    """Register ``varauto/Navigation-v0`` with Gymnasium (the entry point is imported lazily)."""
+    import gymnasium
+
+    if "varauto/Navigation-v0" not in gymnasium.registry:
+        gymnasium.register(id="varauto/Navigation-v0", entry_point="varauto.smdp.env:NavigationEnv")
+
+
+_register_envs()

@@ -14,7 +14,9 @@ def _weights(graph: SMDPGraph, cost: str) -> csr_matrix:
     return csr_matrix(np.where(graph.admissible, w, 0.0))
 
 
-def shortest_route(graph: SMDPGraph, source: int, target: int, cost: str = "tau") -> list[int] | None:
+def shortest_route(
+    graph: SMDPGraph, source: int, target: int, cost: str = "tau"
+) -> list[int] | None:
     """States from ``source`` to ``target`` (both included) minimising total ``cost``.
 
     ``cost`` is ``"tau"`` (run time, the default: the optimal route of the task when the

@@ -1,0 +1,46 @@
+"""The joystick: a stream of velocity commands, filtered by the supervisor (MODEL.md §3)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from varauto.control.robots import Pose, Robot, Velocity, step, wrap_angle
+
+
+@dataclass(frozen=True)
+class JoystickCommand:
+    """One sample of the stream: a direction in the map frame and how far the stick is pushed.
+
+    ``(dx, dy)`` is the stick: x to the right of the map, y up; its length (clipped to 1)
+    scales the speed. ``(0, 0)`` holds the robot still while keeping the stream alive.
+    """
+
+    dx: float
+    dy: float
+
+    @property
+    def name(self) -> str:
+        return f"joystick ({self.dx:+.2f}, {self.dy:+.2f})"
+
+    @property
+    def magnitude(self) -> float:
+        return min(1.0, math.hypot(self.dx, self.dy))
+
+
+def joystick_velocity(robot: Robot, pose: Pose, cmd: JoystickCommand) -> Velocity:
+    """Turn towards the stick's direction and drive at a speed scaled by how far it is pushed.
+
+    The robot turns on the spot while the heading error exceeds 90 degrees, so it never
+    backs into what it cannot see.
+    """
+    if cmd.magnitude < 1e-6:
+        return Velocity(0.0, 0.0)
+    error = wrap_angle(math.atan2(cmd.dy, cmd.dx) - pose.theta)
+    v = robot.max_speed * cmd.magnitude * max(0.0, math.cos(error))
+    return Velocity(v, robot.turn_rate * max(-1.0, min(1.0, 2.0 * error)))
+
+
+def steer(robot: Robot, pose: Pose, cmd: JoystickCommand, dt: float) -> Pose:
+    """The pose after ``dt`` seconds of the stick held at ``cmd`` (not yet checked for safety)."""
+    return step(robot, pose, joystick_velocity(robot, pose, cmd), dt)

@@ -1,0 +1,184 @@
+"""The DEDS supervisor: admissible controller activations and the checking of every command.
+
+MODEL.md §1 and §5. The supervisor owns the map with its current forbidden zones and the
+robot. From them it builds every controller's motion (the harmonic path, simulated in
+continuous time by the robot) and keeps, as admissible, exactly the activations whose
+motion is safe: it converges to its via point, keeps the robot's footprint out of the
+inflated obstacles and out of active forbidden zones. Every command, autonomous or from the
+user, passes :meth:`Supervisor.check_action`, :meth:`check_subgoal` or :meth:`check_motion`
+before anything moves; toggling a zone rebuilds the admissible sets.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from varauto.control.domains import DomainSettings, controller_paths
+from varauto.control.harmonic import controller_fields
+from varauto.control.paths import Path
+from varauto.control.patterns import Pattern, straight_path, two_segment_path
+from varauto.control.robots import LeggedRobot, Robot, Trajectory, follow_path, for_robot
+from varauto.maps.grid import GridMap
+from varauto.supervisor.graph import SMDPGraph
+from varauto.supervisor.plans import shortest_route
+from varauto.supervisor.safety import first_unsafe_cell
+from varauto.supervisor.verdicts import Reason, Verdict
+
+
+@dataclass(frozen=True)
+class Motion:
+    """One controller activation between two via points, as the robot would execute it."""
+
+    source: str
+    target: str
+    pattern: Pattern
+    path: Path
+    trajectory: Trajectory
+
+    @property
+    def tau(self) -> float:
+        """Run time in seconds (the SMDP transition's duration)."""
+        return float(self.trajectory.duration_s)
+
+
+class Supervisor:
+    """Admissible activations per via point, topological plans and command checks."""
+
+    def __init__(
+        self,
+        grid: GridMap,
+        robot: Robot,
+        domain: DomainSettings | None = None,
+        *,
+        cache: bool = True,
+    ) -> None:
+        self.robot = robot
+        self.domain = domain or DomainSettings()
+        self._cache = cache
+        self._rebuild(for_robot(grid, robot))
+
+    # ------------------------------------------------------------------ building
+    def _rebuild(self, grid: GridMap) -> None:
+        self.grid = grid
+        self.names: tuple[str, ...] = tuple(grid.via_points)
+        self.usable = {n for n in self.names if not grid.blocked[grid.via_points[n].cell]}
+        reachable_grid = replace(grid, via_points={n: grid.via_points[n] for n in self.usable})
+        self.fields = controller_fields(reachable_grid, cache=self._cache) if self.usable else {}
+        self.motions: dict[tuple[str, str], dict[Pattern, Motion]] = {}
+        for (src, dst), path in controller_paths(reachable_grid, self.fields, self.domain).items():
+            harmonic = self._motion(src, dst, Pattern.HARMONIC, path)
+            if harmonic is None:
+                continue
+            self.motions[(src, dst)] = {Pattern.HARMONIC: harmonic}
+            if isinstance(self.robot, LeggedRobot):
+                self._add_patterns(src, dst)
+        self.graph = self._graph()
+
+    def _motion(self, src: str, dst: str, pattern: Pattern, path: Path | None) -> Motion | None:
+        """The motion along ``path``, or ``None`` when it is not safe to execute."""
+        if path is None or not path.reached:
+            return None
+        traj = follow_path(self.robot, self.grid, path)
+        if not traj.reached or traj.collided:
+            return None
+        if first_unsafe_cell(self.grid, traj.poses[:, :2]) is not None:
+            return None
+        return Motion(src, dst, pattern, path, traj)
+
+    def _add_patterns(self, src: str, dst: str) -> None:
+        a, b = self.grid.via_xy(src), self.grid.via_xy(dst)
+        for pattern, planner in (
+            (Pattern.STRAIGHT, straight_path),
+            (Pattern.TWO_SEGMENT, two_segment_path),
+        ):
+            motion = self._motion(src, dst, pattern, planner(self.grid, a, b))
+            if motion is not None:
+                self.motions[(src, dst)][pattern] = motion
+
+    def _graph(self) -> SMDPGraph:
+        n = len(self.names)
+        index = {name: i for i, name in enumerate(self.names)}
+        adm = np.zeros((n, n), dtype=bool)
+        tau = np.full((n, n), np.inf)
+        length = np.full((n, n), np.inf)
+        for (src, dst), by_pattern in self.motions.items():
+            m = by_pattern[Pattern.HARMONIC]
+            i, j = index[src], index[dst]
+            adm[i, j], tau[i, j], length[i, j] = True, m.tau, m.path.length_m
+        start = index.get(self.grid.start or self.names[0], 0)
+        goal = index.get(self.grid.goal or self.names[-1], n - 1)
+        return SMDPGraph(self.names, adm, tau, length, start, goal)
+
+    def set_zone(self, name: str, active: bool) -> None:
+        """Switch a forbidden zone on or off and recompute every admissible set."""
+        self._rebuild(self.grid.with_zone(name, active))
+
+    # ------------------------------------------------------------------- queries
+    def motion(self, src: str, dst: str, pattern: Pattern = Pattern.HARMONIC) -> Motion:
+        """The motion of an admissible activation (falls back to the harmonic pattern)."""
+        by_pattern = self.motions[(src, dst)]
+        return by_pattern.get(pattern, by_pattern[Pattern.HARMONIC])
+
+    def admissible(self, src: str) -> list[str]:
+        """Via points whose controller may run from ``src``."""
+        return [dst for dst in self.names if (src, dst) in self.motions]
+
+    # ------------------------------------------------------------------- checks
+    def _check_target(self, target: str) -> Verdict | None:
+        if target not in self.grid.via_points:
+            known = ", ".join(self.names)
+            return Verdict.refuse(
+                Reason.UNKNOWN_VIA_POINT, f"no via point {target!r} (known: {known})"
+            )
+        zones = self.grid.zones_containing(*self.grid.via_points[target].cell)
+        if zones:
+            return Verdict.refuse(
+                Reason.FORBIDDEN_ZONE, f"{target} lies in the active forbidden zone {zones[0]!r}"
+            )
+        return None
+
+    def check_action(self, current: str | None, target: str) -> Verdict:
+        """May the controller to ``target`` run now from via point ``current``?"""
+        refused = self._check_target(target)
+        if refused is not None:
+            return refused
+        if current is None:
+            return Verdict.refuse(Reason.NOT_AT_VIA_POINT, "the robot is between via points")
+        if (current, target) not in self.motions:
+            options = ", ".join(self.admissible(current)) or "none"
+            return Verdict.refuse(
+                Reason.NOT_APPLICABLE,
+                f"no safe controller to {target} runs from {current} (admissible: {options})",
+            )
+        return Verdict.ok((current, target))
+
+    def check_subgoal(self, current: str | None, target: str) -> Verdict:
+        """Plan the shortest safe route of controllers from ``current`` to ``target``."""
+        refused = self._check_target(target)
+        if refused is not None:
+            return refused
+        if current is None:
+            return Verdict.refuse(Reason.NOT_AT_VIA_POINT, "the robot is between via points")
+        route = shortest_route(self.graph, self.graph.index(current), self.graph.index(target))
+        if route is None:
+            return Verdict.refuse(
+                Reason.UNREACHABLE, f"no safe route of controllers leads from {current} to {target}"
+            )
+        return Verdict.ok(tuple(self.names[i] for i in route))
+
+    def check_motion(self, points: np.ndarray) -> Verdict:
+        """May the robot move along the polyline ``points`` ((N, 2) metres)? For joystick steps."""
+        bad = first_unsafe_cell(self.grid, np.asarray(points, dtype=float))
+        if bad is None:
+            return Verdict.ok()
+        inside = self.grid.in_bounds(*bad) and not self.grid.inflated[bad]
+        zones = self.grid.zones_containing(*bad) if inside else []
+        if zones:
+            return Verdict.refuse(
+                Reason.FORBIDDEN_ZONE, f"the motion would enter the forbidden zone {zones[0]!r}"
+            )
+        return Verdict.refuse(
+            Reason.COLLISION_IMMINENT, "the motion would bring the robot too close to an obstacle"
+        )
