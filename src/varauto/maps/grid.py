@@ -154,7 +154,7 @@ class GridMap:
 
     @cached_property
     def _obstacle_tree(self) -> tuple[cKDTree, np.ndarray]:
-        """KD-tree over the centres of occupied cells that border free space (and the border ring)."""
+        """KD-tree over the centres of occupied cells bordering free space (and the border ring)."""
         occ = np.pad(self.occupied, 1, constant_values=True)
         interior = ndimage.binary_erosion(occ, structure=np.ones((3, 3)), border_value=1)
         edge_rc = np.argwhere(occ & ~interior) - 1  # back to unpadded indices
