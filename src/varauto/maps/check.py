@@ -1,0 +1,201 @@
+"""The public map checker (PettingZoo-style, STYLE.md) and a one-paragraph summary.
+
+Anyone who builds a :class:`~varauto.maps.grid.GridMap` (by hand, from a file, from a
+robot's scan) can run :func:`check_map` on it; the loader and the test suite run it too.
+Errors (the map cannot be used safely) raise :class:`~varauto.maps.errors.MapError`;
+warnings (the map works but probably not as meant) are returned.
+"""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+from scipy import ndimage
+
+from varauto.maps.errors import MapProblem, ProblemList
+from varauto.maps.grid import GridMap
+
+_MAX_LISTED = 12
+"""Name lists in messages are cut after this many names."""
+
+
+def check_map(grid: GridMap) -> list[str]:
+    """Check a map for everything that would make it unusable or unsafe.
+
+    Errors: a malformed grid, a resolution or robot radius out of range, fewer than two via
+    points, via point names that differ only by case or separators, a start or goal naming
+    no via point, a via point outside the grid, in an obstacle, in the inflated margin of
+    an obstacle (``GridMap.inflated``) or in an active forbidden zone, a zone outside the
+    grid, zone names used twice.
+
+    Returns:
+        Warnings, one line each (``FILE: FIELD: reason``): via points that no other via
+        point can reach, and a goal that cannot be reached from the start.
+
+    Raises:
+        MapError: listing every error found.
+    """
+    problems = ProblemList(grid.source)
+    _check_frame(grid, problems)
+    problems.raise_if_any()
+    zone_names = [z.name for z in grid.zones]
+    problems.extend(
+        name_problems(grid.source, list(grid.via_points), grid.start, grid.goal, zone_names)
+    )
+    _check_via_cells(grid, problems)
+    _check_zones(grid, problems)
+    problems.raise_if_any()
+    return reachability_warnings(grid)
+
+
+def _check_frame(grid: GridMap, problems: ProblemList) -> None:
+    occ = grid.occupied
+    if not isinstance(occ, np.ndarray) or occ.ndim != 2 or occ.dtype != bool or 0 in occ.shape:
+        problems.add("grid", "occupied must be a non-empty 2-D bool array")
+    if not (np.isfinite(grid.resolution) and grid.resolution > 0):
+        problems.add("resolution", f"must be a positive number of metres, got {grid.resolution}")
+    if not (np.isfinite(grid.robot_radius) and grid.robot_radius >= 0):
+        problems.add("robot.radius", f"must be >= 0 metres, got {grid.robot_radius}")
+
+
+def name_key(name: str) -> str:
+    """Names that differ only by case, spaces, ``-`` or ``_`` are the same name."""
+    return re.sub(r"[\s_\-]+", "-", name.strip().casefold())
+
+
+def name_problems(
+    file: str, vias: list[str], start: str | None, goal: str | None, zones: list[str]
+) -> list[MapProblem]:
+    """The checks that need only names (so they run even when the grid is broken)."""
+    out = ProblemList(file)
+    if len(vias) < 2:
+        out.add("via_points", f"needs at least two via points, found {len(vias)}")
+    first: dict[str, str] = {}
+    for name in vias:
+        if not name.strip() or name != name.strip():
+            out.add(f"via_points.{name!r}", "names must not be empty or start/end with spaces")
+        other = first.setdefault(name_key(name), name)
+        if other != name:
+            out.add(
+                f"via_points.{name}",
+                f"is too similar to {other!r}: names must differ by more than case, "
+                "spaces, '-' and '_'",
+            )
+    for field, value in (("start", start), ("goal", goal)):
+        if value is not None and value not in vias:
+            out.add(field, f"names no via point: {value!r} (via points: {_listing(vias)})")
+    if start is not None and start == goal:
+        out.add("goal", f"is the same via point as start ({start!r})")
+    seen: set[str] = set()
+    for i, zone in enumerate(zones):
+        if not zone.strip():
+            out.add(f"forbidden[{i}].name", "must not be empty")
+        elif zone in seen:
+            out.add(f"forbidden[{i}].name", f"zone name {zone!r} is used more than once")
+        seen.add(zone)
+    return out.items
+
+
+def _check_via_cells(grid: GridMap, problems: ProblemList) -> None:
+    for name, via in grid.via_points.items():
+        field = f"via_points.{name}"
+        row, col = via.cell
+        if via.name != name:
+            problems.add(field, f"ViaPoint.name {via.name!r} differs from its key")
+        if not grid.in_bounds(row, col):
+            problems.add(field, f"cell ({row}, {col}) is outside the grid ({_extent(grid)})")
+            continue
+        x, y = grid.cell_to_world(row, col)
+        where = f"cell ({row}, {col}), x {x:.2f} m, y {y:.2f} m"
+        zones = grid.zones_containing(row, col)
+        if grid.occupied[row, col]:
+            problems.add(field, f"is inside an obstacle ({where})")
+        elif grid.inflated[row, col]:
+            clear = float(grid.clearance(np.array([[x, y]]))[0])
+            problems.add(
+                field,
+                f"is too close to an obstacle for a robot of radius {grid.robot_radius} m "
+                f"({where}, clearance {clear:.2f} m): the inflated map blocks this cell",
+            )
+        elif zones:
+            problems.add(field, f"is inside active forbidden zone {zones[0]!r} ({where})")
+
+
+def _check_zones(grid: GridMap, problems: ProblemList) -> None:
+    rows, cols = grid.shape
+    for i, zone in enumerate(grid.zones):
+        r0, c0, r1, c1 = zone.cells
+        field = f"forbidden[{i}]"
+        if r0 > r1 or c0 > c1:
+            problems.add(field, f"zone {zone.name!r} cells {zone.cells} need r0 <= r1, c0 <= c1")
+        elif r0 < 0 or c0 < 0 or r1 >= rows or c1 >= cols:
+            problems.add(
+                field,
+                f"zone {zone.name!r} covers cells ({r0}, {c0})..({r1}, {c1}), which reach "
+                f"outside the grid ({_extent(grid)})",
+            )
+
+
+def _extent(grid: GridMap) -> str:
+    rows, cols = grid.shape
+    (x0, y0), (w, h) = grid.origin, grid.size_m
+    return f"{rows} rows x {cols} columns, x {x0:g}..{x0 + w:g} m, y {y0:g}..{y0 + h:g} m"
+
+
+def _listing(names: list[str]) -> str:
+    head = ", ".join(names[:_MAX_LISTED])
+    return head + (f", ... ({len(names)} in all)" if len(names) > _MAX_LISTED else "")
+
+
+# ---------------------------------------------------------------------- reachability
+def components(grid: GridMap) -> dict[str, int]:
+    """Connected component (4-connectivity of free cells of ``GridMap.blocked``) per via point.
+
+    Via points outside the grid or on blocked cells are left out.
+    """
+    labels, _ = ndimage.label(~grid.blocked)
+    out: dict[str, int] = {}
+    for name, via in grid.via_points.items():
+        if grid.in_bounds(*via.cell) and labels[via.cell] > 0:
+            out[name] = int(labels[via.cell])
+    return out
+
+
+def reachability_warnings(grid: GridMap) -> list[str]:
+    """Via points that no other via point can reach, and a goal cut off from the start."""
+    comp = components(grid)
+    sizes: dict[int, int] = {}
+    for label in comp.values():
+        sizes[label] = sizes.get(label, 0) + 1
+    out = [
+        f"{grid.source}: via_points.{name}: no other via point can reach it "
+        "(walls, the safety margin or active zones cut it off)"
+        for name, label in comp.items()
+        if sizes[label] == 1 and len(comp) > 1
+    ]
+    start, goal = grid.start, grid.goal
+    if start in comp and goal in comp and comp[start] != comp[goal]:
+        out.append(f"{grid.source}: goal: {goal!r} cannot be reached from start {start!r}")
+    return out
+
+
+# ------------------------------------------------------------------------- summary
+def summarize(grid: GridMap) -> str:
+    """One paragraph about a map: size, resolution, free space, via points, task, zones."""
+    rows, cols = grid.shape
+    w, h = grid.size_m
+    free = 100.0 * float((~grid.occupied).mean())
+    usable = 100.0 * float((~grid.inflated).mean())
+    task = f"start {grid.start or '-'}, goal {grid.goal or '-'}"
+    zones = ", ".join(f"{z.name} ({'active' if z.active else 'inactive'})" for z in grid.zones)
+    warnings = reachability_warnings(grid)
+    return (
+        f"{grid.name} ({grid.source}): {rows} x {cols} cells ({w:g} m x {h:g} m) at "
+        f"{grid.resolution:g} m per cell, origin ({grid.origin[0]:g}, {grid.origin[1]:g}); "
+        f"{free:.0f}% free, {usable:.0f}% free after inflating by the robot radius "
+        f"{grid.robot_radius:g} m. {len(grid.via_points)} via points: "
+        f"{_listing(list(grid.via_points))}; {task}. "
+        f"Forbidden zones: {zones or 'none'}. "
+        f"{len(warnings) or 'No'} warning{'' if len(warnings) == 1 else 's'}."
+    )

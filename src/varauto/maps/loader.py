@@ -1,0 +1,261 @@
+"""Read a map file (MAP_FORMAT.md) into a :class:`~varauto.maps.grid.GridMap`.
+
+Every problem is collected and raised together as one
+:class:`~varauto.maps.errors.MapError`; nothing in a bad file leads to a traceback.
+Three stages: YAML text -> document (syntax, duplicate keys), document -> spec (structure,
+:mod:`varauto.maps.schema`), spec -> map (grid, image, points, zones), then the semantic
+checks of :func:`varauto.maps.check.check_map`.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any, cast
+
+import numpy as np
+import yaml
+
+from varauto.maps import ros
+from varauto.maps.builtin import builtin_names, builtin_path
+from varauto.maps.check import check_map, name_problems
+from varauto.maps.errors import MapError, MapProblem, ProblemList
+from varauto.maps.grid import GridMap, ViaPoint, Zone
+from varauto.maps.schema import IMAGE_KEYS, MapSpec, PointSpec, RectSpec, ZoneSpec, parse_spec
+
+_MAX_GRID_PROBLEMS = 5
+"""At most this many bad rows are listed one by one; the rest are counted."""
+_EPS = 1e-9
+
+
+def load_map(source: str | Path) -> GridMap:
+    """Load a built-in map by name (``office``, ``builtin:office``) or a YAML file.
+
+    Raises:
+        MapError: listing every problem of the file, each with the file and field at fault.
+    """
+    path, label = resolve_source(source)
+    problems = ProblemList(label)
+    doc = _read_yaml(path, problems)
+    spec, structural = parse_spec(doc, label)
+    problems.extend(structural)
+    problems.extend(_presence_problems(doc, label))
+    if spec is None:
+        _salvage(doc, problems)
+        raise MapError(problems.items)
+    occupied = _occupancy(spec, path, problems)
+    if occupied is None:
+        names = [z.name for z in spec.forbidden]
+        problems.extend(name_problems(label, list(spec.via_points), spec.start, spec.goal, names))
+        problems.raise_if_any()
+    return _build(spec, occupied, path, problems)
+
+
+def resolve_source(source: str | Path) -> tuple[Path, str]:
+    """The file behind ``source`` and the label used in messages (path or ``builtin:NAME``)."""
+    text = str(source)
+    name = text.removeprefix("builtin:")
+    path = Path(source)
+    if not text.startswith("builtin:") and path.is_file():
+        return path, text
+    if isinstance(source, str) and name in builtin_names():
+        return builtin_path(name), f"builtin:{name}"
+    reason = "is a folder, not a map file" if path.is_dir() else "no such file"
+    if text.startswith("builtin:") or (path.suffix == "" and len(path.parts) == 1):
+        reason += f" and no built-in map of that name (built-in: {', '.join(builtin_names())})"
+    raise MapError([MapProblem(text, "(file)", reason)])
+
+
+# ------------------------------------------------------------------------ YAML text
+class _Loader(yaml.SafeLoader):
+    """SafeLoader that records duplicate keys instead of silently keeping the last one."""
+
+    duplicates: list[tuple[str, int]]
+
+
+def _construct_mapping(loader: _Loader, node: yaml.MappingNode) -> dict[Any, Any]:
+    loader.flatten_mapping(node)
+    seen: set[Any] = set()
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=True)
+        if not isinstance(key, str | int | float | bool):
+            continue  # construct_mapping reports unhashable keys itself
+        if key in seen:
+            loader.duplicates.append((str(key), key_node.start_mark.line + 1))
+        seen.add(key)
+    return loader.construct_mapping(node, deep=True)
+
+
+_Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+
+
+def _read_yaml(path: Path, problems: ProblemList) -> dict[str, Any]:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        problems.add("(file)", f"cannot read the file: {exc}")
+        raise MapError(problems.items) from None
+    loader = _Loader(text)
+    loader.duplicates = []
+    try:
+        doc = loader.get_single_data()
+    except yaml.YAMLError as exc:
+        problems.add(*_yaml_syntax(exc))
+        raise MapError(problems.items) from None
+    finally:
+        loader.dispose()
+    for key, line in loader.duplicates:
+        problems.add(f"line {line}", f"duplicate key {key!r} (a later one would silently win)")
+    if not isinstance(doc, dict):
+        got = "the file is empty" if doc is None else f"got {type(doc).__name__}"
+        problems.add("(top level)", f"must be a mapping of keys (resolution, grid, ...); {got}")
+        raise MapError(problems.items)
+    return doc
+
+
+def _yaml_syntax(exc: yaml.YAMLError) -> tuple[str, str]:
+    mark = getattr(exc, "problem_mark", None)
+    what = getattr(exc, "problem", None) or str(exc)
+    if mark is None:
+        return "(yaml)", f"not valid YAML: {what}"
+    return f"line {mark.line + 1}", f"not valid YAML: {what} (column {mark.column + 1})"
+
+
+def _presence_problems(doc: dict[str, Any], file: str) -> list[MapProblem]:
+    """Exactly one of ``grid`` and ``image``; image-only keys only with ``image``."""
+    has_grid, has_image = "grid" in doc, "image" in doc
+    if has_grid and has_image:
+        return [MapProblem(file, "grid", "give either grid (inline ASCII) or image, not both")]
+    if not (has_grid or has_image):
+        return [MapProblem(file, "(top level)", "needs a grid (inline ASCII) or an image")]
+    if has_grid:
+        return [
+            MapProblem(file, key, "only applies to image maps; this map has an inline grid")
+            for key in IMAGE_KEYS
+            if key in doc
+        ]
+    return []
+
+
+def _salvage(doc: dict[str, Any], problems: ProblemList) -> None:
+    """After structural problems, still check what can be checked: the grid and the names."""
+    if isinstance(doc.get("grid"), str):
+        _ascii_grid(doc["grid"], problems)
+    vias, zones = doc.get("via_points"), doc.get("forbidden")
+    if not isinstance(vias, dict):
+        return
+    names = [k for k in vias if isinstance(k, str)]
+    zone_names = [z["name"] for z in zones or [] if isinstance(z, dict) and "name" in z]
+    start, goal = (v if isinstance(v, str) else None for v in (doc.get("start"), doc.get("goal")))
+    if isinstance(zones, list) and all(isinstance(n, str) for n in zone_names):
+        problems.extend(name_problems(problems.file, names, start, goal, zone_names))
+
+
+# -------------------------------------------------------------------------- the grid
+def _occupancy(spec: MapSpec, path: Path, problems: ProblemList) -> np.ndarray | None:
+    if spec.origin[2] != 0.0:
+        problems.add("origin", f"yaw (third value) must be 0, got {spec.origin[2]}")
+    if spec.grid is not None:
+        return _ascii_grid(spec.grid, problems)
+    return _image_grid(spec, path, problems) if spec.image is not None else None
+
+
+def _ascii_grid(text: str, problems: ProblemList) -> np.ndarray | None:
+    rows = [line.rstrip() for line in text.splitlines()]
+    while rows and not rows[-1]:
+        rows.pop()
+    if not rows:
+        problems.add("grid", "is empty")
+        return None
+    width = len(rows[0])
+    bad = [
+        f"row {i} has {len(row)} cells, row 0 has {width} (all rows must be the same length)"
+        for i, row in enumerate(rows)
+        if len(row) != width
+    ]
+    for i, row in enumerate(rows):
+        col = next((c for c, ch in enumerate(row) if ch not in "#."), None)
+        if col is not None:
+            bad.append(f"row {i}, column {col}: {row[col]!r} is neither '#' (occupied) nor '.'")
+    for line in bad[:_MAX_GRID_PROBLEMS]:
+        problems.add("grid", line)
+    if len(bad) > _MAX_GRID_PROBLEMS:
+        problems.add("grid", f"... and {len(bad) - _MAX_GRID_PROBLEMS} more bad rows")
+    if bad:
+        return None
+    return np.array([[ch == "#" for ch in row] for row in rows], dtype=bool)
+
+
+def _image_grid(spec: MapSpec, path: Path, problems: ProblemList) -> np.ndarray | None:
+    occ = ros.DEFAULT_OCCUPIED_THRESH if spec.occupied_thresh is None else spec.occupied_thresh
+    free = ros.DEFAULT_FREE_THRESH if spec.free_thresh is None else spec.free_thresh
+    if free >= occ:
+        problems.add("free_thresh", f"must be below occupied_thresh ({occ}), got {free}")
+    image = path.parent / str(spec.image)
+    if not image.is_file():
+        problems.add("image", f"image file not found: {image}")
+        return None
+    try:
+        pixels, alpha = ros.read_pixels(image)
+    except ros.ImageReadError as exc:
+        problems.add("image", str(exc))
+        return None
+    mode = spec.mode or "trinary"
+    return ros.occupancy(pixels, alpha, negate=spec.negate == 1, free_thresh=free, mode=mode)
+
+
+# ------------------------------------------------------------------ points and zones
+def _build(spec: MapSpec, occupied: np.ndarray, path: Path, problems: ProblemList) -> GridMap:
+    frame = GridMap("frame", occupied, spec.resolution, (spec.origin[0], spec.origin[1]))
+    vias = {name: ViaPoint(name, _cell(frame, p)) for name, p in spec.via_points.items()}
+    zones = [_zone(frame, z, f"forbidden[{i}]", problems) for i, z in enumerate(spec.forbidden)]
+    if spec.name is not None and not spec.name.strip():
+        problems.add("name", "must not be empty")
+    grid = GridMap(
+        name=spec.name or path.stem,
+        occupied=occupied,
+        resolution=spec.resolution,
+        origin=frame.origin,
+        via_points=vias,
+        start=spec.start,
+        goal=spec.goal,
+        robot_radius=spec.robot.radius,
+        zones=tuple(z for z in zones if z is not None),
+        source=problems.file,
+    )
+    try:
+        check_map(grid)
+    except MapError as exc:
+        problems.extend(exc.problems)
+    problems.raise_if_any()
+    return grid
+
+
+def _cell(frame: GridMap, point: PointSpec) -> tuple[int, int]:
+    if point.cell is not None:
+        return (point.cell[0], point.cell[1])
+    x, y = cast(list[float], point.xy)  # PointSpec guarantees exactly one form
+    return frame.world_to_cell(x, y)
+
+
+def _zone(frame: GridMap, spec: ZoneSpec, field: str, problems: ProblemList) -> Zone | None:
+    corners = spec.cell if spec.rect is None else spec.rect.cell
+    if corners is not None:
+        (ra, ca), (rb, cb) = corners
+        return Zone(spec.name, (min(ra, rb), min(ca, cb), max(ra, rb), max(ca, cb)), spec.active)
+    xy = cast(list[list[float]], cast(RectSpec, spec.rect).xy)  # ZoneSpec: exactly one form
+    (xa, ya), (xb, yb) = xy
+    cols = _span(xa, xb, frame.origin[0], frame.resolution)
+    ups = _span(ya, yb, frame.origin[1], frame.resolution)
+    if cols is None or ups is None:
+        problems.add(f"{field}.rect", f"zone {spec.name!r} has no area: {xy}")
+        return None
+    last = frame.shape[0] - 1
+    return Zone(spec.name, (last - ups[1], cols[0], last - ups[0], cols[1]), spec.active)
+
+
+def _span(a: float, b: float, origin: float, resolution: float) -> tuple[int, int] | None:
+    """Indices of the cells that an interval ``[a, b]`` overlaps with positive length."""
+    lo, hi = (min(a, b) - origin) / resolution, (max(a, b) - origin) / resolution
+    first, last = math.floor(lo + _EPS), math.ceil(hi - _EPS) - 1
+    return (first, last) if last >= first else None
