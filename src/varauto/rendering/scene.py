@@ -1,0 +1,180 @@
+"""Scenes: a plain, JSON-able description of what to draw (STYLE.md, "Rendering from a scene").
+
+The world produces a scene; the matplotlib renderer (:mod:`varauto.rendering.png`) and the
+browser canvas both draw the same dict. Nothing here imports a plotting library. The schema
+is documented in ``docs/maps.md`` ("Scenes"); :data:`SCENE_VERSION` changes when it does.
+
+Masks (occupancy, inflation margin) are run-length encoded over the cells in row-major
+order, row 0 at the top: ``runs`` alternate free, set, free, ... and start with a free run
+(possibly of length 0).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from typing import Any
+
+import numpy as np
+
+from varauto.maps.grid import GridMap, Zone
+
+SCENE_VERSION = 1
+PATH_STYLES = ("path", "planned", "executed", "user", "field")
+"""Known path styles; renderers draw unknown styles like ``path``."""
+_DECIMALS = 4
+"""World coordinates are rounded to 0.1 mm to keep scenes small."""
+
+
+def map_scene(
+    grid: GridMap,
+    *,
+    field: np.ndarray | None = None,
+    paths: Iterable[Any] = (),
+    arrows: Iterable[Any] = (),
+    robot: Any = None,
+    trail: Any = None,
+    highlight: Iterable[str] = (),
+    title: str | None = None,
+) -> dict[str, Any]:
+    """Describe ``grid`` and what happens on it as a JSON-able dict.
+
+    Args:
+        grid: The map.
+        field: Optional ``(rows, cols)`` values to overlay (a controller's potential).
+        paths: Paths, each an ``(N, 2)`` array of world metres, an object with ``.points``
+            (and optionally ``.style``), or a dict ``{"points": ..., "style": ...}``.
+        arrows: Policy arrows, each ``(from_via, to_via)`` or ``{"from": ..., "to": ...}``.
+        robot: Robot pose ``(x, y, theta)`` or ``{"x", "y", "theta"}``.
+        trail: The robot's past positions, ``(N, 2)`` world metres.
+        highlight: Names of via points to emphasise.
+        title: Title to show; defaults to the map's name.
+
+    Raises:
+        ValueError: naming the unknown via point, or a field of the wrong shape.
+    """
+    highlight = set(highlight)
+    _require_vias(grid, highlight, "highlight")
+    rows, cols = grid.shape
+    width, height = grid.size_m
+    return {
+        "version": SCENE_VERSION,
+        "name": grid.name,
+        "source": grid.source,
+        "title": title if title is not None else grid.name,
+        "size": {"rows": rows, "cols": cols, "width": width, "height": height},
+        "resolution": float(grid.resolution),
+        "origin": [float(grid.origin[0]), float(grid.origin[1])],
+        "robot_radius": float(grid.robot_radius),
+        "occupancy": encode_mask(grid.occupied),
+        "margin": encode_mask(grid.inflated & ~grid.occupied),
+        "zones": [_zone(grid, z) for z in grid.zones],
+        "via_points": _vias(grid, highlight),
+        "start": grid.start,
+        "goal": grid.goal,
+        "field": None if field is None else _field(grid, field),
+        "paths": [_path(p) for p in paths],
+        "arrows": [_arrow(grid, a) for a in arrows],
+        "robot": None if robot is None else _robot(grid, robot),
+        "trail": None if trail is None else _points(trail),
+    }
+
+
+# ------------------------------------------------------------------------ masks
+def encode_mask(mask: np.ndarray) -> dict[str, Any]:
+    """Run-length encode a bool mask (row-major, first run is free)."""
+    flat = np.asarray(mask, dtype=bool).ravel()
+    if flat.size == 0:
+        return {"encoding": "rle", "runs": []}
+    change = np.flatnonzero(flat[1:] != flat[:-1]) + 1
+    runs = np.diff(np.concatenate([[0], change, [flat.size]])).tolist()
+    return {"encoding": "rle", "runs": ([0] if flat[0] else []) + runs}
+
+
+def decode_mask(encoded: Mapping[str, Any], rows: int, cols: int) -> np.ndarray:
+    """Inverse of :func:`encode_mask`."""
+    runs = np.asarray(encoded["runs"], dtype=np.int64)
+    values = np.arange(len(runs)) % 2 == 1
+    return np.repeat(values, runs).reshape(rows, cols)
+
+
+# ------------------------------------------------------------------ the parts
+def zone_rect(grid: GridMap, zone: Zone) -> list[float]:
+    """A zone's rectangle in world metres, ``[x0, y0, x1, y1]`` (lower-left, upper-right)."""
+    r0, c0, r1, c1 = zone.cells
+    rows, res = grid.shape[0], grid.resolution
+    x0, y0 = grid.origin[0] + c0 * res, grid.origin[1] + (rows - 1 - r1) * res
+    x1, y1 = grid.origin[0] + (c1 + 1) * res, grid.origin[1] + (rows - r0) * res
+    return [round(float(v), _DECIMALS) for v in (x0, y0, x1, y1)]
+
+
+def _zone(grid: GridMap, zone: Zone) -> dict[str, Any]:
+    cells = [int(v) for v in zone.cells]
+    return {"name": zone.name, "active": zone.active, "cells": cells, "rect": zone_rect(grid, zone)}
+
+
+def _vias(grid: GridMap, highlight: set[str]) -> list[dict[str, Any]]:
+    out = []
+    for name, via in grid.via_points.items():
+        x, y = grid.cell_to_world(*via.cell)
+        out.append(
+            {
+                "name": name,
+                "x": round(x, _DECIMALS),
+                "y": round(y, _DECIMALS),
+                "row": int(via.cell[0]),
+                "col": int(via.cell[1]),
+                "start": name == grid.start,
+                "goal": name == grid.goal,
+                "highlight": name in highlight,
+            }
+        )
+    return out
+
+
+def _field(grid: GridMap, field: np.ndarray) -> dict[str, Any]:
+    values = np.asarray(field, dtype=float)
+    if values.shape != grid.shape:
+        raise ValueError(f"field has shape {values.shape}, the map {grid.shape}")
+    values = np.where(np.isfinite(values), values, 0.0)
+    positive = values[values > 0]
+    return {
+        "values": values.tolist(),
+        "min_positive": float(positive.min()) if positive.size else None,
+        "max": float(values.max()),
+    }
+
+
+def _points(points: Any) -> list[list[float]]:
+    xy = np.asarray(points, dtype=float).reshape(-1, 2)
+    return np.round(xy, _DECIMALS).tolist()
+
+
+def _path(path: Any) -> dict[str, Any]:
+    if isinstance(path, Mapping):
+        return {"points": _points(path["points"]), "style": str(path.get("style", "path"))}
+    if hasattr(path, "points"):
+        return {"points": _points(path.points), "style": str(getattr(path, "style", "path"))}
+    return {"points": _points(path), "style": "path"}
+
+
+def _arrow(grid: GridMap, arrow: Any) -> dict[str, Any]:
+    a, b = (arrow["from"], arrow["to"]) if isinstance(arrow, Mapping) else arrow
+    _require_vias(grid, {a, b}, "arrows")
+    ax, ay = grid.via_xy(a)
+    bx, by = grid.via_xy(b)
+    return {"from": a, "to": b, "from_xy": [ax, ay], "to_xy": [bx, by]}
+
+
+def _robot(grid: GridMap, pose: Any) -> dict[str, float]:
+    if isinstance(pose, Mapping):
+        x, y, theta = pose["x"], pose["y"], pose.get("theta", 0.0)
+    else:
+        x, y, theta = (list(pose) + [0.0])[:3]
+    return {"x": float(x), "y": float(y), "theta": float(theta), "radius": grid.robot_radius}
+
+
+def _require_vias(grid: GridMap, names: Iterable[str], what: str) -> None:
+    unknown = sorted(set(names) - set(grid.via_points))
+    if unknown:
+        raise ValueError(f"{grid.source}: {what}: no via point named {', '.join(unknown)}")
+
