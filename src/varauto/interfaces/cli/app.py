@@ -31,6 +31,9 @@ def _root(
 
 
 # Command groups register themselves here, one import per module (see docs/architecture.md).
+from varauto.interfaces.cli import maps_cmd  # noqa: E402
+
+app.add_typer(maps_cmd.app, name="maps")
 
 
 def main() -> None:
