@@ -1,0 +1,73 @@
+"""On-disk cache of controller fields, so a second start needs no factorisation.
+
+Files live in ``$VARAUTO_CACHE_DIR`` (default ``~/.cache/varauto``) as compressed ``.npz``
+named by a hash of the map's ``content_key``, the via points and a format version. Writes
+are atomic (a temporary file in the same directory, then ``os.replace``); a file that
+cannot be read or does not match is ignored and rewritten. Fields stay float64: float32
+would underflow the far field (values below ~1e-38) to zero.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from varauto.maps.grid import GridMap
+
+FORMAT = "varauto-fields-v1"
+"""Bumped whenever the meaning of a stored field changes."""
+
+
+def cache_dir() -> Path:
+    """The cache directory: ``$VARAUTO_CACHE_DIR`` or ``~/.cache/varauto``."""
+    env = os.environ.get("VARAUTO_CACHE_DIR")
+    return Path(env).expanduser() if env else Path.home() / ".cache" / "varauto"
+
+
+def fields_key(grid: GridMap, names: list[str], cells: list[tuple[int, int]]) -> str:
+    """A hash of everything the fields depend on."""
+    h = hashlib.sha256(FORMAT.encode())
+    h.update(grid.content_key.encode())
+    h.update(repr([(n, (int(r), int(c))) for n, (r, c) in zip(names, cells, strict=True)]).encode())
+    return h.hexdigest()[:32]
+
+
+def _path(key: str) -> Path:
+    return cache_dir() / f"fields-{key}.npz"
+
+
+def load_fields(key: str, names: list[str], shape: tuple[int, int]) -> np.ndarray | None:
+    """The stored ``(k, rows, cols)`` fields, or ``None`` if absent, unreadable or stale."""
+    path = _path(key)
+    if not path.is_file():
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            stored_names = [str(n) for n in data["names"]]
+            fields = np.asarray(data["fields"], dtype=np.float64)
+    except Exception:  # a corrupt file of any kind is simply recomputed
+        return None
+    if stored_names != names or fields.shape != (len(names), *shape):
+        return None
+    return fields
+
+
+def save_fields(key: str, names: list[str], fields: np.ndarray) -> Path | None:
+    """Store fields atomically; returns the file, or ``None`` if the directory is unusable."""
+    path = _path(key)
+    tmp_name = None
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=path.parent, suffix=".tmp", delete=False) as tmp:
+            tmp_name = tmp.name
+            np.savez_compressed(tmp, names=np.array(names, dtype=str), fields=fields)
+        os.replace(tmp_name, path)
+    except OSError:
+        if tmp_name is not None and os.path.exists(tmp_name):
+            os.unlink(tmp_name)
+        return None
+    return path

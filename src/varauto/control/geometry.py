@@ -1,0 +1,105 @@
+"""Exact segment checks against the blocked cells of a grid, in continuous cell coordinates.
+
+Continuous *cell coordinates* ``(i, j)`` are fractional ``(row, col)``: the centre of cell
+``(r, c)`` is the point ``(r, c)`` and the cell is the closed square
+``[r - 1/2, r + 1/2] x [c - 1/2, c + 1/2]``. Every motion in :mod:`varauto.control` is a chain
+of straight segments, and a segment is *free* when no closed square of a blocked cell
+touches it (a supercover test: touching a corner counts). Since any point of a free cell of
+``GridMap.blocked`` has a clearance of at least the robot radius (``maps/grid.py``), a free
+segment is a provably safe motion.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from varauto.maps.grid import GridMap
+
+
+def world_to_ij(grid: GridMap, x: float, y: float) -> tuple[float, float]:
+    """World metres -> continuous cell coordinates (inverse of ``GridMap.cell_to_world``)."""
+    j = (x - grid.origin[0]) / grid.resolution - 0.5
+    i = grid.shape[0] - 0.5 - (y - grid.origin[1]) / grid.resolution
+    return (i, j)
+
+
+def ij_to_world(grid: GridMap, ij: np.ndarray) -> np.ndarray:
+    """Vectorised continuous cell coordinates ``(N, 2)`` -> world metres ``(N, 2)``."""
+    ij = np.asarray(ij, dtype=float).reshape(-1, 2)
+    x = grid.origin[0] + (ij[:, 1] + 0.5) * grid.resolution
+    y = grid.origin[1] + (grid.shape[0] - ij[:, 0] - 0.5) * grid.resolution
+    return np.stack([x, y], axis=1)
+
+
+def segment_cells(i0: float, j0: float, i1: float, j1: float) -> list[tuple[int, int]]:
+    """Every cell whose closed square touches the segment ``(i0, j0) -> (i1, j1)``.
+
+    Row strip by row strip: the part of the segment inside the closed strip of row ``r``
+    spans an interval of columns, and the closed squares meeting it are read off its ends.
+    """
+    # Shift to corner coordinates, where cell r covers [r, r + 1].
+    u0, v0, u1, v1 = i0 + 0.5, j0 + 0.5, i1 + 0.5, j1 + 0.5
+    umin, umax = min(u0, u1), max(u0, u1)
+    cells: list[tuple[int, int]] = []
+    for r in range(math.ceil(umin) - 1, math.floor(umax) + 1):
+        lo, hi = max(umin, r), min(umax, r + 1)
+        if u1 == u0:
+            va, vb = v0, v1
+        else:
+            va = v0 + (lo - u0) * (v1 - v0) / (u1 - u0)
+            vb = v0 + (hi - u0) * (v1 - v0) / (u1 - u0)
+        vlo, vhi = min(va, vb), max(va, vb)
+        cells.extend((r, c) for c in range(math.ceil(vlo) - 1, math.floor(vhi) + 1))
+    return cells
+
+
+def segment_free_ij(blocked: np.ndarray, i0: float, j0: float, i1: float, j1: float) -> bool:
+    """Whether the segment touches no blocked cell and stays inside the grid."""
+    rows, cols = blocked.shape
+    for r, c in segment_cells(i0, j0, i1, j1):
+        if r < 0 or c < 0 or r >= rows or c >= cols or blocked.item(r, c):
+            return False
+    return True
+
+
+def segment_free(grid: GridMap, a_xy: tuple[float, float], b_xy: tuple[float, float]) -> bool:
+    """Whether the straight motion from ``a_xy`` to ``b_xy`` (world metres) is safe.
+
+    Safe means it touches no cell of ``grid.blocked`` (inflated obstacles, active zones),
+    so its clearance is at least ``grid.robot_radius`` everywhere (MODEL.md §5). The
+    supervisor uses this to check joystick motion.
+    """
+    ia, ja = world_to_ij(grid, *a_xy)
+    ib, jb = world_to_ij(grid, *b_xy)
+    return segment_free_ij(grid.blocked, ia, ja, ib, jb)
+
+
+def polyline_free(grid: GridMap, points: np.ndarray) -> bool:
+    """Whether every segment of a world-metre polyline ``(N, 2)`` is safe."""
+    ij = np.column_stack(world_to_ij(grid, points[:, 0], points[:, 1]))
+    if len(ij) == 1:
+        return segment_free_ij(grid.blocked, ij[0, 0], ij[0, 1], ij[0, 0], ij[0, 1])
+    return all(
+        segment_free_ij(grid.blocked, a[0], a[1], b[0], b[1])
+        for a, b in zip(ij[:-1].tolist(), ij[1:].tolist(), strict=True)
+    )
+
+
+def samples_free(blocked: np.ndarray, a_ij: np.ndarray, b_ij: np.ndarray, n: int) -> np.ndarray:
+    """Vectorised *necessary* test: ``n + 1`` samples of each segment lie in free cells.
+
+    ``a_ij`` and ``b_ij`` are ``(M, 2)``; returns ``(M,)`` bool. A ``False`` is exact (a
+    sample of the segment is in a blocked cell); a ``True`` must still be confirmed with
+    :func:`segment_free_ij`, which also catches corners clipped between samples.
+    """
+    t = np.linspace(0.0, 1.0, n + 1)
+    pts = a_ij[:, None, :] + t[None, :, None] * (b_ij - a_ij)[:, None, :]
+    cells = np.floor(pts + 0.5).astype(np.int64)
+    rows, cols = blocked.shape
+    inside = (cells[..., 0] >= 0) & (cells[..., 0] < rows) & (cells[..., 1] >= 0)
+    inside &= cells[..., 1] < cols
+    r = np.clip(cells[..., 0], 0, rows - 1)
+    c = np.clip(cells[..., 1], 0, cols - 1)
+    return np.all(inside & ~blocked[r, c], axis=1)

@@ -1,0 +1,120 @@
+"""Harmonic fields: the convention, harmonicity, one factorisation, the cache."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from control_testmaps import ascii_map, rect_map, serpentine_map
+
+from varauto.control import cache
+from varauto.control.harmonic import HarmonicSolver, controller_fields, paper_convention_field
+from varauto.maps.grid import Zone
+
+
+def neighbour_mean(field: np.ndarray) -> np.ndarray:
+    padded = np.pad(field, 1)
+    return (padded[:-2, 1:-1] + padded[2:, 1:-1] + padded[1:-1, :-2] + padded[1:-1, 2:]) / 4
+
+
+def test_field_is_one_at_goal_zero_at_blocked_and_harmonic_elsewhere(office):
+    goal = office.via_points["via-g"].cell
+    field = HarmonicSolver(office.blocked).field(goal)
+    assert field[goal] == 1.0
+    assert np.all(field[office.blocked] == 0.0)
+    interior = ~office.blocked
+    interior[goal] = False
+    assert np.all(field[interior] > 0.0) and np.all(field[interior] < 1.0)
+    rel = np.abs(neighbour_mean(field) - field)[interior] / field[interior]
+    assert rel.max() < 1e-12
+
+
+def test_one_factorisation_equals_per_goal_solves(office):
+    goals = [vp.cell for vp in office.via_points.values()]
+    together = HarmonicSolver(office.blocked).fields(goals)
+    for goal, field in zip(goals, together, strict=True):
+        alone = HarmonicSolver(office.blocked).field(goal)
+        np.testing.assert_allclose(field, alone, rtol=1e-12, atol=0.0)
+
+
+def test_cells_not_connected_to_the_goal_are_zero():
+    grid = rect_map(20, 30, [(0, 14, 20, 3)])  # a wall splits the grid in two
+    solver = HarmonicSolver(grid.blocked)
+    field = solver.field((10, 5))
+    assert np.all(field[:, 16:] == 0.0)
+    assert np.all(field[:, :13][~grid.blocked[:, :13]] > 0.0)
+
+
+def test_far_field_keeps_tiny_values_positive():
+    grid = serpentine_map()
+    field = HarmonicSolver(grid.blocked).field(grid.via_points["near"].cell)
+    assert field[grid.via_points["far"].cell] < 1e-100
+    assert np.all(field[~grid.blocked] > 0.0)
+    rel = np.abs(neighbour_mean(field) - field)[~grid.blocked] / field[~grid.blocked]
+    interior = rel[field[~grid.blocked] < 1.0]
+    assert interior.max() < 1e-12
+
+
+def test_paper_convention_is_the_complement_near_the_goal(office):
+    goal = office.via_points["via-c"].cell
+    ours = HarmonicSolver(office.blocked).field(goal)
+    paper = paper_convention_field(office.blocked, goal)
+    assert paper[goal] == 0.0 and np.all(paper[office.blocked] == 1.0)
+    np.testing.assert_allclose(paper, 1.0 - ours, atol=1e-12)
+
+
+def test_blocked_goal_is_rejected_with_its_cell(office):
+    with pytest.raises(ValueError, match=r"\(0, 0\) is blocked"):
+        HarmonicSolver(office.blocked).field((0, 0))
+    with pytest.raises(ValueError, match="outside"):
+        HarmonicSolver(office.blocked).field((99, 0))
+
+
+def test_controller_fields_one_per_via_point_and_zero_inside_an_active_zone(office):
+    fields = controller_fields(office)
+    assert set(fields) == set(office.via_points)
+    for name, vp in office.via_points.items():
+        assert fields[name][vp.cell] == 1.0
+    r, c = office.via_points["via-g"].cell
+    zoned = replace(office, zones=(Zone("z", (r - 1, c - 1, r + 1, c + 1)),))
+    zoned_fields = controller_fields(zoned)
+    assert np.all(zoned_fields["via-g"] == 0.0)
+    assert zoned_fields["via-a"][office.via_points["via-a"].cell] == 1.0
+
+
+def test_second_start_reads_the_cache(office, monkeypatch):
+    first = controller_fields(office)
+    files = list(cache.cache_dir().glob("fields-*.npz"))
+    assert len(files) == 1
+
+    def no_solver(*args, **kwargs):
+        raise AssertionError("solved although cached")
+
+    monkeypatch.setattr("varauto.control.harmonic.HarmonicSolver", no_solver)
+    second = controller_fields(office)
+    for name in first:
+        np.testing.assert_array_equal(first[name], second[name])
+
+
+def test_corrupt_cache_file_is_ignored_and_rewritten(office):
+    expected = controller_fields(office, cache=False)
+    controller_fields(office)
+    (path,) = cache.cache_dir().glob("fields-*.npz")
+    path.write_bytes(b"not an npz file")
+    fields = controller_fields(office)
+    np.testing.assert_array_equal(fields["via-a"], expected["via-a"])
+    assert (
+        cache.load_fields(path.stem.removeprefix("fields-"), list(office.via_points), office.shape)
+        is not None
+    )
+
+
+def test_cache_key_changes_with_map_and_via_points(office):
+    names = list(office.via_points)
+    cells = [office.via_points[n].cell for n in names]
+    key = cache.fields_key(office, names, cells)
+    moved = [*cells[:-1], (cells[-1][0], cells[-1][1] + 1)]
+    assert cache.fields_key(office, names, moved) != key
+    wider = ascii_map(["#" * 5] * 5, robot_radius=0.2)
+    assert cache.fields_key(wider, [], []) != cache.fields_key(ascii_map(["#" * 5] * 5), [], [])
