@@ -18,9 +18,10 @@ import numpy as np
 from varauto.commands.autonomy import Autonomy, SessionSettings
 from varauto.commands.joystick import JoystickCommand, steer
 from varauto.commands.types import ActionCommand, SubgoalCommand
+from varauto.control.follow import follow_path
 from varauto.control.paths import descend
 from varauto.control.patterns import Pattern
-from varauto.control.robots import Pose, follow_path
+from varauto.control.robots import Pose
 from varauto.learning.qlearning import QLearner
 from varauto.smdp.world import World
 from varauto.supervisor.deds import Motion

@@ -16,10 +16,11 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from varauto.control.domains import DomainSettings, controller_paths
+from varauto.control.follow import Trajectory, follow_path
 from varauto.control.harmonic import controller_fields
 from varauto.control.paths import Path
 from varauto.control.patterns import Pattern, straight_path, two_segment_path
-from varauto.control.robots import LeggedRobot, Robot, Trajectory, follow_path, for_robot
+from varauto.control.robots import LeggedRobot, Robot, for_robot
 from varauto.maps.grid import GridMap
 from varauto.supervisor.graph import SMDPGraph
 from varauto.supervisor.plans import shortest_route
