@@ -33,24 +33,35 @@ def ij_to_world(grid: GridMap, ij: np.ndarray) -> np.ndarray:
     return np.stack([x, y], axis=1)
 
 
+EDGE_EPS = 1e-9
+"""Cells closer than this (in cells) to a segment count as touched (rounding errs safe)."""
+
+
 def segment_cells(i0: float, j0: float, i1: float, j1: float) -> list[tuple[int, int]]:
     """Every cell whose closed square touches the segment ``(i0, j0) -> (i1, j1)``.
 
     Row strip by row strip: the part of the segment inside the closed strip of row ``r``
-    spans an interval of columns, and the closed squares meeting it are read off its ends.
+    spans an interval of columns, and the closed squares meeting it are read off its ends
+    (widened by :data:`EDGE_EPS`, so rounding can only add cells, never drop one).
     """
     # Shift to corner coordinates, where cell r covers [r, r + 1].
     u0, v0, u1, v1 = i0 + 0.5, j0 + 0.5, i1 + 0.5, j1 + 0.5
     umin, umax = min(u0, u1), max(u0, u1)
+
+    def v_at(u: float) -> float:
+        if u == u0:
+            return v0
+        if u == u1:
+            return v1
+        return v0 + (u - u0) * (v1 - v0) / (u1 - u0)
+
     cells: list[tuple[int, int]] = []
-    for r in range(math.ceil(umin) - 1, math.floor(umax) + 1):
+    for r in range(math.ceil(umin - EDGE_EPS) - 1, math.floor(umax + EDGE_EPS) + 1):
         lo, hi = max(umin, r), min(umax, r + 1)
-        if u1 == u0:
-            va, vb = v0, v1
-        else:
-            va = v0 + (lo - u0) * (v1 - v0) / (u1 - u0)
-            vb = v0 + (hi - u0) * (v1 - v0) / (u1 - u0)
-        vlo, vhi = min(va, vb), max(va, vb)
+        if lo > hi:  # the strip is only within EDGE_EPS of the segment
+            lo = hi = umax if r >= umax else umin
+        va, vb = (v0, v1) if u1 == u0 else (v_at(lo), v_at(hi))
+        vlo, vhi = min(va, vb) - EDGE_EPS, max(va, vb) + EDGE_EPS
         cells.extend((r, c) for c in range(math.ceil(vlo) - 1, math.floor(vhi) + 1))
     return cells
 
