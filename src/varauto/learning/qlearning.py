@@ -1,0 +1,222 @@
+"""SMDP Q-learning over the supervisor's graph, with the bounded user reward (MODEL.md §2, §4)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from varauto.learning.policy import action_probabilities, sample_actions
+from varauto.learning.settings import LearnSettings
+from varauto.learning.tables import TransitionTables
+from varauto.learning.user_reward import add_command, bounded_user_reward, raw_user_reward
+from varauto.supervisor.graph import SMDPGraph
+
+
+def smdp_update(q_sa: Any, r: Any, g: Any, v_next: Any, alpha: float) -> tuple[Any, Any]:
+    """One SMDP Q-learning step (MODEL.md §2), element-wise on floats or arrays.
+
+    ``Q(s,a) <- Q(s,a) + alpha * (r + gamma**tau * max_{a' in A(s')} Q(s',a') - Q(s,a))``
+
+    Args:
+        q_sa: Current ``Q(s,a)``.
+        r: Composite reward ``r_T + r_u`` of the transition.
+        g: ``gamma ** tau`` of the transition.
+        v_next: ``max_{a' in A(s')} Q(s',a')``; the caller passes 0 when s' is terminal.
+        alpha: Learning rate.
+
+    Returns:
+        ``(new Q(s,a), temporal-difference error)``.
+    """
+    td = r + g * v_next - q_sa
+    return q_sa + alpha * td, td
+
+
+@dataclass(frozen=True)
+class UpdateRecord:
+    """The parts of one Q update, for logs and for plotting Q and r_u over time."""
+
+    state: int
+    """s, the via point the controller started from."""
+    action: int
+    """a = s', the via point reached."""
+    tau: float
+    """Run time of the controller in seconds."""
+    r_task: float
+    """Task reward r_T."""
+    r_user_raw: float
+    """``f(bias(s,a))`` before the bounds (0 unless mode is ``"full"``)."""
+    r_user: float
+    """r_u after the bounds, as used in the update."""
+    lower: float
+    """Lower bound ``-max_b Q(s,b) - r_T``."""
+    upper: float
+    """Upper bound ``(1 - gamma**tau) Q(s,a) - r_T`` (``inf`` into the goal)."""
+    td_error: float
+    """``r + gamma**tau V(s') - Q(s,a)``."""
+    q_before: float
+    """``Q(s,a)`` before the update."""
+    q_after: float
+    """``Q(s,a)`` after the update."""
+    commanded: bool
+    """The transition was commanded by the user."""
+
+
+class QLearner:
+    """The robot's task policy: Q, the user's bias and the command history on one graph.
+
+    Owns its ``numpy.random.Generator`` (from ``SeedSequence(seed)``) and its episode counter,
+    so learning a episodes then b episodes equals learning a + b.
+    """
+
+    def __init__(self, graph: SMDPGraph, settings: LearnSettings | None = None, seed: int = 0):
+        self.settings = settings if settings is not None else LearnSettings()
+        self.seed = int(seed)
+        self.rng = np.random.default_rng(np.random.SeedSequence(self.seed))
+        n = graph.n_states
+        self.q = np.where(graph.admissible, self.settings.q_init_abs, 0.0)
+        self.bias = np.zeros((n, n))
+        self.counts = np.zeros((n, n), dtype=np.int64)
+        self.episodes = 0
+        self.command_log: list[tuple[int, int, int]] = []
+        self._set_tables(graph)
+
+    def _set_tables(self, graph: SMDPGraph) -> None:
+        self.graph = graph
+        self.tables = TransitionTables.from_graph(graph, self.settings)
+
+    @property
+    def epsilon(self) -> float:
+        """Current exploration probability (decayed once per finished episode)."""
+        return self.settings.epsilon_at(self.episodes)
+
+    @property
+    def n_commands(self) -> int:
+        """Commands recorded in the bias so far."""
+        return int(self.counts.sum())
+
+    def value(self, s: int) -> float:
+        """``V(s) = max_{a in A(s)} Q(s,a)``; 0 for the goal and for states without actions."""
+        acts = self.tables.actions[s]
+        if s == self.tables.goal or len(acts) == 0:
+            return 0.0
+        return float(self.q[s, acts].max())
+
+    def user_reward(self, s: int, a: int) -> float:
+        """Raw ``r_u(s,a) = f(bias(s,a))`` before the bounds (MODEL.md §4)."""
+        return float(raw_user_reward(self.bias[s, a], self.tables.n_actions[s],
+                                     self.counts[s].sum(), self.settings))
+
+    def choose(self, s: int) -> int:
+        """An action of s under the exploration rule (ties broken at random)."""
+        self._actions(s)
+        p = action_probabilities(self.q[s][None], self.tables.admissible[s][None],
+                                 self.epsilon, self.settings)
+        return int(sample_actions(p, self.rng.random(1))[0])
+
+    def greedy(self, s: int) -> int:
+        """The greedy action of s (the lowest index among ties, so policies are reproducible)."""
+        acts = self._actions(s)
+        return int(acts[np.argmax(self.q[s, acts])])
+
+    def record_command(self, s: int, a: int) -> None:
+        """Record a user command of action a in state s in the bias (MODEL.md §4)."""
+        self._check(s, a)
+        add_command(self.bias[s], self.counts[s], self.tables.actions[s], a)
+        self.command_log.append((self.episodes, s, a))
+
+    def update(self, s: int, a: int, *, commanded: bool = False) -> UpdateRecord | None:
+        """Learn from the executed transition s -> a, applying the mode (MODEL.md §2-§4).
+
+        A commanded transition is, by mode: ``"guidance"`` not learned from (returns
+        ``None``); ``"training"`` a sample updated with the task reward only; ``"full"``
+        also recorded in the bias first. Every update uses ``r = r_T + r_u`` with r_u bounded.
+        """
+        self._check(s, a)
+        if commanded and self.settings.mode == "guidance":
+            return None
+        if commanded and self.settings.mode == "full":
+            self.record_command(s, a)
+        t, q_sa = self.tables, float(self.q[s, a])
+        r_task, g, terminal = float(t.task_reward[s, a]), float(t.discount[s, a]), a == t.goal
+        raw = self.user_reward(s, a) if self.settings.mode == "full" else 0.0
+        r_u, lower, upper = bounded_user_reward(raw, q_sa, self.value(s), r_task, g, terminal,
+                                                self.settings)
+        v_next = 0.0 if terminal else self.value(a)
+        q_new, td = smdp_update(q_sa, r_task + r_u, g, v_next, self.settings.alpha)
+        self.q[s, a] = q_new
+        return UpdateRecord(s, a, float(self.graph.tau[s, a]), r_task, raw, float(r_u),
+                            float(lower), float(upper), float(td), q_sa, float(q_new), commanded)
+
+    def end_episode(self) -> None:
+        """Count a finished episode (epsilon decays per episode)."""
+        self.episodes += 1
+
+    def random_start(self) -> int:
+        """A uniformly random via point, other than the goal, that can reach the goal."""
+        starts = np.flatnonzero(self.tables.reaches_goal)
+        starts = starts[starts != self.tables.goal]
+        if len(starts) == 0:
+            raise ValueError("no via point other than the goal can reach the goal")
+        return int(self.rng.choice(starts))
+
+    def greedy_policy(self) -> dict[int, int]:
+        """The greedy action of every non-goal state that has one."""
+        goal = self.tables.goal
+        return {s: self.greedy(s) for s in range(self.graph.n_states)
+                if s != goal and len(self.tables.actions[s])}
+
+    def greedy_route(self, start: int) -> list[int]:
+        """States visited greedily from ``start``: up to the goal, a dead end, or a revisit.
+
+        On a revisit the repeated state is appended, so ``route[-1] != goal`` shows the loop.
+        """
+        route, seen = [start], {start}
+        while route[-1] != self.tables.goal and len(self.tables.actions[route[-1]]):
+            nxt = self.greedy(route[-1])
+            route.append(nxt)
+            if nxt in seen:
+                break
+            seen.add(nxt)
+        return route
+
+    def loop_free(self) -> bool:
+        """The greedy policy reaches the goal, without a revisit, from every via point that can."""
+        goal = self.tables.goal
+        return all(self.greedy_route(s)[-1] == goal
+                   for s in np.flatnonzero(self.tables.reaches_goal) if s != goal)
+
+    def set_graph(self, graph: SMDPGraph) -> None:
+        """Adopt new admissible sets (zones toggled), keeping Q and bias where still admissible.
+
+        Newly admissible actions start at ``Q = 0`` with no bias or commands. In a state
+        that lost actions, the remaining biases are re-centred so they still sum to zero.
+        """
+        if tuple(graph.names) != tuple(self.graph.names):
+            raise ValueError("set_graph: the new graph must have the same via points, in order")
+        old = self.tables.admissible
+        self._set_tables(graph)
+        keep = old & self.tables.admissible
+        fresh = np.where(self.tables.admissible, self.settings.q_init_abs, 0.0)
+        self.q = np.where(keep, self.q, fresh)
+        self.bias = np.where(keep, self.bias, 0.0)
+        self.counts = np.where(keep, self.counts, 0)
+        for s in np.flatnonzero((old & ~self.tables.admissible).any(axis=1)):
+            acts = self.tables.actions[s]
+            if len(acts):
+                self.bias[s, acts] -= self.bias[s, acts].mean()
+
+    def _actions(self, s: int) -> np.ndarray:
+        acts = self.tables.actions[s]
+        if len(acts) == 0:
+            raise ValueError(f"via point {self.graph.names[s]!r} has no admissible action")
+        return acts
+
+    def _check(self, s: int, a: int) -> None:
+        n = self.graph.n_states
+        if not (0 <= s < n and 0 <= a < n):
+            raise ValueError(f"state {s} or action {a} outside 0..{n - 1}")
+        if not self.tables.admissible[s, a]:
+            names = self.graph.names
+            raise ValueError(f"go to {names[a]} is not admissible from {names[s]}")

@@ -1,0 +1,129 @@
+"""Settings of the SMDP Q-learner: every decision of MODEL.md §2-§4 is a field here."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+from typing import Any
+
+DISCOUNTS = ("smdp", "step")
+EXPLORATIONS = ("epsilon", "boltzmann")
+USER_REWARDS = ("linear", "normalised")
+MODES = ("guidance", "training", "full")
+
+
+@dataclass(frozen=True)
+class LearnSettings:
+    """How the robot learns from its own transitions and from the user's commands."""
+
+    alpha: float = 1.0
+    """Learning rate of the Q update, in (0, 1] (MODEL.md §2); 1 suits deterministic graphs."""
+    gamma: float = 0.95
+    """Discount per second (``discount="smdp"``) or per decision (``"step"``), in (0, 1)."""
+    discount: str = "smdp"
+    """``"smdp"``: discount ``gamma ** tau``, tau in seconds; ``"step"``: tau = 1 per decision."""
+    r_goal: float = 100.0
+    """Task reward ``R_goal`` on the transition that reaches the goal (MODEL.md §2), > 0."""
+    discount_goal_reward: bool = True
+    """Pay ``R_goal`` on arrival, discounted by the last leg's ``gamma ** tau`` (the fastest
+    route is then optimal); ``False`` pays it undiscounted, making the last leg's time free."""
+    time_cost: float = 0.0
+    """Time cost c: every transition also earns ``-c * tau`` (tau in seconds), >= 0."""
+    q_init: float = 1.0
+    """Initial Q of every admissible action, as a fraction of ``r_goal`` (1: optimistic, untried
+    actions look best, so exploration is directed; 0: the zero start of MODEL.md §4)."""
+    exploration: str = "epsilon"
+    """``"epsilon"`` (epsilon-greedy) or ``"boltzmann"`` (softmax of Q / temperature)."""
+    epsilon: float = 0.3
+    """Exploration probability of epsilon-greedy in the first episode, in [0, 1]."""
+    epsilon_decay: float = 0.99
+    """Factor applied to epsilon after every episode, in (0, 1]."""
+    epsilon_min: float = 0.05
+    """Floor of the decayed epsilon, in [0, epsilon]."""
+    temperature: float = 1.0
+    """Temperature of Boltzmann exploration (same units as Q), > 0."""
+    kappa: float = 5.0
+    """Scale of the user reward ``f`` (MODEL.md §4), >= 0."""
+    user_reward: str = "linear"
+    """``"linear"``: ``f(b) = kappa * b``; ``"normalised"``: ``kappa * b / ((n - 1) * N(s))``."""
+    bounds: bool = True
+    """Clip r_u to the loop bounds of MODEL.md §4 (``False`` is the unbounded ablation)."""
+    margin: float = 0.001
+    """Fraction of ``r_goal`` kept inside each bound, making them strict (MODEL.md §4), >= 0."""
+    mode: str = "full"
+    """How commands are used: ``"guidance"``, ``"training"`` or ``"full"`` (docs/learning.md)."""
+    max_decisions: int | None = None
+    """Decisions per episode before it is cut off; ``None`` means 4 x the number of states."""
+
+    def __post_init__(self) -> None:
+        def bad(name: str, why: str) -> ValueError:
+            return ValueError(f"LearnSettings.{name} = {getattr(self, name)!r}: {why}")
+
+        for name in ("alpha", "gamma", "r_goal", "q_init", "time_cost", "epsilon", "epsilon_decay",
+                     "epsilon_min", "temperature", "kappa", "margin"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise bad(name, "must be a number")
+            if not math.isfinite(value):
+                raise bad(name, "must be finite")
+        if not 0.0 < self.alpha <= 1.0:
+            raise bad("alpha", "must be in (0, 1]")
+        if not 0.0 < self.gamma < 1.0:
+            raise bad("gamma", "must be in (0, 1)")
+        for name, choices in (("discount", DISCOUNTS), ("exploration", EXPLORATIONS),
+                              ("user_reward", USER_REWARDS), ("mode", MODES)):
+            if getattr(self, name) not in choices:
+                raise bad(name, f"must be one of {', '.join(choices)}")
+        if self.r_goal <= 0.0:
+            raise bad("r_goal", "must be > 0 (MODEL.md §2: the task reward is positive)")
+        for name in ("time_cost", "kappa", "margin", "epsilon_min"):
+            if getattr(self, name) < 0.0:
+                raise bad(name, "must be >= 0")
+        if not 0.0 <= self.epsilon <= 1.0:
+            raise bad("epsilon", "must be in [0, 1]")
+        if not 0.0 < self.epsilon_decay <= 1.0:
+            raise bad("epsilon_decay", "must be in (0, 1]")
+        if self.epsilon_min > self.epsilon:
+            raise bad("epsilon_min", f"must not exceed epsilon = {self.epsilon}")
+        if self.temperature <= 0.0:
+            raise bad("temperature", "must be > 0")
+        for name in ("bounds", "discount_goal_reward"):
+            if not isinstance(getattr(self, name), bool):
+                raise bad(name, "must be true or false")
+        if self.max_decisions is not None and (
+            isinstance(self.max_decisions, bool)
+            or not isinstance(self.max_decisions, int)
+            or self.max_decisions < 1
+        ):
+            raise bad("max_decisions", "must be a positive integer or None")
+
+    def decisions_limit(self, n_states: int) -> int:
+        """Decisions per episode on a graph of ``n_states`` via points."""
+        return self.max_decisions if self.max_decisions is not None else 4 * n_states
+
+    def epsilon_at(self, episode: int) -> float:
+        """Epsilon after ``episode`` finished episodes: ``max(min, epsilon * decay ** episode)``."""
+        return max(self.epsilon_min, self.epsilon * self.epsilon_decay**episode)
+
+    @property
+    def q_init_abs(self) -> float:
+        """The initial Q in reward units: ``q_init * r_goal``."""
+        return self.q_init * self.r_goal
+
+    @property
+    def margin_abs(self) -> float:
+        """The margin m in reward units: ``margin * r_goal``."""
+        return self.margin * self.r_goal
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-able values, the inverse of ``from_dict``."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> LearnSettings:
+        """Settings from ``to_dict`` output; unknown keys raise ``ValueError`` naming them."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"LearnSettings: unknown field(s) {', '.join(unknown)}")
+        return cls(**data)

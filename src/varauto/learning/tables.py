@@ -1,0 +1,60 @@
+"""Per-graph look-up tables of the SMDP: discount and task reward of every transition."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from varauto.learning.settings import LearnSettings
+from varauto.supervisor.graph import SMDPGraph
+from varauto.supervisor.plans import cost_to_go
+
+
+@dataclass(frozen=True, eq=False)
+class TransitionTables:
+    """Everything an update reads about a transition, precomputed once per graph.
+
+    Transitions between via points are deterministic (the action "go to v" ends in v), so
+    the SMDP is a handful of ``(S, S)`` arrays.
+    """
+
+    admissible: np.ndarray
+    """``(S, S)`` bool: the supervisor's admissible sets A(s)."""
+    actions: tuple[np.ndarray, ...]
+    """``actions[s]``: admissible targets of s, ascending."""
+    n_actions: np.ndarray
+    """``(S,)`` int: n = |A(s)|."""
+    discount: np.ndarray
+    """``(S, S)`` float: ``g = gamma ** tau`` (tau = 1 with step discounting); 0 elsewhere."""
+    task_reward: np.ndarray
+    """``(S, S)`` float: ``r_T = R_goal [v == goal] (* g on arrival) - c tau`` (MODEL.md §2)."""
+    reaches_goal: np.ndarray
+    """``(S,)`` bool: the goal can be reached from s over admissible actions."""
+    goal: int
+    """The terminal state."""
+
+    @classmethod
+    def from_graph(cls, graph: SMDPGraph, settings: LearnSettings) -> TransitionTables:
+        adm = np.asarray(graph.admissible, dtype=bool).copy()
+        tau = np.where(adm, graph.tau, 0.0)
+        if np.any(~np.isfinite(tau)) or np.any(tau[adm] <= 0.0):
+            raise ValueError("SMDPGraph.tau must be finite and > 0 on every admissible action")
+        steps = tau if settings.discount == "smdp" else np.ones_like(tau)
+        discount = np.where(adm, settings.gamma**steps, 0.0)
+        into_goal = np.zeros_like(adm)
+        into_goal[:, graph.goal] = True
+        goal_reward = settings.r_goal * (discount if settings.discount_goal_reward else 1.0)
+        reward = np.where(adm, goal_reward * into_goal - settings.time_cost * tau, 0.0)
+        actions = tuple(np.flatnonzero(row) for row in adm)
+        for array in (adm, discount, reward):
+            array.setflags(write=False)
+        return cls(
+            admissible=adm,
+            actions=actions,
+            n_actions=adm.sum(axis=1),
+            discount=discount,
+            task_reward=reward,
+            reaches_goal=np.isfinite(cost_to_go(graph, graph.goal)),
+            goal=graph.goal,
+        )

@@ -1,0 +1,159 @@
+"""SMDP Q-learning over the graph (MODEL.md §2) and the learner's policy queries."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from varauto.learning.qlearning import QLearner
+from varauto.learning.settings import LearnSettings
+from varauto.learning.synthetic import random_graph
+from varauto.supervisor.graph import SMDPGraph
+from varauto.supervisor.plans import optimal_actions
+
+graphs = st.builds(random_graph, st.integers(4, 12), st.integers(0, 2**32 - 1))
+
+
+def tiny() -> SMDPGraph:
+    """0 -> 1 (2 s), 0 -> 2 (1 s), 1 -> 2 (1 s), 1 -> 0 (1 s); the goal is 2."""
+    edges = {(0, 1): 2.0, (0, 2): 1.0, (1, 2): 1.0, (1, 0): 1.0}
+    return SMDPGraph.from_edges(["a", "b", "c"], edges, start=0, goal=2)
+
+
+def run(learner: QLearner, episodes: int, random_starts: bool = False) -> None:
+    for _ in range(episodes):
+        s = learner.random_start() if random_starts else learner.graph.start
+        for _ in range(learner.settings.decisions_limit(learner.graph.n_states)):
+            if s == learner.graph.goal:
+                break
+            a = learner.choose(s)
+            learner.update(s, a)
+            s = a
+        learner.end_episode()
+
+
+def is_optimal(graph: SMDPGraph, route: list[int]) -> bool:
+    best = optimal_actions(graph, graph.goal)
+    return route[-1] == graph.goal and all(
+        v in best[u] for u, v in zip(route, route[1:], strict=False))
+
+
+def test_update_follows_the_formula_by_hand() -> None:
+    learner = QLearner(tiny(), LearnSettings(alpha=0.5, q_init=0.0))
+    # into the goal: r_T = 100 * 0.95**1 on arrival, max Q(goal) = 0, no upper bound
+    rec = learner.update(0, 2)
+    assert math.isclose(rec.r_task, 95.0) and rec.upper == math.inf
+    assert math.isclose(learner.q[0, 2], 47.5)
+    learner.update(1, 2)
+    learner.q[1, 1] = 1000.0  # not admissible: never part of max Q(1, .)
+    rec = learner.update(0, 1)
+    g = 0.95**2
+    # r_u: upper bound (1 - g) * 0 - 0 = 0 wins, minus the margin 0.1
+    assert math.isclose(rec.r_user, -0.1) and math.isclose(rec.lower, -47.5)
+    assert math.isclose(rec.td_error, -0.1 + g * 47.5)
+    assert math.isclose(learner.q[0, 1], 0.5 * (-0.1 + g * 47.5))
+
+
+def test_step_discounting_uses_one_step_per_decision() -> None:
+    learner = QLearner(tiny(), LearnSettings(alpha=1.0, q_init=0.0, discount="step"))
+    learner.update(0, 2)
+    assert math.isclose(learner.q[0, 2], 95.0)  # 0.95 ** 1 whatever the run time
+    learner.update(1, 2)
+    learner.update(0, 1)
+    assert math.isclose(learner.q[0, 1], -0.1 + 0.95 * 95.0)
+
+
+def test_time_cost_is_charged_per_second() -> None:
+    learner = QLearner(tiny(), LearnSettings(time_cost=2.0, discount_goal_reward=False))
+    assert math.isclose(learner.update(0, 1).r_task, -4.0)
+    assert math.isclose(learner.update(1, 2).r_task, 100.0 - 2.0)
+
+
+def test_inadmissible_transitions_are_refused() -> None:
+    with pytest.raises(ValueError, match="go to c is not admissible from c"):
+        QLearner(tiny()).update(2, 2)
+
+
+@pytest.mark.parametrize("mode", ["guidance", "training", "full"])
+def test_modes_decide_what_a_commanded_transition_teaches(mode: str) -> None:
+    learner = QLearner(tiny(), LearnSettings(mode=mode, q_init=0.0, kappa=1.0))
+    learner.update(1, 2)
+    rec = learner.update(0, 2, commanded=True)
+    if mode == "guidance":
+        assert rec is None and learner.q[0, 2] == 0.0
+    else:
+        assert rec is not None and learner.q[0, 2] > 0.0
+    assert learner.n_commands == (1 if mode == "full" else 0)
+    if mode == "full":
+        assert rec.r_user_raw == 1.0  # kappa * (n - 1) with n = 2
+        assert learner.command_log == [(0, 0, 2)]
+
+
+def test_greedy_route_stops_on_a_revisit_and_loop_free_sees_it() -> None:
+    learner = QLearner(tiny(), LearnSettings(q_init=0.0))
+    learner.q[0, 1], learner.q[1, 0], learner.q[1, 2], learner.q[0, 2] = 10.0, 10.0, 1.0, 1.0
+    assert learner.greedy_route(0) == [0, 1, 0]
+    assert not learner.loop_free()
+    learner.q[1, 2] = 20.0
+    assert learner.greedy_route(0) == [0, 1, 2] and learner.loop_free()
+    assert learner.greedy_policy() == {0: 1, 1: 2}
+
+
+def test_exploration_only_picks_admissible_actions_and_breaks_ties_at_random() -> None:
+    graph = random_graph(8, 3, extra_edges=0.6)
+    s = int(np.argmax(graph.admissible.sum(axis=1)))
+    greedy = QLearner(graph, LearnSettings(epsilon=0.0, epsilon_min=0.0), seed=1)
+    picks = {greedy.choose(s) for _ in range(300)}
+    assert picks == set(graph.actions(s).tolist())  # all tie at q_init
+    greedy.q[s, graph.actions(s)[-1]] += 1.0
+    assert {greedy.choose(s) for _ in range(50)} == {int(graph.actions(s)[-1])}
+    soft = QLearner(graph, LearnSettings(exploration="boltzmann", temperature=0.5), seed=2)
+    soft.q[s, graph.actions(s)[0]] += 2.0
+    draws = [soft.choose(s) for _ in range(400)]
+    assert set(draws) <= set(graph.actions(s).tolist())
+    assert max(set(draws), key=draws.count) == int(graph.actions(s)[0])
+
+
+@settings(max_examples=20, deadline=None)
+@given(graph=graphs, seed=st.integers(0, 1000))
+def test_without_a_user_learning_finds_the_fastest_route(graph: SMDPGraph, seed: int) -> None:
+    learner = QLearner(graph, LearnSettings(), seed)
+    run(learner, 300)
+    assert is_optimal(graph, learner.greedy_route(graph.start))
+
+
+@settings(max_examples=15, deadline=None)
+@given(graph=graphs, seed=st.integers(0, 1000))
+def test_without_a_user_the_policy_is_loop_free_from_everywhere(graph, seed) -> None:
+    learner = QLearner(graph, LearnSettings(), seed)
+    run(learner, 300, random_starts=True)
+    assert learner.loop_free()
+
+
+def test_the_same_seed_learns_the_same_values() -> None:
+    graph = random_graph(10, 5)
+    a, b = QLearner(graph, seed=9), QLearner(graph, seed=9)
+    run(a, 40, random_starts=True)
+    run(b, 40, random_starts=True)
+    assert np.array_equal(a.q, b.q) and a.episodes == b.episodes == 40
+
+
+def test_set_graph_keeps_what_is_still_admissible() -> None:
+    graph = tiny()
+    learner = QLearner(graph, LearnSettings(q_init=0.5))
+    learner.q[0, 1], learner.q[0, 2] = 7.0, 9.0
+    learner.record_command(0, 1)
+    learner.record_command(0, 1)
+    closed = graph.admissible.copy()
+    closed[0, 1] = False  # a zone closes the controller a -> b
+    learner.set_graph(SMDPGraph(graph.names, closed, graph.tau, graph.length, 0, 2))
+    assert learner.q[0, 2] == 9.0 and learner.q[0, 1] == 0.0
+    assert learner.bias[0].sum() == 0.0 and learner.counts[0, 1] == 0
+    learner.set_graph(graph)  # it opens again: a fresh, optimistic start
+    assert learner.q[0, 1] == 50.0 and learner.q[0, 2] == 9.0
+    with pytest.raises(ValueError, match="same via points"):
+        learner.set_graph(SMDPGraph.from_edges(["x", "y", "z"], {(0, 2): 1.0}, 0, 2))

@@ -1,0 +1,44 @@
+"""LearnSettings: every decision is a validated field (MODEL.md §2-§4)."""
+
+from __future__ import annotations
+
+import pytest
+
+from varauto.learning.settings import LearnSettings
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [
+        ("alpha", 0.0), ("alpha", 1.5), ("gamma", 1.0), ("gamma", 0.0), ("discount", "per-step"),
+        ("r_goal", 0.0), ("time_cost", -1.0), ("exploration", "greedy"), ("epsilon", 1.2),
+        ("epsilon_decay", 0.0), ("temperature", 0.0), ("kappa", -1.0), ("user_reward", "log"),
+        ("margin", -0.1), ("mode", "auto"), ("max_decisions", 0), ("max_decisions", 2.5),
+        ("bounds", "yes"), ("alpha", float("nan")), ("q_init", float("inf")),
+    ],
+)
+def test_bad_values_are_rejected_naming_the_field(field: str, value: object) -> None:
+    with pytest.raises(ValueError, match=rf"LearnSettings\.{field} = "):
+        LearnSettings(**{field: value})
+
+
+def test_epsilon_min_cannot_exceed_epsilon() -> None:
+    with pytest.raises(ValueError, match="epsilon_min"):
+        LearnSettings(epsilon=0.1, epsilon_min=0.2)
+
+
+def test_epsilon_decays_per_episode_down_to_its_floor() -> None:
+    s = LearnSettings(epsilon=0.4, epsilon_decay=0.5, epsilon_min=0.05)
+    assert [s.epsilon_at(k) for k in range(5)] == [0.4, 0.2, 0.1, 0.05, 0.05]
+
+
+def test_round_trip_and_unknown_fields() -> None:
+    s = LearnSettings(alpha=0.3, mode="training", max_decisions=17, user_reward="normalised")
+    assert LearnSettings.from_dict(s.to_dict()) == s
+    with pytest.raises(ValueError, match="unknown field.*colour"):
+        LearnSettings.from_dict({**s.to_dict(), "colour": "red"})
+
+
+def test_default_episode_length_is_four_decisions_per_state() -> None:
+    assert LearnSettings().decisions_limit(12) == 48
+    assert LearnSettings(max_decisions=200).decisions_limit(12) == 200
