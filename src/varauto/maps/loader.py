@@ -141,14 +141,14 @@ def _salvage(doc: dict[str, Any], problems: ProblemList) -> None:
     """After structural problems, still check what can be checked: the grid and the names."""
     if isinstance(doc.get("grid"), str):
         _ascii_grid(doc["grid"], problems)
-    vias, zones = doc.get("via_points"), doc.get("forbidden")
-    if not isinstance(vias, dict):
+    vias, zones = doc.get("via_points"), doc.get("forbidden") or []
+    if not isinstance(vias, dict) or not isinstance(zones, list):
         return
     names = [k for k in vias if isinstance(k, str)]
-    zone_names = [z["name"] for z in zones or [] if isinstance(z, dict) and "name" in z]
+    zone_names = [z.get("name") for z in zones if isinstance(z, dict)]
+    zone_names = [n for n in zone_names if isinstance(n, str)]
     start, goal = (v if isinstance(v, str) else None for v in (doc.get("start"), doc.get("goal")))
-    if isinstance(zones, list) and all(isinstance(n, str) for n in zone_names):
-        problems.extend(name_problems(problems.file, names, start, goal, zone_names))
+    problems.extend(name_problems(problems.file, names, start, goal, zone_names))
 
 
 # -------------------------------------------------------------------------- the grid
