@@ -45,8 +45,7 @@ def render_png(scene: Mapping[str, Any], out: str | Path, *, dpi: int = 100) -> 
     """Draw ``scene`` into the PNG file ``out`` (replaced atomically) and return its path."""
     fig = Figure(figsize=figure_size(scene), dpi=dpi)
     FigureCanvasAgg(fig)
-    ax = fig.add_subplot()
-    _draw(ax, scene)
+    draw_scene(fig.add_subplot(), scene)
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=dpi)
     out = Path(out)
@@ -54,7 +53,8 @@ def render_png(scene: Mapping[str, Any], out: str | Path, *, dpi: int = 100) -> 
     return out
 
 
-def _draw(ax: Any, scene: Mapping[str, Any]) -> None:
+def draw_scene(ax: Any, scene: Mapping[str, Any]) -> None:
+    """Draw ``scene`` on a matplotlib ``Axes`` (to combine several scenes in one figure)."""
     extent = _extent(scene)
     _draw_grid(ax, scene, extent)
     if scene.get("field"):
