@@ -57,4 +57,5 @@ def test_field_overlay_colours_free_space_only():
 def test_large_map_renders(tmp_path):
     scene = map_scene(load_map("building"), arrows=[("west-end", "hall-w")], robot=(0, 0, 1))
     out = render_png(scene, tmp_path / "building.png", dpi=50)
-    assert Image.open(out).size == (350, 370)
+    w, h = figure_size(scene)
+    assert Image.open(out).size == (round(w * 50), round(h * 50))

@@ -143,9 +143,9 @@ def _extent(grid: GridMap) -> str:
     return f"{rows} rows x {cols} columns, x {x0:g}..{x0 + w:g} m, y {y0:g}..{y0 + h:g} m"
 
 
-def _listing(names: list[str]) -> str:
-    head = ", ".join(names[:_MAX_LISTED])
-    return head + (f", ... ({len(names)} in all)" if len(names) > _MAX_LISTED else "")
+def _listing(names: list[str], limit: int = _MAX_LISTED) -> str:
+    head = ", ".join(names[:limit])
+    return head + (f", ... ({len(names)} in all)" if len(names) > limit else "")
 
 
 # ---------------------------------------------------------------------- reachability
@@ -195,7 +195,7 @@ def summarize(grid: GridMap) -> str:
         f"{grid.resolution:g} m per cell, origin ({grid.origin[0]:g}, {grid.origin[1]:g}); "
         f"{free:.0f}% free, {usable:.0f}% free after inflating by the robot radius "
         f"{grid.robot_radius:g} m. {len(grid.via_points)} via points: "
-        f"{_listing(list(grid.via_points))}; {task}. "
+        f"{_listing(list(grid.via_points), limit=3 * _MAX_LISTED)}; {task}. "
         f"Forbidden zones: {zones or 'none'}. "
         f"{len(warnings) or 'No'} warning{'' if len(warnings) == 1 else 's'}."
     )

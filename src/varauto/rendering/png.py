@@ -35,16 +35,22 @@ _PATH_STYLES: dict[str, dict[str, Any]] = {
 _HALO = [pe.withStroke(linewidth=2.5, foreground="white")]
 
 
+_AXES = {"left": 0.1, "right": 0.97, "bottom": 0.08, "top": 0.93}
+"""Where the map sits in the figure (fractions of its width and height)."""
+
+
 def figure_size(scene: Mapping[str, Any], width_in: float = WIDTH_IN) -> tuple[float, float]:
-    """Figure size in inches: the PNG is ``round(size * dpi)`` pixels each way."""
-    aspect = scene["size"]["height"] / scene["size"]["width"]
-    return (width_in, width_in * float(np.clip(aspect, 0.4, 2.5)) + 0.4)
+    """Figure size in inches, fitted to the map; the PNG is ``round(size * dpi)`` pixels."""
+    aspect = float(np.clip(scene["size"]["height"] / scene["size"]["width"], 0.4, 2.5))
+    axes_w = width_in * (_AXES["right"] - _AXES["left"])
+    return (width_in, round(axes_w * aspect / (_AXES["top"] - _AXES["bottom"]), 2))
 
 
 def render_png(scene: Mapping[str, Any], out: str | Path, *, dpi: int = 100) -> Path:
     """Draw ``scene`` into the PNG file ``out`` (replaced atomically) and return its path."""
     fig = Figure(figsize=figure_size(scene), dpi=dpi)
     FigureCanvasAgg(fig)
+    fig.subplots_adjust(**_AXES)
     draw_scene(fig.add_subplot(), scene)
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=dpi)
