@@ -1,0 +1,181 @@
+"""Episodes over the SMDP graph with simulated users: check, execute, learn (MODEL.md §3).
+
+At each decision the users are asked in order; the first command wins. Every command is
+checked over the graph by the supervisor's rules: an action that is not admissible here is
+overridden (the agent chooses instead) and a subgoal becomes the shortest safe route,
+followed step by step, each step a user command for its state. The mode of the learner's
+settings says what the learner makes of commanded transitions (``QLearner.update``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+from varauto.commands.types import ActionCommand, Command, SubgoalCommand
+from varauto.commands.users import Decision, User
+from varauto.learning.qlearning import QLearner, UpdateRecord
+from varauto.supervisor.graph import SMDPGraph
+from varauto.supervisor.plans import shortest_route
+
+REASONS = ("ok", "not-applicable", "unknown-via-point", "unreachable", "already-there")
+"""Outcome codes of a command check; everything but ``ok`` means the command was not run."""
+
+
+@dataclass(frozen=True)
+class CheckResult:
+    """The supervisor's verdict on one command in one state."""
+
+    reason: str
+    """One of ``REASONS``."""
+    route: tuple[int, ...] = ()
+    """Via points to drive to, in order (one for an action, the route for a subgoal)."""
+
+    @property
+    def accepted(self) -> bool:
+        return self.reason == "ok"
+
+
+def check_command(graph: SMDPGraph, state: int, command: Command) -> CheckResult:
+    """Check a command over the graph: ``ok`` with the steps to run, or a reason code."""
+    if command.target not in graph.names:
+        return CheckResult("unknown-via-point")
+    target = graph.index(command.target)
+    if isinstance(command, ActionCommand):
+        ok = bool(graph.admissible[state, target])
+        return CheckResult("ok", (target,)) if ok else CheckResult("not-applicable")
+    if target == state:
+        return CheckResult("already-there")
+    route = shortest_route(graph, state, target)
+    return CheckResult("unreachable") if route is None else CheckResult("ok", tuple(route[1:]))
+
+
+@dataclass(frozen=True)
+class CommandRecord:
+    """What was commanded at a decision, what was executed, and why."""
+
+    episode: int
+    """Episode index."""
+    decision: int
+    """Decision index within the episode."""
+    state: str
+    """Via point the robot was at."""
+    source: str
+    """Who commanded: a user's spec, or ``"<spec>: go via <v>"`` for a subgoal route's steps."""
+    commanded: str
+    """The command, e.g. ``go to via-004`` or ``go via via-007``."""
+    executed: str
+    """The action run at this decision, e.g. ``go to via-003``."""
+    reason: str
+    """``ok`` or why the command was rejected (one of ``REASONS``)."""
+
+    @property
+    def overridden(self) -> bool:
+        return self.reason != "ok"
+
+
+@dataclass
+class EpisodeLog:
+    """One episode: the states visited, every Q update and every command."""
+
+    episode: int
+    start: int
+    states: list[int] = field(default_factory=list)
+    updates: list[UpdateRecord] = field(default_factory=list)
+    commands: list[CommandRecord] = field(default_factory=list)
+    duration: float = 0.0
+    reached_goal: bool = False
+
+    @property
+    def decisions(self) -> int:
+        return len(self.states) - 1
+
+    @property
+    def overrides(self) -> int:
+        return sum(record.overridden for record in self.commands)
+
+
+@dataclass
+class TrainLog:
+    """The episodes of one ``train`` call."""
+
+    episodes: list[EpisodeLog] = field(default_factory=list)
+
+    @property
+    def overrides(self) -> int:
+        return sum(log.overrides for log in self.episodes)
+
+    @property
+    def commands(self) -> int:
+        return sum(len(log.commands) for log in self.episodes)
+
+
+def run_episode(learner: QLearner, users: Sequence[User] = (), *,
+                start: int | None = None) -> EpisodeLog:
+    """Run one episode from ``start`` (default the graph's) to the goal or ``max_decisions``."""
+    graph, settings = learner.graph, learner.settings
+    s = graph.start if start is None else start
+    log = EpisodeLog(learner.episodes, s, [s])
+    plan: list[int] = []
+    source = ""
+    for d in range(settings.decisions_limit(graph.n_states)):
+        if s == graph.goal or not len(learner.tables.actions[s]):
+            break
+        if plan:
+            a, commanded = plan.pop(0), True
+            name = f"go to {graph.names[a]}"
+            log.commands.append(CommandRecord(log.episode, d, graph.names[s], source, name,
+                                              name, "ok"))
+        else:
+            a, commanded, plan, source = _ask(learner, users, s, d, log)
+        record = learner.update(s, a, commanded=commanded)
+        if record is not None:
+            log.updates.append(record)
+        log.duration += float(graph.tau[s, a])
+        s = a
+        log.states.append(s)
+    log.reached_goal = s == graph.goal
+    learner.end_episode()
+    return log
+
+
+def _ask(learner: QLearner, users: Sequence[User], s: int, d: int,
+         log: EpisodeLog) -> tuple[int, bool, list[int], str]:
+    """The first user's command, checked; otherwise (or when rejected) the agent's choice."""
+    graph = learner.graph
+    for user in users:
+        command = user.command(Decision(learner, s, log.episode, d))
+        if command is None:
+            continue
+        verdict = check_command(graph, s, command)
+        a = verdict.route[0] if verdict.accepted else learner.choose(s)
+        log.commands.append(CommandRecord(log.episode, d, graph.names[s], user.spec,
+                                          command.name, f"go to {graph.names[a]}",
+                                          verdict.reason))
+        plan = list(verdict.route[1:]) if isinstance(command, SubgoalCommand) else []
+        return a, verdict.accepted, plan, f"{user.spec}: {command.name}"
+    return learner.choose(s), False, [], ""
+
+
+def train(learner: QLearner, episodes: int, users: Sequence[User] = (), *,
+          starts: int | str | None = None,
+          progress: Callable[[int, int], None] | None = None) -> TrainLog:
+    """Run ``episodes`` episodes; epsilon decays after each (``QLearner.end_episode``).
+
+    Args:
+        learner: The learner, trained in place.
+        episodes: Number of episodes.
+        users: Simulated users, asked in order at every decision.
+        starts: ``None`` for the graph's start, a state index, or ``"random"`` for a random
+            via point that can reach the goal (drawn from the learner's generator).
+        progress: Called with ``(done, episodes)`` after each episode.
+    """
+    if starts is not None and starts != "random" and not isinstance(starts, int):
+        raise ValueError(f"train: starts = {starts!r} must be None, a state index or 'random'")
+    log = TrainLog()
+    for i in range(episodes):
+        start = learner.random_start() if starts == "random" else starts
+        log.episodes.append(run_episode(learner, users, start=start))  # type: ignore[arg-type]
+        if progress is not None:
+            progress(i + 1, episodes)
+    return log

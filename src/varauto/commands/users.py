@@ -1,0 +1,300 @@
+"""Simulated users, parsed from ``--user SPEC`` strings (syntax in docs/learning.md).
+
+A user is asked at every decision the robot makes (unless the robot is following one of
+the user's subgoal routes) and may answer with a command. Each user owns its generator.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Protocol
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from varauto.commands.types import ActionCommand, Command, SubgoalCommand
+from varauto.supervisor.graph import SMDPGraph
+from varauto.supervisor.plans import cost_to_go, optimal_actions
+
+if TYPE_CHECKING:
+    from varauto.learning.qlearning import QLearner
+
+
+@dataclass(frozen=True)
+class Decision:
+    """What a user sees when the robot is about to decide."""
+
+    learner: QLearner
+    """The robot's learner (users read its graph and greedy policy, never change it)."""
+    state: int
+    """The via point the robot is at."""
+    episode: int
+    """Index of the current episode (``learner.episodes``)."""
+    decision: int
+    """Index of this decision within the episode, from 0."""
+
+
+class User(Protocol):
+    """Anything that may command the robot at a decision."""
+
+    spec: str
+
+    def command(self, decision: Decision) -> Command | None: ...
+
+
+class _Budgeted:
+    """Base of the probabilistic users: ``kind:P[:K]`` commands with probability P, K at most."""
+
+    def __init__(self, spec: str, graph: SMDPGraph, p: float, budget: int | None,
+                 rng: np.random.Generator):
+        self.spec, self.graph, self.p, self.remaining, self.rng = spec, graph, p, budget, rng
+        self._togo = cost_to_go(graph, graph.goal)
+        self._best = optimal_actions(graph, graph.goal)
+
+    def command(self, decision: Decision) -> Command | None:
+        if self.remaining == 0 or self.rng.random() >= self.p:
+            return None
+        target = self._pick(decision.state)
+        if target is None:
+            return None
+        if self.remaining is not None:
+            self.remaining -= 1
+        return ActionCommand(self.graph.names[target])
+
+    def _pick(self, s: int) -> int | None:
+        raise NotImplementedError
+
+
+class OracleUser(_Budgeted):
+    """``oracle:P[:K]``: an optimal action (by run time, ``plans.optimal_actions``)."""
+
+    def _pick(self, s: int) -> int | None:
+        best = sorted(self._best.get(s, ()))
+        return int(best[self.rng.integers(len(best))]) if best else None
+
+
+class RandomUser(_Budgeted):
+    """``random:P[:K]``: a uniformly random admissible action."""
+
+    def _pick(self, s: int) -> int | None:
+        acts = self.graph.actions(s)
+        return int(acts[self.rng.integers(len(acts))]) if len(acts) else None
+
+
+class AdversaryUser(_Budgeted):
+    """``adversary:P[:K]``: the action leading away from the goal (longest time to goal)."""
+
+    def _pick(self, s: int) -> int | None:
+        acts = self.graph.actions(s)
+        if not len(acts):
+            return None
+        return int(acts[np.argmax(self.graph.tau[s, acts] + self._togo[acts])])
+
+
+class LoopUser:
+    """``loop:A,B:K[@E]``: K loop commands A -> B -> A ...; a subgoal A when elsewhere.
+
+    Starts at episode E, or without ``@E`` once the greedy route from the start is optimal.
+    """
+
+    def __init__(self, spec: str, graph: SMDPGraph, a: int, b: int, k: int, start: int | None):
+        self.spec, self.graph, self.a, self.b, self.remaining = spec, graph, a, b, k
+        self.start_episode, self.active = start, False
+        self._best = optimal_actions(graph, graph.goal)
+
+    def command(self, decision: Decision) -> Command | None:
+        if not self.active:
+            self.active = self._learned(decision)
+        if not self.active or self.remaining <= 0:
+            return None
+        names, s = self.graph.names, decision.state
+        if s in (self.a, self.b):
+            self.remaining -= 1
+            return ActionCommand(names[self.b if s == self.a else self.a])
+        return SubgoalCommand(names[self.a])
+
+    def _learned(self, d: Decision) -> bool:
+        if self.start_episode is not None:
+            return d.episode >= self.start_episode
+        route = d.learner.greedy_route(self.graph.start)
+        return route[-1] == self.graph.goal and all(
+            v in self._best.get(u, ()) for u, v in zip(route, route[1:], strict=False))
+
+
+class SubgoalUser:
+    """``subgoal:V@E``: one subgoal command V at the first decision of episode E."""
+
+    def __init__(self, spec: str, target: str, episode: int):
+        self.spec, self.target, self.episode, self.done = spec, target, episode, False
+
+    def command(self, decision: Decision) -> Command | None:
+        if self.done or decision.episode != self.episode or decision.decision != 0:
+            return None
+        self.done = True
+        return SubgoalCommand(self.target)
+
+
+class AvoidUser:
+    """``avoid:V``: whenever V is admissible here, commands the best other action.
+
+    "Best" is the shortest time to the goal on the graph without the controllers into V
+    (or, if V cannot be avoided on the way, on the whole graph).
+    """
+
+    def __init__(self, spec: str, graph: SMDPGraph, v: int):
+        self.spec, self.graph, self.v = spec, graph, v
+        adm = graph.admissible.copy()
+        adm[:, v] = False
+        without = SMDPGraph(graph.names, adm, graph.tau, graph.length, graph.start, graph.goal)
+        self._togo = (cost_to_go(without, graph.goal), cost_to_go(graph, graph.goal))
+
+    def command(self, decision: Decision) -> Command | None:
+        s = decision.state
+        if s == self.v or not self.graph.admissible[s, self.v]:
+            return None
+        others = [int(b) for b in self.graph.actions(s) if b != self.v]
+        for togo in self._togo:
+            totals = [self.graph.tau[s, b] + togo[b] for b in others]
+            if others and np.isfinite(min(totals)):
+                return ActionCommand(self.graph.names[others[int(np.argmin(totals))]])
+        return None
+
+
+class _ScriptLine(BaseModel):
+    model_config = ConfigDict(extra="forbid", strict=True)
+    episode: int = Field(ge=0)
+    at: str | None = None
+    decision: int | None = Field(default=None, ge=0)
+    action: str | None = None
+    subgoal: str | None = None
+
+    @model_validator(mode="after")
+    def _one_command(self) -> _ScriptLine:
+        if (self.action is None) == (self.subgoal is None):
+            raise ValueError("exactly one of 'action' and 'subgoal' is required")
+        return self
+
+
+class ScriptUser:
+    """``script:FILE``: timed commands from JSON lines; each line fires once, in file order."""
+
+    def __init__(self, spec: str, graph: SMDPGraph, path: Path):
+        self.spec, self.graph = spec, graph
+        self.lines = _read_script(path, graph)
+        self.pending = list(range(len(self.lines)))
+
+    def command(self, decision: Decision) -> Command | None:
+        for i in self.pending:
+            line = self.lines[i]
+            if line.episode == decision.episode and (
+                line.at is None or self.graph.index(line.at) == decision.state
+            ) and (line.decision is None or line.decision == decision.decision):
+                self.pending.remove(i)
+                if line.action is not None:
+                    return ActionCommand(line.action)
+                return SubgoalCommand(str(line.subgoal))
+        return None
+
+
+def _read_script(path: Path, graph: SMDPGraph) -> list[_ScriptLine]:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as err:
+        raise ValueError(f"{path}: cannot read the script: {err}") from None
+    lines: list[_ScriptLine] = []
+    for number, raw in enumerate(text.splitlines(), start=1):
+        if not raw.strip():
+            continue
+        try:
+            line = _ScriptLine.model_validate(json.loads(raw))
+        except json.JSONDecodeError as err:
+            raise ValueError(f"{path}:{number}: not a JSON object: {err.msg}") from None
+        except ValidationError as err:
+            first = err.errors()[0]
+            field = ".".join(str(p) for p in first["loc"]) or "line"
+            raise ValueError(f"{path}:{number}: field {field!r}: {first['msg']}") from None
+        for field in ("at", "action", "subgoal"):
+            name = getattr(line, field)
+            if name is not None and name not in graph.names:
+                raise ValueError(f"{path}:{number}: field {field!r}: unknown via point {name!r}")
+        lines.append(line)
+    return lines
+
+
+def parse_user(spec: str, graph: SMDPGraph, seed: int | np.random.SeedSequence = 0) -> User:
+    """A simulated user from its ``--user`` spec (syntax in docs/learning.md).
+
+    Raises:
+        ValueError: naming the spec and what is wrong with it.
+    """
+    kind, _, rest = spec.partition(":")
+
+    def bad(why: str) -> ValueError:
+        return ValueError(f"--user {spec!r}: {why}")
+
+    def via(name: str) -> int:
+        if name not in graph.names:
+            raise bad(f"unknown via point {name!r}")
+        return graph.index(name)
+
+    def number(text: str, what: str, cast: type = int) -> float:
+        try:
+            value = cast(text)
+        except ValueError:
+            raise bad(f"{what} {text!r} is not a number") from None
+        if not value >= 0:
+            raise bad(f"{what} {text!r} must be >= 0")
+        return value
+
+    rng = np.random.default_rng(seed)
+    if kind in _BUDGETED:
+        parts = rest.split(":")
+        if not rest or len(parts) > 2:
+            raise bad(f"expected {kind}:P or {kind}:P:K")
+        p = number(parts[0], "probability P", float)
+        if p > 1.0:
+            raise bad(f"probability P {parts[0]!r} must be in [0, 1]")
+        k = int(number(parts[1], "budget K")) if len(parts) == 2 else None
+        return _BUDGETED[kind](spec, graph, p, k, rng)
+    if kind == "loop":
+        pair, _, tail = rest.partition(":")
+        names = pair.split(",")
+        k_text, _, episode = tail.partition("@")
+        if len(names) != 2 or not k_text:
+            raise bad("expected loop:A,B:K or loop:A,B:K@E")
+        a, b = via(names[0]), via(names[1])
+        for u, v in ((a, b), (b, a)):
+            if not graph.admissible[u, v]:
+                raise bad(f"go to {graph.names[v]} is not admissible from {graph.names[u]}")
+        start = int(number(episode, "episode E")) if episode else None
+        return LoopUser(spec, graph, a, b, int(number(k_text, "count K")), start)
+    if kind == "subgoal":
+        name, sep, episode = rest.partition("@")
+        if not sep:
+            raise bad("expected subgoal:V@E")
+        via(name)
+        return SubgoalUser(spec, name, int(number(episode, "episode E")))
+    if kind == "avoid":
+        return AvoidUser(spec, graph, via(rest))
+    if kind == "script":
+        if not rest:
+            raise bad("expected script:FILE")
+        return ScriptUser(spec, graph, Path(rest))
+    raise bad(f"unknown kind {kind!r} (expected one of {', '.join(KINDS)})")
+
+
+def parse_users(specs: list[str] | tuple[str, ...], graph: SMDPGraph,
+                seed: int = 0) -> tuple[User, ...]:
+    """Users for repeated ``--user`` options, each with its own child of ``SeedSequence(seed)``."""
+    children = np.random.SeedSequence(seed).spawn(len(specs))
+    return tuple(parse_user(spec, graph, child) for spec, child in zip(specs, children,
+                                                                          strict=True))
+
+
+_BUDGETED: dict[str, type[_Budgeted]] = {
+    "oracle": OracleUser, "random": RandomUser, "adversary": AdversaryUser,
+}
+KINDS = ("oracle", "random", "adversary", "loop", "subgoal", "avoid", "script")
+"""The kinds of simulated user ``parse_user`` knows."""
