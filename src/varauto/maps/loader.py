@@ -144,7 +144,7 @@ def _salvage(doc: dict[str, Any], problems: ProblemList) -> None:
     vias, zones = doc.get("via_points"), doc.get("forbidden") or []
     if not isinstance(vias, dict) or not isinstance(zones, list):
         return
-    names = [k for k in vias if isinstance(k, str)]
+    names = [str(k) for k in vias]
     zone_names = [z.get("name") for z in zones if isinstance(z, dict)]
     zone_names = [n for n in zone_names if isinstance(n, str)]
     start, goal = (v if isinstance(v, str) else None for v in (doc.get("start"), doc.get("goal")))

@@ -127,10 +127,12 @@ def parse_spec(doc: dict[str, Any], file: str) -> tuple[MapSpec | None, list[Map
 def field_name(loc: tuple[Any, ...]) -> str:
     """``('forbidden', 0, 'rect')`` -> ``forbidden[0].rect``."""
     out = ""
-    for part in loc:
-        if isinstance(part, int):
+    is_key = loc[-1:] == ("[key]",)
+    parts = loc[:-1] if is_key else loc
+    for i, part in enumerate(parts):
+        if isinstance(part, int) and not (is_key and i == len(parts) - 1):
             out += f"[{part}]"
-        elif part != "[key]":
+        else:
             out += f".{part}" if out else str(part)
     return out or "(top level)"
 
