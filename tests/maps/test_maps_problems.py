@@ -47,6 +47,11 @@ CASES = {  # case id: (document changes, field at fault, words of the reason)
     "non-positive resolution": ({"resolution": 0}, "resolution", "greater than 0"),
     "yaw": ({"origin": [0.0, 0.0, 0.5]}, "origin", "yaw"),
     "origin length": ({"origin": [0.0, 0.0]}, "origin", "3 items"),
+    "via point name not text": (
+        {"via_points": {1: {"cell": [3, 3]}, "b": {"cell": [6, 12]}}},
+        "via_points.1",
+        "names must be text",
+    ),
     "one via point": (via(a={"cell": [3, 3]}) | {"goal": None}, "via_points", "at least two"),
     "similar names": (
         via(a={"cell": [3, 3]}, b={"cell": [6, 12]}, B={"cell": [4, 8]}),
