@@ -1,0 +1,223 @@
+"""Agent files: a learner's whole state as versioned JSON (format in docs/learning.md).
+
+Loading never runs code from the file (no pickle): the JSON is validated with pydantic and
+every error names the file and the field. Saving is atomic: the file is written next to
+the target and moved over it with ``os.replace``, so a failed save overwrites nothing.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from varauto.learning.patterns import PatternLearner, PatternSettings
+from varauto.learning.qlearning import QLearner
+from varauto.learning.settings import LearnSettings
+from varauto.supervisor.graph import SMDPGraph
+
+FORMAT = "varauto-agent"
+VERSION = 1
+
+
+class AgentFileError(ValueError):
+    """An agent file that cannot be read, is not an agent file, or does not fit the graph."""
+
+
+def graph_fingerprint(graph: SMDPGraph) -> str:
+    """``sha256:<hex>`` over the via points, the goal, the admissible sets and the run times."""
+    tau = np.where(graph.admissible, np.round(np.where(graph.admissible, graph.tau, 0.0), 6), 0)
+    blob = json.dumps({"names": list(graph.names), "goal": int(graph.goal),
+                       "admissible": graph.admissible.astype(int).tolist(), "tau": tau.tolist()})
+    return "sha256:" + hashlib.sha256(blob.encode()).hexdigest()
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+
+class _Command(_Strict):
+    episode: int = Field(ge=0)
+    state: str
+    action: str
+
+
+class _PatternRow(_Strict):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, populate_by_name=True)
+    source: str = Field(alias="from")
+    to: str
+    values: dict[str, float]
+
+
+class _Patterns(_Strict):
+    settings: dict[str, Any]
+    seed: int
+    rng_state: dict[str, Any]
+    values: list[_PatternRow]
+
+
+class _AgentFile(_Strict):
+    format: Literal["varauto-agent"]
+    version: Literal[1]
+    names: list[str]
+    start: int
+    goal: int
+    graph_fingerprint: str
+    admissible: list[list[bool]]
+    settings: dict[str, Any]
+    seed: int
+    rng_state: dict[str, Any]
+    episodes: int = Field(ge=0)
+    q: list[list[float]]
+    bias: list[list[float]]
+    counts: list[list[int]]
+    command_log: list[_Command]
+    patterns: _Patterns | None = None
+
+
+def save_agent(path: str | Path, learner: QLearner, *,
+               patterns: PatternLearner | None = None) -> None:
+    """Write the learner (and optionally the pattern learner) to ``path``, atomically."""
+    names, adm = learner.graph.names, learner.tables.admissible
+    data: dict[str, Any] = {
+        "format": FORMAT, "version": VERSION, "names": list(names),
+        "start": int(learner.graph.start), "goal": int(learner.graph.goal),
+        "graph_fingerprint": graph_fingerprint(learner.graph), "admissible": adm.tolist(),
+        "settings": learner.settings.to_dict(), "seed": learner.seed,
+        "rng_state": learner.rng.bit_generator.state, "episodes": learner.episodes,
+        "q": np.where(adm, learner.q, 0.0).tolist(), "bias": learner.bias.tolist(),
+        "counts": learner.counts.tolist(),
+        "command_log": [{"episode": e, "state": names[s], "action": names[a]}
+                        for e, s, a in learner.command_log],
+        "patterns": None if patterns is None else {
+            "settings": {"alpha": patterns.settings.alpha, "epsilon": patterns.settings.epsilon,
+                         "samples": patterns.settings.samples},
+            "seed": patterns.seed, "rng_state": patterns.rng.bit_generator.state,
+            "values": [{"from": a, "to": b, "values": dict(v)}
+                       for (a, b), v in sorted(patterns.values.items())]},
+    }
+    text = json.dumps(data, allow_nan=False, indent=1)
+    target = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=target.parent or ".", prefix=f".{target.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as out:
+            out.write(text)
+            out.flush()
+            os.fsync(out.fileno())
+        os.replace(tmp, target)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def load_agent(path: str | Path, graph: SMDPGraph, *,
+               allow_graph_change: bool = False) -> QLearner:
+    """The learner stored in ``path``, continuing exactly where it was saved.
+
+    Args:
+        path: The agent file.
+        graph: The graph to learn on; it must have the file's via points (same order).
+        allow_graph_change: Accept a graph whose admissible sets or run times differ from
+            the file's (zones toggled): Q and bias are kept where still admissible, as in
+            ``QLearner.set_graph``. Otherwise a different graph is an error.
+
+    Raises:
+        AgentFileError: naming the file and the field at fault.
+    """
+    doc = _read(Path(path))
+    fail = _failer(Path(path))
+    n = len(doc.names)
+    if tuple(doc.names) != tuple(graph.names):
+        raise fail("names", f"the agent knows via points {doc.names}, the graph has "
+                            f"{list(graph.names)}")
+    if doc.graph_fingerprint != graph_fingerprint(graph) and not allow_graph_change:
+        raise fail("graph_fingerprint", "the agent was trained on a different graph (run "
+                                        "times, admissible actions or goal changed)")
+    for field in ("admissible", "q", "bias", "counts"):
+        rows = getattr(doc, field)
+        if len(rows) != n or any(len(row) != n for row in rows):
+            raise fail(field, f"must be {n} x {n}")
+    try:
+        settings = LearnSettings.from_dict(doc.settings)
+    except (TypeError, ValueError) as err:
+        raise fail("settings", str(err)) from None
+    old_adm = np.array(doc.admissible, dtype=bool)
+    old = SMDPGraph(graph.names, old_adm, np.where(old_adm, 1.0, np.inf),
+                    np.where(old_adm, 1.0, np.inf), doc.start, doc.goal)
+    learner = QLearner(old, settings, doc.seed)
+    _set_rng(learner.rng, doc.rng_state, fail, "rng_state")
+    learner.q = np.where(old_adm, np.array(doc.q, dtype=float), 0.0)
+    learner.bias = np.array(doc.bias, dtype=float)
+    counts = np.array(doc.counts, dtype=np.int64)
+    if np.any(counts < 0):
+        raise fail("counts", "must be >= 0")
+    learner.counts = counts
+    learner.episodes = doc.episodes
+    index = {name: i for i, name in enumerate(doc.names)}
+    for i, c in enumerate(doc.command_log):
+        if c.state not in index or c.action not in index:
+            raise fail(f"command_log.{i}", "unknown via point")
+        learner.command_log.append((c.episode, index[c.state], index[c.action]))
+    learner.set_graph(graph)
+    return learner
+
+
+def load_patterns(path: str | Path) -> PatternLearner | None:
+    """The pattern learner stored in an agent file, or ``None`` if it has none."""
+    doc = _read(Path(path))
+    fail = _failer(Path(path))
+    if doc.patterns is None:
+        return None
+    try:
+        settings = PatternSettings(**doc.patterns.settings)
+    except (TypeError, ValueError) as err:
+        raise fail("patterns.settings", str(err)) from None
+    learner = PatternLearner(settings, doc.patterns.seed)
+    _set_rng(learner.rng, doc.patterns.rng_state, fail, "patterns.rng_state")
+    learner.values = {(row.source, row.to): dict(row.values) for row in doc.patterns.values}
+    return learner
+
+
+def _failer(path: Path) -> Callable[[str, str], AgentFileError]:
+    return lambda field, why: AgentFileError(f"{path}: field {field!r}: {why}")
+
+
+def _read(path: Path) -> _AgentFile:
+    def no_constants(name: str) -> None:
+        raise ValueError(f"{name} is not allowed")
+
+    try:
+        raw = json.loads(path.read_text(encoding="utf-8"), parse_constant=no_constants)
+    except OSError as err:
+        raise AgentFileError(f"{path}: cannot read the agent file: {err.strerror}") from None
+    except (UnicodeDecodeError, ValueError) as err:
+        raise AgentFileError(f"{path}: not a JSON agent file: {err}") from None
+    if not isinstance(raw, dict) or raw.get("format") != FORMAT:
+        found = raw.get("format") if isinstance(raw, dict) else type(raw).__name__
+        raise AgentFileError(f"{path}: field 'format': not a {FORMAT} file (found {found!r})")
+    if raw.get("version") != VERSION:
+        raise AgentFileError(f"{path}: field 'version': {raw.get('version')!r} is not "
+                             f"supported (this varauto reads version {VERSION})")
+    try:
+        return _AgentFile.model_validate(raw)
+    except ValidationError as err:
+        first = err.errors()[0]
+        field = ".".join(str(p) for p in first["loc"])
+        raise AgentFileError(f"{path}: field {field!r}: {first['msg']}") from None
+
+
+def _set_rng(rng: np.random.Generator, state: dict[str, Any],
+             fail: Callable[[str, str], AgentFileError], field: str) -> None:
+    if state.get("bit_generator") != "PCG64":
+        raise fail(field, "must be a PCG64 state")
+    try:
+        rng.bit_generator.state = state
+    except (TypeError, ValueError, KeyError) as err:
+        raise fail(field, f"invalid generator state ({err})") from None

@@ -1,0 +1,142 @@
+"""Agent files: safe to load, atomic to write, and resuming exactly where they stopped."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from varauto.commands.episodes import train
+from varauto.commands.users import parse_users
+from varauto.learning.agent_file import (
+    AgentFileError,
+    graph_fingerprint,
+    load_agent,
+    load_patterns,
+    save_agent,
+)
+from varauto.learning.patterns import PatternLearner
+from varauto.learning.qlearning import QLearner
+from varauto.learning.settings import LearnSettings
+from varauto.learning.synthetic import grid_graph, random_graph
+from varauto.supervisor.graph import SMDPGraph
+
+GRAPH = random_graph(9, 2)
+
+
+def state(learner: QLearner) -> tuple:
+    return (learner.q.tobytes(), learner.bias.tobytes(), learner.counts.tobytes(),
+            learner.episodes, str(learner.rng.bit_generator.state), learner.command_log,
+            learner.settings, learner.seed)
+
+
+def trained(path: Path | None = None) -> QLearner:
+    learner = QLearner(GRAPH, LearnSettings(kappa=2.0, mode="full"), seed=4)
+    train(learner, 15, parse_users(["random:0.4"], GRAPH, 1), starts="random")
+    if path is not None:
+        save_agent(path, learner)
+    return learner
+
+
+def test_save_load_and_go_on_equals_never_stopping(tmp_path: Path) -> None:
+    path = tmp_path / "agent.json"
+    saved = trained(path)
+    loaded = load_agent(path, GRAPH)
+    assert state(loaded) == state(saved)
+    train(saved, 10, starts="random")
+    train(loaded, 10, starts="random")
+    assert state(loaded) == state(saved)
+    doc = json.loads(path.read_text())
+    assert (doc["format"], doc["version"]) == ("varauto-agent", 1)
+    assert doc["command_log"][0].keys() == {"episode", "state", "action"}
+
+
+def test_the_pattern_learner_travels_in_the_same_file(tmp_path: Path) -> None:
+    path = tmp_path / "agent.json"
+    patterns = PatternLearner(seed=3)
+    patterns.update(("via-001", "via-002"), "straight", -0.2)
+    save_agent(path, trained(), patterns=patterns)
+    again = load_patterns(path)
+    assert again is not None and again.values == patterns.values
+    assert again.choose(("via-001", "via-002")) == patterns.choose(("via-001", "via-002"))
+    save_agent(path, trained())
+    assert load_patterns(path) is None
+
+
+def test_a_different_graph_is_refused_unless_allowed(tmp_path: Path) -> None:
+    path = tmp_path / "agent.json"
+    learner = trained(path)
+    s, v = (int(x) for x in np.argwhere(GRAPH.admissible)[0])
+    adm = GRAPH.admissible.copy()
+    adm[s, v] = False
+    closed = SMDPGraph(GRAPH.names, adm, GRAPH.tau, GRAPH.length, GRAPH.start, GRAPH.goal)
+    assert graph_fingerprint(closed) != graph_fingerprint(GRAPH)
+    with pytest.raises(AgentFileError, match="agent.json: field 'graph_fingerprint'"):
+        load_agent(path, closed)
+    moved = load_agent(path, closed, allow_graph_change=True)
+    keep = adm & GRAPH.admissible
+    assert np.array_equal(moved.q[keep], learner.q[keep]) and moved.q[s, v] == 0.0
+    with pytest.raises(AgentFileError, match="field 'names'"):
+        load_agent(path, grid_graph(3, 4))
+
+
+def corrupt(path: Path, edit) -> None:
+    doc = json.loads(path.read_text())
+    edit(doc)
+    path.write_text(json.dumps(doc))
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (lambda d: d.update(format="something-else"), "field 'format': not a varauto-agent"),
+        (lambda d: d.update(version=7), "field 'version': 7 is not supported"),
+        (lambda d: d.update(episodes=-1), "field 'episodes'"),
+        (lambda d: d["q"].pop(), "field 'q': must be 9 x 9"),
+        (lambda d: d["q"][0].__setitem__(0, "x"), "field 'q.0.0'"),
+        (lambda d: d["settings"].update(alpha=3.0), "field 'settings': LearnSettings.alpha"),
+        (lambda d: d.update(rng_state={"bit_generator": "MT19937"}), "field 'rng_state'"),
+        (lambda d: d["command_log"].append({"episode": 0, "state": "x", "action": "via-001"}),
+         "field 'command_log.[0-9]+': unknown via point"),
+        (lambda d: d.update(pickle="cos\nsystem"), "field 'pickle'"),
+    ],
+)
+def test_bad_fields_are_named(tmp_path: Path, edit, message: str) -> None:
+    path = tmp_path / "agent.json"
+    trained(path)
+    corrupt(path, edit)
+    with pytest.raises(AgentFileError, match=rf"agent.json: {message}"):
+        load_agent(path, GRAPH)
+
+
+@pytest.mark.parametrize("text", ["", "{truncated", "[1, 2]", '{"q": NaN}', "\xff\xfe"])
+def test_corrupt_or_foreign_files_give_a_clear_error(tmp_path: Path, text: str) -> None:
+    path = tmp_path / "agent.json"
+    path.write_text(text, encoding="latin-1")
+    with pytest.raises(AgentFileError, match="agent.json: "):
+        load_agent(path, GRAPH)
+    with pytest.raises(AgentFileError, match="cannot read"):
+        load_agent(tmp_path / "missing.json", GRAPH)
+
+
+def test_a_failed_save_overwrites_nothing(tmp_path: Path, monkeypatch) -> None:
+    path = tmp_path / "agent.json"
+    trained(path)
+    before = path.read_bytes()
+    learner = trained()
+    s, v = np.argwhere(GRAPH.admissible)[0]
+    learner.q[s, v] = np.nan  # not JSON: the save fails before anything is written
+    with pytest.raises(ValueError):
+        save_agent(path, learner)
+
+    def broken_replace(src, dst):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(os, "replace", broken_replace)
+    with pytest.raises(OSError, match="disk full"):
+        save_agent(path, trained())
+    assert path.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["agent.json"]  # no temp file left
