@@ -3,14 +3,25 @@
 It runs the robot in continuous simulated time (``tick(dt)``), takes user commands at every
 level through the supervisor, and learns from every transition: autonomous, commanded or
 steered with the joystick (MODEL.md §3). Everything it executes has passed the supervisor.
+
+Everything that changes what the robot has learned is also written to a *journal* of plain
+records (transitions, finished episodes, zone toggles, task changes, resets, commands), so
+that a session can be persisted, exported and replayed: :meth:`RobotSession.replay` applies
+a journal to a fresh session and reproduces its Q, bias and episode count exactly.
+:meth:`RobotSession.snapshot` and :meth:`RobotSession.restore` save and resume the whole
+session; the learners are stored in the agent-file format of :mod:`varauto.learning.agent_file`.
 """
 
 from __future__ import annotations
 
+import json
+import math
+import tempfile
 import time as wallclock
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -22,10 +33,20 @@ from varauto.control.follow import follow_path
 from varauto.control.paths import descend
 from varauto.control.patterns import Pattern
 from varauto.control.robots import Pose
+from varauto.learning.agent_file import load_agent, save_agent
 from varauto.learning.qlearning import QLearner
 from varauto.smdp.world import World
 from varauto.supervisor.deds import Motion
 from varauto.supervisor.verdicts import Reason, Verdict
+
+SNAPSHOT_FORMAT = "varauto-session"
+SNAPSHOT_VERSION = 1
+MAX_SPEED = 100.0
+"""Fastest simulation speed (simulated seconds per wall-clock second)."""
+TICK_S = 0.05
+"""Largest simulated step of :meth:`RobotSession.advance`; faster speeds take more steps."""
+STEP_LIMIT_S = 600.0
+""":meth:`RobotSession.step` gives up after this many simulated seconds without an arrival."""
 
 
 @dataclass(frozen=True)
@@ -34,11 +55,14 @@ class Event:
 
     t: float
     kind: str
-    """``command``, ``override``, ``arrival``, ``episode``, ``zone``, ``autonomy``."""
+    """``command``, ``override``, ``arrival``, ``episode``, ``zone``, ``autonomy``, ``task``,
+    ``train``, ``control`` (pause, step, reset, speed)."""
     text: str
     commanded: str | None = None
     executed: str | None = None
     reason: str | None = None
+    seq: int = 0
+    """Position in the session's whole log (1, 2, ...), for viewers and the store."""
 
 
 @dataclass
@@ -66,7 +90,14 @@ class _Steer:
 
 
 class RobotSession:
-    """A robot on a map, learning its task while a person watches and commands it."""
+    """A robot on a map, learning its task while a person watches and commands it.
+
+    Args:
+        world: The map, robot and supervisor.
+        learner: The learner of the current task (its graph's goal is the task's goal).
+        settings: How the session runs.
+        clock: Wall clock for the joystick's dead-man timeout (tests pass a fake one).
+    """
 
     def __init__(
         self,
@@ -77,9 +108,12 @@ class RobotSession:
     ) -> None:
         self.world, self.learner, self.clock = world, learner, clock
         self.settings = settings or SessionSettings()
+        self.learners: dict[str, QLearner] = {self.goal: learner}
         self.autonomy = self.settings.autonomy
         self.time = 0.0
-        self.at: str | None = world.graph.names[world.graph.start]
+        self.speed = 1.0
+        self.paused = False
+        self.at: str | None = self.start
         self.pose = Pose(*world.grid.via_xy(self.at), 0.0)
         self.leg: _Leg | None = None
         self.route: list[str] = []
@@ -88,19 +122,52 @@ class RobotSession:
         self._stick: tuple[JoystickCommand, float] | None = None
         self.trail: deque[tuple[float, float]] = deque(maxlen=self.settings.trail_points)
         self.events: deque[Event] = deque(maxlen=self.settings.event_log)
+        self.event_seq = 0
+        self.journal: list[dict[str, Any]] = []
         self.episode_durations: list[float] = []
         self._episode_t0 = 0.0
+        self.arrivals = 0
 
     # ----------------------------------------------------------------- helpers
     @property
     def names(self) -> tuple[str, ...]:
         return self.world.graph.names
 
+    @property
+    def goal(self) -> str:
+        """The via point the current task ends at."""
+        return self.learner.graph.names[self.learner.graph.goal]
+
+    @property
+    def start(self) -> str:
+        """Where every episode starts."""
+        return self.learner.graph.names[self.learner.graph.start]
+
+    @property
+    def last_via(self) -> str:
+        """The via point the robot is at, or last left."""
+        if self.at is not None:
+            return self.at
+        if self.leg is not None:
+            return self.leg.motion.source
+        if self.steering is not None and self.steering.source is not None:
+            return self.steering.source
+        return self.start
+
     def _index(self, name: str) -> int:
         return self.world.graph.index(name)
 
     def _log(self, kind: str, text: str, **kw: Any) -> None:
-        self.events.append(Event(round(self.time, 3), kind, text, **kw))
+        self.event_seq += 1
+        self.events.append(Event(round(self.time, 3), kind, text, seq=self.event_seq, **kw))
+
+    def _record(self, kind: str, **data: Any) -> None:
+        self.journal.append({"kind": kind, "t": round(self.time, 3), **data})
+
+    def take_journal(self) -> list[dict[str, Any]]:
+        """The journal records since the last call (the store persists them)."""
+        records, self.journal = self.journal, []
+        return records
 
     def _decision_point(self) -> str | None:
         """Where the next decision happens: here, or the end of the current leg."""
@@ -120,39 +187,149 @@ class RobotSession:
             verdict = self.world.supervisor.check_action(self._decision_point(), cmd.target)
         else:
             verdict = self.world.supervisor.check_subgoal(self._decision_point(), cmd.target)
+        target = getattr(cmd, "target", None)
+        self._record(
+            "command",
+            command=cmd.name,
+            accepted=verdict.accepted,
+            reason=verdict.reason.value if verdict.reason else None,
+        )
         if verdict.accepted:
             self.route = list(verdict.route[1:])
-            self._log("command", f"{cmd.name}: accepted", commanded=cmd.target)
+            self._log("command", f"{cmd.name}: accepted", commanded=target)
         else:
             self._log(
                 "override",
                 f"{cmd.name}: refused, {verdict.detail}",
-                commanded=getattr(cmd, "target", None),
-                reason=verdict.reason.value,
+                commanded=target,
+                reason=verdict.reason.value if verdict.reason else None,
             )
         return verdict
 
     def set_autonomy(self, level: Autonomy) -> None:
-        self.autonomy = level
-        if level is Autonomy.AUTONOMOUS:
+        """Switch who decides at the via points (MODEL.md §3)."""
+        self.autonomy = Autonomy(level)
+        if self.autonomy is Autonomy.AUTONOMOUS:
             self.route.clear()
-        self._log("autonomy", f"autonomy level: {level.value}")
+        self._record("autonomy", level=self.autonomy.value)
+        self._log("autonomy", f"autonomy level: {self.autonomy.value}")
 
     def set_zone(self, name: str, active: bool) -> None:
-        """Toggle a forbidden zone; the supervisor recomputes every admissible set."""
+        """Toggle a forbidden zone; the supervisor recomputes every admissible set.
+
+        Raises:
+            ValueError: naming the unknown zone.
+        """
+        zones = [z.name for z in self.world.grid.zones]
+        if name not in zones:
+            raise ValueError(f"no forbidden zone {name!r} (zones: {', '.join(zones) or 'none'})")
         sup = self.world.supervisor
-        sup.set_zone(name, active)
-        graph = self.world.graph
-        self.learner.set_graph(graph.with_task(graph.start, self.learner.graph.goal))
+        sup.set_zone(name, bool(active))
+        self._adopt_graph()
         self.route.clear()
-        if (
-            self.leg is not None
-            and (self.leg.motion.source, self.leg.motion.target) not in sup.motions
-        ):
+        if self.leg is not None and not self._leg_still_safe(self.leg):
             self._resume(
                 self.leg.motion.source, reason="the zone change stopped the current motion"
             )
+        self._record("zone", name=name, active=bool(active))
         self._log("zone", f"zone {name} {'on' if active else 'off'}")
+
+    def _leg_still_safe(self, leg: _Leg) -> bool:
+        """Is the rest of the leg's trajectory safe on the map as it is now?"""
+        poses = leg.motion.trajectory.poses
+        k = min(len(poses) - 1, int(leg.t / max(leg.motion.tau, 1e-9) * (len(poses) - 1)))
+        rest = np.vstack([[self.pose.x, self.pose.y], poses[k:, :2]])
+        return self.world.supervisor.check_motion(rest).accepted
+
+    def _adopt_graph(self) -> None:
+        graph = self.world.graph
+        for lrn in self.learners.values():
+            lrn.set_graph(graph.with_task(graph.start, lrn.graph.goal))
+
+    def set_task(self, goal: str) -> Verdict:
+        """Make ``goal`` the task's goal (a task from a home agent, MODEL.md §2).
+
+        Each goal keeps its own learner, so switching back resumes what was learned for it.
+        Refused, with the supervisor's reason, when the goal is unknown, lies in an active
+        forbidden zone, or cannot be reached from the start.
+        """
+        verdict = self.world.supervisor.check_subgoal(self.start, goal)
+        if not verdict.accepted and verdict.reason is Reason.UNREACHABLE and goal == self.start:
+            verdict = Verdict.ok((goal,))
+        if not verdict.accepted:
+            self._log(
+                "override",
+                f"task go to {goal}: refused, {verdict.detail}",
+                commanded=goal,
+                reason=verdict.reason.value if verdict.reason else None,
+            )
+            return verdict
+        self._switch_task(goal)
+        self._record("task", goal=goal)
+        self._log("task", f"task: reach {goal}", commanded=goal)
+        return verdict
+
+    def _switch_task(self, goal: str) -> None:
+        if goal not in self.learners:
+            graph = self.world.graph
+            base = self.learner
+            self.learners[goal] = QLearner(
+                graph.with_task(graph.start, graph.index(goal)), base.settings, base.seed
+            )
+        self.learner = self.learners[goal]
+        self.route.clear()
+
+    # ------------------------------------------------------------ run control
+    def set_speed(self, speed: float) -> None:
+        """Simulated seconds per wall-clock second, in ``(0, MAX_SPEED]``."""
+        if not (isinstance(speed, int | float) and math.isfinite(speed) and 0 < speed):
+            raise ValueError(f"speed must be a positive number, got {speed!r}")
+        self.speed = min(float(speed), MAX_SPEED)
+        self._log("control", f"speed x{self.speed:g}")
+
+    def pause(self, paused: bool = True) -> None:
+        """Stop (or restart) the simulated clock; commands are still checked and queued."""
+        self.paused = bool(paused)
+        self._log("control", "paused" if self.paused else "running")
+
+    def advance(self, wall_dt: float) -> None:
+        """Advance by ``wall_dt`` wall-clock seconds at the session's speed (nothing if paused)."""
+        if self.paused or wall_dt <= 0:
+            return
+        sim = wall_dt * self.speed
+        n = max(1, math.ceil(sim / TICK_S - 1e-9))
+        for _ in range(n):
+            self.tick(sim / n)
+
+    def step(self) -> None:
+        """Run to the next via point at once (one SMDP transition), paused or not."""
+        arrivals, episodes = self.arrivals, self.learner.episodes
+        end = self.time + STEP_LIMIT_S
+        while self.time < end:
+            self.tick(TICK_S)
+            if self.arrivals != arrivals or self.learner.episodes != episodes:
+                break
+        self._log("control", f"step: at {self.at or 'no via point'}")
+
+    def reset(self, learning: bool = False) -> None:
+        """Put the robot back at the start; with ``learning`` also forget everything learned."""
+        if learning:
+            graph, base = self.learner.graph, self.learner
+            self.learner = QLearner(graph, base.settings, base.seed)
+            self.learners = {self.goal: self.learner}
+            self.episode_durations.clear()
+        self._record("reset", learning=bool(learning))
+        self._to_start()
+        self._log("control", "reset: learning forgotten" if learning else "reset: back at start")
+
+    def _to_start(self) -> None:
+        self.leg, self.steering, self._stick = None, None, None
+        self.route.clear()
+        self.waited = 0.0
+        self._episode_t0 = self.time
+        self.at = self.start
+        self.pose = Pose(*self.world.grid.via_xy(self.at), 0.0)
+        self.trail.clear()
 
     # -------------------------------------------------------------------- time
     def tick(self, dt: float) -> None:
@@ -196,7 +373,7 @@ class RobotSession:
                 "override",
                 f"go to {target}: refused, {verdict.detail}",
                 commanded=target,
-                reason=verdict.reason.value,
+                reason=verdict.reason.value if verdict.reason else None,
             )
             self.route.clear()
             return
@@ -215,10 +392,15 @@ class RobotSession:
             return
         src, dst = leg.motion.source, leg.motion.target
         self.at, self.pose = dst, leg.pose()
-        self._learn(src, dst, leg.commanded)
+        self.arrivals += 1
+        if self.learner.tables.admissible[self._index(src), self._index(dst)]:
+            self._learn(src, dst, leg.commanded)
+        else:
+            self._log("arrival", f"back at {dst}", executed=dst)
 
     def _learn(self, src: str, dst: str, commanded: bool) -> None:
         rec = self.learner.update(self._index(src), self._index(dst), commanded=commanded)
+        self._record("transition", s=src, a=dst, commanded=commanded)
         who = "user" if commanded else "robot"
         text = f"{src} -> {dst} ({who})"
         if rec is not None:
@@ -227,16 +409,14 @@ class RobotSession:
 
     def _end_episode(self) -> None:
         self.learner.end_episode()
-        self.episode_durations.append(round(self.time - self._episode_t0, 3))
+        duration = round(self.time - self._episode_t0, 3)
+        self.episode_durations.append(duration)
+        self._record("episode", duration=duration)
         self._log(
             "episode",
-            f"episode {self.learner.episodes} reached the goal "
-            f"in {self.episode_durations[-1]:.1f} s",
+            f"episode {self.learner.episodes} reached {self.goal} in {duration:.1f} s",
         )
-        self._episode_t0 = self.time
-        self.at = self.names[self.learner.graph.start]
-        self.pose = Pose(*self.world.grid.via_xy(self.at), 0.0)
-        self.trail.clear()
+        self._to_start()
 
     # ---------------------------------------------------------------- joystick
     def _steer_step(self, cmd: JoystickCommand, dt: float) -> None:
@@ -251,16 +431,20 @@ class RobotSession:
         if not verdict.accepted:
             if not self.steering.refused:
                 self._log(
-                    "override", f"joystick stopped: {verdict.detail}", reason=verdict.reason.value
+                    "override",
+                    f"joystick stopped: {verdict.detail}",
+                    reason=verdict.reason.value if verdict.reason else None,
                 )
             self.steering.refused = True
             self.pose = Pose(self.pose.x, self.pose.y, new.theta)
             return
         self.steering.refused = False
+        moved = (new.x, new.y) != (self.pose.x, self.pose.y)
         self.pose = new
-        self.steering.points.append((new.x, new.y))
-        self.at = None
-        self._capture()
+        if moved:
+            self.steering.points.append((new.x, new.y))
+            self.at = None
+            self._capture()
 
     def _capture(self) -> None:
         """A steered robot near a via point has arrived there: credit the segment."""
@@ -273,6 +457,7 @@ class RobotSession:
             x, y = self.world.grid.via_xy(name)
             if np.hypot(self.pose.x - x, self.pose.y - y) <= self.settings.capture_radius_m:
                 self.at = name
+                self.arrivals += 1
                 if seg.source is not None and (seg.source, name) in self.world.supervisor.motions:
                     self._learn(seg.source, name, commanded=True)
                 else:
@@ -291,12 +476,15 @@ class RobotSession:
             self._resume(seg.source, reason="joystick released")
 
     def _resume(self, source: str | None, reason: str) -> None:
-        """Drive to the via point whose controller field is strongest here, then decide."""
+        """Drive to the via point whose controller field is strongest here, then decide.
+
+        The motion is checked by the supervisor like any other; if it is not safe the robot
+        stays where it is and the override is logged.
+        """
         grid, sup = self.world.grid, self.world.supervisor
         row, col = grid.world_to_cell(self.pose.x, self.pose.y)
-        candidates = [
-            (float(f[row, col]), n) for n, f in sup.fields.items() if grid.in_bounds(row, col)
-        ]
+        inside = grid.in_bounds(row, col)
+        candidates = [(float(f[row, col]), n) for n, f in sup.fields.items() if inside]
         value, target = max(candidates, default=(0.0, None))
         self.leg = None
         if target is None or value <= 0.0:
@@ -305,10 +493,37 @@ class RobotSession:
         path = descend(
             grid, sup.fields[target], (self.pose.x, self.pose.y), grid.via_points[target].cell
         )
-        traj = follow_path(self.world.robot, grid, path)
+        traj = follow_path(self.world.robot, grid, path, theta0=self.pose.theta)
+        check = sup.check_motion(traj.poses[:, :2])
+        if not (path.reached and traj.reached) or not check.accepted:
+            self._log(
+                "override",
+                f"cannot resume safely to {target} ({reason})",
+                reason=(check.reason or Reason.UNREACHABLE).value,
+            )
+            return
         src = source or target
         self.leg = _Leg(Motion(src, target, Pattern.HARMONIC, path, traj), commanded=False)
         self._log("command", f"resuming: {reason}; heading to {target}")
+
+    # ---------------------------------------------------------------- training
+    def train(self, episodes: int) -> int:
+        """Learn ``episodes`` episodes at once over the SMDP graph (no continuous motion).
+
+        The transitions and episodes go to the journal and the learning curve like live
+        ones. Returns how many of them reached the goal.
+        """
+        from varauto.commands.episodes import train as train_episodes
+
+        log = train_episodes(self.learner, int(episodes))
+        names = self.learner.graph.names
+        for ep in log.episodes:
+            for s, a in zip(ep.states[:-1], ep.states[1:], strict=True):
+                self._record("transition", s=names[s], a=names[a], commanded=False)
+            duration = round(float(ep.duration), 3)
+            self._record("episode", duration=duration, trained=True)
+            self.episode_durations.append(duration)
+        return sum(ep.reached_goal for ep in log.episodes)
 
     # ------------------------------------------------------------------- views
     def frame(self) -> dict[str, Any]:
@@ -322,16 +537,23 @@ class RobotSession:
                 "theta": round(self.pose.theta, 3),
             },
             "at": self.at,
+            "last_via": self.last_via,
             "heading_to": self.leg.motion.target if self.leg else None,
             "path": self.leg.motion.path.points.round(3).tolist() if self.leg else [],
             "steering": self.steering is not None,
             "autonomy": self.autonomy.value,
+            "paused": self.paused,
+            "speed": self.speed,
+            "start": self.start,
+            "goal": self.goal,
             "episode": self.learner.episodes,
+            "epsilon": round(self.learner.epsilon, 4),
             "route": list(self.route),
             "policy": [
                 {"from": self.names[s], "to": self.names[a]}
                 for s, a in self.learner.greedy_policy().items()
             ],
+            "decision_at": here,
             "actions": self.action_panel(here) if here else [],
             "zones": [{"name": z.name, "active": z.active} for z in self.world.grid.zones],
             "episode_durations": self.episode_durations[-200:],
@@ -370,3 +592,167 @@ class RobotSession:
                 }
             )
         return rows
+
+    def status(self) -> dict[str, Any]:
+        """Where the robot is and what it is doing, for a higher-level agent."""
+        return {
+            "time": round(self.time, 3),
+            "pose": {"x": self.pose.x, "y": self.pose.y, "theta": self.pose.theta},
+            "at": self.at,
+            "last_via": self.last_via,
+            "heading_to": self.leg.motion.target if self.leg else None,
+            "route": list(self.route),
+            "steering": self.steering is not None,
+            "autonomy": self.autonomy.value,
+            "paused": self.paused,
+            "speed": self.speed,
+            "start": self.start,
+            "goal": self.goal,
+            "episode": self.learner.episodes,
+            "episodes_by_goal": {g: lrn.episodes for g, lrn in self.learners.items()},
+        }
+
+    def policy(self) -> dict[str, Any]:
+        """The greedy next via point and the Q-values of every via point's actions."""
+        lrn, names = self.learner, self.learner.graph.names
+        greedy = lrn.greedy_policy()
+        states = []
+        for s, name in enumerate(names):
+            acts = lrn.tables.actions[s]
+            states.append(
+                {
+                    "via": name,
+                    "next": names[greedy[s]] if s in greedy else None,
+                    "q": {names[int(a)]: float(lrn.q[s, int(a)]) for a in acts},
+                }
+            )
+        return {
+            "goal": self.goal,
+            "episode": lrn.episodes,
+            "loop_free": lrn.loop_free(),
+            "states": states,
+        }
+
+    # ------------------------------------------------------ snapshot, replay
+    def learning_state(self) -> dict[str, Any]:
+        """What the robot has learned, per goal: Q, bias, counts, episodes (JSON-able)."""
+        out = {}
+        for goal, lrn in sorted(self.learners.items()):
+            adm = lrn.tables.admissible
+            out[goal] = {
+                "episodes": lrn.episodes,
+                "q": np.where(adm, lrn.q, 0.0).tolist(),
+                "bias": lrn.bias.tolist(),
+                "counts": lrn.counts.tolist(),
+            }
+        return out
+
+    def snapshot(self) -> dict[str, Any]:
+        """The whole session as JSON-able data (the event log is kept separately)."""
+        return {
+            "format": SNAPSHOT_FORMAT,
+            "version": SNAPSHOT_VERSION,
+            "time": self.time,
+            "at": self.last_via,
+            "autonomy": self.autonomy.value,
+            "speed": self.speed,
+            "paused": self.paused,
+            "goal": self.goal,
+            "zones": {z.name: z.active for z in self.world.grid.zones},
+            "episode_durations": list(self.episode_durations),
+            "event_seq": self.event_seq,
+            "agents": {goal: _agent_to_dict(lrn) for goal, lrn in self.learners.items()},
+        }
+
+    def restore(self, snap: Mapping[str, Any], events: Iterable[Mapping[str, Any]] = ()) -> None:
+        """Resume from :meth:`snapshot`: same zones, learners, log; the robot at its last via point.
+
+        Raises:
+            ValueError: if ``snap`` is not a session snapshot of this map.
+        """
+        if snap.get("format") != SNAPSHOT_FORMAT or snap.get("version") != SNAPSHOT_VERSION:
+            raise ValueError("not a varauto session snapshot (format/version)")
+        for name, active in dict(snap.get("zones", {})).items():
+            zone = next((z for z in self.world.grid.zones if z.name == name), None)
+            if zone is not None and zone.active != bool(active):
+                self.world.supervisor.set_zone(name, bool(active))
+        graph = self.world.graph
+        agents = dict(snap["agents"])
+        self.learners = {
+            goal: _agent_from_dict(data, graph.with_task(graph.start, graph.index(goal)))
+            for goal, data in agents.items()
+        }
+        self.learner = self.learners[str(snap["goal"])]
+        self.autonomy = Autonomy(snap.get("autonomy", self.autonomy.value))
+        self.speed = float(snap.get("speed", 1.0))
+        self.paused = bool(snap.get("paused", False))
+        self.time = float(snap.get("time", 0.0))
+        self.episode_durations = [float(d) for d in snap.get("episode_durations", [])]
+        self.events.clear()
+        for e in events:
+            self.events.append(Event(**{k: e.get(k) for k in Event.__dataclass_fields__}))
+        last = self.events[-1].seq if self.events else 0
+        self.event_seq = max(int(snap.get("event_seq", 0)), last)
+        self._to_start()
+        at = snap.get("at")
+        if isinstance(at, str) and at in self.world.supervisor.usable:
+            self.at = at
+            self.pose = Pose(*self.world.grid.via_xy(at), 0.0)
+        self._log("control", f"session resumed at {self.at}")
+
+    def replay(self, records: Iterable[Mapping[str, Any]]) -> dict[str, int]:
+        """Apply a journal to this (fresh) session: the same learning, in the same order.
+
+        Transitions are re-learned, episodes counted, zones toggled, tasks switched and
+        resets done exactly as recorded; commands and autonomy changes are informational.
+        Returns how many records of each kind were applied.
+
+        Raises:
+            ValueError: naming the first record that does not fit this session's map.
+        """
+        applied: dict[str, int] = {}
+        for i, rec in enumerate(records):
+            kind = rec.get("kind")
+            try:
+                self._apply(rec)
+            except (KeyError, ValueError) as err:
+                raise ValueError(f"journal record {i} ({kind}): {err}") from None
+            applied[str(kind)] = applied.get(str(kind), 0) + 1
+        return applied
+
+    def _apply(self, rec: Mapping[str, Any]) -> None:
+        kind = rec.get("kind")
+        if kind == "transition":
+            self.learner.update(
+                self._index(rec["s"]), self._index(rec["a"]), commanded=bool(rec["commanded"])
+            )
+        elif kind == "episode":
+            self.learner.end_episode()
+            self.episode_durations.append(float(rec.get("duration", 0.0)))
+        elif kind == "zone":
+            self.world.supervisor.set_zone(str(rec["name"]), bool(rec["active"]))
+            self._adopt_graph()
+        elif kind == "task":
+            self._switch_task(str(rec["goal"]))
+        elif kind == "reset":
+            if rec.get("learning"):
+                graph, base = self.learner.graph, self.learner
+                self.learner = QLearner(graph, base.settings, base.seed)
+                self.learners = {self.goal: self.learner}
+                self.episode_durations.clear()
+
+
+def _agent_to_dict(learner: QLearner) -> dict[str, Any]:
+    """The learner as an agent file's JSON (:func:`varauto.learning.agent_file.save_agent`)."""
+    with tempfile.TemporaryDirectory(prefix="varauto-agent-") as tmp:
+        path = Path(tmp) / "agent.json"
+        save_agent(path, learner)
+        return json.loads(path.read_text(encoding="utf-8"))
+
+
+def _agent_from_dict(data: Mapping[str, Any], graph: Any) -> QLearner:
+    """The learner of an agent file's JSON, on ``graph`` (Q kept where still admissible)."""
+    with tempfile.TemporaryDirectory(prefix="varauto-agent-") as tmp:
+        path = Path(tmp) / "agent.json"
+        path.write_text(json.dumps(dict(data)), encoding="utf-8")
+        return load_agent(path, graph, allow_graph_change=True)

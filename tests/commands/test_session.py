@@ -1,0 +1,197 @@
+"""The live session: commands through the supervisor, run control, snapshot, replay."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from varauto.commands.autonomy import Autonomy
+from varauto.commands.joystick import JoystickCommand
+from varauto.commands.session import RobotSession
+from varauto.commands.types import ActionCommand, SubgoalCommand
+from varauto.learning.qlearning import QLearner
+from varauto.maps.grid import GridMap, ViaPoint, Zone
+from varauto.smdp.world import make_world
+from varauto.supervisor.verdicts import Reason
+
+
+class Clock:
+    """A wall clock the test moves by hand (the joystick's dead-man timeout reads it)."""
+
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+def room() -> GridMap:
+    """A walled 4 m x 6 m room; the via point ``nook`` lies in the active zone ``hazard``."""
+    occ = np.zeros((16, 24), dtype=bool)
+    occ[[0, -1], :] = occ[:, [0, -1]] = True
+    vias = {
+        "a": ViaPoint("a", (8, 3)),
+        "b": ViaPoint("b", (8, 11)),
+        "c": ViaPoint("c", (12, 20)),
+        "nook": ViaPoint("nook", (3, 20)),
+    }
+    zone = Zone("hazard", (1, 17, 5, 22), True)
+    return GridMap("room", occ, 0.25, via_points=vias, start="a", goal="c",
+                   robot_radius=0.2, zones=(zone,))
+
+
+@pytest.fixture(scope="module")
+def grid() -> GridMap:
+    return room()
+
+
+def new_session(grid: GridMap, clock: Clock | None = None) -> RobotSession:
+    world = make_world(grid, "wheeled", cache=False)
+    return RobotSession(world, QLearner(world.task(), seed=3), clock=clock or Clock())
+
+
+def run_until(session: RobotSession, done, limit_s: float = 120.0) -> None:
+    end = session.time + limit_s
+    while session.time < end and not done():
+        session.tick(0.05)
+
+
+def test_accepted_subgoal_drives_the_robot_there_and_learns(grid: GridMap) -> None:
+    s = new_session(grid)
+    verdict = s.command(SubgoalCommand("b"))
+    assert verdict.accepted and verdict.route[0] == "a" and verdict.route[-1] == "b"
+    run_until(s, lambda: s.at == "b")
+    assert s.at == "b"
+    assert np.hypot(s.pose.x - grid.via_xy("b")[0], s.pose.y - grid.via_xy("b")[1]) < 1e-6
+    kinds = [r["kind"] for r in s.journal]
+    assert "transition" in kinds
+    assert any(r["kind"] == "transition" and r["commanded"] for r in s.journal)
+
+
+def test_subgoal_in_an_active_zone_is_refused_and_not_executed(grid: GridMap) -> None:
+    s = new_session(grid)
+    s.pause()
+    verdict = s.command(SubgoalCommand("nook"))
+    assert not verdict.accepted and verdict.reason is Reason.FORBIDDEN_ZONE
+    assert "hazard" in verdict.detail
+    assert s.route == []
+    assert s.events[-1].kind == "override" and s.events[-1].reason == "forbidden-zone"
+
+
+def test_the_autonomous_level_refuses_commands(grid: GridMap) -> None:
+    s = new_session(grid)
+    s.set_autonomy(Autonomy.AUTONOMOUS)
+    verdict = s.command(ActionCommand("b"))
+    assert verdict.reason is Reason.AUTONOMY_LEVEL and s.route == []
+
+
+def test_advance_runs_at_the_session_speed_and_not_while_paused(grid: GridMap) -> None:
+    s = new_session(grid)
+    s.set_speed(4.0)
+    s.advance(0.5)
+    assert s.time == pytest.approx(2.0)
+    s.pause(True)
+    pose = s.pose
+    s.advance(1.0)
+    assert s.time == pytest.approx(2.0) and s.pose == pose
+    with pytest.raises(ValueError, match="speed"):
+        s.set_speed(0)
+
+
+def test_step_runs_exactly_one_transition(grid: GridMap) -> None:
+    s = new_session(grid)
+    s.pause(True)
+    s.step()
+    assert s.at is not None and s.at != "a"
+    assert sum(r["kind"] == "transition" for r in s.journal) == 1
+
+
+def test_reset_returns_to_the_start_and_can_forget_learning(grid: GridMap) -> None:
+    s = new_session(grid)
+    s.train(5)
+    s.step()
+    s.reset()
+    assert s.at == "a" and s.learner.episodes == 5
+    s.reset(learning=True)
+    assert s.learner.episodes == 0 and s.episode_durations == []
+    assert np.all(s.learner.bias == 0)
+
+
+def test_joystick_moves_the_robot_and_release_resumes(grid: GridMap) -> None:
+    clock = Clock()
+    s = new_session(grid, clock)
+    x0 = s.pose.x
+    for _ in range(10):
+        s.command(JoystickCommand(1.0, 0.0))
+        s.tick(0.1)
+        clock.now += 0.1
+    assert s.steering and s.pose.x > x0 + 0.1
+    clock.now += 5.0  # the stream stops: the dead-man timeout ends it
+    s.tick(0.1)
+    assert not s.steering and s.leg is not None  # driving back to a via point
+
+
+def test_tasks_keep_one_learner_per_goal(grid: GridMap) -> None:
+    s = new_session(grid)
+    assert s.set_task("nowhere").reason is Reason.UNKNOWN_VIA_POINT
+    assert s.set_task("nook").reason is Reason.FORBIDDEN_ZONE
+    s.train(3)
+    assert s.set_task("b").accepted and s.goal == "b" and s.learner.episodes == 0
+    s.set_task("c")
+    assert s.learner.episodes == 3
+
+
+def test_snapshot_restore_resumes_the_same_learning_and_place(grid: GridMap) -> None:
+    s = new_session(grid)
+    s.train(20)
+    s.command(SubgoalCommand("b"))
+    run_until(s, lambda: s.at == "b")
+    s.set_zone("hazard", False)
+    snap = s.snapshot()
+    events = [e.__dict__ for e in s.events]
+
+    t = new_session(grid)
+    t.restore(snap, events)
+    assert t.learning_state() == s.learning_state()
+    assert t.at == "b" and t.learner.episodes == 20
+    assert [z.active for z in t.world.grid.zones] == [False]
+    assert [e.seq for e in t.events][: len(events)] == [e["seq"] for e in events]
+    assert t.learner.rng.bit_generator.state == s.learner.rng.bit_generator.state
+
+
+def test_replaying_the_journal_reproduces_q_bias_and_episodes(grid: GridMap) -> None:
+    s = new_session(grid)
+    s.train(10)
+    s.command(SubgoalCommand("b"))
+    run_until(s, lambda: s.at == "b")
+    s.set_zone("hazard", False)
+    s.set_task("nook")
+    s.train(5)
+    s.set_task("c")
+    for _ in range(400):
+        s.tick(0.1)
+    fresh = new_session(grid)
+    applied = fresh.replay(s.take_journal())
+    assert applied["transition"] > 0 and applied["zone"] == 1
+    assert fresh.learning_state() == s.learning_state()
+    assert s.journal == []
+
+
+def test_replay_names_a_record_that_does_not_fit(grid: GridMap) -> None:
+    fresh = new_session(grid)
+    with pytest.raises(ValueError, match="record 0"):
+        fresh.replay([{"kind": "transition", "s": "a", "a": "elsewhere", "commanded": False}])
+
+
+def test_frame_and_status_are_json_for_viewers(grid: GridMap) -> None:
+    import json
+
+    s = new_session(grid)
+    s.step()
+    frame = json.loads(json.dumps(s.frame()))
+    assert frame["goal"] == "c" and frame["start"] == "a"
+    assert {"q", "r_user", "lower", "upper"} <= set(frame["actions"][0])
+    status = s.status()
+    assert status["last_via"] == s.at
+    policy = s.policy()
+    assert {row["via"] for row in policy["states"]} == set(grid.via_points)
