@@ -15,7 +15,7 @@ from varauto.commands.episodes import train
 from varauto.commands.users import parse_user
 from varauto.learning.qlearning import QLearner
 from varauto.learning.settings import LearnSettings
-from varauto.learning.synthetic import random_graph
+from varauto.learning.synthetic import random_graph, with_two_way
 from varauto.supervisor.graph import SMDPGraph
 
 COMMANDS = 200
@@ -25,14 +25,9 @@ def with_two_way_pair(graph: SMDPGraph, pick: int) -> tuple[SMDPGraph, str, str]
     """The graph with controllers both ways between two non-goal via points, and their names."""
     others = [s for s in range(graph.n_states) if s != graph.goal]
     a = others[pick % len(others)]
-    b = others[(pick // len(others) + 1 + others.index(a)) % len(others)]
-    adm, tau = graph.admissible.copy(), graph.tau.copy()
-    for u, v in ((a, b), (b, a)):
-        if not adm[u, v]:
-            adm[u, v], tau[u, v] = True, 2.0
-    twoway = SMDPGraph(graph.names, adm, tau, np.where(adm, tau, np.inf), graph.start,
-                       graph.goal)
-    return twoway, graph.names[a], graph.names[b]
+    offset = 1 + (pick // len(others)) % (len(others) - 1)
+    b = others[(others.index(a) + offset) % len(others)]
+    return with_two_way(graph, a, b), graph.names[a], graph.names[b]
 
 
 def command_then_learn(learner: QLearner, spec: str, seed: int, budget: int = 800) -> None:

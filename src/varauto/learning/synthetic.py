@@ -68,6 +68,21 @@ def grid_graph(rows: int = 3, cols: int = 4, seed: int = 0) -> SMDPGraph:
     return SMDPGraph.from_edges(via_names(rows * cols), edges, start=0, goal=rows * cols - 1)
 
 
+def with_two_way(graph: SMDPGraph, a: int, b: int, tau: float = 2.0) -> SMDPGraph:
+    """The graph with controllers both ways between ``a`` and ``b`` (added ones take ``tau``).
+
+    A user can then command the loop ``a -> b -> a`` (MODEL.md §4, the loop experiment).
+    """
+    if a == b:
+        raise ValueError(f"with_two_way: a loop needs two via points, got {a} twice")
+    adm, times = graph.admissible.copy(), graph.tau.copy()
+    for u, v in ((a, b), (b, a)):
+        if not adm[u, v]:
+            adm[u, v], times[u, v] = True, tau
+    length = np.where(adm & ~graph.admissible, times, graph.length)
+    return SMDPGraph(graph.names, adm, times, length, graph.start, graph.goal)
+
+
 def _farthest(graph: SMDPGraph) -> int:
     from varauto.supervisor.plans import cost_to_go
 
