@@ -29,18 +29,16 @@ def action_probabilities(
     """
     masked = np.where(admissible, q, -np.inf)
     best = masked.max(axis=1, keepdims=True)
-    n_adm = admissible.sum(axis=1, keepdims=True)
-    safe_n = np.maximum(n_adm, 1)
     if settings.exploration == "boltzmann":
         shift = np.where(np.isfinite(best), best, 0.0)
-        w = np.where(admissible, np.exp((np.where(admissible, q, 0.0) - shift)
-                                        / settings.temperature), 0.0)
+        w = np.exp((masked - shift) / settings.temperature)  # exp(-inf) = 0 off A(s)
         return w / np.maximum(w.sum(axis=1, keepdims=True), 1e-300)
-    greedy = admissible & (masked >= best)
+    greedy = masked >= best  # never true off A(s): -inf < best unless the row is empty
+    greedy &= admissible
     eps = np.reshape(np.asarray(epsilon, dtype=float), (-1, 1))
+    n_adm = np.maximum(admissible.sum(axis=1, keepdims=True), 1)
     n_greedy = np.maximum(greedy.sum(axis=1, keepdims=True), 1)
-    p = eps * admissible / safe_n + (1.0 - eps) * greedy / n_greedy
-    return np.where(n_adm > 0, p, 0.0)
+    return admissible * (eps / n_adm) + greedy * ((1.0 - eps) / n_greedy)
 
 
 def sample_actions(probabilities: np.ndarray, u: np.ndarray) -> np.ndarray:
