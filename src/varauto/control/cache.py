@@ -36,13 +36,15 @@ def fields_key(grid: GridMap, names: list[str], cells: list[tuple[int, int]]) ->
     return h.hexdigest()[:32]
 
 
-def _path(key: str) -> Path:
-    return cache_dir() / f"fields-{key}.npz"
+def _path(key: str, directory: Path | None) -> Path:
+    return (cache_dir() if directory is None else Path(directory)) / f"fields-{key}.npz"
 
 
-def load_fields(key: str, names: list[str], shape: tuple[int, int]) -> np.ndarray | None:
+def load_fields(
+    key: str, names: list[str], shape: tuple[int, int], directory: Path | None = None
+) -> np.ndarray | None:
     """The stored ``(k, rows, cols)`` fields, or ``None`` if absent, unreadable or stale."""
-    path = _path(key)
+    path = _path(key, directory)
     if not path.is_file():
         return None
     try:
@@ -56,9 +58,14 @@ def load_fields(key: str, names: list[str], shape: tuple[int, int]) -> np.ndarra
     return fields
 
 
-def save_fields(key: str, names: list[str], fields: np.ndarray) -> Path | None:
-    """Store fields atomically; returns the file, or ``None`` if the directory is unusable."""
-    path = _path(key)
+def save_fields(
+    key: str, names: list[str], fields: np.ndarray, directory: Path | None = None
+) -> Path | None:
+    """Store fields atomically; returns the file, or ``None`` if the directory is unusable.
+
+    ``directory`` defaults to :func:`cache_dir`.
+    """
+    path = _path(key, directory)
     tmp_name = None
     try:
         path.parent.mkdir(parents=True, exist_ok=True)

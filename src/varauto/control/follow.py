@@ -27,8 +27,10 @@ from varauto.control.paths import Path
 from varauto.control.robots import Pose, Robot, Velocity, WheeledRobot, step, wrap_angle
 from varauto.maps.grid import GridMap
 
-AT_POINT_M = 1e-9
-"""Distance below which the robot is at a path vertex."""
+AT_POINT_M = 1e-3
+"""Distance below which the robot is at a path vertex (it then steps onto it exactly: pure
+pursuit converges on its target only asymptotically, and a turn on the spot to close the
+last millimetre would cost seconds)."""
 ALIGNED_RAD = 1e-9
 """Heading error below which the robot drives straight."""
 
@@ -82,6 +84,9 @@ class _Tracker:
         tx, ty = self._target()
         dist = math.hypot(tx - here[0], ty - here[1])
         if dist <= AT_POINT_M:
+            if not self._free(here, (tx, ty)):
+                self.collided = True
+                return budget
             self.pose = Pose(tx, ty, self.pose.theta)
             self.k += 1
             if self.pursuit:

@@ -25,16 +25,17 @@ leaves the far field unresolved).
 from __future__ import annotations
 
 from collections.abc import Iterable
+from pathlib import Path
 
 import numpy as np
 import scipy.sparse as sp
 from scipy import ndimage
-from scipy.sparse.linalg import splu
+from scipy.sparse.linalg import SuperLU, splu
 
 from varauto.maps.grid import GridMap
 
-SOLVE_CHUNK = 8
-"""Goals solved per multi-column right-hand side (bounds the temporary memory)."""
+SOLVE_CHUNK = 2
+"""Goals per multi-column solve: SuperLU's solve slows per column beyond 2-4 (measured)."""
 
 
 def free_index(blocked: np.ndarray) -> np.ndarray:
@@ -65,7 +66,7 @@ def laplacian(blocked: np.ndarray) -> sp.csc_matrix:
     return sp.csc_matrix(data, shape=(n, n))
 
 
-def _factorise(a: sp.csc_matrix):
+def factorise(a: sp.csc_matrix) -> SuperLU:
     """Sparse LU with a symmetric minimum-degree ordering and diagonal pivots.
 
     ``MMD_AT_PLUS_A`` in SuperLU's symmetric mode needs about half the fill of ``COLAMD``
@@ -87,7 +88,7 @@ class HarmonicSolver:
         self.blocked = np.array(blocked, dtype=bool)
         self._index = free_index(self.blocked)
         self._labels, _ = ndimage.label(~self.blocked)
-        self._lu = _factorise(laplacian(self.blocked)) if (self._index >= 0).any() else None
+        self._lu = factorise(laplacian(self.blocked)) if (self._index >= 0).any() else None
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -146,16 +147,19 @@ def paper_convention_field(blocked: np.ndarray, goal: tuple[int, int]) -> np.nda
     phi = np.ones(blocked.shape)
     phi[goal] = 0.0
     if (index >= 0).any():
-        x = _factorise(laplacian(interior)).solve(boundary[index >= 0])
+        x = factorise(laplacian(interior)).solve(boundary[index >= 0])
         phi[index >= 0] = x
     return phi
 
 
-def controller_fields(grid: GridMap, *, cache: bool = True) -> dict[str, np.ndarray]:
+def controller_fields(
+    grid: GridMap, *, cache: bool = True, cache_dir: Path | None = None
+) -> dict[str, np.ndarray]:
     """The harmonic field of every via point's controller, keyed by via-point name.
 
     One factorisation of ``grid.blocked`` serves all via points. With ``cache`` the fields
-    are kept on disk (:mod:`varauto.control.cache`) keyed by ``grid.content_key`` and the
+    are kept on disk (:mod:`varauto.control.cache`; in ``cache_dir``, default
+    ``$VARAUTO_CACHE_DIR`` or ``~/.cache/varauto``) keyed by ``grid.content_key`` and the
     via cells, so a second start is a file read. A via point inside a blocked cell (e.g. an
     active forbidden zone) gets an all-zero field: its controller applies nowhere.
     """
@@ -165,12 +169,12 @@ def controller_fields(grid: GridMap, *, cache: bool = True) -> dict[str, np.ndar
     cells = [grid.via_points[n].cell for n in names]
     key = disk.fields_key(grid, names, cells)
     if cache:
-        stored = disk.load_fields(key, names, grid.shape)
+        stored = disk.load_fields(key, names, grid.shape, cache_dir)
         if stored is not None:
             return dict(zip(names, stored, strict=True))
     stack = _solve_via_points(grid.blocked, cells)
     if cache:
-        disk.save_fields(key, names, stack)
+        disk.save_fields(key, names, stack, cache_dir)
     return dict(zip(names, stack, strict=True))
 
 

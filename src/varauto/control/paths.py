@@ -36,15 +36,29 @@ class Path:
     length_m: float
     """Total length of the polyline in metres."""
     min_clearance_m: float = math.inf
-    """Smallest exact clearance (``GridMap.clearance``) over the vertices."""
+    """Smallest exact clearance (``GridMap.clearance``) along the path, sampled at least
+    every quarter cell (so within ``resolution / 8`` of the true minimum)."""
 
     @classmethod
     def from_points(cls, grid: GridMap, points: np.ndarray, reached: bool) -> Path:
         """A path over world-metre ``points``, with its length and clearance measured."""
         points = np.asarray(points, dtype=float).reshape(-1, 2)
         length = float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
-        clearance = float(grid.clearance(points).min()) if len(points) else math.inf
+        samples = densify(points, grid.resolution / 4)
+        clearance = float(grid.clearance(samples).min()) if len(points) else math.inf
         return cls(points=points, reached=reached, length_m=length, min_clearance_m=clearance)
+
+
+def densify(points: np.ndarray, spacing: float) -> np.ndarray:
+    """The polyline's vertices plus points on each segment at most ``spacing`` apart."""
+    if len(points) < 2:
+        return points
+    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    counts = np.maximum(1, np.ceil(seg / spacing).astype(np.int64))
+    starts = np.repeat(points[:-1], counts, axis=0)
+    steps = np.repeat(np.diff(points, axis=0) / counts[:, None], counts, axis=0)
+    offsets = np.arange(int(counts.sum())) - np.repeat(np.cumsum(counts) - counts, counts)
+    return np.vstack([starts + offsets[:, None] * steps, points[-1:]])
 
 
 def _at(field: np.ndarray, r: int, c: int) -> float:

@@ -31,9 +31,11 @@ def _root(
 
 
 # Command groups register themselves here, one import per module (see docs/architecture.md).
-from varauto.interfaces.cli import maps_cmd  # noqa: E402
+from varauto.interfaces.cli import bench_cmd, maps_cmd, plan_cmd  # noqa: E402
 
 app.add_typer(maps_cmd.app, name="maps")
+app.add_typer(bench_cmd.app, name="bench")
+app.command("plan")(plan_cmd.plan)
 
 
 def main() -> None:

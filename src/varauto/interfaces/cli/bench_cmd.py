@@ -1,0 +1,126 @@
+"""``varauto bench``: measured benchmarks (never asserted), each printing a table.
+
+``varauto bench harmonic [--quick] [--json OUT]``: the harmonic controllers (docs/benchmarks.md).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from varauto.interfaces.cli.common import fail_on_bad_input, write_json
+
+app = typer.Typer(help="Run the benchmarks and print their figures.", no_args_is_help=True)
+
+
+def _ms(seconds: float) -> str:
+    return f"{seconds * 1e3:.1f} ms" if seconds < 1.0 else f"{seconds:.2f} s"
+
+
+def harmonic_rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
+    """``(measure, figure, target)`` rows of the harmonic report, for the table."""
+    rows = []
+    for s in report["small"]:
+        rows.append(
+            (f"{s['map']}: {s['via_points']} controllers", _ms(s["via_fields_s"]), "<= 10 ms")
+        )
+        rows.append(
+            (
+                f"{s['map']}: {s['goals']} fields, one factorisation vs one per goal",
+                f"{_ms(s['one_factorisation_s'])} vs {_ms(s['per_goal_s'])} ({s['speedup']:.0f}x)",
+                "",
+            )
+        )
+    large = report["large"]
+    rows.append(
+        (
+            f"{large['map']} {large['shape'][0]}x{large['shape'][1]}: {large['via_points']} fields",
+            f"{_ms(large['total_s'])} (factorise {_ms(large['factorise_s'])}, "
+            f"{_ms(large['per_extra_via_s'])} per via point)",
+            "<= 15 s",
+        )
+    )
+    for c in large["checks"]:
+        rows.append(
+            (
+                f"  goal {tuple(c['goal'])}: descent reaches goal (all cells / sample)",
+                f"{c['discrete_reach_fraction']:.2%} / {c['descent_reach_fraction']:.2%}",
+                "100%",
+            )
+        )
+        rows.append(
+            (
+                "  paper's convention (obstacles 1, goal 0): stuck",
+                f"{c['paper_stuck_fraction']:.1%} (flat at 1.0: {c['paper_plateau_fraction']:.1%})",
+                "",
+            )
+        )
+    if "huge" in report:
+        h = report["huge"]
+        rows.append(
+            (
+                f"{h['shape'][0]}x{h['shape'][1]} ({h['unknowns'] / 1e6:.1f}M unknowns): "
+                f"{h['via_points']} fields",
+                f"{_ms(h['total_s'])}, peak {h['peak_rss_gib']:.1f} GiB",
+                "fits 24 GiB",
+            )
+        )
+    for c in report["cache"]:
+        rows.append(
+            (
+                f"cache {c['map']} ({c['via_points']} fields, {c['file_mib']:.1f} MiB): "
+                "cold / warm",
+                f"{_ms(c['cold_s'])} / {_ms(c['warm_s'])}",
+                "",
+            )
+        )
+    return rows
+
+
+def _print_table(title: str, rows: list[tuple[str, str, str]], machine: dict[str, Any]) -> None:
+    table = Table(
+        title=title,
+        caption=f"{machine['cpu']}, {machine['cores']} cores, "
+        f"{machine['ram_gib']} GiB RAM, scipy {machine['scipy']}",
+    )
+    for column in ("measure", "figure", "target"):
+        table.add_column(column)
+    for row in rows:
+        table.add_row(*row)
+    Console().print(table)
+
+
+@app.command("harmonic")
+def harmonic(
+    json_out: Annotated[Path | None, typer.Option("--json", help="Write the report here.")] = None,
+    quick: Annotated[bool, typer.Option(help="Small sizes (seconds; for tests).")] = False,
+) -> None:
+    """Time the harmonic controllers on small, large and huge maps; check descent; cache."""
+    from rich.progress import Progress
+
+    from varauto.benchmarks.harmonic import HarmonicBench, run
+
+    if json_out is not None and not json_out.parent.is_dir():
+        with fail_on_bad_input():
+            raise ValueError(f"{json_out}: folder {json_out.parent} does not exist")
+    bench = HarmonicBench.quick() if quick else HarmonicBench()
+    with Progress(console=Console(stderr=True), transient=True) as progress:
+        task = progress.add_task("harmonic", total=bench.steps())
+
+        def step(label: str) -> None:
+            progress.update(task, description=label, advance=1)
+
+        with fail_on_bad_input():
+            report = run(bench, step)
+    report["quick"] = quick
+    _print_table(
+        "Harmonic controllers" + (" (quick)" if quick else ""),
+        harmonic_rows(report),
+        report["machine"],
+    )
+    if json_out is not None:
+        write_json(json_out, report)

@@ -1,0 +1,75 @@
+"""``varauto plan``: exit codes 0/1/2 and the JSON a user scripts against."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from typer.testing import CliRunner
+
+from varauto.interfaces.cli.app import app
+
+runner = CliRunner()
+NEAR = ["office", "--from", "room-nw", "--to", "hall-w"]  # one controller apart
+FAR = ["office", "--from", "room-nw", "--to", "room-se"]  # across the map
+
+
+@pytest.mark.parametrize(
+    ("robot", "pattern"),
+    [
+        ("wheeled", "harmonic"),
+        ("legged", "harmonic"),
+        ("legged", "straight"),
+        ("legged", "two-segment"),
+    ],
+)
+def test_plan_writes_the_path_when_the_controller_applies(tmp_path, robot, pattern):
+    out = tmp_path / "plan.json"
+    args = ["plan", *NEAR, "--robot", robot, "--pattern", pattern, "--json", str(out)]
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    data = json.loads(out.read_text())
+    assert data["reached"] is True
+    assert {"length_m", "duration_s", "min_clearance_m", "path"} <= set(data)
+    assert data["path"][0] == pytest.approx([2.125, 10.125])
+    assert data["min_clearance_m"] >= (0.25 if robot == "wheeled" else 0.2)
+    speed = 0.5 if robot == "wheeled" else 0.3  # the default robots' top speeds
+    assert data["duration_s"] >= 0.99 * data["length_m"] / speed
+
+
+def test_plan_exits_1_with_the_reason_when_no_controller_applies():
+    result = runner.invoke(app, ["plan", *FAR])
+    assert result.exit_code == 1
+    assert "no controller to room-se is applicable from room-nw: path" in result.output
+    assert "> max 5.0 m" in result.output
+
+
+def test_plan_exits_1_when_the_straight_line_is_blocked():
+    args = ["plan", "office", "--from", "hall-mid", "--to", "room-sw", "--robot", "legged"]
+    assert runner.invoke(app, args).exit_code == 0
+    assert runner.invoke(app, [*args, "--pattern", "two-segment"]).exit_code == 0
+    blocked = runner.invoke(app, [*args, "--pattern", "straight"])
+    assert blocked.exit_code == 1
+    assert "applicable from hall-mid: straight line blocked" in blocked.output
+
+
+def test_max_path_option_widens_the_domain():
+    assert runner.invoke(app, ["plan", *FAR, "--max-path", "30"]).exit_code == 0
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["plan", "no-such-map", "--from", "a", "--to", "b"], "no-such-map"),
+        (["plan", "office", "--from", "room-nw", "--to", "nowhere"], "'nowhere'"),
+        (["plan", "office", "--from", "room-nw", "--to", "room-nw"], "same via point"),
+        (["plan", *NEAR, "--robot", "cart"], "--robot"),
+        (["plan", *NEAR, "--pattern", "zigzag"], "--pattern"),
+        (["plan", *NEAR, "--json", "/no/such/dir/out.json"], "/no/such/dir"),
+    ],
+)
+def test_bad_input_exits_2_naming_the_problem(args, message):
+    result = runner.invoke(app, args)
+    assert result.exit_code == 2
+    assert message in result.output
+    assert "Traceback" not in result.output
