@@ -36,7 +36,7 @@ from varauto.control.robots import Pose
 from varauto.learning.agent_file import load_agent, save_agent
 from varauto.learning.qlearning import QLearner
 from varauto.smdp.world import World
-from varauto.supervisor.deds import Motion
+from varauto.supervisor.deds import Motion, Supervisor
 from varauto.supervisor.verdicts import Reason, Verdict
 
 SNAPSHOT_FORMAT = "varauto-session"
@@ -214,8 +214,15 @@ class RobotSession:
         self._record("autonomy", level=self.autonomy.value)
         self._log("autonomy", f"autonomy level: {self.autonomy.value}")
 
-    def set_zone(self, name: str, active: bool) -> None:
+    def set_zone(self, name: str, active: bool, supervisor: Supervisor | None = None) -> None:
         """Toggle a forbidden zone; the supervisor recomputes every admissible set.
+
+        Args:
+            name: The zone.
+            active: Switch it on (forbidden) or off.
+            supervisor: Optionally, the supervisor already rebuilt for the toggled map (by
+                :func:`rebuilt_supervisor`, e.g. in a worker thread while this session runs
+                on); it replaces the world's.
 
         Raises:
             ValueError: naming the unknown zone.
@@ -223,8 +230,10 @@ class RobotSession:
         zones = [z.name for z in self.world.grid.zones]
         if name not in zones:
             raise ValueError(f"no forbidden zone {name!r} (zones: {', '.join(zones) or 'none'})")
-        sup = self.world.supervisor
-        sup.set_zone(name, bool(active))
+        if supervisor is None:
+            self.world.supervisor.set_zone(name, bool(active))
+        else:
+            self.world.supervisor = supervisor
         self._adopt_graph()
         self.route.clear()
         if self.leg is not None and not self._leg_still_safe(self.leg):
@@ -740,6 +749,20 @@ class RobotSession:
                 self.learner = QLearner(graph, base.settings, base.seed)
                 self.learners = {self.goal: self.learner}
                 self.episode_durations.clear()
+
+
+def rebuilt_supervisor(world: World, name: str, active: bool) -> Supervisor:
+    """A new supervisor for ``world``'s map with zone ``name`` switched (the world is untouched).
+
+    Raises:
+        ValueError: naming the unknown zone.
+    """
+    sup = world.supervisor
+    try:
+        grid = sup.grid.with_zone(name, bool(active))
+    except KeyError as err:
+        raise ValueError(str(err.args[0])) from None
+    return Supervisor(grid, sup.robot, sup.domain)
 
 
 def _agent_to_dict(learner: QLearner) -> dict[str, Any]:

@@ -1,0 +1,116 @@
+"""Safety as a property (MODEL.md §5): no executed step, autonomous, commanded or steered,
+enters an inflated obstacle or an active forbidden zone, whatever the user sends."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from varauto.commands.autonomy import Autonomy
+from varauto.commands.joystick import JoystickCommand
+from varauto.commands.session import RobotSession
+from varauto.commands.types import ActionCommand, SubgoalCommand
+from varauto.learning.qlearning import QLearner
+from varauto.maps.grid import GridMap, ViaPoint, Zone
+from varauto.smdp.world import make_world
+from varauto.supervisor.safety import first_unsafe_cell
+
+SIZE = 22
+
+
+@st.composite
+def random_maps(draw: st.DrawFn) -> GridMap:
+    """A walled room with random rectangular obstacles, 3-5 via points and one zone."""
+    occ = np.zeros((SIZE, SIZE), dtype=bool)
+    occ[[0, -1], :] = occ[:, [0, -1]] = True
+    for _ in range(draw(st.integers(0, 3))):
+        r, c = draw(st.integers(2, SIZE - 6)), draw(st.integers(2, SIZE - 6))
+        occ[r : r + draw(st.integers(1, 4)), c : c + draw(st.integers(1, 4))] = True
+    probe = GridMap("probe", occ, 0.25, robot_radius=0.2)
+    free = np.argwhere(~probe.blocked)
+    if len(free) < 5:
+        occ[1:-1, 1:-1] = False
+        free = np.argwhere(~GridMap("probe", occ, 0.25, robot_radius=0.2).blocked)
+    picks = draw(st.lists(st.integers(0, len(free) - 1), min_size=3, max_size=5, unique=True))
+    vias = {
+        f"v{i}": ViaPoint(f"v{i}", (int(free[k][0]), int(free[k][1]))) for i, k in enumerate(picks)
+    }
+    r0, c0 = draw(st.integers(1, SIZE - 8)), draw(st.integers(1, SIZE - 8))
+    zone = Zone("zone", (r0, c0, r0 + draw(st.integers(1, 6)), c0 + draw(st.integers(1, 6))), False)
+    names = list(vias)
+    return GridMap(
+        "random",
+        occ,
+        0.25,
+        via_points=vias,
+        start=names[0],
+        goal=names[-1],
+        robot_radius=0.2,
+        zones=(zone,),
+    )
+
+
+def commands(names: list[str]) -> st.SearchStrategy:
+    target = st.sampled_from([*names, "nowhere"])
+    stick = st.tuples(st.floats(-1, 1), st.floats(-1, 1)).map(lambda d: JoystickCommand(*d))
+    return st.one_of(
+        st.tuples(st.just("action"), target.map(ActionCommand)),
+        st.tuples(st.just("subgoal"), target.map(SubgoalCommand)),
+        st.tuples(st.just("stick"), st.tuples(stick, st.integers(1, 40))),
+        st.tuples(st.just("zone"), st.booleans()),
+        st.tuples(st.just("autonomy"), st.sampled_from(list(Autonomy))),
+        st.tuples(st.just("wait"), st.integers(1, 60)),
+    )
+
+
+class Clock:
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+def _tick(session: RobotSession, clock: Clock, steps: int) -> None:
+    for _ in range(steps):
+        before = session.world.grid
+        was_free = first_unsafe_cell(before, np.array([[session.pose.x, session.pose.y]])) is None
+        start = np.array([session.pose.x, session.pose.y])
+        episode = session.learner.episodes
+        session.tick(0.1)
+        clock.now += 0.1
+        step = np.array([start, [session.pose.x, session.pose.y]])
+        if was_free and session.learner.episodes == episode:  # a new episode starts anew
+
+            assert first_unsafe_cell(session.world.grid, step) is None, (
+                f"executed step {step.tolist()} enters a blocked cell; "
+                f"events: {[e.text for e in session.events][-4:]}"
+            )
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=st.data(), grid=random_maps())
+def test_no_executed_step_enters_an_obstacle_or_active_zone(
+    data: st.DataObject, grid: GridMap
+) -> None:
+    world = make_world(grid, "wheeled", cache=False)
+    clock = Clock()
+    session = RobotSession(world, QLearner(world.graph, seed=0), clock=clock)
+    stream = data.draw(st.lists(commands(list(grid.via_points)), min_size=1, max_size=12))
+    for kind, arg in stream:
+        if kind in ("action", "subgoal"):
+            session.command(arg)
+        elif kind == "stick":
+            cmd, steps = arg
+            for _ in range(steps):
+                session.command(cmd)
+                _tick(session, clock, 1)
+            clock.now += 1.0  # release: the dead-man timeout ends the stream
+        elif kind == "zone":
+            here = world.grid.world_to_cell(session.pose.x, session.pose.y)
+            if not world.grid.zones[0].contains(*here):
+                session.set_zone("zone", arg)
+        elif kind == "autonomy":
+            session.set_autonomy(arg)
+        _tick(session, clock, arg if kind == "wait" else 5)
