@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from varauto.control.geometry import polyline_free
 from varauto.control.harmonic import HarmonicSolver, controller_fields, paper_convention_field
-from varauto.control.paths import descend, discrete_ascent_reaches
+from varauto.control.paths import ascent_direction, descend, discrete_ascent_reaches
 
 
 def assert_descends(grid, field, goal, start_cell):
@@ -95,3 +95,13 @@ def test_discrete_check_agrees_and_paper_convention_gets_stuck():
     paper = paper_convention_field(grid.blocked, near)
     reaches = discrete_ascent_reaches(-paper, grid.blocked, near)[~grid.blocked]
     assert reaches.mean() < 0.5  # 1 - tiny rounds to 1.0: a flat plateau
+
+
+def test_ascent_direction_points_along_the_path_towards_the_goal(office):
+    field = controller_fields(office)["via-d"]
+    start = office.via_xy("via-e")
+    path = descend(office, field, start, office.via_points["via-d"].cell)
+    direction = np.array(ascent_direction(office, field, start))
+    first_step = path.points[1] - path.points[0]
+    assert abs(np.linalg.norm(direction) - 1.0) < 1e-12
+    assert direction @ first_step / np.linalg.norm(first_step) > 0.99

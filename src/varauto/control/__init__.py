@@ -16,7 +16,7 @@ from varauto.control.domains import DomainSettings, controller_paths
 from varauto.control.follow import Trajectory, follow_path
 from varauto.control.geometry import polyline_free, segment_free
 from varauto.control.harmonic import HarmonicSolver, controller_fields, paper_convention_field
-from varauto.control.paths import Path, descend
+from varauto.control.paths import Path, ascent_direction, descend
 from varauto.control.patterns import Pattern, pattern_path, straight_path, two_segment_path
 from varauto.control.robots import (
     LeggedRobot,
@@ -41,6 +41,7 @@ __all__ = [
     "Trajectory",
     "Velocity",
     "WheeledRobot",
+    "ascent_direction",
     "controller_fields",
     "controller_paths",
     "descend",

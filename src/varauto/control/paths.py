@@ -93,6 +93,23 @@ def _gradient(field: np.ndarray, i: float, j: float) -> tuple[float, float]:
     return gi, gj
 
 
+def ascent_direction(
+    grid: GridMap, field: np.ndarray, xy: tuple[float, float]
+) -> tuple[float, float] | None:
+    """The controller's velocity direction at world point ``xy``: the unit ascent direction
+    of the field in world axes (x right, y up), or ``None`` where the field is flat.
+
+    "Each harmonic controller generates velocity vectors that describe the path" (paper):
+    scale it by a speed to get the velocity field; :func:`descend` integrates it safely.
+    """
+    i, j = world_to_ij(grid, *xy)
+    di, dj = _gradient(field, i, j)
+    norm = math.hypot(di, dj)
+    if not (norm > 0.0 and math.isfinite(norm)):
+        return None
+    return (dj / norm, -di / norm)  # rows grow downwards, y grows upwards
+
+
 def best_neighbour(field: np.ndarray, blocked: np.ndarray, r: int, c: int) -> tuple[int, int]:
     """The allowed 8-neighbour of cell ``(r, c)`` with the largest value (itself if none).
 
