@@ -31,11 +31,13 @@ def _root(
 
 
 # Command groups register themselves here, one import per module (see docs/architecture.md).
-from varauto.interfaces.cli import bench_cmd, maps_cmd, plan_cmd  # noqa: E402
+from varauto.interfaces.cli import bench_cmd, learn_cmd, maps_cmd, plan_cmd  # noqa: E402
 
 app.add_typer(maps_cmd.app, name="maps")
 app.add_typer(bench_cmd.app, name="bench")
 app.command("plan")(plan_cmd.plan)
+app.command("train")(learn_cmd.train)
+app.command("run")(learn_cmd.run)
 
 
 def main() -> None:

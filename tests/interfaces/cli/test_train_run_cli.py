@@ -1,0 +1,96 @@
+"""``varauto train`` and ``varauto run`` as a researcher uses them."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from varauto.interfaces.cli.app import app
+from varauto.smdp.world import make_world
+from varauto.supervisor.plans import shortest_route
+
+runner = CliRunner()
+
+
+@pytest.fixture(autouse=True)
+def _private_cache(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("VARAUTO_CACHE_DIR", str(tmp_path / "cache"))
+
+
+def train(tmp_path: Path, *args: str) -> tuple[int, dict, str]:
+    out = tmp_path / "train.json"
+    result = runner.invoke(app, ["train", *args, "--json", str(out)])
+    data = json.loads(out.read_text()) if out.exists() else {}
+    return result.exit_code, data, result.output
+
+
+def test_autonomous_training_learns_the_optimal_route(tmp_path: Path) -> None:
+    code, data, _ = train(tmp_path, "office", "--episodes", "300", "--seed", "3")
+    graph = make_world("office").graph
+    optimal = [graph.names[i] for i in shortest_route(graph, graph.start, graph.goal)]
+    assert code == 0
+    assert data["route"] == optimal and data["reached_goal"] and data["loop_free"]
+    assert data["episodes"] == 300 and data["overrides"] == 0
+    assert set(data["policy"]) <= set(graph.names) and data["policy"]["room-nw"] == optimal[1]
+    assert data["q"]["room-nw"][optimal[1]] > 0
+    assert all(v == 0 for acts in data["user_reward"].values() for v in acts.values())
+
+
+def test_bounds_keep_a_commanded_loop_out_of_the_policy(tmp_path: Path) -> None:
+    spec = ["--user", "loop:hall-w,door-w:300", "--episodes", "400"]
+    _, bounded, _ = train(tmp_path, "loop", *spec)
+    _, unbounded, _ = train(tmp_path, "loop", *spec, "--no-bounds")
+    assert bounded["loop_free"] and bounded["reached_goal"]
+    assert not unbounded["loop_free"]
+    assert bounded["user_reward"]["hall-w"]["door-w"] > 0
+
+
+def test_saved_agent_runs_in_continuous_simulation(tmp_path: Path) -> None:
+    agent = tmp_path / "agent.json"
+    code, data, _ = train(tmp_path, "office", "--episodes", "300", "--save", str(agent))
+    assert code == 0 and agent.exists()
+    out, png = tmp_path / "run.json", tmp_path / "run.png"
+    result = runner.invoke(
+        app, ["run", "office", "--agent", str(agent), "--json", str(out), "--png", str(png)]
+    )
+    run = json.loads(out.read_text())
+    assert result.exit_code == 0
+    assert run["route"] == data["route"] and run["reached_goal"]
+    assert run["forbidden_entries"] == 0
+    assert run["min_clearance_m"] >= make_world("office").grid.robot_radius
+    assert len(run["trajectory"]) > 10 and png.stat().st_size > 0
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["train", "office", "--user", "bogus:1"], "bogus"),
+        (["train", "office", "--user", "oracle:2"], "oracle:2"),
+        (["train", "office", "--goal", "via-999"], "via-999"),
+        (["train", "no-such-map"], "no-such-map"),
+        (["train", "office", "--mode", "loud"], "mode"),
+    ],
+)
+def test_bad_input_exits_2_naming_the_fault(args: list[str], needle: str) -> None:
+    result = runner.invoke(app, args)
+    assert result.exit_code == 2
+    assert needle in result.output
+    assert "Traceback" not in result.output
+
+
+def test_corrupt_agent_file_is_refused_and_left_alone(tmp_path: Path) -> None:
+    agent = tmp_path / "agent.json"
+    agent.write_text('{"format": "varauto-agent", "version": 1')
+    result = runner.invoke(app, ["run", "office", "--agent", str(agent)])
+    assert result.exit_code == 2 and str(agent) in result.output
+    assert agent.read_text() == '{"format": "varauto-agent", "version": 1'
+
+
+def test_agent_trained_on_another_map_is_refused(tmp_path: Path) -> None:
+    agent = tmp_path / "agent.json"
+    train(tmp_path, "loop", "--episodes", "5", "--save", str(agent))
+    result = runner.invoke(app, ["run", "office", "--agent", str(agent)])
+    assert result.exit_code == 2 and "names" in result.output
