@@ -1,0 +1,170 @@
+"""The web app's message schemas: what a browser (or a higher-level agent) may send.
+
+Untrusted input enters here, so it is validated with pydantic: a WebSocket message is one
+of the models of :data:`ClientMessage`, told apart by its ``"type"`` (a discriminated union).
+Anything else gets an ``{"type": "error", ...}`` reply (:func:`error_reply`); the simulation
+never sees it. The protocol is documented in ``docs/web.md``.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
+
+from varauto.commands.autonomy import Autonomy
+from varauto.commands.session import MAX_SPEED
+
+MAX_TRAIN_EPISODES = 100_000
+"""Most episodes one ``train`` message may ask for."""
+
+
+class _Message(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+
+class Subgoal(_Message):
+    """Go via a via point: the supervisor plans the route (MODEL.md §3)."""
+
+    type: Literal["subgoal"]
+    via: str = Field(min_length=1, max_length=200)
+
+
+class Action(_Message):
+    """From the current via point, run the controller to ``via``."""
+
+    type: Literal["action"]
+    via: str = Field(min_length=1, max_length=200)
+
+
+class Joystick(_Message):
+    """One joystick sample: direction in the map frame (x right, y up), length = speed."""
+
+    type: Literal["joystick"]
+    dx: float = Field(ge=-1.0, le=1.0)
+    dy: float = Field(ge=-1.0, le=1.0)
+
+
+class SetAutonomy(_Message):
+    """Who decides at the via points."""
+
+    type: Literal["autonomy"]
+    level: Autonomy
+
+
+class SetZone(_Message):
+    """Switch a forbidden zone on or off."""
+
+    type: Literal["zone"]
+    name: str = Field(min_length=1, max_length=200)
+    active: bool
+
+
+class Pause(_Message):
+    """Stop or restart the simulated clock (``paused`` omitted: toggle)."""
+
+    type: Literal["pause"]
+    paused: bool | None = None
+
+
+class Step(_Message):
+    """Run to the next via point at once."""
+
+    type: Literal["step"]
+
+
+class Reset(_Message):
+    """Robot back to the start; with ``learning`` also forget what was learned."""
+
+    type: Literal["reset"]
+    learning: bool = False
+
+
+class Speed(_Message):
+    """Simulated seconds per wall-clock second."""
+
+    type: Literal["speed"]
+    speed: float = Field(gt=0.0, le=MAX_SPEED)
+
+
+class Train(_Message):
+    """Learn this many episodes fast, in the background, over the SMDP graph."""
+
+    type: Literal["train"]
+    episodes: int = Field(ge=1, le=MAX_TRAIN_EPISODES)
+
+
+class Choose(_Message):
+    """Watch (and command) the session of another map and/or robot."""
+
+    type: Literal["choose"]
+    map: str | None = Field(default=None, min_length=1, max_length=200)
+    robot: Literal["wheeled", "legged"] | None = None
+
+
+class FieldRequest(_Message):
+    """Overlay the harmonic field of the controller to ``via`` (``None``: no overlay)."""
+
+    type: Literal["field"]
+    via: str | None = Field(default=None, max_length=200)
+
+
+class Task(_Message):
+    """Make ``goal`` the task's goal (what the REST API's ``POST /api/task`` does)."""
+
+    type: Literal["task"]
+    goal: str = Field(min_length=1, max_length=200)
+
+
+ClientMessage = Annotated[
+    Subgoal | Action | Joystick | SetAutonomy | SetZone | Pause | Step | Reset | Speed | Train
+    | Choose | FieldRequest | Task,
+    Field(discriminator="type"),
+]
+"""Every message a browser may send over the WebSocket."""
+
+_ADAPTER: TypeAdapter[Any] = TypeAdapter(ClientMessage)
+MESSAGE_TYPES = (
+    "subgoal", "action", "joystick", "autonomy", "zone", "pause", "step", "reset", "speed",
+    "train", "choose", "field", "task",
+)
+
+
+class InvalidMessage(ValueError):
+    """A message that is not valid JSON or fits none of the schemas."""
+
+    def __init__(self, detail: str) -> None:
+        super().__init__(detail)
+        self.detail = detail
+
+
+def parse_message(text: str | bytes) -> Any:
+    """The validated message, or :class:`InvalidMessage` saying what is wrong with it."""
+    try:
+        return _ADAPTER.validate_json(text)
+    except ValidationError as err:
+        first = err.errors()[0]
+        where = ".".join(str(p) for p in first["loc"]) or "message"
+        if first["type"] == "union_tag_invalid" or first["type"] == "union_tag_not_found":
+            known = ", ".join(MESSAGE_TYPES)
+            raise InvalidMessage(f"field 'type': must be one of {known}") from None
+        raise InvalidMessage(f"field {where!r}: {first['msg']}") from None
+
+
+def error_reply(detail: str, error: str = "invalid-message") -> dict[str, Any]:
+    """The reply to a message that was not executed."""
+    return {"type": "error", "error": error, "detail": detail}
+
+
+# ------------------------------------------------------------------ REST bodies
+class TaskBody(_Message):
+    """``POST /api/task``: the goal a home agent hands the robot."""
+
+    goal: str = Field(min_length=1, max_length=200, examples=["room-se"])
+
+
+class CommandBody(_Message):
+    """``POST /api/command``: a subgoal or action command from a higher-level agent."""
+
+    type: Literal["subgoal", "action"]
+    via: str = Field(min_length=1, max_length=200, examples=["cubicle"])

@@ -1,0 +1,317 @@
+"""The web app (FastAPI): the page, the WebSocket of every tab, and a REST API for agents.
+
+* ``GET /`` the page, ``/static/...`` its files (all served from the package, nothing from
+  the internet); ``GET /docs`` a local page describing the REST API from ``/openapi.json``
+  (FastAPI's Swagger UI would load its JavaScript from a CDN, so it is off).
+* ``WS /ws?session=ID`` state frames out, commands in (``docs/web.md``, "Protocol").
+* ``/api/...`` status, policy, tasks and commands for a higher-level agent; sessions'
+  export and replay.
+
+On a non-loopback host every request needs the access token (``?token=``, the
+``X-Varauto-Token`` header, ``Authorization: Bearer``, or the cookie the page sets).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import hmac
+import ipaddress
+import secrets
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from http.cookies import SimpleCookie
+from importlib import resources
+from pathlib import Path
+from typing import Annotated, Any
+from urllib.parse import parse_qs
+
+from fastapi import Body, FastAPI, HTTPException, Query, WebSocket
+from fastapi.responses import FileResponse, JSONResponse
+from fastapi.staticfiles import StaticFiles
+
+import varauto
+from varauto.commands.types import ActionCommand, SubgoalCommand
+from varauto.interfaces.web import messages as m
+from varauto.interfaces.web.live import Client, Hub, LiveSession, ServerConfig, new_session
+from varauto.interfaces.web.store import EXPORT_FORMAT, Store
+from varauto.supervisor.verdicts import Reason, Verdict
+
+TOKEN_COOKIE = "varauto_token"
+TOKEN_HEADER = "x-varauto-token"
+STATIC_DIR = Path(str(resources.files("varauto.interfaces.web") / "static"))
+
+
+def is_loopback(host: str) -> bool:
+    """Is ``host`` a loopback address (only this machine can connect)?"""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def token_for(host: str, token: str | None = None) -> str | None:
+    """The access token a server on ``host`` needs: none on loopback, else ``token`` or new."""
+    if is_loopback(host) and token is None:
+        return None
+    return token or secrets.token_urlsafe(18)
+
+
+# ------------------------------------------------------------------- access token
+class TokenGate:
+    """ASGI middleware: without the right token, HTTP gets 401 and a WebSocket is closed."""
+
+    def __init__(self, app: Any, token: str | None) -> None:
+        self.app, self.token = app, token
+
+    async def __call__(self, scope: dict[str, Any], receive: Any, send: Any) -> None:
+        if self.token is None or scope["type"] not in ("http", "websocket"):
+            await self.app(scope, receive, send)
+            return
+        given, from_query = self._given(scope)
+        if given is not None and hmac.compare_digest(given.encode(), self.token.encode()):
+            if scope["type"] == "http" and from_query:
+                await self.app(scope, receive, self._with_cookie(send))
+            else:
+                await self.app(scope, receive, send)
+            return
+        if scope["type"] == "websocket":
+            await send({"type": "websocket.close", "code": 4401, "reason": "access token"})
+            return
+        response = JSONResponse(
+            {"error": "unauthorized", "detail": "this server needs its access token: "
+             "add ?token=... to the URL, or send the X-Varauto-Token header"},
+            status_code=401,
+        )
+        await response(scope, receive, send)
+
+    def _given(self, scope: dict[str, Any]) -> tuple[str | None, bool]:
+        query = parse_qs(scope.get("query_string", b"").decode("latin-1"))
+        if "token" in query:
+            return query["token"][0], True
+        headers = {k.decode("latin-1").lower(): v.decode("latin-1")
+                   for k, v in scope.get("headers", [])}
+        if TOKEN_HEADER in headers:
+            return headers[TOKEN_HEADER], False
+        auth = headers.get("authorization", "")
+        if auth.lower().startswith("bearer "):
+            return auth[7:].strip(), False
+        cookie = SimpleCookie(headers.get("cookie", ""))
+        if TOKEN_COOKIE in cookie:
+            return cookie[TOKEN_COOKIE].value, False
+        return None, False
+
+    def _with_cookie(self, send: Any) -> Any:
+        value = f"{TOKEN_COOKIE}={self.token}; Path=/; HttpOnly; SameSite=Strict".encode()
+
+        async def wrapped(message: dict[str, Any]) -> None:
+            if message["type"] == "http.response.start":
+                message = {**message, "headers": [*message.get("headers", []),
+                                                  (b"set-cookie", value)]}
+            await send(message)
+
+        return wrapped
+
+
+# ------------------------------------------------------------------------ the app
+SessionParam = Annotated[str | None, Query(description="session id (default: the server's first)")]
+
+STATUS_OF_REASON = {
+    Reason.UNKNOWN_VIA_POINT: 404,
+    Reason.FORBIDDEN_ZONE: 409,
+    Reason.UNREACHABLE: 409,
+    Reason.NOT_APPLICABLE: 409,
+    Reason.NOT_AT_VIA_POINT: 409,
+    Reason.COLLISION_IMMINENT: 409,
+    Reason.AUTONOMY_LEVEL: 409,
+}
+
+
+def _refusal(command: str, verdict: Verdict) -> HTTPException:
+    status = STATUS_OF_REASON.get(verdict.reason, 409) if verdict.reason else 409
+    return HTTPException(status, detail={"command": command, **verdict.to_dict()})
+
+
+def create_app(config: ServerConfig | None = None) -> Any:
+    """The ASGI app of the web interface (wrapped in the token gate when a token is set)."""
+    config = config or ServerConfig()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        store = Store(config.db)
+        hub = Hub(config, store)
+        app.state.store, app.state.hub = store, hub
+        await hub.open(*_primary(hub))
+        try:
+            yield
+        finally:
+            await hub.close()
+            store.close()
+
+    app = FastAPI(
+        title="varauto",
+        version=varauto.__version__,
+        summary="Watch a robot learn its task, and command it safely at every level.",
+        docs_url=None,
+        redoc_url=None,
+        lifespan=lifespan,
+    )
+    _routes(app)
+    app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
+    return TokenGate(app, config.token)
+
+
+def _primary(hub: Hub) -> tuple[str, str]:
+    name, robot = hub.primary.rsplit("-", 1)
+    return name, robot
+
+
+def _hub(app: FastAPI) -> Hub:
+    return app.state.hub
+
+
+def _routes(app: FastAPI) -> None:  # noqa: C901 - one place that lists every route
+    @app.get("/", include_in_schema=False)
+    async def page() -> FileResponse:
+        return FileResponse(STATIC_DIR / "index.html")
+
+    @app.get("/docs", include_in_schema=False)
+    async def api_docs() -> FileResponse:
+        return FileResponse(STATIC_DIR / "api.html")
+
+    @app.websocket("/ws")
+    async def socket(websocket: WebSocket, session: str | None = None) -> None:
+        await websocket.accept()
+        hub = _hub(app)
+        client = Client(websocket.send_text)
+        pump = asyncio.create_task(client.pump())
+        try:
+            live = await hub.session_by_id(session)
+        except (KeyError, ValueError) as err:
+            client.post(m.error_reply(str(err).strip("'\""), error="unknown-session"))
+            live = await hub.session_by_id(None)
+        live = live.attach(client, hub.map_names())
+        try:
+            while True:
+                message = await websocket.receive()
+                if message["type"] == "websocket.disconnect":
+                    break
+                text = message.get("text")
+                data = text if text is not None else message.get("bytes") or b""
+                live = await live.handle(client, data, hub)
+        finally:
+            live.detach(client)
+            pump.cancel()
+
+    @app.get("/api/maps", summary="Maps and robots the server offers")
+    async def maps() -> dict[str, Any]:
+        hub = _hub(app)
+        return {"maps": hub.map_names(), "robots": ["wheeled", "legged"],
+                "primary": hub.primary, "running": sorted(hub.sessions)}
+
+    @app.get("/api/status", summary="Pose, via point, episode and autonomy level")
+    async def status(session: SessionParam = None) -> Any:
+        live = await _live(app, session)
+        with live.lock:
+            out = live.session.status()
+        return {"session": live.sid, "map": live.map_name, "robot": live.robot, **out}
+
+    @app.get("/api/policy", summary="Greedy next via point and Q-values per via point")
+    async def policy(session: SessionParam = None) -> Any:
+        live = await _live(app, session)
+        with live.lock:
+            out = live.session.policy()
+        return {"session": live.sid, **out}
+
+    @app.post("/api/task", status_code=202, summary="Hand the robot a task: reach this goal",
+              responses={404: {"description": "unknown via point"},
+                         409: {"description": "refused by the supervisor (reason inside)"}})
+    async def task(body: m.TaskBody,
+                   session: SessionParam = None) -> Any:
+        live = await _live(app, session)
+        with live.lock:
+            verdict = live.session.set_task(body.goal)
+        if not verdict.accepted:
+            raise _refusal(f"task: reach {body.goal}", verdict)
+        return {"session": live.sid, "goal": body.goal, **verdict.to_dict()}
+
+    @app.post("/api/command", summary="A subgoal or action command, checked by the supervisor",
+              responses={404: {"description": "unknown via point"},
+                         409: {"description": "refused by the supervisor (reason inside)"}})
+    async def command(body: m.CommandBody,
+                      session: SessionParam = None) -> Any:
+        live = await _live(app, session)
+        cmd = SubgoalCommand(body.via) if body.type == "subgoal" else ActionCommand(body.via)
+        with live.lock:
+            verdict = live.session.command(cmd)
+        if not verdict.accepted:
+            raise _refusal(cmd.name, verdict)
+        return {"session": live.sid, "command": cmd.name, **verdict.to_dict()}
+
+    @app.get("/api/sessions", summary="Stored sessions")
+    async def sessions() -> Any:
+        return {"sessions": app.state.store.sessions()}
+
+    @app.get("/api/sessions/{sid}/export", summary="The whole session as JSON")
+    async def export(sid: str) -> Any:
+        hub = _hub(app)
+        if sid in hub.sessions:
+            await asyncio.get_running_loop().run_in_executor(None, hub.sessions[sid].save)
+        doc = app.state.store.export(sid)
+        if doc is None:
+            raise HTTPException(404, detail=f"no session {sid!r}")
+        return doc
+
+    @app.post("/api/sessions/replay", summary="Replay an export on a fresh session and compare")
+    async def replay(doc: Annotated[dict[str, Any], Body(description="an export")]) -> Any:
+        hub = _hub(app)
+        if doc.get("format") != EXPORT_FORMAT:
+            raise HTTPException(422, detail=f"not a {EXPORT_FORMAT} document")
+        info = doc.get("session") or {}
+        if info.get("map") not in hub.maps:
+            raise HTTPException(422, detail=f"unknown map {info.get('map')!r}")
+        try:
+            return await asyncio.get_running_loop().run_in_executor(None, _replay, hub, doc)
+        except (KeyError, TypeError, ValueError) as err:
+            raise HTTPException(422, detail=str(err)) from None
+
+
+async def _live(app: FastAPI, session: str | None) -> LiveSession:
+    try:
+        return await _hub(app).session_by_id(session)
+    except (KeyError, ValueError) as err:
+        raise HTTPException(404, detail=str(err).strip("'\"")) from None
+
+
+def _replay(hub: Hub, doc: dict[str, Any]) -> dict[str, Any]:
+    """Apply an export's journal to a fresh session; compare with the export's snapshot."""
+    info = doc["session"]
+    fresh = new_session(hub.maps[info["map"]], info["robot"], info.get("settings", {}))
+    applied = fresh.replay(doc.get("records", []))
+    replayed = fresh.learning_state()
+    snapshot = doc.get("snapshot")
+    if snapshot is None:
+        return {"session": info.get("id"), "applied": applied, "matches": None, "goals": {}}
+    goals: dict[str, Any] = {}
+    matches = set(replayed) == set(snapshot["agents"])
+    for goal, agent in snapshot["agents"].items():
+        mine = replayed.get(goal)
+        if mine is None:
+            goals[goal] = {"missing": True}
+            continue
+        dq = _max_diff(mine["q"], agent["q"])
+        db = _max_diff(mine["bias"], agent["bias"])
+        same = (mine["episodes"] == agent["episodes"] and dq <= 1e-9 and db <= 1e-9
+                and mine["counts"] == agent["counts"])
+        matches = matches and same
+        goals[goal] = {"episodes": {"replayed": mine["episodes"], "exported": agent["episodes"]},
+                       "max_q_diff": dq, "max_bias_diff": db, "matches": same}
+    return {"session": info.get("id"), "applied": applied, "matches": matches, "goals": goals}
+
+
+def _max_diff(a: list[list[float]], b: list[list[float]]) -> float:
+    import numpy as np
+
+    x, y = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    return float("inf") if x.shape != y.shape else float(np.abs(x - y).max(initial=0.0))

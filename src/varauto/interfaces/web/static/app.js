@@ -1,0 +1,290 @@
+// The page: one WebSocket to the server, state frames in, commands out (docs/web.md).
+import { MapView } from "./mapview.js";
+import { drawCurve } from "./curve.js";
+
+const $ = (id) => document.getElementById(id);
+const view = new MapView($("map"));
+const state = { frame: null, hello: null, lastVerdict: null, lastError: null, connected: false };
+let socket = null;
+let sessionId = new URLSearchParams(location.search).get("session");
+
+// ------------------------------------------------------------------ connection
+function connect() {
+  const params = new URLSearchParams();
+  const token = new URLSearchParams(location.search).get("token");
+  if (sessionId) params.set("session", sessionId);
+  if (token) params.set("token", token);
+  const proto = location.protocol === "https:" ? "wss:" : "ws:";
+  socket = new WebSocket(`${proto}//${location.host}/ws?${params}`);
+  socket.onopen = () => setConnection(true);
+  socket.onclose = () => { setConnection(false); setTimeout(connect, 1000); };
+  socket.onmessage = (ev) => receive(JSON.parse(ev.data));
+}
+
+function send(message) {
+  if (socket && socket.readyState === WebSocket.OPEN) socket.send(JSON.stringify(message));
+}
+
+function setConnection(ok) {
+  state.connected = ok;
+  const badge = $("connection");
+  badge.textContent = ok ? "live" : "disconnected: reconnecting…";
+  badge.className = `badge ${ok ? "good" : "bad"}`;
+}
+
+const handlers = {
+  hello(msg) {
+    state.hello = msg;
+    sessionId = msg.session;
+    $("session-id").textContent = `session ${msg.session}`;
+    fillSelect($("map-select"), msg.maps, msg.map);
+    fillSelect($("robot-select"), msg.robots, msg.robot);
+    view.setScene(msg.scene);
+    view.trail = msg.trail.slice();
+    view.setField(null);
+    fillSelect($("field-select"), ["", ...msg.scene.via_points.map((v) => v.name)], "",
+      (v) => v || "(none)");
+    lastEpisode = null; lastEventSeq = -1; lastActions = ""; lastCurve = -1; lastZones = "";
+  },
+  frame(msg) {
+    const f = state.frame;
+    if (f && (msg.episode !== f.episode || msg.session !== f.session)) view.trail = [];
+    const last = view.trail[view.trail.length - 1];
+    if (!last || Math.hypot(last[0] - msg.pose.x, last[1] - msg.pose.y) > 0.01) {
+      view.trail.push([msg.pose.x, msg.pose.y]);
+      if (view.trail.length > 800) view.trail.shift();
+    }
+    state.frame = msg;
+    view.frame = msg;
+    scheduleDraw();
+  },
+  verdict(msg) {
+    state.lastVerdict = msg;
+    if (msg.accepted) toast(`${msg.command}: accepted`, "accepted");
+    else toast(`Refused: ${msg.command}: ${msg.detail} (${msg.reason})`, "refused");
+  },
+  error(msg) {
+    state.lastError = msg;
+    toast(`Error: ${msg.detail}`, "refused");
+  },
+  progress(msg) { showJob(msg.finished ? null : msg); },
+  field(msg) { view.setField(msg.field); },
+  scene(msg) { view.setScene(msg.scene); },
+  trail(msg) { view.trail = msg.trail.slice(); },
+};
+
+function receive(msg) {
+  const handler = handlers[msg.type];
+  if (handler) handler(msg);
+}
+
+// ------------------------------------------------------------------ drawing
+let drawPending = false;
+function scheduleDraw() {
+  if (drawPending) return;
+  drawPending = true;
+  requestAnimationFrame(() => { drawPending = false; view.draw(); });
+}
+
+let lastEpisode = null, lastEventSeq = -1, lastActions = "", lastCurve = -1, lastZones = "";
+function updatePanel() {
+  const f = state.frame;
+  if (!f) return;
+  $("status-at").textContent = f.at || "between via points";
+  $("status-heading").textContent = f.heading_to || (f.steering ? "steered by you" : "–");
+  $("status-task").textContent = `${f.start} → ${f.goal}`;
+  $("status-episode").textContent = f.episode;
+  $("status-epsilon").textContent = f.epsilon.toFixed(3);
+  $("status-pose").textContent =
+    `(${f.pose.x.toFixed(2)}, ${f.pose.y.toFixed(2)}) m, ${(f.pose.theta * 180 / Math.PI).toFixed(0)}°`;
+  $("status-time").textContent = f.t.toFixed(1);
+  $("pause").textContent = f.paused ? "Run" : "Pause";
+  $("speed-value").textContent = `×${fmtSpeed(f.speed)}`;
+  if (document.activeElement !== $("speed")) $("speed").value = Math.log2(f.speed);
+  for (const r of document.querySelectorAll("input[name=autonomy]")) r.checked = r.value === f.autonomy;
+  showJob(f.job);
+  updateActions(f);
+  updateZones(f);
+  if (f.episode_durations.length !== lastCurve || f.episode !== lastEpisode) {
+    lastCurve = f.episode_durations.length;
+    lastEpisode = f.episode;
+    drawCurve($("curve"), f.episode_durations);
+  }
+  updateEvents(f.events);
+}
+
+function updateActions(f) {
+  const key = JSON.stringify([f.decision_at, f.actions, f.autonomy]);
+  if (key === lastActions) return;
+  lastActions = key;
+  $("actions-at").textContent = f.decision_at || "–";
+  const body = $("actions").querySelector("tbody");
+  body.replaceChildren(...f.actions.map((a) => {
+    const tr = document.createElement("tr");
+    if (a.greedy) tr.className = "greedy";
+    const upper = a.upper === null ? "∞" : a.upper.toFixed(1);
+    const ru = a.r_user_raw === a.r_user ? a.r_user.toFixed(2)
+      : `${a.r_user_raw.toFixed(2)} → ${a.r_user.toFixed(2)}`;
+    tr.innerHTML = `<td>${esc(a.action)}</td><td>${a.q.toFixed(2)}</td><td>${a.bias.toFixed(0)}</td>`
+      + `<td>${ru}</td><td>[${a.lower.toFixed(1)}, ${upper}]</td><td></td>`;
+    const go = document.createElement("button");
+    go.textContent = "go";
+    go.title = `From ${f.decision_at}, run the controller to ${a.action}`;
+    go.dataset.action = a.action;
+    go.onclick = () => send({ type: "action", via: a.action });
+    tr.lastChild.append(go);
+    return tr;
+  }));
+}
+
+function updateZones(f) {
+  const key = JSON.stringify(f.zones);
+  if (key === lastZones) return;
+  lastZones = key;
+  $("zones").replaceChildren(...(f.zones.length ? f.zones.map((z) => {
+    const label = document.createElement("label");
+    label.className = z.active ? "zone-on" : "";
+    const box = document.createElement("input");
+    box.type = "checkbox";
+    box.checked = z.active;
+    box.dataset.zone = z.name;
+    box.onchange = () => send({ type: "zone", name: z.name, active: box.checked });
+    label.append(box, ` ${z.name}`);
+    return label;
+  }) : [document.createTextNode("none on this map")]));
+}
+
+function updateEvents(events) {
+  const seq = events.length ? events[events.length - 1].seq : 0;
+  if (seq === lastEventSeq) return;
+  lastEventSeq = seq;
+  const list = $("events");
+  list.replaceChildren(...events.slice().reverse().map((e) => {
+    const li = document.createElement("li");
+    li.className = e.kind;
+    li.innerHTML = `<span class="t">${e.t.toFixed(1)}</span>${esc(e.text)}`
+      + (e.reason ? ` <b>[${esc(e.reason)}]</b>` : "");
+    return li;
+  }));
+}
+
+function showJob(job) {
+  const bar = $("job-progress"), text = $("job-text");
+  if (!job) { bar.classList.add("hidden"); text.textContent = ""; $("train").disabled = false; return; }
+  bar.classList.remove("hidden");
+  bar.max = job.total; bar.value = job.done;
+  text.textContent = job.text || `${job.kind} ${job.done}/${job.total}`;
+  $("train").disabled = true;
+}
+
+let toastTimer = null;
+function toast(text, kind) {
+  const el = $("toast");
+  el.textContent = text;
+  el.className = kind;
+  clearTimeout(toastTimer);
+  toastTimer = setTimeout(() => el.classList.add("hidden"), kind === "refused" ? 6000 : 2500);
+}
+
+// ------------------------------------------------------------------ controls
+$("map").addEventListener("click", (ev) => {
+  const via = view.viaAt(ev.clientX, ev.clientY);
+  if (via) send({ type: "subgoal", via });
+});
+$("map").addEventListener("mousemove", (ev) => {
+  const via = view.viaAt(ev.clientX, ev.clientY);
+  if (via !== view.hover) { view.hover = via; $("map").classList.toggle("over-via", !!via); scheduleDraw(); }
+});
+$("pause").onclick = () => send({ type: "pause" });
+$("step").onclick = () => send({ type: "step" });
+$("reset").onclick = () => send({ type: "reset", learning: false });
+$("forget").onclick = () => {
+  if (confirm("Forget everything the robot has learned in this session?")) send({ type: "reset", learning: true });
+};
+$("speed").oninput = () => send({ type: "speed", speed: 2 ** Number($("speed").value) });
+$("train").onclick = () => {
+  const n = Math.round(Number($("train-n").value));
+  send({ type: "train", episodes: n });
+};
+for (const r of document.querySelectorAll("input[name=autonomy]")) {
+  r.onchange = () => send({ type: "autonomy", level: r.value });
+}
+$("field-select").onchange = () => send({ type: "field", via: $("field-select").value || null });
+$("show-policy").onchange = () => { view.showPolicy = $("show-policy").checked; scheduleDraw(); };
+$("map-select").onchange = () => send({ type: "choose", map: $("map-select").value });
+$("robot-select").onchange = () => send({ type: "choose", robot: $("robot-select").value });
+
+// ------------------------------------------------- joystick: keyboard and gamepad
+const KEYS = {
+  ArrowUp: [0, 1], KeyW: [0, 1], ArrowDown: [0, -1], KeyS: [0, -1],
+  ArrowLeft: [-1, 0], KeyA: [-1, 0], ArrowRight: [1, 0], KeyD: [1, 0],
+};
+const held = new Set();
+const typing = (el) => el && (el.tagName === "INPUT" && ["text", "number"].includes(el.type));
+
+// Capture phase: arrow keys always steer, whatever control has the focus.
+window.addEventListener("keydown", (ev) => {
+  if (ev.ctrlKey || ev.metaKey || ev.altKey) return;
+  const isArrow = ev.code.startsWith("Arrow");
+  if (KEYS[ev.code] && (isArrow || !typing(ev.target))) {
+    ev.preventDefault();
+    ev.stopPropagation();
+    held.add(ev.code);
+    return;
+  }
+  if (typing(ev.target)) return;
+  if (ev.code === "Space" && ev.target.tagName !== "BUTTON") { ev.preventDefault(); send({ type: "pause" }); }
+  else if (ev.key === ".") send({ type: "step" });
+  else if (ev.key === "+" || ev.key === "=") send({ type: "speed", speed: Math.min(64, speedNow() * 2) });
+  else if (ev.key === "-") send({ type: "speed", speed: Math.max(0.25, speedNow() / 2) });
+  else if (ev.key === "Escape") { $("field-select").value = ""; send({ type: "field", via: null }); }
+}, true);
+window.addEventListener("keyup", (ev) => {
+  if (KEYS[ev.code]) { held.delete(ev.code); ev.preventDefault(); }
+}, true);
+window.addEventListener("blur", () => held.clear()); // dead-man: losing focus lets go
+
+const DEAD_ZONE = 0.2;
+let gamepadIndex = null;
+window.addEventListener("gamepadconnected", (ev) => { gamepadIndex = ev.gamepad.index; $("gamepad").classList.remove("hidden"); });
+window.addEventListener("gamepaddisconnected", () => { gamepadIndex = null; $("gamepad").classList.add("hidden"); });
+
+function stick() {
+  if (held.size) {
+    let dx = 0, dy = 0;
+    for (const code of held) { dx += KEYS[code][0]; dy += KEYS[code][1]; }
+    const n = Math.hypot(dx, dy);
+    return n ? [dx / n, dy / n] : null;
+  }
+  const pads = navigator.getGamepads ? navigator.getGamepads() : [];
+  const pad = gamepadIndex !== null ? pads[gamepadIndex] : null;
+  if (!pad || pad.axes.length < 2) return null;
+  const x = pad.axes[0], y = -pad.axes[1]; // the stick's y points down
+  const m = Math.hypot(x, y);
+  if (m < DEAD_ZONE) return null; // released (or resting): stop sending, the dead-man ends it
+  const scale = Math.min(1, (m - DEAD_ZONE) / (1 - DEAD_ZONE)) / m;
+  return [clamp(x * scale), clamp(y * scale)];
+}
+
+// ~20 Hz while a key is held or the stick is pushed; nothing otherwise.
+setInterval(() => {
+  const s = stick();
+  if (s) send({ type: "joystick", dx: s[0], dy: s[1] });
+}, 50);
+setInterval(updatePanel, 125);
+
+// ------------------------------------------------------------------ helpers
+function fillSelect(select, values, current, label = (v) => v) {
+  select.replaceChildren(...values.map((v) => {
+    const o = document.createElement("option");
+    o.value = v; o.textContent = label(v); o.selected = v === current;
+    return o;
+  }));
+}
+function speedNow() { return state.frame ? state.frame.speed : 1; }
+function fmtSpeed(s) { return s >= 10 ? s.toFixed(0) : s >= 1 ? s.toFixed(1).replace(/\.0$/, "") : s.toFixed(2); }
+function clamp(v) { return Math.max(-1, Math.min(1, v)); }
+function esc(s) { return String(s).replace(/[&<>"]/g, (c) => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;" })[c]); }
+
+window.varauto = { state, view, send }; // for tests and the curious
+connect();
