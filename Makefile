@@ -22,7 +22,7 @@ browser:
 	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq chromium; }
 
 run: install
-	$(BIN)/varauto demo
+	$(BIN)/varauto serve
 
 lint: install
 	$(BIN)/ruff check src tests

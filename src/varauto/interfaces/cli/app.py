@@ -39,6 +39,10 @@ app.command("plan")(plan_cmd.plan)
 app.command("train")(learn_cmd.train)
 app.command("run")(learn_cmd.run)
 
+from varauto.interfaces.cli import serve_cmd  # noqa: E402
+
+app.command("serve")(serve_cmd.serve)
+
 
 def main() -> None:
     app()
