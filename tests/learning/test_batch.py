@@ -34,7 +34,7 @@ def test_batch_updates_equal_the_learners(settings: LearnSettings) -> None:
 def test_a_batch_learns_the_fastest_route_and_checks_it_like_the_learner() -> None:
     graph = grid_graph(3, 4, seed=2)
     batch = BatchQLearner(graph, agents=64, seed=1, random_starts=True)
-    batch.run(400)
+    batch.run(1200)
     ok = batch.greedy_route_optimal()
     assert ok.mean() >= 0.95
     best = optimal_actions(graph, graph.goal)

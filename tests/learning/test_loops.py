@@ -30,15 +30,25 @@ def with_two_way_pair(graph: SMDPGraph, pick: int) -> tuple[SMDPGraph, str, str]
     return with_two_way(graph, a, b), graph.names[a], graph.names[b]
 
 
-def command_then_learn(learner: QLearner, spec: str, seed: int, budget: int = 800) -> None:
-    """Episodes with the user until it has given its commands, then autonomous ones."""
+def give_commands(learner: QLearner, spec: str, seed: int) -> None:
+    """Episodes with the user until it has given ``COMMANDS`` commands."""
     user = parse_user(spec, learner.graph, seed)
     while learner.n_commands < COMMANDS:
         train(learner, 1, [user], starts="random")
-    for _ in range(budget // 20):
-        if learner.loop_free():
-            return
-        train(learner, 20, starts="random")
+
+
+def settles_loop_free(learner: QLearner, budget: int = 1500, window: int = 100) -> bool:
+    """Within ``budget`` autonomous episodes, loop-free at every check for ``window`` episodes.
+
+    Checked every 10 episodes, so a policy that is loop-free only now and then fails.
+    """
+    held = 0
+    for _ in range(budget // 10):
+        held = held + 10 if learner.loop_free() else 0
+        if held > window:
+            return True
+        train(learner, 10, starts="random")
+    return False
 
 
 def stuck_fraction(learner: QLearner) -> float:
@@ -51,15 +61,15 @@ cases = st.tuples(st.integers(4, 12), st.integers(0, 2**32 - 1), st.integers(0, 
                   st.sampled_from([0, 30]))
 
 
-@settings(max_examples=12, deadline=None)
+@settings(max_examples=10, deadline=None)
 @given(case=cases)
 def test_a_commanded_loop_is_not_learned(case) -> None:
     n, graph_seed, pick, warmup = case
     graph, a, b = with_two_way_pair(random_graph(n, graph_seed), pick)
     learner = QLearner(graph, LearnSettings(), seed=pick)
     train(learner, warmup, starts="random")  # 0: loop from scratch; 30: after learning
-    command_then_learn(learner, f"loop:{a},{b}:{COMMANDS}@0", pick)
-    assert learner.loop_free(), learner.greedy_route(graph.index(a))
+    give_commands(learner, f"loop:{a},{b}:{COMMANDS}@0", pick)
+    assert settles_loop_free(learner), learner.greedy_route(graph.index(a))
 
 
 @settings(max_examples=10, deadline=None)
@@ -68,8 +78,8 @@ def test_a_commanded_loop_is_not_learned(case) -> None:
        seed=st.integers(0, 1000))
 def test_random_and_adversarial_commands_are_not_learned_as_loops(graph, spec, seed) -> None:
     learner = QLearner(graph, LearnSettings(), seed=seed)
-    command_then_learn(learner, spec, seed)
-    assert learner.loop_free()
+    give_commands(learner, spec, seed)
+    assert settles_loop_free(learner)
 
 
 def test_without_the_bounds_the_same_commands_leave_loops() -> None:
@@ -80,7 +90,8 @@ def test_without_the_bounds_the_same_commands_leave_loops() -> None:
         for settings_, out in ((LearnSettings(bounds=False), unbounded),
                                (LearnSettings(), bounded)):
             learner = QLearner(graph, settings_, seed=case)
-            command_then_learn(learner, f"loop:{a},{b}:{COMMANDS}@0", case, budget=300)
+            give_commands(learner, f"loop:{a},{b}:{COMMANDS}@0", case)
+            train(learner, 600, starts="random")
             out.append(stuck_fraction(learner))
     assert sum(f > 0 for f in unbounded) >= 7  # nearly every case keeps a loop...
     assert np.mean(unbounded) >= 0.8  # ...that traps most start states

@@ -16,8 +16,8 @@ MODES = ("guidance", "training", "full")
 class LearnSettings:
     """How the robot learns from its own transitions and from the user's commands."""
 
-    alpha: float = 1.0
-    """Learning rate of the Q update, in (0, 1] (MODEL.md §2); 1 suits deterministic graphs."""
+    alpha: float = 0.5
+    """Learning rate of the Q update, in (0, 1] (MODEL.md §2); at 1 the lower bound oscillates."""
     gamma: float = 0.95
     """Discount per second (``discount="smdp"``) or per decision (``"step"``), in (0, 1)."""
     discount: str = "smdp"
