@@ -195,3 +195,17 @@ def test_frame_and_status_are_json_for_viewers(grid: GridMap) -> None:
     assert status["last_via"] == s.at
     policy = s.policy()
     assert {row["via"] for row in policy["states"]} == set(grid.via_points)
+
+
+def test_a_subgoal_whose_route_passes_the_goal_is_carried_into_the_next_episode(
+    grid: GridMap,
+) -> None:
+    s = new_session(grid)
+    assert s.command(ActionCommand("c")).accepted
+    s.tick(0.05)
+    assert s.leg is not None and s.leg.motion.target == "c"
+    assert s.command(SubgoalCommand("b")).route == ("c", "b")
+    run_until(s, lambda: s.learner.episodes == 1)
+    assert s.at == "a" and s.route[-1] == "b"
+    run_until(s, lambda: s.at == "b")
+    assert s.at == "b" and s.learner.episodes == 1

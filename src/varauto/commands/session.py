@@ -425,7 +425,15 @@ class RobotSession:
             "episode",
             f"episode {self.learner.episodes} reached {self.goal} in {duration:.1f} s",
         )
+        pending = self.route[-1] if self.route else None
         self._to_start()
+        if pending is not None and pending != self.at:
+            # A subgoal whose route passed the goal is carried into the next episode.
+            verdict = self.world.supervisor.check_subgoal(self.at, pending)
+            if verdict.accepted:
+                self.route = list(verdict.route[1:])
+                self._log("command", f"go via {pending}: planned again from {self.at}",
+                          commanded=pending)
 
     # ---------------------------------------------------------------- joystick
     def _steer_step(self, cmd: JoystickCommand, dt: float) -> None:

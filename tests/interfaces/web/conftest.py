@@ -1,0 +1,57 @@
+"""Shared set-up of the web app's tests: a small map whose via point ``nook`` lies in the
+forbidden zone ``hazard`` (off in the file), and server settings with the db in tmp_path."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+ROOM = """\
+name: room
+resolution: 0.25
+robot:
+  radius: 0.2
+grid: |
+{grid}
+via_points:
+  a: {{cell: [8, 3]}}
+  b: {{cell: [8, 11]}}
+  c: {{cell: [12, 20]}}
+  nook: {{cell: [3, 20]}}
+start: a
+goal: c
+forbidden:
+  - name: hazard
+    rect: {{cell: [[1, 17], [5, 22]]}}
+    active: false
+"""
+
+
+def room_yaml() -> str:
+    rows = ["#" * 24] + ["#" + "." * 22 + "#" for _ in range(14)] + ["#" * 24]
+    return ROOM.format(grid="\n".join("  " + r for r in rows))
+
+
+@pytest.fixture(scope="session")
+def room_map(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The map file ``room.yaml``: 4 m x 6 m, via points a, b, c (goal) and nook (in the zone)."""
+    path = tmp_path_factory.mktemp("maps") / "room.yaml"
+    path.write_text(room_yaml(), encoding="utf-8")
+    return path
+
+
+@pytest.fixture
+def make_config(room_map: Path, tmp_path: Path) -> Callable[..., Any]:
+    """``make_config(**overrides)``: a ServerConfig on the room map with its db in tmp_path."""
+    from varauto.interfaces.web.live import ServerConfig
+
+    def make(**overrides: Any) -> ServerConfig:
+        values: dict[str, Any] = {"map": str(room_map), "db": tmp_path / "sessions.sqlite",
+                                  "speed": 16.0, "save_every_s": 0.5}
+        values.update(overrides)
+        return ServerConfig(**values)
+
+    return make
