@@ -31,7 +31,9 @@ cannot drive an action's value without limit below zero (at a fixed point with `
 does *not* keep a penalised action greedy or ordered (a penalty up to V(s) is enough to
 reorder any state), it does nothing for loop-freedom (that is the upper bound's job), it is
 given up when the interval is empty, and the paper gives no derivation for it (it cites
-Papudesi 2002).
+Papudesi 2002). When the greedy action itself sits at the lower bound, r_u contains the
+value being updated and the update is ``Q <- (1 - 2 alpha) Q + alpha (m + g V(s'))``: it
+settles for alpha < 1 and cycles for ever at alpha = 1 (hence the default alpha = 0.5).
 """
 
 from __future__ import annotations
