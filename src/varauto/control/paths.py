@@ -206,7 +206,7 @@ def descend(
         return _finish(grid, run, reached=False)
     limit = math.inf if max_length_m is None else max_length_m / grid.resolution
     # Past this length the continuous steps are abandoned (pure discrete ascent terminates).
-    budget = 4.0 * float((~grid.blocked).sum()) + 100.0
+    budget = 4.0 * grid.blocked.size + 100.0
     gi, gj = float(goal[0]), float(goal[1])
     while run.length <= limit:
         i, j = run.points[-1]
