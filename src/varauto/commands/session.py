@@ -161,6 +161,10 @@ class RobotSession:
         self.event_seq += 1
         self.events.append(Event(round(self.time, 3), kind, text, seq=self.event_seq, **kw))
 
+    def note(self, kind: str, text: str) -> None:
+        """Add a line to the event log (e.g. what a viewer started: ``train``)."""
+        self._log(kind, text)
+
     def _record(self, kind: str, **data: Any) -> None:
         self.journal.append({"kind": kind, "t": round(self.time, 3), **data})
 

@@ -327,15 +327,19 @@ class LiveSession:
             self.scene = map_scene(self.session.world.grid)
 
     def _train(self, episodes: int, progress: Callable[[int], None]) -> None:
-        done = 0
+        done = reached = 0
         while done < episodes:
             with self.lock:
                 t0 = time.perf_counter()
                 while done < episodes and time.perf_counter() - t0 < TRAIN_SLICE_S:
-                    self.session.train(1)
+                    reached += self.session.train(1)
                     done += 1
             progress(done)
             time.sleep(0)  # let the loop take the lock
+        with self.lock:
+            s = self.session
+            s.note("train", f"trained {episodes} episodes fast, {reached} reached {s.goal}; "
+                            f"{s.learner.episodes} episodes in all")
 
     async def run_job(self, kind: str, total: int,
                       work: Callable[[Callable[[int], None]], Any]) -> None:

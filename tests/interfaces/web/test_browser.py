@@ -1,0 +1,181 @@
+"""The page in a real browser: Debian's chromium driven by Playwright against a real server.
+
+Each test starts uvicorn in a thread on a free loopback port and stops it at the end.
+Screenshots go to ``artifacts/`` (git-ignored).
+"""
+
+from __future__ import annotations
+
+import re
+import socket
+import threading
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from varauto.interfaces.web.live import ServerConfig
+from varauto.interfaces.web.server import create_app
+
+CHROMIUM = Path("/usr/bin/chromium")
+ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+        "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+ARTIFACTS = Path(__file__).resolve().parents[3] / "artifacts"
+
+pytestmark = [
+    pytest.mark.browser,
+    pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian's chromium (/usr/bin/chromium) "
+                       "is not installed: run `make browser`"),
+]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+class Server:
+    """uvicorn serving the app in a thread."""
+
+    def __init__(self, config: ServerConfig) -> None:
+        import uvicorn
+
+        self.config = config
+        self.url = f"http://127.0.0.1:{config.port}/"
+        self.server = uvicorn.Server(uvicorn.Config(
+            create_app(config), host="127.0.0.1", port=config.port, log_level="warning"))
+        self.thread = threading.Thread(target=self.server.run, daemon=True)
+
+    def __enter__(self) -> Server:
+        self.thread.start()
+        deadline = time.monotonic() + 30
+        while not self.server.started:
+            if not self.thread.is_alive() or time.monotonic() > deadline:
+                raise RuntimeError("the server did not start")
+            time.sleep(0.02)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.server.should_exit = True
+        self.thread.join(timeout=20)
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[Any]:
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS)
+        yield b
+        b.close()
+
+
+@pytest.fixture
+def open_page(browser: Any) -> Iterator[Callable[[str], Any]]:
+    pages: list[Any] = []
+    errors: list[str] = []
+
+    def open_(url: str) -> Any:
+        page = browser.new_page(viewport={"width": 1280, "height": 800})
+        page.on("pageerror", lambda err: errors.append(str(err)))
+        page.goto(url)
+        page.wait_for_function("window.varauto && window.varauto.state.frame !== null")
+        pages.append(page)
+        return page
+
+    yield open_
+    for page in pages:
+        page.close()
+    assert errors == [], f"the page raised: {errors}"
+
+
+def shot(page: Any, name: str) -> None:
+    ARTIFACTS.mkdir(exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / f"{name}.png"))
+
+
+def frame(page: Any) -> dict[str, Any]:
+    return page.evaluate("window.varauto.state.frame")
+
+
+def click_via(page: Any, name: str) -> None:
+    xy = page.evaluate(f"window.varauto.view.screenOf({name!r})")
+    page.mouse.click(xy["x"], xy["y"])
+
+
+def test_click_a_subgoal_and_watch_the_robot_go_there(make_config, open_page) -> None:
+    with Server(make_config(port=free_port(), speed=3.0)) as server:
+        page = open_page(server.url)
+        page.click("#pause")
+        page.wait_for_function("window.varauto.state.frame.paused")
+        here = frame(page)["decision_at"]
+        target = "b" if here != "b" else "a"
+        click_via(page, target)
+        page.wait_for_selector(f"#toast.accepted:has-text('go via {target}: accepted')")
+        page.click("#pause")  # run
+        page.wait_for_function(
+            f"window.varauto.state.frame.heading_to === {target!r}", timeout=20000)
+        page.wait_for_selector(f"#events li:has-text('-> {target} (user)')", timeout=20000)
+        shot(page, "web-subgoal")
+        assert target in page.inner_text("#events")
+
+
+def test_a_subgoal_in_a_forbidden_zone_is_shown_refused_and_not_executed(
+    make_config, open_page
+) -> None:
+    with Server(make_config(port=free_port(), speed=3.0)) as server:
+        page = open_page(server.url)
+        page.check("input[data-zone=hazard]")
+        page.wait_for_function("window.varauto.state.frame.zones[0].active")
+        click_via(page, "nook")
+        toast = page.wait_for_selector("#toast.refused")
+        assert "forbidden-zone" in toast.inner_text() and "hazard" in toast.inner_text()
+        shot(page, "web-refused")
+        for _ in range(10):
+            f = frame(page)
+            assert "nook" not in f["route"] and f["heading_to"] != "nook"
+            page.wait_for_timeout(100)
+        assert "forbidden-zone" in page.inner_text("#events")
+
+
+def test_arrow_keys_steer_the_robot_even_when_a_control_has_the_focus(
+    make_config, open_page
+) -> None:
+    with Server(make_config(port=free_port(), speed=1.0)) as server:
+        page = open_page(server.url)
+        page.focus("#speed")  # a slider would normally take the arrow keys
+        y0 = frame(page)["pose"]["y"]
+        page.keyboard.down("ArrowUp")
+        page.wait_for_function("window.varauto.state.frame.steering", timeout=5000)
+        page.wait_for_function(f"window.varauto.state.frame.pose.y > {y0} + 0.3", timeout=10000)
+        assert page.inner_text("#status-heading") == "steered by you"
+        page.keyboard.up("ArrowUp")
+        page.wait_for_function("!window.varauto.state.frame.steering", timeout=5000)
+        assert frame(page)["speed"] == 1.0 and page.input_value("#speed") == "0"
+
+
+def test_a_restarted_server_resumes_the_session_in_the_page(tmp_path, open_page) -> None:
+    config = ServerConfig(map="office", db=tmp_path / "sessions.sqlite", port=free_port(),
+                          speed=2.0, save_every_s=0.5)
+    with Server(config) as server:
+        page = open_page(server.url)
+        page.fill("#train-n", "150")
+        page.click("#train")
+        page.wait_for_function("window.varauto.state.frame.episode >= 150", timeout=20000)
+        before = frame(page)["episode"]
+    page.wait_for_selector("#connection.bad", timeout=10000)
+    with Server(config):
+        page.wait_for_selector("#connection.good", timeout=15000)
+        page.wait_for_selector("#events li:has-text('session resumed')", timeout=10000)
+        episode = int(page.inner_text("#status-episode"))
+        assert episode >= before
+        page.select_option("#field-select", "room-se")
+        page.wait_for_function("window.varauto.view.field !== null")
+        click_via(page, "cubicle")
+        page.wait_for_selector("#toast.accepted")
+        page.wait_for_timeout(1500)
+        shot(page, "web")
+        assert re.match(r"\d+", page.inner_text("#status-episode"))
