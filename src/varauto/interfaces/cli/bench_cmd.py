@@ -124,3 +124,53 @@ def harmonic(
     )
     if json_out is not None:
         write_json(json_out, report)
+
+
+def learn_rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
+    """``(measure, figure, target)`` rows of the learning report, for the table."""
+    rows = []
+    for name, g in report["graphs"].items():
+        learn = g["learn"]
+        rows.append((f"{name}: QLearner.update", f"{g['learner']['update_per_s']:,.0f} /s", ""))
+        rows.append(
+            (
+                f"{name}: BatchQLearner ({g['batch']['agents']} agents)",
+                f"{g['batch']['update_per_s']:,.0f} /s",
+                "> 0.8 M/s (pure Python)",
+            )
+        )
+        rows.append(
+            (
+                f"{name}: episodes to the fastest route (median of {len(learn['episodes'])})",
+                f"{learn['median_episodes']} ({_ms(learn['median_seconds'])}), "
+                f"failed {learn['failed']}",
+                "",
+            )
+        )
+    for setting, v in report["loops"].items():
+        rows.append(
+            (f"commanded loop, {setting}: start states stuck", f"{v['stuck_start_states']:.0%}", "")
+        )
+    return rows
+
+
+@app.command("learn")
+def learn(
+    json_out: Annotated[Path | None, typer.Option("--json", help="Write the report here.")] = None,
+    quick: Annotated[bool, typer.Option(help="Small sizes (seconds; for tests).")] = False,
+) -> None:
+    """Q-update throughput, episodes to learn each built-in map's task, the loop ablation."""
+    from varauto.benchmarks.learn import run
+    from varauto.smdp.world import make_world
+
+    if json_out is not None and not json_out.parent.is_dir():
+        with fail_on_bad_input():
+            raise ValueError(f"{json_out}: folder {json_out.parent} does not exist")
+    graphs = {name: make_world(name).graph for name in ("office", "loop", "mavhome-lab")}
+    console = Console(stderr=True)
+    with console.status("learning benchmark") as status:
+        report = run(quick=quick, graphs=graphs, progress=lambda line: status.update(line))
+    report["quick"] = quick
+    _print_table("Learning" + (" (quick)" if quick else ""), learn_rows(report), report["machine"])
+    if json_out is not None:
+        write_json(json_out, report)
