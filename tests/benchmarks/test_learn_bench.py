@@ -1,0 +1,23 @@
+"""``varauto bench learn --quick``: every built-in map's task is learned, the report is complete."""
+
+from __future__ import annotations
+
+import json
+
+from typer.testing import CliRunner
+
+from varauto.interfaces.cli.app import app
+
+
+def test_quick_learning_benchmark_learns_every_builtin_task(tmp_path, monkeypatch):
+    monkeypatch.setenv("VARAUTO_CACHE_DIR", str(tmp_path / "cache"))
+    out = tmp_path / "bench.json"
+    result = CliRunner().invoke(app, ["bench", "learn", "--quick", "--json", str(out)])
+    assert result.exit_code == 0, result.output
+    report = json.loads(out.read_text())
+    assert report["quick"] is True and {"cpu", "cores"} <= set(report["machine"])
+    assert set(report["graphs"]) == {"office", "loop", "mavhome-lab"}
+    for g in report["graphs"].values():
+        assert g["learner"]["update_per_s"] > 0 and g["batch"]["update_per_s"] > 0
+        assert g["learn"]["failed"] == 0 and g["learn"]["median_episodes"] >= 1
+    assert report["loops"]["unbounded"]["cases_with_a_loop"] > 0
