@@ -12,19 +12,20 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
-from varauto.commands.types import ActionCommand, Command, SubgoalCommand
+from varauto.commands.types import Command, SubgoalCommand
 from varauto.commands.users import Decision, User
 from varauto.learning.qlearning import QLearner, UpdateRecord
+from varauto.supervisor.checks import check_on_graph
 from varauto.supervisor.graph import SMDPGraph
-from varauto.supervisor.plans import shortest_route
+from varauto.supervisor.verdicts import Reason
 
-REASONS = ("ok", "not-applicable", "unknown-via-point", "unreachable", "already-there")
+REASONS = ("ok", *(reason.value for reason in Reason))
 """Outcome codes of a command check; everything but ``ok`` means the command was not run."""
 
 
 @dataclass(frozen=True)
 class CheckResult:
-    """The supervisor's verdict on one command in one state."""
+    """The supervisor's verdict on one command in one state, in state indices."""
 
     reason: str
     """One of ``REASONS``."""
@@ -37,17 +38,12 @@ class CheckResult:
 
 
 def check_command(graph: SMDPGraph, state: int, command: Command) -> CheckResult:
-    """Check a command over the graph: ``ok`` with the steps to run, or a reason code."""
-    if command.target not in graph.names:
-        return CheckResult("unknown-via-point")
-    target = graph.index(command.target)
-    if isinstance(command, ActionCommand):
-        ok = bool(graph.admissible[state, target])
-        return CheckResult("ok", (target,)) if ok else CheckResult("not-applicable")
-    if target == state:
-        return CheckResult("already-there")
-    route = shortest_route(graph, state, target)
-    return CheckResult("unreachable") if route is None else CheckResult("ok", tuple(route[1:]))
+    """Check a command over the graph with the supervisor's rules (``check_on_graph``)."""
+    subgoal = isinstance(command, SubgoalCommand)
+    verdict = check_on_graph(graph, graph.names[state], command.target, subgoal=subgoal)
+    if not verdict.accepted:
+        return CheckResult(verdict.reason.value if verdict.reason else "unknown")
+    return CheckResult("ok", tuple(graph.index(name) for name in verdict.route[1:]))
 
 
 @dataclass(frozen=True)
@@ -110,8 +106,9 @@ class TrainLog:
         return sum(len(log.commands) for log in self.episodes)
 
 
-def run_episode(learner: QLearner, users: Sequence[User] = (), *,
-                start: int | None = None) -> EpisodeLog:
+def run_episode(
+    learner: QLearner, users: Sequence[User] = (), *, start: int | None = None
+) -> EpisodeLog:
     """Run one episode from ``start`` (default the graph's) to the goal or ``max_decisions``."""
     graph, settings = learner.graph, learner.settings
     s = graph.start if start is None else start
@@ -124,8 +121,9 @@ def run_episode(learner: QLearner, users: Sequence[User] = (), *,
         if plan:
             a, commanded = plan.pop(0), True
             name = f"go to {graph.names[a]}"
-            log.commands.append(CommandRecord(log.episode, d, graph.names[s], source, name,
-                                              name, "ok"))
+            log.commands.append(
+                CommandRecord(log.episode, d, graph.names[s], source, name, name, "ok")
+            )
         else:
             a, commanded, plan, source = _ask(learner, users, s, d, log)
         record = learner.update(s, a, commanded=commanded)
@@ -139,8 +137,9 @@ def run_episode(learner: QLearner, users: Sequence[User] = (), *,
     return log
 
 
-def _ask(learner: QLearner, users: Sequence[User], s: int, d: int,
-         log: EpisodeLog) -> tuple[int, bool, list[int], str]:
+def _ask(
+    learner: QLearner, users: Sequence[User], s: int, d: int, log: EpisodeLog
+) -> tuple[int, bool, list[int], str]:
     """The first user's command, checked; otherwise (or when rejected) the agent's choice."""
     graph = learner.graph
     for user in users:
@@ -149,17 +148,30 @@ def _ask(learner: QLearner, users: Sequence[User], s: int, d: int,
             continue
         verdict = check_command(graph, s, command)
         a = verdict.route[0] if verdict.accepted else learner.choose(s)
-        log.commands.append(CommandRecord(log.episode, d, graph.names[s], user.spec,
-                                          command.name, f"go to {graph.names[a]}",
-                                          verdict.reason))
+        log.commands.append(
+            CommandRecord(
+                log.episode,
+                d,
+                graph.names[s],
+                user.spec,
+                command.name,
+                f"go to {graph.names[a]}",
+                verdict.reason,
+            )
+        )
         plan = list(verdict.route[1:]) if isinstance(command, SubgoalCommand) else []
         return a, verdict.accepted, plan, f"{user.spec}: {command.name}"
     return learner.choose(s), False, [], ""
 
 
-def train(learner: QLearner, episodes: int, users: Sequence[User] = (), *,
-          starts: int | str | None = None,
-          progress: Callable[[int, int], None] | None = None) -> TrainLog:
+def train(
+    learner: QLearner,
+    episodes: int,
+    users: Sequence[User] = (),
+    *,
+    starts: int | str | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> TrainLog:
     """Run ``episodes`` episodes; epsilon decays after each (``QLearner.end_episode``).
 
     Args:

@@ -22,8 +22,8 @@ from varauto.control.paths import Path
 from varauto.control.patterns import Pattern, straight_path, two_segment_path
 from varauto.control.robots import LeggedRobot, Robot, for_robot
 from varauto.maps.grid import GridMap
+from varauto.supervisor.checks import check_on_graph
 from varauto.supervisor.graph import SMDPGraph
-from varauto.supervisor.plans import shortest_route
 from varauto.supervisor.safety import first_unsafe_cell
 from varauto.supervisor.verdicts import Reason, Verdict
 
@@ -127,12 +127,10 @@ class Supervisor:
         return [dst for dst in self.names if (src, dst) in self.motions]
 
     # ------------------------------------------------------------------- checks
-    def _check_target(self, target: str) -> Verdict | None:
+    def _check_zone(self, target: str) -> Verdict | None:
+        """Refuse a target inside an active forbidden zone, naming the zone."""
         if target not in self.grid.via_points:
-            known = ", ".join(self.names)
-            return Verdict.refuse(
-                Reason.UNKNOWN_VIA_POINT, f"no via point {target!r} (known: {known})"
-            )
+            return None
         zones = self.grid.zones_containing(*self.grid.via_points[target].cell)
         if zones:
             return Verdict.refuse(
@@ -142,32 +140,13 @@ class Supervisor:
 
     def check_action(self, current: str | None, target: str) -> Verdict:
         """May the controller to ``target`` run now from via point ``current``?"""
-        refused = self._check_target(target)
-        if refused is not None:
-            return refused
-        if current is None:
-            return Verdict.refuse(Reason.NOT_AT_VIA_POINT, "the robot is between via points")
-        if (current, target) not in self.motions:
-            options = ", ".join(self.admissible(current)) or "none"
-            return Verdict.refuse(
-                Reason.NOT_APPLICABLE,
-                f"no safe controller to {target} runs from {current} (admissible: {options})",
-            )
-        return Verdict.ok((current, target))
+        refused = self._check_zone(target)
+        return refused or check_on_graph(self.graph, current, target, subgoal=False)
 
     def check_subgoal(self, current: str | None, target: str) -> Verdict:
         """Plan the shortest safe route of controllers from ``current`` to ``target``."""
-        refused = self._check_target(target)
-        if refused is not None:
-            return refused
-        if current is None:
-            return Verdict.refuse(Reason.NOT_AT_VIA_POINT, "the robot is between via points")
-        route = shortest_route(self.graph, self.graph.index(current), self.graph.index(target))
-        if route is None:
-            return Verdict.refuse(
-                Reason.UNREACHABLE, f"no safe route of controllers leads from {current} to {target}"
-            )
-        return Verdict.ok(tuple(self.names[i] for i in route))
+        refused = self._check_zone(target)
+        return refused or check_on_graph(self.graph, current, target, subgoal=True)
 
     def check_motion(self, points: np.ndarray) -> Verdict:
         """May the robot move along the polyline ``points`` ((N, 2) metres)? For joystick steps."""

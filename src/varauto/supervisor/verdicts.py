@@ -21,6 +21,8 @@ class Reason(StrEnum):
     """The motion would bring the robot's footprint into an obstacle."""
     NOT_AT_VIA_POINT = "not-at-via-point"
     """Controllers start at via points; the robot is between them."""
+    ALREADY_THERE = "already-there"
+    """A subgoal at the via point the robot is at: nothing to do."""
     AUTONOMY_LEVEL = "autonomy-level"
     """The robot is at the autonomous level and takes no commands."""
 
