@@ -39,7 +39,8 @@ Progress = Callable[[str], None]
 
 def _is_fastest(graph: SMDPGraph, route: list[int], best: dict[int, set[int]]) -> bool:
     return route[-1] == graph.goal and all(
-        v in best.get(u, ()) for u, v in zip(route, route[1:], strict=False))
+        v in best.get(u, ()) for u, v in zip(route, route[1:], strict=False)
+    )
 
 
 def _learner_rates(graph: SMDPGraph, seconds: float) -> dict[str, float]:
@@ -66,8 +67,9 @@ def _batch_rate(graph: SMDPGraph, agents: int, steps: int) -> float:
     return steps * agents / (time.perf_counter() - start)
 
 
-def _learn_from_scratch(graph: SMDPGraph, seed: int, max_episodes: int,
-                       window: int) -> tuple[int | None, int | None, float]:
+def _learn_from_scratch(
+    graph: SMDPGraph, seed: int, max_episodes: int, window: int
+) -> tuple[int | None, int | None, float]:
     """Episodes until the greedy route is a fastest one: first time, and for good.
 
     "For good" is the first episode of a run of ``window`` consecutive episodes after each
@@ -89,10 +91,17 @@ def _learn_from_scratch(graph: SMDPGraph, seed: int, max_episodes: int,
     return first, None, time.perf_counter() - start
 
 
-def bench_learn(graphs: dict[str, SMDPGraph], seeds: Sequence[int] = (0, 1, 2, 3, 4),
-                progress: Progress | None = None, *, agents: int = 4096, steps: int = 100,
-                seconds: float = 1.0, max_episodes: int = 2000,
-                window: int = 50) -> dict[str, Any]:
+def bench_learn(
+    graphs: dict[str, SMDPGraph],
+    seeds: Sequence[int] = (0, 1, 2, 3, 4),
+    progress: Progress | None = None,
+    *,
+    agents: int = 4096,
+    steps: int = 100,
+    seconds: float = 1.0,
+    max_episodes: int = 2000,
+    window: int = 50,
+) -> dict[str, Any]:
     """Measure the learner on each graph (see the module docstring for the sections).
 
     Args:
@@ -106,8 +115,11 @@ def bench_learn(graphs: dict[str, SMDPGraph], seeds: Sequence[int] = (0, 1, 2, 3
         window: Consecutive episodes the route must stay a fastest one to count as learned.
     """
     say = progress or (lambda _line: None)
-    report: dict[str, Any] = {"machine": machine_info(), "settings": LearnSettings().to_dict(),
-                              "graphs": {}}
+    report: dict[str, Any] = {
+        "machine": machine_info(),
+        "settings": LearnSettings().to_dict(),
+        "graphs": {},
+    }
     for name, graph in graphs.items():
         rates = _learner_rates(graph, seconds)
         batch = _batch_rate(graph, agents, steps)
@@ -115,22 +127,31 @@ def bench_learn(graphs: dict[str, SMDPGraph], seeds: Sequence[int] = (0, 1, 2, 3
         episodes = [e for _, e, _ in runs]
         learned = [e for e in episodes if e is not None]
         report["graphs"][name] = {
-            "states": graph.n_states, "actions": int(graph.admissible.sum()),
-            "learner": rates, "batch": {"agents": agents, "update_per_s": batch},
-            "learn": {"first_episodes": [f for f, _, _ in runs], "episodes": episodes,
-                      "seconds": [t for _, _, t in runs], "window": window,
-                      "median_episodes": statistics.median(learned) if learned else None,
-                      "max_episodes": max(learned) if learned else None,
-                      "median_seconds": statistics.median(t for _, _, t in runs),
-                      "failed": len(episodes) - len(learned)},
+            "states": graph.n_states,
+            "actions": int(graph.admissible.sum()),
+            "learner": rates,
+            "batch": {"agents": agents, "update_per_s": batch},
+            "learn": {
+                "first_episodes": [f for f, _, _ in runs],
+                "episodes": episodes,
+                "seconds": [t for _, _, t in runs],
+                "window": window,
+                "median_episodes": statistics.median(learned) if learned else None,
+                "max_episodes": max(learned) if learned else None,
+                "median_seconds": statistics.median(t for _, _, t in runs),
+                "failed": len(episodes) - len(learned),
+            },
         }
-        say(f"{name}: {rates['update_per_s']:,.0f} updates/s (learner), {batch:,.0f} (batch "
-            f"of {agents}); fastest route after {episodes} episodes")
+        say(
+            f"{name}: {rates['update_per_s']:,.0f} updates/s (learner), {batch:,.0f} (batch "
+            f"of {agents}); fastest route after {episodes} episodes"
+        )
     return report
 
 
-def loop_ablation(cases: int = 20, commands: int = 200, episodes: int = 600,
-                  progress: Progress | None = None) -> dict[str, Any]:
+def loop_ablation(
+    cases: int = 20, commands: int = 200, episodes: int = 600, progress: Progress | None = None
+) -> dict[str, Any]:
     """Share of start states trapped in a loop after a user commanded one (MODEL.md §4).
 
     On ``cases`` random graphs (4-12 via points) a user commands a two-state loop
@@ -139,10 +160,13 @@ def loop_ablation(cases: int = 20, commands: int = 200, episodes: int = 600,
     greedy route does not reach the goal, and the share of cases with any loop. The
     default optimistic start (Q = R_goal) is compared with Q starting at 0 (MODEL.md).
     """
-    variants = {"unbounded": LearnSettings(bounds=False),
-                "bounds, no margin": LearnSettings(margin=0.0), "bounds, margin": LearnSettings(),
-                "bounds, no margin, Q from 0": LearnSettings(margin=0.0, q_init=0.0),
-                "bounds, margin, Q from 0": LearnSettings(q_init=0.0)}
+    variants = {
+        "unbounded": LearnSettings(bounds=False),
+        "bounds, no margin": LearnSettings(margin=0.0),
+        "bounds, margin": LearnSettings(),
+        "bounds, no margin, Q from 0": LearnSettings(margin=0.0, q_init=0.0),
+        "bounds, margin, Q from 0": LearnSettings(q_init=0.0),
+    }
     stuck: dict[str, list[float]] = {name: [] for name in variants}
     for case in range(cases):
         rng = np.random.default_rng(case)
@@ -152,8 +176,7 @@ def loop_ablation(cases: int = 20, commands: int = 200, episodes: int = 600,
         graph = with_two_way(base, a, b)
         for name, settings in variants.items():
             learner = QLearner(graph, settings, case)
-            user = parse_user(f"loop:{graph.names[a]},{graph.names[b]}:{commands}@0", graph,
-                              case)
+            user = parse_user(f"loop:{graph.names[a]},{graph.names[b]}:{commands}@0", graph, case)
             while learner.n_commands < commands:
                 train(learner, 1, [user], starts="random")
             train(learner, episodes, starts="random")
@@ -162,9 +185,13 @@ def loop_ablation(cases: int = 20, commands: int = 200, episodes: int = 600,
             stuck[name].append(trapped / len(starts))
         if progress is not None:
             progress(f"loop case {case + 1}/{cases}")
-    return {name: {"stuck_start_states": float(np.mean(v)),
-                   "cases_with_a_loop": float(np.mean([x > 0 for x in v]))}
-            for name, v in stuck.items()}
+    return {
+        name: {
+            "stuck_start_states": float(np.mean(v)),
+            "cases_with_a_loop": float(np.mean([x > 0 for x in v])),
+        }
+        for name, v in stuck.items()
+    }
 
 
 def synthetic_graphs() -> dict[str, SMDPGraph]:
@@ -172,13 +199,24 @@ def synthetic_graphs() -> dict[str, SMDPGraph]:
     return {"grid-3x4": grid_graph(3, 4, seed=0), "random-12": random_graph(12, 7)}
 
 
-def run(quick: bool = False, graphs: dict[str, SMDPGraph] | None = None,
-        progress: Progress | None = None) -> dict[str, Any]:
+def run(
+    quick: bool = False,
+    graphs: dict[str, SMDPGraph] | None = None,
+    progress: Progress | None = None,
+) -> dict[str, Any]:
     """The whole learning benchmark; ``quick`` shrinks it to seconds for tests."""
     graphs = graphs if graphs is not None else synthetic_graphs()
     if quick:
-        report = bench_learn(graphs, seeds=(0,), progress=progress, agents=64, steps=5,
-                             seconds=0.05, max_episodes=200, window=5)
+        report = bench_learn(
+            graphs,
+            seeds=(0,),
+            progress=progress,
+            agents=64,
+            steps=5,
+            seconds=0.05,
+            max_episodes=200,
+            window=5,
+        )
         report["loops"] = loop_ablation(cases=2, commands=20, episodes=10, progress=progress)
     else:
         report = bench_learn(graphs, progress=progress)
