@@ -174,3 +174,48 @@ def learn(
     _print_table("Learning" + (" (quick)" if quick else ""), learn_rows(report), report["machine"])
     if json_out is not None:
         write_json(json_out, report)
+
+
+def web_rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
+    """``(measure, figure, target)`` rows of the web report, for the table."""
+    rows = []
+    fps, p95 = report["targets"]["fps"], report["targets"]["p95_ms"]
+    for r in report["results"]:
+        n = r["clients"]
+        rows.append((f"{n} client(s): frames/s per client (min, mean)",
+                     f"{r['fps_min']:.1f}, {r['fps_mean']:.1f}", f">= {fps:.0f}"))
+        for kind in ("joystick", "subgoal"):
+            lat = r[f"{kind}_latency"]
+            rows.append((f"{n} client(s): {kind} command to frame, p50 / p95 (n={lat['n']})",
+                         f"{lat.get('p50_ms', 0):.1f} / {lat.get('p95_ms', 0):.1f} ms",
+                         f"p95 <= {p95:.0f} ms"))
+    return rows
+
+
+@app.command("web")
+def web(
+    json_out: Annotated[Path | None, typer.Option("--json", help="Write the report here.")] = None,
+    clients: Annotated[str, typer.Option(help="Client counts, comma-separated.")] = "1,10",
+    seconds: Annotated[float, typer.Option(help="Seconds of frames counted per count.")] = 5.0,
+    trials: Annotated[int, typer.Option(help="Commands timed per kind and count.")] = 15,
+    quick: Annotated[bool, typer.Option(help="Small sizes (seconds; for tests).")] = False,
+) -> None:
+    """The web app on loopback: frames per second per client, command-to-frame latency."""
+    from varauto.benchmarks.web import WebBench, run
+
+    with fail_on_bad_input():
+        if json_out is not None and not json_out.parent.is_dir():
+            raise ValueError(f"{json_out}: folder {json_out.parent} does not exist")
+        counts = tuple(int(c) for c in clients.split(",") if c.strip())
+        if not counts or min(counts) < 1 or max(counts) > 50:
+            raise ValueError(f"--clients {clients!r}: give counts between 1 and 50")
+        if not (0 < seconds <= 120) or not (1 <= trials <= 200):
+            raise ValueError("--seconds must be in (0, 120] and --trials in [1, 200]")
+    bench = WebBench.quick() if quick else WebBench(counts, seconds, trials)
+    console = Console(stderr=True)
+    with console.status("web benchmark") as status:
+        report = run(bench, progress=lambda line: status.update(line))
+    report["quick"] = quick
+    _print_table("Web app" + (" (quick)" if quick else ""), web_rows(report), report["machine"])
+    if json_out is not None:
+        write_json(json_out, report)

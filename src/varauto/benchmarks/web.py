@@ -1,0 +1,209 @@
+"""The web app under load: frames per second per client, and command-to-motion latency.
+
+Starts the server on a free loopback port (uvicorn in a thread, sessions in memory), then
+for each client count connects that many WebSocket clients and, for ``seconds``:
+
+* counts the frames each client receives (targets: >= 30 per second each);
+* measures, from one of the clients, the time from sending a command to the first frame
+  that shows it applied: a joystick sample (``steering`` turns true, from rest) and a
+  subgoal (the route or the current leg ends at the subgoal). Target: p95 <= 100 ms.
+
+Bounded: at most ``trials`` commands of each kind per client count, loopback only.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import socket
+import statistics
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from varauto.benchmarks import machine_info
+
+TARGET_FPS = 30.0
+TARGET_P95_MS = 100.0
+
+
+@dataclass(frozen=True)
+class WebBench:
+    """What to measure."""
+
+    clients: tuple[int, ...] = (1, 10)
+    """Client counts, measured in turn."""
+    seconds: float = 5.0
+    """How long frames are counted for each client count."""
+    trials: int = 15
+    """Commands of each kind timed per client count."""
+    map: str = "office"
+    """The map the server runs."""
+
+    @classmethod
+    def quick(cls) -> WebBench:
+        return cls(clients=(1, 2), seconds=1.0, trials=3)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+class _Server:
+    def __init__(self, map_name: str) -> None:
+        import uvicorn
+
+        from varauto.interfaces.web.live import ServerConfig
+        from varauto.interfaces.web.server import create_app
+
+        self.port = _free_port()
+        config = ServerConfig(map=map_name, db=":memory:", port=self.port, save_every_s=3600)
+        self.fps = config.fps
+        self.server = uvicorn.Server(uvicorn.Config(
+            create_app(config), host="127.0.0.1", port=self.port, log_level="warning"))
+        self.thread = threading.Thread(target=self.server.run, daemon=True)
+
+    def __enter__(self) -> _Server:
+        self.thread.start()
+        deadline = time.monotonic() + 60
+        while not self.server.started:
+            if not self.thread.is_alive() or time.monotonic() > deadline:
+                raise RuntimeError("the web server did not start")
+            time.sleep(0.02)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.server.should_exit = True
+        self.thread.join(timeout=30)
+
+
+class _Watcher:
+    """One client: counts frames, keeps the newest, and lets a probe wait for a condition."""
+
+    def __init__(self, ws: Any) -> None:
+        self.ws, self.frames, self.last = ws, 0, None
+        self.counting = False
+        self.waiter: tuple[Callable[[dict[str, Any]], bool], asyncio.Future[float]] | None = None
+
+    async def run(self) -> None:
+        async for raw in self.ws:
+            msg = json.loads(raw)
+            if msg.get("type") != "frame":
+                continue
+            now = time.perf_counter()
+            self.last = msg
+            if self.counting:
+                self.frames += 1
+            if self.waiter is not None and self.waiter[0](msg) and not self.waiter[1].done():
+                self.waiter[1].set_result(now)
+
+    async def until(self, pred: Callable[[dict[str, Any]], bool], timeout: float = 5.0) -> float:
+        future: asyncio.Future[float] = asyncio.get_running_loop().create_future()
+        self.waiter = (pred, future)
+        try:
+            return await asyncio.wait_for(future, timeout)
+        finally:
+            self.waiter = None
+
+
+async def _joystick_latency(probe: _Watcher, trials: int) -> list[float]:
+    out = []
+    for k in range(trials):
+        await probe.until(lambda f: not f["steering"])
+        sent = time.perf_counter()
+        await probe.ws.send(json.dumps({"type": "joystick", "dx": (-1) ** k, "dy": 0.0}))
+        seen = await probe.until(lambda f: f["steering"])
+        out.append(seen - sent)
+    return out
+
+
+async def _subgoal_latency(probe: _Watcher, trials: int, names: list[str]) -> list[float]:
+    out = []
+    for k in range(trials):
+        # Controllers start at via points: wait until the robot has one to decide at.
+        await probe.until(lambda f: f["decision_at"] is not None and not f["steering"])
+        here = (probe.last or {}).get("decision_at")
+        target = next(n for n in names[k % len(names):] + names if n != here)
+
+        def applied(f: dict[str, Any], target: str = target) -> bool:
+            ends = f["route"][-1] if f["route"] else f["heading_to"]
+            return ends == target or f["decision_at"] == target
+
+        sent = time.perf_counter()
+        await probe.ws.send(json.dumps({"type": "subgoal", "via": target}))
+        out.append(await probe.until(applied) - sent)
+        await asyncio.sleep(0.05)
+    return out
+
+
+def _percentiles(values: list[float]) -> dict[str, float]:
+    ms = sorted(v * 1e3 for v in values)
+    if not ms:
+        return {"n": 0}
+    p95 = ms[min(len(ms) - 1, int(round(0.95 * (len(ms) - 1))))]
+    return {"n": len(ms), "p50_ms": round(statistics.median(ms), 1), "p95_ms": round(p95, 1),
+            "max_ms": round(ms[-1], 1)}
+
+
+async def _measure(port: int, n: int, bench: WebBench) -> dict[str, Any]:
+    import websockets
+
+    url = f"ws://127.0.0.1:{port}/ws"
+    sockets = [await websockets.connect(url, max_size=2**24) for _ in range(n)]
+    try:
+        hello = json.loads(await sockets[0].recv())
+        for ws in sockets[1:]:
+            await ws.recv()
+        names = [v["name"] for v in hello["scene"]["via_points"]]
+        watchers = [_Watcher(ws) for ws in sockets]
+        tasks = [asyncio.create_task(w.run()) for w in watchers]
+        await asyncio.sleep(0.5)
+        for w in watchers:
+            w.counting = True
+        t0 = time.perf_counter()
+        await asyncio.sleep(bench.seconds)
+        elapsed = time.perf_counter() - t0
+        for w in watchers:
+            w.counting = False
+        fps = [w.frames / elapsed for w in watchers]
+        joystick = await _joystick_latency(watchers[0], bench.trials)
+        subgoal = await _subgoal_latency(watchers[0], bench.trials, names)
+        for t in tasks:
+            t.cancel()
+        return {
+            "clients": n,
+            "fps_min": round(min(fps), 2),
+            "fps_mean": round(sum(fps) / len(fps), 2),
+            "joystick_latency": _percentiles(joystick),
+            "subgoal_latency": _percentiles(subgoal),
+        }
+    finally:
+        for ws in sockets:
+            await ws.close()
+
+
+def run(bench: WebBench | None = None,
+        progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """Measure every client count of ``bench``; a JSON-able report with the machine."""
+    bench = bench or WebBench()
+    results = []
+    with _Server(bench.map) as server:
+        for n in bench.clients:
+            if progress is not None:
+                progress(f"{n} client(s)")
+            results.append(asyncio.run(_measure(server.port, n, bench)))
+        fps_rate = server.fps
+    return {
+        "benchmark": "web",
+        "machine": machine_info(),
+        "map": bench.map,
+        "server_fps": fps_rate,
+        "seconds": bench.seconds,
+        "trials": bench.trials,
+        "targets": {"fps": TARGET_FPS, "p95_ms": TARGET_P95_MS},
+        "results": results,
+    }

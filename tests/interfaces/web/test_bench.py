@@ -1,0 +1,15 @@
+"""``varauto bench web`` runs end to end and reports every figure (values are not asserted)."""
+
+from __future__ import annotations
+
+from varauto.benchmarks.web import WebBench, run
+
+
+def test_the_web_benchmark_reports_fps_and_latency_per_client_count() -> None:
+    report = run(WebBench(clients=(1, 2), seconds=0.5, trials=2, map="mavhome-lab"))
+    assert report["machine"]["cores"] >= 1 and report["targets"] == {"fps": 30.0, "p95_ms": 100.0}
+    assert [r["clients"] for r in report["results"]] == [1, 2]
+    for r in report["results"]:
+        assert r["fps_min"] > 0 and r["fps_mean"] >= r["fps_min"]
+        for kind in ("joystick_latency", "subgoal_latency"):
+            assert r[kind]["n"] == 2 and r[kind]["p95_ms"] >= r[kind]["p50_ms"] > 0
