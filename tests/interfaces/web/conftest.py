@@ -55,3 +55,9 @@ def make_config(room_map: Path, tmp_path: Path) -> Callable[..., Any]:
         return ServerConfig(**values)
 
     return make
+
+
+@pytest.fixture
+def room_text() -> str:
+    """The text of ``room.yaml``, to write variants of it."""
+    return room_yaml()

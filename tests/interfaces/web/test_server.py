@@ -252,3 +252,32 @@ def test_export_and_replay_reproduce_the_learning(client) -> None:
     assert client.post("/api/sessions/replay", json=doc).json()["matches"] is False
     assert client.post("/api/sessions/replay", json={"format": "x"}).status_code == 422
     assert client.get("/api/sessions/nope/export").status_code == 404
+
+
+def test_choosing_another_map_switches_the_tab_to_that_session(client) -> None:
+    with client.websocket_connect("/ws") as ws:
+        assert ws.receive_json()["session"] == SID
+        ws.send_json({"type": "choose", "map": "mavhome-lab", "robot": "legged"})
+        hello = reply(ws, "hello")
+        assert hello["session"] == "mavhome-lab-legged" and hello["robot"] == "legged"
+        assert frame(ws, lambda f: f["session"] == "mavhome-lab-legged")["goal"] == "via-005"
+        ws.send_json({"type": "choose", "map": "atlantis"})
+        assert "unknown map" in reply(ws, "error")["detail"]
+    assert "mavhome-lab-legged" in client.get("/api/maps").json()["running"]
+
+
+def test_a_stored_session_that_no_longer_fits_its_map_is_kept_aside(
+    make_config, tmp_path, room_text: str
+) -> None:
+    path = tmp_path / "room.yaml"
+    path.write_text(room_text, encoding="utf-8")
+    config = make_config(map=str(path))
+    with TestClient(create_app(config)) as c, c.websocket_connect("/ws") as ws:
+        ws.receive_json()
+        ws.send_json({"type": "train", "episodes": 5})
+        until(ws, lambda m: m["type"] == "progress" and m["finished"])
+    path.write_text(room_text.replace("  b: {cell", "  bee: {cell"), encoding="utf-8")
+    with TestClient(create_app(config)) as c:
+        assert c.get("/api/status").json()["episode"] == 0
+        ids = [s["id"] for s in c.get("/api/sessions").json()["sessions"]]
+        assert SID in ids and any(i.startswith(f"{SID}@") for i in ids)

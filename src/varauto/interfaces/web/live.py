@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import logging
 import threading
 import time
 from collections import deque
@@ -37,6 +38,7 @@ from varauto.rendering.scene import map_scene
 from varauto.smdp.world import make_world
 from varauto.supervisor.verdicts import Verdict
 
+log = logging.getLogger(__name__)
 ROBOTS = ("wheeled", "legged")
 FIELD_MAX_CELLS = 160
 """A field overlay is sampled down to at most this many cells per side."""
@@ -253,7 +255,10 @@ class LiveSession:
             return await self._dispatch(client, msg, hub)
         except (ValueError, KeyError) as err:
             client.post(m.error_reply(str(err).strip("'\""), error="rejected"))
-            return self
+        except Exception as err:  # noqa: BLE001 - a failed command must not end the socket
+            log.exception("message %s failed", type(msg).__name__)
+            client.post(m.error_reply(f"{type(err).__name__}: {err}", error="internal"))
+        return self
 
     async def _dispatch(self, client: Client, msg: Any, hub: Hub) -> LiveSession:
         s = self.session
@@ -428,10 +433,15 @@ class Hub:
             info = {"settings": settings}
         session = new_session(self.maps[map_name], robot, info["settings"])
         snapshot = self.store.latest_snapshot(sid)
-        if snapshot is not None:
-            session.restore(snapshot, self.store.events(sid, last=RESUME_EVENTS))
-        else:
+        if snapshot is None:
             session.speed = self.config.speed
+            return session
+        try:
+            session.restore(snapshot, self.store.events(sid, last=RESUME_EVENTS))
+        except (KeyError, ValueError) as err:  # the map changed since: keep it, start anew
+            kept = self.store.archive(sid)
+            log.warning("session %s no longer fits its map (%s); kept as %s", sid, err, kept)
+            return self._build(sid, map_name, robot)
         return session
 
     async def close(self) -> None:

@@ -105,6 +105,20 @@ class Store:
                 )
             self._db.execute("UPDATE sessions SET updated = ? WHERE id = ?", (time.time(), sid))
 
+    def archive(self, sid: str) -> str:
+        """Move session ``sid`` (all its rows) to a new id ``sid@<time>``; returns that id.
+
+        Used when a stored session no longer fits its map (the file changed), so that a
+        fresh session can start under ``sid`` and nothing stored is lost.
+        """
+        new = f"{sid}@{time.strftime('%Y%m%dT%H%M%S')}"
+        with self._lock, self._db:
+            self._db.execute("BEGIN")
+            self._db.execute("UPDATE sessions SET id = ? WHERE id = ?", (new, sid))
+            for table in ("records", "events", "snapshots"):
+                self._db.execute(f"UPDATE {table} SET session = ? WHERE session = ?", (new, sid))
+        return new
+
     # ------------------------------------------------------------------- reads
     def session(self, sid: str) -> dict[str, Any] | None:
         """``{id, map, robot, settings, created, updated}``, or ``None``."""
