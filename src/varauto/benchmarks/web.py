@@ -57,7 +57,7 @@ class _Server:
     def __init__(self, map_name: str) -> None:
         import uvicorn
 
-        from varauto.interfaces.web.live import ServerConfig
+        from varauto.interfaces.web.config import ServerConfig
         from varauto.interfaces.web.server import create_app
 
         self.port = _free_port()

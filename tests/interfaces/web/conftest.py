@@ -46,7 +46,7 @@ def room_map(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture
 def make_config(room_map: Path, tmp_path: Path) -> Callable[..., Any]:
     """``make_config(**overrides)``: a ServerConfig on the room map with its db in tmp_path."""
-    from varauto.interfaces.web.live import ServerConfig
+    from varauto.interfaces.web.config import ServerConfig
 
     def make(**overrides: Any) -> ServerConfig:
         values: dict[str, Any] = {"map": str(room_map), "db": tmp_path / "sessions.sqlite",

@@ -16,7 +16,7 @@ from typing import Any
 
 import pytest
 
-from varauto.interfaces.web.live import ServerConfig
+from varauto.interfaces.web.config import ServerConfig
 from varauto.interfaces.web.server import create_app
 
 CHROMIUM = Path("/usr/bin/chromium")

@@ -10,7 +10,7 @@ import pytest
 from fastapi.testclient import TestClient
 from starlette.websockets import WebSocketDisconnect
 
-from varauto.interfaces.web.live import ServerConfig
+from varauto.interfaces.web.config import ServerConfig
 from varauto.interfaces.web.server import STATIC_DIR, create_app, token_for
 
 SID = "room-wheeled"

@@ -45,7 +45,7 @@ def serve(
     """Start the web app: watch the robot learn on MAP and command it from the browser."""
     import uvicorn
 
-    from varauto.interfaces.web.live import ROBOTS, ServerConfig
+    from varauto.interfaces.web.config import ROBOTS, ServerConfig
     from varauto.interfaces.web.server import create_app, is_loopback, token_for
     from varauto.maps import load_map
 

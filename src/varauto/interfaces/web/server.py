@@ -32,7 +32,9 @@ from fastapi.staticfiles import StaticFiles
 import varauto
 from varauto.commands.types import ActionCommand, SubgoalCommand
 from varauto.interfaces.web import messages as m
-from varauto.interfaces.web.live import Client, Hub, LiveSession, ServerConfig, new_session
+from varauto.interfaces.web.config import ServerConfig
+from varauto.interfaces.web.hub import Hub, new_session
+from varauto.interfaces.web.live import Client, LiveSession
 from varauto.interfaces.web.store import EXPORT_FORMAT, Store
 from varauto.supervisor.verdicts import Reason, Verdict
 

@@ -1,0 +1,49 @@
+"""The web app's settings (one frozen dataclass) and how sessions are named."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from varauto.commands.autonomy import SessionSettings
+from varauto.learning.settings import LearnSettings
+from varauto.maps import builtin_names
+
+ROBOTS = ("wheeled", "legged")
+
+
+@dataclass(frozen=True)
+class ServerConfig:
+    """How the web app runs."""
+
+    map: str = "office"
+    """The map the server opens first: a built-in name or a map file."""
+    robot: str = "wheeled"
+    """``wheeled`` or ``legged``."""
+    db: str | Path = "varauto-sessions.sqlite"
+    """The SQLite file sessions are stored in (``:memory:`` keeps nothing)."""
+    host: str = "127.0.0.1"
+    port: int = 8000
+    token: str | None = None
+    """Required on every request when set (it is whenever the host is not loopback)."""
+    fps: float = 32.0
+    """State frames per second sent to every viewer."""
+    speed: float = 1.0
+    """Simulation speed of a new session."""
+    seed: int = 0
+    """Seed of a new session's learner."""
+    save_every_s: float = 2.0
+    """How often a changed session is written to the store."""
+    learn: LearnSettings = field(default_factory=LearnSettings)
+    """Learning settings of a new session."""
+    session: SessionSettings = field(default_factory=SessionSettings)
+    """Settings of a new live session."""
+
+
+def map_key(source: str) -> str:
+    """The name a map is known by: a built-in name, or a map file's stem."""
+    return Path(source).stem if source not in builtin_names() else source
+
+
+def session_id(map_name: str, robot: str) -> str:
+    return f"{map_name}-{robot}"
