@@ -167,7 +167,14 @@ class LiveSession:
         last_save = time.monotonic()
         while True:
             now = loop.time()
-            self._tick(min(now - last, 0.25))
+            try:
+                self._tick(min(now - last, 0.25))
+            except Exception as err:  # noqa: BLE001 - the loop must outlive a bug in a tick
+                log.exception("session %s: tick failed; paused", self.sid)
+                with self.lock:
+                    self.session.paused = True
+                self.broadcast(m.error_reply(f"the simulation stopped on an error and was "
+                                             f"paused: {type(err).__name__}: {err}", "internal"))
             last = now
             if time.monotonic() - last_save >= self.config.save_every_s and not self._saving:
                 last_save = time.monotonic()
@@ -192,6 +199,8 @@ class LiveSession:
 
     def save(self) -> None:
         """Write what changed since the last save (journal, events, a snapshot)."""
+        records: list[dict[str, Any]] = []
+        saved_seq = self._saved_seq
         try:
             with self.lock:
                 s = self.session
@@ -200,6 +209,11 @@ class LiveSession:
                 snapshot = s.snapshot()
                 self._saved_seq = s.event_seq
             self.store.save(self.sid, records, events, snapshot)
+        except Exception:  # noqa: BLE001 - keep what was not written for the next save
+            log.exception("session %s: saving failed; will retry", self.sid)
+            with self.lock:
+                self.session.journal[:0] = records
+                self._saved_seq = saved_seq
         finally:
             self._saving = False
 
