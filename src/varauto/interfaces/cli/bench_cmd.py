@@ -12,7 +12,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from varauto.interfaces.cli.common import fail_on_bad_input, write_json
+from varauto.interfaces.cli.common import check_output, fail_on_bad_input, write_json
 
 app = typer.Typer(help="Run the benchmarks and print their figures.", no_args_is_help=True)
 
@@ -104,9 +104,8 @@ def harmonic(
 
     from varauto.benchmarks.harmonic import HarmonicBench, run
 
-    if json_out is not None and not json_out.parent.is_dir():
-        with fail_on_bad_input():
-            raise ValueError(f"{json_out}: folder {json_out.parent} does not exist")
+    if json_out is not None:
+        check_output(json_out)
     bench = HarmonicBench.quick() if quick else HarmonicBench()
     with Progress(console=Console(stderr=True), transient=True) as progress:
         task = progress.add_task("harmonic", total=bench.steps())
@@ -163,9 +162,8 @@ def learn(
     from varauto.benchmarks.learn import run
     from varauto.smdp.world import make_world
 
-    if json_out is not None and not json_out.parent.is_dir():
-        with fail_on_bad_input():
-            raise ValueError(f"{json_out}: folder {json_out.parent} does not exist")
+    if json_out is not None:
+        check_output(json_out)
     graphs = {name: make_world(name).graph for name in ("office", "loop", "mavhome-lab")}
     console = Console(stderr=True)
     with console.status("learning benchmark") as status:

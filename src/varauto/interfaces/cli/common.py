@@ -51,12 +51,18 @@ def progress_bar(label: str, total: int) -> Iterator[Callable[[], None]]:
         yield lambda: progress.advance(task)
 
 
-def write_json(path: Path, data: Any) -> None:
-    """Write JSON atomically: a reader sees the old file or the new one, never half of one."""
+def check_output(path: Path) -> Path:
+    """Exit 2 now, before any work, if ``path`` cannot be written because its folder is missing."""
     path = Path(path)
     if not path.parent.is_dir():
         typer.echo(f"error: {path}: folder {path.parent} does not exist", err=True)
         raise typer.Exit(BAD_INPUT)
+    return path
+
+
+def write_json(path: Path, data: Any) -> None:
+    """Write JSON atomically: a reader sees the old file or the new one, never half of one."""
+    path = check_output(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
