@@ -1,0 +1,214 @@
+"""The prose of report.md's figure sections: setup, numbers, and the paper beside this run.
+
+Every number comes from the experiment's results (the same dict that goes to results.json),
+so the text can never disagree with the data. :mod:`~varauto.experiments.report_stats`
+writes the sections of the experiments over seeds.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+
+def route(names: Sequence[str]) -> str:
+    """``a -> b -> c`` in code style."""
+    return "`" + " -> ".join(names) + "`"
+
+
+def num(x: Any, digits: int = 1) -> str:
+    """A number for prose (``n/a`` for ``None``)."""
+    return "n/a" if x is None else f"{float(x):.{digits}f}"
+
+
+def pct(x: Any) -> str:
+    """A fraction as a percentage."""
+    return "n/a" if x is None else f"{100.0 * float(x):.0f}%"
+
+
+def table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
+    """A Markdown table."""
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def task_modification_text(r: dict[str, Any], settings: Any) -> str:
+    """Section of the task-modification experiment (Figs. 3, 4)."""
+    prev, new = r["values"]["previous_best"], r["values"]["new_best"]
+    seeds, weak = r["over_seeds"]["kappa"], r["over_seeds"]["default_kappa"]
+    state = f"`{r['changed_state']}`"
+    return f"""
+**Setup.** Map `{r['map']}`, wheeled robot. The robot learns the task for
+{r['learn_episodes']} autonomous episodes from random via points; then, in one episode
+from the start, the user gives a single subgoal command `go via {r['subgoal']}` at the
+first decision (the supervisor's shortest safe route there is followed, each step a user
+command), the robot resumes from `{r['subgoal']}`, and {r['after_episodes']} more
+autonomous episodes follow. Settings: the shared ones with **kappa = {num(r['kappa'], 0)}**
+instead of {num(settings.kappa, 0)}: with the bounds, a commanded action can at most reach
+the value of the via point it leads to, and the cubicle, a detour, is worth less than the
+direct way on from desk-sw. The policy only changes if the same command's penalty on the
+other actions (bias -1 each, times kappa; the lower bound lets it go down to -V(s))
+outweighs that gap; kappa = 40 takes it to the lower bound. With kappa =
+{num(settings.kappa, 0)}, the same run ends on {route(r['default_kappa']['route_after'])}
+(passes the cubicle: {r['default_kappa']['passes_subgoal']}).
+
+{table(["", "this run (seed 0)"], [
+    ["route before", route(r["route_before"]) + f" ({num(r['duration_before_s'])} s)"],
+    ["executed with the command", route(r["commanded_route"])],
+    ["route after", route(r["route_after"]) + f" ({num(r['duration_after_s'])} s)"],
+    ["passes the subgoal / reaches the goal / loop-free",
+     f"{r['passes_subgoal']} / {r['reached_goal']} / {r['loop_free_after']}"],
+    ["later episodes whose greedy route passes the subgoal",
+     pct(r["after_episodes_passing_subgoal"])],
+    [f"seeds passing the subgoal at the end, kappa {num(seeds['kappa'], 0)}",
+     f"{pct(seeds['passes_subgoal'])} of {seeds['seeds']}"],
+    [f"the same with kappa {num(weak['kappa'], 0)}",
+     f"{pct(weak['passes_subgoal'])} of {weak['seeds']}"],
+])}
+
+**Paper vs this run.**
+
+{table(["figure", "paper", "this run"], [
+    ["Fig. 3", "Policy arrows before (left) and after (right) one command to go behind "
+     "the cubicle in the bottom-left room; afterwards the policy passes there.",
+     f"Same picture: before, {route(r['route_before'])}; after one command, "
+     f"{route(r['route_after'])}. The detour costs "
+     f"{num(r['duration_after_s'] - r['duration_before_s'])} s per run, the price of the "
+     "user's preference."],
+    ["Fig. 4", "Q-value (top) and user reward (bottom) of the previously best action "
+     "(black) and the new best (grey): the command raises the user reward, the Q order swaps.",
+     f"At {state}: Q of `{r['previous_best']}` {num(prev['q_before_command'])} before the "
+     f"command, {num(prev['q_end'])} at the end; Q of `{r['new_best']}` "
+     f"{num(new['q_before_command'])} -> {num(new['q_end'])}. r_u of the new best is "
+     f"f(bias) = {num(new['r_u_raw_end'])}, clipped at each update to the upper bound "
+     f"(last: {num(new['r_u_last_update'])} under {num(new['upper_bound_last_update'])}); "
+     f"the previously best carries f(bias) = {num(prev['r_u_raw_end'])}, applied whenever "
+     f"it runs ({prev['updates_after_command']} update(s) after the command)."],
+])}
+
+**Where they differ.** The paper shows the effect with its own (unstated) reward scale;
+here it needs a large kappa, and before the command the bound is only as wide as the
+values learned so far (MODEL.md §4: at Q = 0 the user cannot add reward; the dashed
+bound in Fig. 4 opens as the task is learned). The change rests on the penalties of the
+other actions more than on the commanded action's reward, which the bounds cap.
+"""
+
+
+def loop_filtering_text(r: dict[str, Any]) -> str:
+    """Section of the loop-filtering experiment (Figs. 6, 7)."""
+    a, b = r["loop"]
+    over = r["over_seeds"]
+    until = [u for u in over["episodes_until_loop_free"] if u is not None]
+    spread = f"{min(until)}-{max(until)}" if until else "n/a"
+    return f"""
+**Setup.** Map `{r['map']}`, wheeled robot, the shared settings. The robot learns the task
+for {r['learn_episodes']} autonomous episodes; then the user commands the loop `{a}` <->
+`{b}` {r['commands']} times (`loop:{a},{b}:{r['commands']}`: a subgoal `{a}` when the robot
+is elsewhere, then "go to {b}" at `{a}` and "go to {a}" at `{b}`); then
+{r['after_episodes']} autonomous episodes. The same run with `LearnSettings(bounds=False)`
+is the ablation.
+
+{table(["", "bounded r_u", "unbounded (ablation)"], [
+    ["route before", route(r["route_before"]), route(r["route_before"])],
+    ["loop steps executed while commanded",
+     f"{r['loop_steps_executed']} of {r['commands']}", "same commands"],
+    ["commanded loop updates whose f(bias) reached the upper bound",
+     f"{r['commands_at_bound']} of {r['loop_steps_executed']}", "no bound"],
+    ["route after", route(r["route_after"]), route(r["route_after_unbounded"])],
+    ["loop-free from every via point at the end",
+     r["loop_free_after"], r["loop_free_after_unbounded"]],
+    ["action order at `" + a + "` before / after",
+     f"{', '.join(r['order_before'])} / {', '.join(r['order_after'])}", ""],
+    ["autonomous episodes after the commands with a greedy loop",
+     f"{r['episodes_with_a_loop_after']} of {r['after_episodes']} "
+     f"(loop-free for good after {r['episodes_until_loop_free']})", ""],
+    [f"seeds loop-free at the end (of {over['seeds']})",
+     pct(over["loop_free_bounded"]), pct(over["loop_free_unbounded"])],
+    ["episodes until loop-free for good, over seeds", spread, "never"],
+])}
+
+**Paper vs this run.**
+
+{table(["figure", "paper", "this run"], [
+    ["Fig. 6", "The loop the user specified (left) and the loop-free policy the robot "
+     "executes after learning (right).",
+     f"Left: the commanded loop; middle: the policy at the end, {route(r['route_after'])}, "
+     f"loop-free: {r['loop_free_after']}; right (not in the paper): the unbounded ablation "
+     f"keeps the loop, {route(r['route_after_unbounded'])}."],
+    ["Fig. 7", "The user reward rises until it reaches the bounds; once they are enforced "
+     "the Q-values re-establish the original order and the initially best action is chosen "
+     "again, as soon as no further commands are received.",
+     f"The user reward of `{a} -> {b}` is clipped at the upper bound in "
+     f"{r['commands_at_bound']} of {r['loop_steps_executed']} commanded updates and the "
+     f"original best, `{r['order_before'][0]}`, is best again at the end. But not at once: "
+     f"after the commands the robot keeps looping on its own for "
+     f"{r['episodes_with_a_loop_after']} episodes."],
+])}
+
+**Where they differ, and why.** The bounds are applied with the current estimates. The loop
+commands also put a negative bias on `{a}`'s other actions, and the lower bound lets that
+penalty remove up to the whole value V({a}) the first time the original best action runs
+after the commands. The loop's values had been raised to just below the *old* V({a}); now
+they exceed the new one, and a greedy loop exists until they decay, by about alpha x margin
+x R_goal (0.05) per update, i.e. for {spread} episodes over the seeds. MODEL.md §4's
+argument (values strictly increase along a greedy route) holds at the fixed point the
+learner converges to, which is what the end of the run shows; it does not hold while stale
+values are being unlearned. Without the bounds nothing pulls the loop's values back: the
+ablation loops forever.
+"""
+
+
+def multi_level_text(r: dict[str, Any]) -> str:
+    """Section of the multi-level experiment (Figs. 8, 9)."""
+    before, after, d = r["before"], r["after"], r["durations_s"]
+    legs = sorted(set(before["patterns"]) | set(after["patterns"]),
+                  key=lambda leg: (leg not in after["patterns"], leg))
+    rows = [[f"`{leg}`", before["patterns"].get(leg, "-"), after["patterns"].get(leg, "-")]
+            for leg in legs]
+    reps = [[rep["repetition"], route(rep["route"]), num(rep["duration_s"]),
+             rep["discourage_commands"],
+             ", ".join(f"`{a} -> {b}`" for a, b in rep["joystick_legs"]) or "-"]
+            for rep in r["repetitions"]]
+    first = " -> ".join(rows[0][1:]) if rows else "n/a"
+    return f"""
+**Setup.** Map `{r['map']}`, the walking robot (straight, harmonic and two-segment
+patterns), the shared settings. The robot learns the task ({r['learn_episodes']}
+autonomous episodes), then repeats it {len(r['repetitions'])} times, greedily, with a
+scripted user: whenever the robot is about to choose `{r['discouraged']}`, the user commands
+the best other via point; on the first leg of each repetition whose chosen pattern is a
+curved harmonic motion, the user takes the joystick and walks the robot straight towards
+the next via point (steps of 0.25 m, each checked by the supervisor); the pattern learner
+rewards each pattern by minus its distance to the steered path. Duration = the chosen
+patterns' motion times.
+
+Route before: {route(before['route'])} ({num(before['duration_s'])} s). Route after:
+{route(after['route'])} ({num(after['duration_s'])} s).
+
+{table(["leg", "pattern before", "pattern after"], rows)}
+
+{table(["repetition", "route", "duration [s]", "discourage commands", "joystick on"], reps)}
+
+**Paper vs this run.**
+
+{table(["paper (Astro in the MavHome lab)", "this run"], [
+    ["Initially Astro chooses via-003 as his first subgoal; the user discourages it (too "
+     "close to the wall).", f"The start's only admissible controller leads to via-001, so "
+     f"via-003 is chosen there; the user discourages it "
+     f"({sum(x['discourage_commands'] for x in r['repetitions'])} command(s) in all) and the "
+     f"route moves to {route(after['route'])}; via-003 avoided: "
+     f"{r['avoids_discouraged_after']}."],
+    ["Astro then tries via-005, which fails because of the wall, and picks via-001.",
+     "Not reproduced: the supervisor never offers a controller through the wall, so there "
+     "is no failed attempt to learn from (the DEDS layer removes it a priori)."],
+    ["A harmonic motion to via-001; the user flattens it with the joystick, and the "
+     "movement policy is refined.", "Each curved harmonic leg is steered once; afterwards "
+     f"the learner picks a non-harmonic pattern there (first leg: {first}). Where the "
+     "straight line is free the two-segment planner's corner "
+     "lies on it, so straight and two-segment are the same path; which one wins is decided "
+     "by rounding (1e-16 m) in the path comparison."],
+    ["On repetition Astro improves his movement efficiency.",
+     f"Duration {num(d[1])} s in the first repetition, {num(d[-1])} s in the last "
+     f"({num(d[0])} s before the user, on the route via `{r['discouraged']}`)."],
+])}
+"""

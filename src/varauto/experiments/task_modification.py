@@ -1,0 +1,187 @@
+"""Task modification (paper Figs. 3 and 4; MODEL.md §6.1): one subgoal changes the policy.
+
+The robot learns the office task autonomously; the user then gives a single subgoal command
+off the learned route ("go via cubicle", behind the cubicle in the bottom-left room); the
+robot follows the supervisor's route there and resumes; learning then goes on autonomously.
+The subgoal's steps are user commands, so they enter the bias and, as the bounded user
+reward, every later update.
+
+Why kappa is 40 here. With the bounds, a commanded action can at most approach the value of
+the state it leads to (``Q(s,a) < V(s')``, MODEL.md §4). The cubicle is a detour: its own
+value, reached autonomously, is below that of the direct action from desk-sw, so raising
+the commanded actions alone can never make the detour greedy. What makes it greedy is the
+negative bias the same command puts on the *other* actions of each commanded state (-1
+each, times kappa), which the lower bound lets go down to ``-V(s)``. With the default
+kappa = 5 that penalty is smaller than the value gaps (about 14 at desk-sw) and the policy
+does not change; kappa = 40 takes every penalty to the lower bound, the most one command
+can do. The run reports both, and the fraction of seeds where the detour persists.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any
+
+from varauto.commands.users import parse_user
+from varauto.experiments import plots
+from varauto.experiments.common import (
+    BASE_SETTINGS,
+    Context,
+    ExperimentResult,
+    arrows,
+    episode,
+    learn_task,
+    names,
+    route_duration,
+)
+from varauto.experiments.report_text import task_modification_text
+from varauto.learning.qlearning import QLearner, UpdateRecord
+from varauto.rendering.scene import map_scene
+from varauto.smdp.world import make_world
+from varauto.supervisor.graph import SMDPGraph
+
+NAME = "task-modification"
+
+
+@dataclass(frozen=True)
+class TaskModification:
+    """The experiment's parameters."""
+
+    map_name: str = "office"
+    """Built-in map (start room-nw, goal room-se)."""
+    subgoal: str = "cubicle"
+    """The via point of the single subgoal command, off the learned route."""
+    kappa: float = 40.0
+    """Scale of the linear user reward for this experiment (see the module docstring)."""
+    learn_episodes: int = 500
+    """Autonomous episodes, from random via points, before the command."""
+    after_episodes: int = 500
+    """Autonomous episodes after the command."""
+
+
+def modify(graph: SMDPGraph, cfg: TaskModification, kappa: float, seed: int,
+           updates: list[UpdateRecord] | None = None) -> dict[str, Any]:
+    """Learn, command the subgoal once, learn on; the routes and policies before and after."""
+    updates = [] if updates is None else updates
+    learner = QLearner(graph, replace(BASE_SETTINGS, kappa=kappa), seed=seed)
+    learn_task(learner, cfg.learn_episodes, updates=updates)
+    before = learner.greedy_route(graph.start)
+    policy_before, arrows_before = learner.greedy_policy(), arrows(learner)
+    command_at = len(updates)
+    user = parse_user(f"subgoal:{cfg.subgoal}@{learner.episodes}", graph)
+    log = episode(learner, [user], updates, start=graph.start)
+    resumed_at = len(updates)
+    passes = []
+    for _ in range(cfg.after_episodes):
+        learn_task(learner, 1, updates=updates)
+        passes.append(graph.index(cfg.subgoal) in learner.greedy_route(graph.start))
+    after = learner.greedy_route(graph.start)
+    return {
+        "learner": learner, "before": before, "after": after, "log": log,
+        "policy_before": policy_before, "arrows_before": arrows_before,
+        "command_at": command_at, "resumed_at": resumed_at, "passes": passes,
+    }
+
+
+def changed_state(graph: SMDPGraph, run: dict[str, Any]) -> tuple[int, int, int]:
+    """``(s, previously best, new best)`` where the route after first leaves the route before."""
+    before, after, learner = run["before"], run["after"], run["learner"]
+    for i, s in enumerate(after[:-1]):
+        if i + 1 < len(before) and before[i] == s and before[i + 1] != after[i + 1]:
+            return s, before[i + 1], after[i + 1]
+    s = next((s for s in run["log"].states if len(learner.tables.actions[s]) > 1), graph.start)
+    return s, run["policy_before"].get(s, s), learner.greedy(s)
+
+
+def run(ctx: Context, cfg: TaskModification | None = None) -> ExperimentResult:
+    """Run the experiment on seed ``ctx.seed`` (figures), then summarise over ``ctx.seeds``."""
+    cfg = cfg or TaskModification()
+    if ctx.quick:
+        cfg = replace(cfg, learn_episodes=300, after_episodes=200)
+    world = make_world(cfg.map_name)
+    graph = world.task()
+    sub = graph.index(cfg.subgoal)
+    updates: list[UpdateRecord] = []
+    main = modify(graph, cfg, cfg.kappa, ctx.seed, updates)
+    weak = modify(graph, cfg, BASE_SETTINGS.kappa, ctx.seed)
+    seeds = max(1, min(ctx.seeds, 5 if ctx.quick else 20))
+    summary = {}
+    for label, kappa in (("kappa", cfg.kappa), ("default_kappa", BASE_SETTINGS.kappa)):
+        outs = [modify(graph, cfg, kappa, seed) for seed in range(seeds)]
+        ctx.advance(len(summary) + 1, 2)
+        summary[label] = {
+            "kappa": kappa, "seeds": seeds,
+            "passes_subgoal": sum(sub in o["after"] for o in outs) / seeds,
+            "reached_goal": sum(o["after"][-1] == graph.goal for o in outs) / seeds,
+            "loop_free": sum(o["learner"].loop_free() for o in outs) / seeds,
+        }
+    s, old, new = changed_state(graph, main)
+    results = {
+        "map": cfg.map_name, "subgoal": cfg.subgoal, "kappa": cfg.kappa,
+        "learn_episodes": cfg.learn_episodes, "after_episodes": cfg.after_episodes,
+        "route_before": names(graph, main["before"]),
+        "route_after": names(graph, main["after"]),
+        "commanded_route": names(graph, main["log"].states),
+        "passes_subgoal": sub in main["after"],
+        "reached_goal": main["after"][-1] == graph.goal,
+        "loop_free_after": main["learner"].loop_free(),
+        "duration_before_s": route_duration(graph, main["before"]),
+        "duration_after_s": route_duration(graph, main["after"]),
+        "after_episodes_passing_subgoal": sum(main["passes"]) / max(1, len(main["passes"])),
+        "changed_state": graph.names[s], "previous_best": graph.names[old],
+        "new_best": graph.names[new],
+        "default_kappa": {"kappa": BASE_SETTINGS.kappa, "route_after": names(graph, weak["after"]),
+                          "passes_subgoal": sub in weak["after"]},
+        "over_seeds": summary,
+    }
+    results["values"] = {
+        "previous_best": _trace(main, updates, s, old),
+        "new_best": _trace(main, updates, s, new),
+    }
+    figures = _figures(ctx, world, graph, main, (s, old, new), updates)
+    return ExperimentResult(NAME, "Task modification (Figs. 3, 4)", results, figures,
+                            task_modification_text(results, BASE_SETTINGS))
+
+
+def _trace(run: dict[str, Any], updates: list[UpdateRecord], s: int, a: int) -> dict[str, Any]:
+    """Q(s,a) just before the command and at the end, and the user reward it ends with."""
+    learner: QLearner = run["learner"]
+    before = [u for u in updates[: run["command_at"]] if (u.state, u.action) == (s, a)]
+    after = [u for u in updates[run["command_at"]:] if (u.state, u.action) == (s, a)]
+    last = after[-1] if after else None
+    return {
+        "q_before_command": before[-1].q_after if before else learner.settings.q_init_abs,
+        "q_end": float(learner.q[s, a]),
+        "updates_after_command": len(after),
+        "r_u_raw_end": learner.user_reward(s, a),
+        "r_u_last_update": None if last is None else last.r_user,
+        "upper_bound_last_update": None if last is None else last.upper,
+        "lower_bound_last_update": None if last is None else last.lower,
+    }
+
+
+def _figures(ctx: Context, world: Any, graph: SMDPGraph, main: dict[str, Any],
+             change: tuple[int, int, int], updates: list[UpdateRecord]) -> list[tuple[str, str]]:
+    s, old, new = change
+    learner = main["learner"]
+    before = map_scene(world.grid, arrows=main["arrows_before"],
+                       title="policy before the command")
+    after = map_scene(world.grid, arrows=arrows(learner), highlight=["cubicle"],
+                      title="policy after one subgoal command (cubicle)")
+    plots.map_panels([before, after], ctx.out / "fig3_policy.png")
+    fig = plots.figure(9.0, 6.5)
+    fig.subplots_adjust(left=0.09, right=0.98, top=0.93, bottom=0.08, hspace=0.25)
+    axes = (fig.add_subplot(2, 1, 1), fig.add_subplot(2, 1, 2))
+    n = graph.names
+    plots.value_traces(
+        axes, updates,
+        [(s, old, f"{n[s]} -> {n[old]} (previously best)", plots.BLACK),
+         (s, new, f"{n[s]} -> {n[new]} (new best)", plots.GREY)],
+        marks=[(main["command_at"], "subgoal command")], bound_of=1,
+    )
+    axes[0].set_title(f"Q-values and user rewards at {n[s]}")
+    plots.save(fig, ctx.out / "fig4_values.png")
+    return [
+        ("fig3_policy.png", "Fig. 3: greedy policy before (left) and after (right) the command"),
+        ("fig4_values.png", f"Fig. 4: Q (top) and r_u (bottom) of the two actions at {n[s]}"),
+    ]
