@@ -43,6 +43,10 @@ from varauto.interfaces.cli import serve_cmd  # noqa: E402
 
 app.command("serve")(serve_cmd.serve)
 
+from varauto.interfaces.cli import reproduce_cmd  # noqa: E402
+
+app.command("reproduce")(reproduce_cmd.reproduce)
+
 
 def main() -> None:
     app()

@@ -1,0 +1,98 @@
+"""Run the paper's experiments and write ``report.md``, the figures and ``results.json``.
+
+``reproduce("all", out)`` is what ``varauto reproduce`` calls. Input is checked before any
+work starts; the figures are written as each experiment finishes, then ``report.md``, and
+``results.json`` last, atomically: a reader finds the previous results or the new ones,
+never half of them.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from varauto.experiments import (
+    loop_filtering,
+    multi_level,
+    robustness,
+    speedup,
+    task_modification,
+)
+from varauto.experiments.common import BASE_SETTINGS, Context, ExperimentResult, rounded
+from varauto.experiments.report import write_report
+from varauto.maps.writer import atomic_write_bytes
+
+EXPERIMENTS: dict[str, Callable[[Context], ExperimentResult]] = {
+    task_modification.NAME: task_modification.run,
+    loop_filtering.NAME: loop_filtering.run,
+    multi_level.NAME: multi_level.run,
+    speedup.NAME: speedup.run,
+    robustness.NAME: robustness.run,
+}
+"""The experiments by CLI name, in the order ``all`` runs them."""
+RESULTS_VERSION = 1
+
+ProgressFactory = Callable[[str], Callable[[int, int], None]]
+"""Given an experiment's name, the callback that receives its ``(done, total)``."""
+
+
+def selected(which: str) -> list[str]:
+    """The experiment names ``which`` stands for (``all`` or one name)."""
+    if which == "all":
+        return list(EXPERIMENTS)
+    if which not in EXPERIMENTS:
+        raise ValueError(f"unknown experiment {which!r} (choose all, {', '.join(EXPERIMENTS)})")
+    return [which]
+
+
+def prepare_output(out: Path) -> Path:
+    """Create ``out`` if needed and prove it writable; ``ValueError`` naming it otherwise."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"{out}: exists and is not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(dir=out, prefix=".write-test-")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as err:
+        raise ValueError(f"{out}: cannot write there ({err.strerror or err})") from None
+    return out
+
+
+def reproduce(which: str, out: Path, *, seeds: int = 20, quick: bool = False,
+              progress: ProgressFactory | None = None,
+              log: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """Run ``which`` (``all`` or one experiment) into ``out``; returns what results.json holds.
+
+    Raises:
+        ValueError: for an unknown experiment, ``seeds < 1`` or a folder that cannot be
+            written; nothing is run then.
+    """
+    names = selected(which)
+    if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
+        raise ValueError(f"--seeds {seeds!r}: must be an integer >= 1")
+    out = prepare_output(out)
+    base = Context(out=out, seeds=seeds, quick=quick)
+    results, sections, times = {}, [], {}
+    for name in names:
+        t0 = time.perf_counter()
+        ctx = replace(base, progress=progress(name) if progress else None)
+        result = EXPERIMENTS[name](ctx)
+        times[name] = time.perf_counter() - t0
+        if log is not None:
+            log(f"{name}: done in {times[name]:.1f} s")
+        results[name.replace("-", "_")] = rounded(result.results)
+        sections.append(result)
+    data = {"version": RESULTS_VERSION, "experiments": names, "seeds": seeds, "quick": quick,
+            "settings": rounded(BASE_SETTINGS.to_dict()), **results}
+    write_report(out / "report.md", sections, data, times)
+    text = json.dumps(data, indent=2, sort_keys=False, allow_nan=False) + "\n"
+    atomic_write_bytes(out / "results.json", text.encode("utf-8"))
+    return data

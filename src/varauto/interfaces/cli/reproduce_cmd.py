@@ -1,0 +1,85 @@
+"""``varauto reproduce``: the paper's experiments, with baselines, figures and a report."""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import typer
+
+from varauto.experiments.runner import EXPERIMENTS, prepare_output, selected
+from varauto.experiments.runner import reproduce as run_all
+from varauto.interfaces.cli.common import fail_on_bad_input
+
+CHOICES = ", ".join(["all", *EXPERIMENTS])
+
+
+@contextmanager
+def _progress() -> Iterator[Callable[[str], Callable[[int, int], None]] | None]:
+    """One rich progress bar per experiment on a terminal (stderr); nothing otherwise."""
+    if not sys.stderr.isatty():
+        yield None
+        return
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+
+    columns = ("[progress.description]{task.description}", BarColumn(), MofNCompleteColumn(),
+               TimeElapsedColumn())
+    with Progress(*columns, console=Console(stderr=True)) as bars:
+
+        def factory(name: str) -> Callable[[int, int], None]:
+            task = bars.add_task(name, total=None)
+            return lambda done, total: bars.update(task, completed=done, total=total)
+
+        yield factory
+
+
+def _summary(data: dict[str, Any]) -> list[str]:
+    """The headline numbers, one line per experiment that ran."""
+    lines = []
+    if "task_modification" in data:
+        t = data["task_modification"]
+        lines.append(f"task-modification: passes {t['subgoal']}: {t['passes_subgoal']}, "
+                     f"route after: {' -> '.join(t['route_after'])}")
+    if "loop_filtering" in data:
+        t = data["loop_filtering"]
+        lines.append(f"loop-filtering: loop-free after: {t['loop_free_after']} "
+                     f"(unbounded: {t['loop_free_after_unbounded']})")
+    if "multi_level" in data:
+        d = data["multi_level"]["durations_s"]
+        lines.append(f"multi-level: duration {d[1]:.1f} s -> {d[-1]:.1f} s over repetitions")
+    if "speedup" in data:
+        t = data["speedup"]
+        lines.append(f"speedup: autonomous / full = {t['ratio_autonomous_over_full']:.2f}x "
+                     f"(95% CI {t['ratio_ci95'][0]:.2f}-{t['ratio_ci95'][1]:.2f})")
+    if "robustness" in data:
+        t = data["robustness"]
+        lines.append(f"robustness: adversary never loops: {t['adversary_never_loops']} "
+                     f"(normalised f; linear f: {t['adversary_linear_f']['never_loops']})")
+    return lines
+
+
+def reproduce(
+    experiment: str = typer.Argument("all", metavar="EXPERIMENT", help=f"One of: {CHOICES}."),
+    out: Path = typer.Option(..., "--out", help="Folder for report.md, results.json, PNGs."),
+    seeds: int = typer.Option(20, "--seeds", help="Seeds of speedup and robustness (>= 1)."),
+    quick: bool = typer.Option(False, "--quick", help="Small budgets (under a minute)."),
+) -> None:
+    """Reproduce the paper's experiments, measured against baselines, with figures and a report."""
+    with fail_on_bad_input():
+        selected(experiment)
+        if seeds < 1:
+            raise ValueError(f"--seeds {seeds}: must be at least 1")
+        prepare_output(out)
+    t0 = time.perf_counter()
+    with _progress() as factory:
+        data = run_all(experiment, out, seeds=seeds, quick=quick, progress=factory,
+                       log=None if factory else lambda line: typer.echo(line, err=True))
+    for line in _summary(data):
+        typer.echo(line)
+    typer.echo(f"wrote {out / 'report.md'} and {out / 'results.json'} "
+               f"in {time.perf_counter() - t0:.1f} s")
