@@ -1,0 +1,109 @@
+"""``varauto reproduce``: the paper's outcomes, the report's links, determinism, bad input."""
+
+from __future__ import annotations
+
+import json
+import re
+
+
+def test_task_modification_one_subgoal_changes_the_route(quick_run):
+    tm = quick_run["results"]["task_modification"]
+    assert tm["subgoal"] not in tm["route_before"]
+    assert tm["passes_subgoal"] is True
+    assert tm["subgoal"] in tm["route_after"]
+    assert tm["reached_goal"] is True
+    assert tm["route_after"][-1] == tm["route_before"][-1]
+
+
+def test_commanded_loop_is_executed_then_filtered_unless_unbounded(quick_run):
+    lf = quick_run["results"]["loop_filtering"]
+    assert lf["loop_executed_while_commanded"] is True
+    assert lf["user_reward_reached_bound"] is True
+    assert lf["loop_free_after"] is True
+    assert lf["route_after"][-1] == lf["route_before"][-1]
+    assert lf["loop_free_after_unbounded"] is False
+    assert lf["route_after_unbounded"][-1] != lf["route_before"][-1]
+
+
+def test_multi_level_avoids_the_discouraged_point_and_gets_faster(quick_run):
+    ml = quick_run["results"]["multi_level"]
+    assert ml["discouraged"] in ml["before"]["route"]
+    assert ml["avoids_discouraged_after"] is True
+    assert ml["reached_goal_after"] is True
+    durations = ml["durations_s"]
+    assert durations[-1] < durations[1]
+    assert any(p != "harmonic" for p in ml["after"]["patterns"].values())
+    assert all(leg["refused_steps"] >= 0 for leg in ml["steered_legs"])
+
+
+def test_commands_speed_up_learning(quick_run):
+    sp = quick_run["results"]["speedup"]
+    assert sp["ratio_autonomous_over_full"] > 1.0
+    assert set(sp["methods"]) == {"autonomous", "guidance", "training", "full", "unbounded",
+                                  "shaping", "advise"}
+    for stats in sp["methods"].values():
+        assert len(stats["episodes_to_optimal"]) == sp["seeds"]
+        assert stats["ci95"][0] <= stats["mean"] <= stats["ci95"][1]
+
+
+def test_adversary_never_makes_a_loop_and_the_goal_is_reached(quick_run):
+    rb = quick_run["results"]["robustness"]
+    assert rb["adversary_never_loops"] is True
+    assert rb["adversary_goal_always_reached_after"] is True
+    assert rb["cases"]["adversary_unbounded"]["loop_free_at_end"] < 1.0
+
+
+def test_a_random_users_commands_fade_with_the_normalised_f(quick_run):
+    rb = quick_run["results"]["robustness"]
+    assert rb["random_normalised_stays_optimal"] is True
+    assert rb["cases"]["random_normalised"]["never_a_loop"] == 1.0
+
+
+def test_report_links_every_figure_and_only_existing_pngs(quick_run):
+    out = quick_run["out"]
+    report = (out / "report.md").read_text(encoding="utf-8")
+    links = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", report)
+    assert links, "the report embeds no figure"
+    for link in links:
+        assert not link.startswith("/"), f"{link} is not a relative link"
+        assert (out / link).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert set(links) == {p.name for p in out.glob("*.png")}
+    for section in ("Task modification", "Filtering inconsistent commands", "Multi-level",
+                    "Speed-up", "Robustness"):
+        assert f"## {section}" in report
+    assert report.count("**Paper vs this run.**") == 5
+
+
+def test_two_runs_of_one_experiment_give_identical_results(tmp_path, cli):
+    texts = []
+    for name in ("a", "b"):
+        result = cli("reproduce", "loop-filtering", "--out", str(tmp_path / name),
+                         "--quick", "--seeds", "2")
+        assert result.exit_code == 0, result.output
+        texts.append((tmp_path / name / "results.json").read_bytes())
+    assert texts[0] == texts[1]
+    assert json.loads(texts[0])["experiments"] == ["loop-filtering"]
+
+
+def test_unknown_experiment_is_bad_input(tmp_path, cli):
+    result = cli("reproduce", "fig-12", "--out", str(tmp_path / "out"))
+    assert result.exit_code == 2
+    assert "unknown experiment 'fig-12'" in result.output
+    assert not (tmp_path / "out").exists()
+
+
+def test_seeds_below_one_is_bad_input(tmp_path, cli):
+    result = cli("reproduce", "speedup", "--out", str(tmp_path / "out"), "--seeds", "0")
+    assert result.exit_code == 2
+    assert "--seeds 0" in result.output
+    assert not (tmp_path / "out").exists()
+
+
+def test_unwritable_folder_is_bad_input_and_nothing_is_written(tmp_path, cli):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder", encoding="utf-8")
+    for out in (blocker, blocker / "below"):
+        result = cli("reproduce", "multi-level", "--out", str(out), "--quick")
+        assert result.exit_code == 2, result.output
+        assert str(out) in result.output
+    assert blocker.read_text(encoding="utf-8") == "not a folder"
