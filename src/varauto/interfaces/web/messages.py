@@ -168,3 +168,25 @@ class CommandBody(_Message):
 
     type: Literal["subgoal", "action"]
     via: str = Field(min_length=1, max_length=200, examples=["cubicle"])
+
+
+class ExportedSession(BaseModel):
+    """The ``session`` part of an export: what a fresh copy is built from."""
+
+    model_config = ConfigDict(extra="allow")
+    id: str
+    map: str
+    robot: str
+    settings: dict[str, Any] = Field(default_factory=dict)
+
+
+class ExportBody(BaseModel):
+    """``POST /api/sessions/replay``: a document from ``GET /api/sessions/{id}/export``."""
+
+    model_config = ConfigDict(extra="allow")
+    format: Literal["varauto-session-export"]
+    version: Literal[1]
+    session: ExportedSession
+    records: list[dict[str, Any]]
+    events: list[dict[str, Any]] = Field(default_factory=list)
+    snapshot: dict[str, Any] | None = None

@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Annotated, Any
 from urllib.parse import parse_qs
 
-from fastapi import Body, FastAPI, HTTPException, Query, WebSocket
+from fastapi import FastAPI, HTTPException, Query, WebSocket
 from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 
@@ -35,7 +35,7 @@ from varauto.interfaces.web import messages as m
 from varauto.interfaces.web.config import ServerConfig
 from varauto.interfaces.web.hub import Hub, new_session
 from varauto.interfaces.web.live import Client, LiveSession
-from varauto.interfaces.web.store import EXPORT_FORMAT, Store
+from varauto.interfaces.web.store import Store
 from varauto.supervisor.verdicts import Reason, Verdict
 
 TOKEN_COOKIE = "varauto_token"
@@ -266,15 +266,13 @@ def _routes(app: FastAPI) -> None:  # noqa: C901 - one place that lists every ro
         return doc
 
     @app.post("/api/sessions/replay", summary="Replay an export on a fresh session and compare")
-    async def replay(doc: Annotated[dict[str, Any], Body(description="an export")]) -> Any:
+    async def replay(doc: m.ExportBody) -> Any:
         hub = _hub(app)
-        if doc.get("format") != EXPORT_FORMAT:
-            raise HTTPException(422, detail=f"not a {EXPORT_FORMAT} document")
-        info = doc.get("session") or {}
-        if info.get("map") not in hub.maps:
-            raise HTTPException(422, detail=f"unknown map {info.get('map')!r}")
+        if doc.session.map not in hub.maps:
+            raise HTTPException(422, detail=f"unknown map {doc.session.map!r}")
         try:
-            return await asyncio.get_running_loop().run_in_executor(None, _replay, hub, doc)
+            return await asyncio.get_running_loop().run_in_executor(
+                None, _replay, hub, doc.model_dump())
         except (KeyError, TypeError, ValueError) as err:
             raise HTTPException(422, detail=str(err)) from None
 
