@@ -209,3 +209,31 @@ def test_a_subgoal_whose_route_passes_the_goal_is_carried_into_the_next_episode(
     assert s.at == "a" and s.route[-1] == "b"
     run_until(s, lambda: s.at == "b")
     assert s.at == "b" and s.learner.episodes == 1
+
+
+def test_the_walking_robot_learns_the_pattern_closest_to_the_users_steering(
+    grid: GridMap,
+) -> None:
+    clock = Clock()
+    world = make_world(grid, "legged", cache=False)
+    s = RobotSession(world, QLearner(world.task(), seed=3), clock=clock)
+    assert s.patterns is not None
+    for _ in range(200):  # steer straight east from a to b
+        if s.at == "b":
+            break
+        s.command(JoystickCommand(1.0, 0.0))
+        s.tick(0.1)
+        clock.now += 0.1
+    assert s.at == "b"
+    values = s.patterns.values[("a", "b")]
+    assert set(values) == {p.value for p in world.supervisor.motions[("a", "b")]}
+    assert any(e.kind == "pattern" for e in s.events)
+
+    t = RobotSession(make_world(grid, "legged", cache=False), QLearner(world.task(), seed=3))
+    t.restore(s.snapshot())
+    assert t.pattern_values() == s.pattern_values()
+    u = RobotSession(make_world(grid, "legged", cache=False), QLearner(world.task(), seed=3))
+    u.replay(s.take_journal())
+    assert u.pattern_values() == s.pattern_values()
+    u.reset(learning=True)
+    assert u.pattern_values() == []

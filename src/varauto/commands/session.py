@@ -32,8 +32,9 @@ from varauto.commands.types import ActionCommand, SubgoalCommand
 from varauto.control.follow import follow_path
 from varauto.control.paths import descend
 from varauto.control.patterns import Pattern
-from varauto.control.robots import Pose
-from varauto.learning.agent_file import load_agent, save_agent
+from varauto.control.robots import LeggedRobot, Pose
+from varauto.learning.agent_file import load_agent, load_patterns, save_agent
+from varauto.learning.patterns import PatternLearner
 from varauto.learning.qlearning import QLearner
 from varauto.smdp.world import World
 from varauto.supervisor.deds import Motion, Supervisor
@@ -109,6 +110,10 @@ class RobotSession:
         self.world, self.learner, self.clock = world, learner, clock
         self.settings = settings or SessionSettings()
         self.learners: dict[str, QLearner] = {self.goal: learner}
+        self.patterns: PatternLearner | None = (
+            PatternLearner(seed=learner.seed) if isinstance(world.robot, LeggedRobot) else None
+        )
+        """The walking robot's movement-pattern learner (MODEL.md §3); ``None`` on wheels."""
         self.autonomy = self.settings.autonomy
         self.time = 0.0
         self.speed = 1.0
@@ -327,13 +332,19 @@ class RobotSession:
     def reset(self, learning: bool = False) -> None:
         """Put the robot back at the start; with ``learning`` also forget everything learned."""
         if learning:
-            graph, base = self.learner.graph, self.learner
-            self.learner = QLearner(graph, base.settings, base.seed)
-            self.learners = {self.goal: self.learner}
-            self.episode_durations.clear()
+            self._forget()
         self._record("reset", learning=bool(learning))
         self._to_start()
         self._log("control", "reset: learning forgotten" if learning else "reset: back at start")
+
+    def _forget(self) -> None:
+        """Fresh learners (same settings and seed) for the current task; no other task."""
+        graph, base = self.learner.graph, self.learner
+        self.learner = QLearner(graph, base.settings, base.seed)
+        self.learners = {self.goal: self.learner}
+        if self.patterns is not None:
+            self.patterns = PatternLearner(self.patterns.settings, self.patterns.seed)
+        self.episode_durations.clear()
 
     def _to_start(self) -> None:
         self.leg, self.steering, self._stick = None, None, None
@@ -397,7 +408,25 @@ class RobotSession:
         self.at = None
 
     def _pattern(self, src: str, dst: str) -> Pattern:
-        return Pattern.HARMONIC
+        """The walking robot's pattern for this leg (learned); the harmonic path on wheels."""
+        if self.patterns is None:
+            return Pattern.HARMONIC
+        available = list(self.world.supervisor.motions[(src, dst)])
+        return Pattern(self.patterns.choose((src, dst), available))
+
+    def _planned(self, src: str, dst: str) -> dict[Pattern, np.ndarray]:
+        return {p: m.path.points for p, m in self.world.supervisor.motions[(src, dst)].items()}
+
+    def _learn_pattern(self, src: str, dst: str, points: list[tuple[float, float]]) -> None:
+        """Reward each pattern of a steered segment by how close it runs to the steering."""
+        if self.patterns is None or len(points) < 2:
+            return
+        executed = np.asarray(points, dtype=float)
+        rewards = self.patterns.learn_from_steering((src, dst), self._planned(src, dst), executed)
+        self._record("steered", s=src, a=dst, points=executed.tolist())
+        best = max(rewards, key=lambda p: rewards[p])
+        self._log("pattern", f"steered {src} -> {dst}: closest pattern {best} "
+                             f"({-rewards[best]:.2f} m from your path)")
 
     def _arrive(self) -> None:
         leg, self.leg = self.leg, None
@@ -481,6 +510,7 @@ class RobotSession:
                 self.arrivals += 1
                 if seg.source is not None and (seg.source, name) in self.world.supervisor.motions:
                     self._learn(seg.source, name, commanded=True)
+                    self._learn_pattern(seg.source, name, seg.points)
                 else:
                     self._log(
                         "arrival",
@@ -560,6 +590,7 @@ class RobotSession:
             "at": self.at,
             "last_via": self.last_via,
             "heading_to": self.leg.motion.target if self.leg else None,
+            "pattern": self.leg.motion.pattern.value if self.leg else None,
             "path": self.leg.motion.path.points.round(3).tolist() if self.leg else [],
             "steering": self.steering is not None,
             "autonomy": self.autonomy.value,
@@ -610,9 +641,15 @@ class RobotSession:
                     "lower": round(float(lo), 3),
                     "upper": None if not np.isfinite(hi) else round(float(hi), 3),
                     "greedy": a == lrn.greedy(s),
+                    "pattern": self._greedy_pattern(here, self.names[a]),
                 }
             )
         return rows
+
+    def _greedy_pattern(self, src: str, dst: str) -> str | None:
+        if self.patterns is None or (src, dst) not in self.world.supervisor.motions:
+            return None
+        return self.patterns.greedy((src, dst), list(self.world.supervisor.motions[(src, dst)]))
 
     def status(self) -> dict[str, Any]:
         """Where the robot is and what it is doing, for a higher-level agent."""
@@ -683,7 +720,16 @@ class RobotSession:
             "episode_durations": list(self.episode_durations),
             "event_seq": self.event_seq,
             "agents": {goal: _agent_to_dict(lrn) for goal, lrn in self.learners.items()},
+            "patterns": None if self.patterns is None
+            else _agent_to_dict(self.learner, self.patterns)["patterns"],
         }
+
+    def pattern_values(self) -> list[dict[str, Any]] | None:
+        """The pattern learner's values as the agent file writes them (``None`` on wheels)."""
+        if self.patterns is None:
+            return None
+        return [{"from": a, "to": b, "values": dict(v)}
+                for (a, b), v in sorted(self.patterns.values.items())]
 
     def restore(self, snap: Mapping[str, Any], events: Iterable[Mapping[str, Any]] = ()) -> None:
         """Resume from :meth:`snapshot`: same zones, learners, log; the robot at its last via point.
@@ -704,6 +750,8 @@ class RobotSession:
             for goal, data in agents.items()
         }
         self.learner = self.learners[str(snap["goal"])]
+        if self.patterns is not None and snap.get("patterns") is not None:
+            self.patterns = _patterns_from_dict(agents[str(snap["goal"])], snap["patterns"])
         self.autonomy = Autonomy(snap.get("autonomy", self.autonomy.value))
         self.speed = float(snap.get("speed", 1.0))
         self.paused = bool(snap.get("paused", False))
@@ -755,12 +803,13 @@ class RobotSession:
             self._adopt_graph()
         elif kind == "task":
             self._switch_task(str(rec["goal"]))
-        elif kind == "reset":
-            if rec.get("learning"):
-                graph, base = self.learner.graph, self.learner
-                self.learner = QLearner(graph, base.settings, base.seed)
-                self.learners = {self.goal: self.learner}
-                self.episode_durations.clear()
+        elif kind == "steered" and self.patterns is not None:
+            s, a = str(rec["s"]), str(rec["a"])
+            self.patterns.learn_from_steering(
+                (s, a), self._planned(s, a), np.asarray(rec["points"], dtype=float)
+            )
+        elif kind == "reset" and rec.get("learning"):
+            self._forget()
 
 
 def rebuilt_supervisor(world: World, name: str, active: bool) -> Supervisor:
@@ -777,12 +826,23 @@ def rebuilt_supervisor(world: World, name: str, active: bool) -> Supervisor:
     return Supervisor(grid, sup.robot, sup.domain)
 
 
-def _agent_to_dict(learner: QLearner) -> dict[str, Any]:
+def _agent_to_dict(learner: QLearner, patterns: PatternLearner | None = None) -> dict[str, Any]:
     """The learner as an agent file's JSON (:func:`varauto.learning.agent_file.save_agent`)."""
     with tempfile.TemporaryDirectory(prefix="varauto-agent-") as tmp:
         path = Path(tmp) / "agent.json"
-        save_agent(path, learner)
+        save_agent(path, learner, patterns=patterns)
         return json.loads(path.read_text(encoding="utf-8"))
+
+
+def _patterns_from_dict(agent: Mapping[str, Any], patterns: Mapping[str, Any]) -> PatternLearner:
+    """The pattern learner of an agent file's ``patterns`` part."""
+    with tempfile.TemporaryDirectory(prefix="varauto-agent-") as tmp:
+        path = Path(tmp) / "agent.json"
+        path.write_text(json.dumps({**agent, "patterns": dict(patterns)}), encoding="utf-8")
+        learner = load_patterns(path)
+    if learner is None:  # pragma: no cover - the part is there by construction
+        raise ValueError("the snapshot's patterns are missing")
+    return learner
 
 
 def _agent_from_dict(data: Mapping[str, Any], graph: Any) -> QLearner:

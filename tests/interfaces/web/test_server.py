@@ -281,3 +281,19 @@ def test_a_stored_session_that_no_longer_fits_its_map_is_kept_aside(
         assert c.get("/api/status").json()["episode"] == 0
         ids = [s["id"] for s in c.get("/api/sessions").json()["sessions"]]
         assert SID in ids and any(i.startswith(f"{SID}@") for i in ids)
+
+
+def test_the_walking_robots_learned_patterns_are_exported_and_replayed(make_config) -> None:
+    with TestClient(create_app(make_config(robot="legged"))) as c:
+        with c.websocket_connect("/ws") as ws:
+            ws.receive_json()
+            for _ in range(400):  # hold the stick east: from a to b
+                ws.send_json({"type": "joystick", "dx": 1.0, "dy": 0.0})
+                f = frame(ws)
+                if any(e["kind"] == "pattern" for e in f["events"]):
+                    break
+            assert any(e["kind"] == "pattern" for e in f["events"])
+        doc = c.get("/api/sessions/room-legged/export").json()
+        assert doc["snapshot"]["patterns"]["values"]
+        result = c.post("/api/sessions/replay", json=doc).json()
+        assert result["matches"] is True and result["patterns"]["matches"] is True

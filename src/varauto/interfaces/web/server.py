@@ -307,7 +307,14 @@ def _replay(hub: Hub, doc: dict[str, Any]) -> dict[str, Any]:
         matches = matches and same
         goals[goal] = {"episodes": {"replayed": mine["episodes"], "exported": agent["episodes"]},
                        "max_q_diff": dq, "max_bias_diff": db, "matches": same}
-    return {"session": info.get("id"), "applied": applied, "matches": matches, "goals": goals}
+    result = {"session": info.get("id"), "applied": applied, "matches": matches, "goals": goals}
+    exported = (snapshot.get("patterns") or {}).get("values")
+    replayed_patterns = fresh.pattern_values()
+    if exported is not None or replayed_patterns is not None:
+        same = (replayed_patterns or []) == (exported or [])
+        result["patterns"] = {"matches": same, "pairs": len(replayed_patterns or [])}
+        result["matches"] = bool(matches) and same
+    return result
 
 
 def _max_diff(a: list[list[float]], b: list[list[float]]) -> float:

@@ -91,7 +91,9 @@ function updatePanel() {
   const f = state.frame;
   if (!f) return;
   $("status-at").textContent = f.at || "between via points";
-  $("status-heading").textContent = f.heading_to || (f.steering ? "steered by you" : "–");
+  $("status-heading").textContent = f.heading_to
+    ? (f.pattern && f.pattern !== "harmonic" ? `${f.heading_to} (${f.pattern})` : f.heading_to)
+    : (f.steering ? "steered by you" : "–");
   $("status-task").textContent = `${f.start} → ${f.goal}`;
   $("status-episode").textContent = f.episode;
   $("status-epsilon").textContent = f.epsilon.toFixed(3);
@@ -125,7 +127,8 @@ function updateActions(f) {
     const upper = a.upper === null ? "∞" : a.upper.toFixed(1);
     const ru = a.r_user_raw === a.r_user ? a.r_user.toFixed(2)
       : `${a.r_user_raw.toFixed(2)} → ${a.r_user.toFixed(2)}`;
-    tr.innerHTML = `<td>${esc(a.action)}</td><td>${a.q.toFixed(2)}</td><td>${a.bias.toFixed(0)}</td>`
+    const style = a.pattern ? ` <span class="muted" title="the pattern the robot prefers on this leg">${esc(a.pattern)}</span>` : "";
+    tr.innerHTML = `<td>${esc(a.action)}${style}</td><td>${a.q.toFixed(2)}</td><td>${a.bias.toFixed(0)}</td>`
       + `<td>${ru}</td><td>[${a.lower.toFixed(1)}, ${upper}]</td><td></td>`;
     const go = document.createElement("button");
     go.textContent = "go";
