@@ -23,11 +23,11 @@ from varauto.supervisor.graph import SMDPGraph
 from varauto.supervisor.plans import shortest_route
 
 BASE_SETTINGS = LearnSettings(q_init=0.0)
-"""The settings every experiment starts from: the library defaults (alpha 1, gamma 0.95 per
-second with SMDP discounting, R_goal 100, epsilon 0.3 decaying by 0.99 per episode to 0.05,
-linear f with kappa 5, bounds on with a margin of 0.1% of R_goal) except ``q_init = 0``:
-Q-learning starts from zero, as in the paper and MODEL.md §4 ("while Q is still zero ...").
-An experiment that changes a field says so in its report section."""
+"""The settings every experiment starts from: the library's :class:`LearnSettings` defaults
+(report.md prints them all) except ``q_init = 0``: Q-learning starts from zero, as in the
+paper and MODEL.md §4 ("while Q is still zero ..."). An experiment that changes a field
+says so in its report section."""
+
 
 Progress = Callable[[int, int], None]
 """Called with ``(done, total)`` as an experiment advances."""

@@ -116,16 +116,20 @@ def run(ctx: Context, cfg: LoopFiltering | None = None) -> ExperimentResult:
             for label, s in (("bounded", BASE_SETTINGS), ("unbounded", unbounded))}
     ctx.advance(1, 2)
     seeds = max(1, min(ctx.seeds, 5 if ctx.quick else 20))
+    normalised = replace(BASE_SETTINGS, user_reward="normalised")
     over_runs = {label: [commanded_loop(graph, cfg, s, seed) for seed in range(seeds)]
-                 for label, s in (("bounded", BASE_SETTINGS), ("unbounded", unbounded))}
+                 for label, s in (("bounded", BASE_SETTINGS), ("unbounded", unbounded),
+                                  ("normalised", normalised))}
     over = {label: sum(r["learner"].loop_free() for r in rs) / seeds
             for label, rs in over_runs.items()}
-    until = [settled(r["loop_free_history"]) for r in over_runs["bounded"]]
+    until = {label: [settled(r["loop_free_history"]) for r in over_runs[label]]
+             for label in ("bounded", "normalised")}
     ctx.advance(2, 2)
     bounded, free = runs["bounded"], runs["unbounded"]
     results = {
         "map": cfg.map_name, "loop": [cfg.a, cfg.b], "commands": cfg.k,
         "learn_episodes": cfg.learn_episodes, "after_episodes": cfg.after_episodes,
+        "decay_per_update": BASE_SETTINGS.alpha * BASE_SETTINGS.margin_abs,
         "route_before": names(graph, bounded["before"]),
         "loop_executed_while_commanded": bounded["executed"] == cfg.k,
         "loop_steps_executed": bounded["executed"],
@@ -144,7 +148,9 @@ def run(ctx: Context, cfg: LoopFiltering | None = None) -> ExperimentResult:
         "loop_free_after_unbounded": free["learner"].loop_free(),
         "over_seeds": {"seeds": seeds, "loop_free_bounded": over["bounded"],
                        "loop_free_unbounded": over["unbounded"],
-                       "episodes_until_loop_free": until},
+                       "episodes_until_loop_free": until["bounded"],
+                       "loop_free_normalised": over["normalised"],
+                       "episodes_until_loop_free_normalised": until["normalised"]},
     }
     figures = _figures(ctx, world, graph, cfg, runs, traces)
     return ExperimentResult(NAME, "Filtering inconsistent commands (Figs. 6, 7)", results,

@@ -28,8 +28,9 @@ def speedup_text(r: dict[str, Any], descriptions: dict[str, str]) -> str:
                         + table(header, _method_rows(v["methods"], seeds)))
     best_peer = min(("shaping", "advise"), key=lambda k: m[k]["mean"])
     return f"""
-**Setup.** Map `{r['map']}` (12 via points, several routes within a few seconds of each
-other: the most interesting learning problem of the built-in maps), from the task's start,
+**Setup.** Map `{r['map']}` ({r['via_points']} via points, {r['controllers']} admissible
+controllers, several routes within a few seconds of each other: the most interesting
+learning problem of the built-in maps), from the task's start,
 {r['episodes']} episodes per run, {seeds} seeds per method. After every episode the
 greedy route from the start is compared with `shortest_route` by run time
 ({num(r['optimal_duration_s'])} s); "episodes to optimal" is the first episode where they

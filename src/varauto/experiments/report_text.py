@@ -95,12 +95,26 @@ other actions more than on the commanded action's reward, which the bounds cap.
 """
 
 
+def _spread(values: Sequence[int | None]) -> str:
+    """``min-max (median m)`` of the values that are not ``None``, and how many are."""
+    known = sorted(v for v in values if v is not None)
+    if not known:
+        return "n/a"
+    missing = len(values) - len(known)
+    text = f"{known[0]}-{known[-1]} (median {known[len(known) // 2]})"
+    return text + (f", {missing} never" if missing else "")
+
+
 def loop_filtering_text(r: dict[str, Any]) -> str:
     """Section of the loop-filtering experiment (Figs. 6, 7)."""
     a, b = r["loop"]
     over = r["over_seeds"]
-    until = [u for u in over["episodes_until_loop_free"] if u is not None]
-    spread = f"{min(until)}-{max(until)}" if until else "n/a"
+    spread = _spread(over["episodes_until_loop_free"])
+    spread_normalised = _spread(over["episodes_until_loop_free_normalised"])
+    if all(u == 0 for u in over["episodes_until_loop_free_normalised"]):
+        after_normalised = "leave no greedy loop in any episode after them"
+    else:
+        after_normalised = f"leave a loop for {spread_normalised} episodes"
     return f"""
 **Setup.** Map `{r['map']}`, wheeled robot, the shared settings. The robot learns the task
 for {r['learn_episodes']} autonomous episodes; then the user commands the loop `{a}` <->
@@ -126,6 +140,7 @@ is the ablation.
     [f"seeds loop-free at the end (of {over['seeds']})",
      pct(over["loop_free_bounded"]), pct(over["loop_free_unbounded"])],
     ["episodes until loop-free for good, over seeds", spread, "never"],
+    ["the same with the normalised f", spread_normalised, ""],
 ])}
 
 **Paper vs this run.**
@@ -151,11 +166,15 @@ commands also put a negative bias on `{a}`'s other actions, and the lower bound 
 penalty remove up to the whole value V({a}) the first time the original best action runs
 after the commands. The loop's values had been raised to just below the *old* V({a}); now
 they exceed the new one, and a greedy loop exists until they decay, by about alpha x margin
-x R_goal (0.05) per update, i.e. for {spread} episodes over the seeds. MODEL.md §4's
+x R_goal ({num(r['decay_per_update'], 3)}) per update, i.e. for {spread} episodes over the
+seeds. MODEL.md §4's
 argument (values strictly increase along a greedy route) holds at the fixed point the
 learner converges to, which is what the end of the run shows; it does not hold while stale
 values are being unlearned. Without the bounds nothing pulls the loop's values back: the
-ablation loops forever.
+ablation loops forever. With the normalised f (`kappa * b / ((n - 1) N(s))`) the exits'
+penalty is at most kappa / (n - 1) and the same commands {after_normalised}
+({pct(over['loop_free_normalised'])} of the seeds loop-free at the end); docs/learning.md
+("Loop recovery is slow with the linear f") measures the same effect on random graphs.
 """
 
 

@@ -1,9 +1,9 @@
 """Speed-up of learning: episodes until the greedy route is optimal, per method, over seeds.
 
-Every method learns the office task (room-nw -> room-se, 12 via points, 36 controllers) from
-the task's start for a fixed number of episodes. After each episode the greedy route from
-the start is compared with ``shortest_route`` by run time; the first episode where they are
-equal is the method's "episodes to optimal" (a run that never gets there counts as
+Every method learns the office task (room-nw -> room-se, 12 via points) from the task's
+start for a fixed number of episodes. After each episode the greedy route from the start
+is compared with ``shortest_route`` by run time; the first episode where they are equal is
+the method's "episodes to optimal" (a run that never gets there counts as
 ``episodes + 1``, so the mean of a method that sometimes fails is a lower bound).
 
 All methods use the same :data:`SETTINGS` and, except the autonomous one, the same simulated
@@ -171,6 +171,7 @@ def run(ctx: Context, cfg: Speedup | None = None) -> ExperimentResult:
     ratio = _ratio(main, ctx.seed)
     results = {
         "map": cfg.map_name, "user": cfg.user, "seeds": ctx.seeds, "episodes": cfg.episodes,
+        "via_points": graph.n_states, "controllers": int(graph.admissible.sum()),
         "optimal_duration_s": optimal_duration(graph), "settings": SETTINGS.to_dict(),
         "ratio_autonomous_over_full": ratio["ratio"], "ratio_ci95": ratio["ci95"],
         "methods": _public(main), "variants": variants,
