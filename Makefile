@@ -30,8 +30,11 @@ lint: install
 test: install browser lint
 	$(BIN)/python -m pytest -q
 
+# Every benchmark, its JSON next to docs/benchmarks.md (a few minutes; figures are not asserted).
 bench: install
 	$(BIN)/varauto bench harmonic --json docs/bench-harmonic.json
+	$(BIN)/varauto bench learn --json docs/bench-learn.json
+	$(BIN)/varauto bench web --json docs/bench-web.json
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache build src/*.egg-info
