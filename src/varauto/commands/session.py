@@ -230,7 +230,7 @@ class RobotSession:
             name: The zone.
             active: Switch it on (forbidden) or off.
             supervisor: Optionally, the supervisor already rebuilt for the toggled map (by
-                :func:`rebuilt_supervisor`, e.g. in a worker thread while this session runs
+                :meth:`Supervisor.with_zone`, e.g. in a worker thread while this session runs
                 on); it replaces the world's.
 
         Raises:
@@ -810,20 +810,6 @@ class RobotSession:
             )
         elif kind == "reset" and rec.get("learning"):
             self._forget()
-
-
-def rebuilt_supervisor(world: World, name: str, active: bool) -> Supervisor:
-    """A new supervisor for ``world``'s map with zone ``name`` switched (the world is untouched).
-
-    Raises:
-        ValueError: naming the unknown zone.
-    """
-    sup = world.supervisor
-    try:
-        grid = sup.grid.with_zone(name, bool(active))
-    except KeyError as err:
-        raise ValueError(str(err.args[0])) from None
-    return Supervisor(grid, sup.robot, sup.domain)
 
 
 def _agent_to_dict(learner: QLearner, patterns: PatternLearner | None = None) -> dict[str, Any]:

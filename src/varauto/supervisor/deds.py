@@ -116,6 +116,21 @@ class Supervisor:
         """Switch a forbidden zone on or off and recompute every admissible set."""
         self._rebuild(self.grid.with_zone(name, active))
 
+    def with_zone(self, name: str, active: bool) -> Supervisor:
+        """A new supervisor for this map with zone ``name`` switched; ``self`` is untouched.
+
+        The rebuild is the slow part of a zone toggle, so a caller may run it aside (e.g. in
+        a worker thread) while this supervisor keeps serving.
+
+        Raises:
+            ValueError: naming the unknown zone and listing the map's zones.
+        """
+        zones = [z.name for z in self.grid.zones]
+        if name not in zones:
+            raise ValueError(f"no forbidden zone {name!r} (zones: {', '.join(zones) or 'none'})")
+        return Supervisor(self.grid.with_zone(name, bool(active)), self.robot, self.domain,
+                          cache=self._cache)
+
     # ------------------------------------------------------------------- queries
     def motion(self, src: str, dst: str, pattern: Pattern = Pattern.HARMONIC) -> Motion:
         """The motion of an admissible activation (falls back to the harmonic pattern)."""

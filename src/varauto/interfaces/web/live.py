@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from varauto.commands.joystick import JoystickCommand
-from varauto.commands.session import RobotSession, rebuilt_supervisor
+from varauto.commands.session import RobotSession
 from varauto.commands.types import ActionCommand, SubgoalCommand
 from varauto.interfaces.web import messages as m
 from varauto.interfaces.web.config import ROBOTS, ServerConfig
@@ -299,8 +299,8 @@ class LiveSession:
 
     def _zone(self, name: str, active: bool) -> None:
         with self.lock:
-            world = self.session.world
-        sup = rebuilt_supervisor(world, name, active)  # the slow part, outside the lock
+            current = self.session.world.supervisor
+        sup = current.with_zone(name, active)  # the slow part, outside the lock
         with self.lock:
             self.session.set_zone(name, active, supervisor=sup)
             self.scene = map_scene(self.session.world.grid)
