@@ -55,6 +55,10 @@ def resample(path: np.ndarray, samples: int) -> np.ndarray:
     return np.column_stack([np.interp(at, arc, pts[:, 0]), np.interp(at, arc, pts[:, 1])])
 
 
+TIE_DIGITS = 9
+"""Pattern values equal to this many decimals (metres) are a tie."""
+
+
 def path_difference(a: np.ndarray, b: np.ndarray, samples: int = 64) -> float:
     """Symmetric mean closest-point distance between two paths, in metres.
 
@@ -85,9 +89,15 @@ class PatternLearner:
         return self.values.get(pair, {}).get(_key(pattern), 0.0)
 
     def greedy(self, pair: tuple[str, str], available: Iterable[Any] = PATTERNS) -> str:
-        """The best available pattern of the pair (the earlier one on equal values)."""
+        """The best available pattern of the pair (the earlier one on equal values).
+
+        Values are compared to the nanometre (``TIE_DIGITS``): two patterns that plan the same
+        path (a free straight line is also the best two-segment path) score equal rewards up
+        to rounding, and the order of ``available`` then decides, not floating-point noise.
+        """
         options = self._options(available)
-        return max(options, key=lambda p: (self.value(pair, p), -options.index(p)))
+        return max(options, key=lambda p: (round(self.value(pair, p), TIE_DIGITS),
+                                           -options.index(p)))
 
     def choose(self, pair: tuple[str, str], available: Iterable[Any] = PATTERNS) -> str:
         """Epsilon-greedy: a random available pattern with probability epsilon."""
