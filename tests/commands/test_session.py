@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from varauto.commands import views
 from varauto.commands.autonomy import Autonomy
 from varauto.commands.joystick import JoystickCommand
 from varauto.commands.session import RobotSession
@@ -152,7 +153,7 @@ def test_snapshot_restore_resumes_the_same_learning_and_place(grid: GridMap) -> 
 
     t = new_session(grid)
     t.restore(snap, events)
-    assert t.learning_state() == s.learning_state()
+    assert views.learning_state(t) == views.learning_state(s)
     assert t.at == "b" and t.learner.episodes == 20
     assert [z.active for z in t.world.grid.zones] == [False]
     assert [e.seq for e in t.events][: len(events)] == [e["seq"] for e in events]
@@ -173,7 +174,7 @@ def test_replaying_the_journal_reproduces_q_bias_and_episodes(grid: GridMap) -> 
     fresh = new_session(grid)
     applied = fresh.replay(s.take_journal())
     assert applied["transition"] > 0 and applied["zone"] == 1
-    assert fresh.learning_state() == s.learning_state()
+    assert views.learning_state(fresh) == views.learning_state(s)
     assert s.journal == []
 
 
@@ -188,12 +189,12 @@ def test_frame_and_status_are_json_for_viewers(grid: GridMap) -> None:
 
     s = new_session(grid)
     s.step()
-    frame = json.loads(json.dumps(s.frame()))
+    frame = json.loads(json.dumps(views.frame(s)))
     assert frame["goal"] == "c" and frame["start"] == "a"
     assert {"q", "r_user", "lower", "upper"} <= set(frame["actions"][0])
-    status = s.status()
+    status = views.status(s)
     assert status["last_via"] == s.at
-    policy = s.policy()
+    policy = views.policy(s)
     assert {row["via"] for row in policy["states"]} == set(grid.via_points)
 
 
@@ -231,9 +232,9 @@ def test_the_walking_robot_learns_the_pattern_closest_to_the_users_steering(
 
     t = RobotSession(make_world(grid, "legged", cache=False), QLearner(world.task(), seed=3))
     t.restore(s.snapshot())
-    assert t.pattern_values() == s.pattern_values()
+    assert views.pattern_values(t) == views.pattern_values(s)
     u = RobotSession(make_world(grid, "legged", cache=False), QLearner(world.task(), seed=3))
     u.replay(s.take_journal())
-    assert u.pattern_values() == s.pattern_values()
+    assert views.pattern_values(u) == views.pattern_values(s)
     u.reset(learning=True)
-    assert u.pattern_values() == []
+    assert views.pattern_values(u) == []

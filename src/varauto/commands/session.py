@@ -20,7 +20,7 @@ import tempfile
 import time as wallclock
 from collections import deque
 from collections.abc import Callable, Iterable, Mapping
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -178,7 +178,7 @@ class RobotSession:
         records, self.journal = self.journal, []
         return records
 
-    def _decision_point(self) -> str | None:
+    def decision_point(self) -> str | None:
         """Where the next decision happens: here, or the end of the current leg."""
         return self.leg.motion.target if self.leg else self.at
 
@@ -193,9 +193,9 @@ class RobotSession:
             self._stick = (cmd, self.clock())
             return Verdict.ok()
         elif isinstance(cmd, ActionCommand):
-            verdict = self.world.supervisor.check_action(self._decision_point(), cmd.target)
+            verdict = self.world.supervisor.check_action(self.decision_point(), cmd.target)
         else:
-            verdict = self.world.supervisor.check_subgoal(self._decision_point(), cmd.target)
+            verdict = self.world.supervisor.check_subgoal(self.decision_point(), cmd.target)
         target = getattr(cmd, "target", None)
         self._record(
             "command",
@@ -576,135 +576,7 @@ class RobotSession:
             self.episode_durations.append(duration)
         return sum(ep.reached_goal for ep in log.episodes)
 
-    # ------------------------------------------------------------------- views
-    def frame(self) -> dict[str, Any]:
-        """The state viewers draw, 30 times a second: JSON-able and small."""
-        here = self._decision_point()
-        return {
-            "t": round(self.time, 3),
-            "pose": {
-                "x": round(self.pose.x, 3),
-                "y": round(self.pose.y, 3),
-                "theta": round(self.pose.theta, 3),
-            },
-            "at": self.at,
-            "last_via": self.last_via,
-            "heading_to": self.leg.motion.target if self.leg else None,
-            "pattern": self.leg.motion.pattern.value if self.leg else None,
-            "path": self.leg.motion.path.points.round(3).tolist() if self.leg else [],
-            "steering": self.steering is not None,
-            "autonomy": self.autonomy.value,
-            "paused": self.paused,
-            "speed": self.speed,
-            "start": self.start,
-            "goal": self.goal,
-            "episode": self.learner.episodes,
-            "epsilon": round(self.learner.epsilon, 4),
-            "route": list(self.route),
-            "policy": [
-                {"from": self.names[s], "to": self.names[a]}
-                for s, a in self.learner.greedy_policy().items()
-            ],
-            "decision_at": here,
-            "actions": self.action_panel(here) if here else [],
-            "zones": [{"name": z.name, "active": z.active} for z in self.world.grid.zones],
-            "episode_durations": self.episode_durations[-200:],
-            "events": [asdict(e) for e in list(self.events)[-30:]],
-        }
-
-    def action_panel(self, here: str) -> list[dict[str, Any]]:
-        """Q-values, user rewards and their bounds for the actions of via point ``here``."""
-        from varauto.learning.user_reward import bounded_user_reward
-
-        s, lrn = self._index(here), self.learner
-        rows = []
-        for a in lrn.tables.actions[s]:
-            a = int(a)
-            t = lrn.tables
-            raw = lrn.user_reward(s, a)
-            r_u, lo, hi = bounded_user_reward(
-                raw,
-                float(lrn.q[s, a]),
-                lrn.value(s),
-                float(t.task_reward[s, a]),
-                float(t.discount[s, a]),
-                a == t.goal,
-                lrn.settings,
-            )
-            rows.append(
-                {
-                    "action": self.names[a],
-                    "q": round(float(lrn.q[s, a]), 3),
-                    "bias": float(lrn.bias[s, a]),
-                    "r_user_raw": round(float(raw), 3),
-                    "r_user": round(float(r_u), 3),
-                    "lower": round(float(lo), 3),
-                    "upper": None if not np.isfinite(hi) else round(float(hi), 3),
-                    "greedy": a == lrn.greedy(s),
-                    "pattern": self._greedy_pattern(here, self.names[a]),
-                }
-            )
-        return rows
-
-    def _greedy_pattern(self, src: str, dst: str) -> str | None:
-        if self.patterns is None or (src, dst) not in self.world.supervisor.motions:
-            return None
-        return self.patterns.greedy((src, dst), list(self.world.supervisor.motions[(src, dst)]))
-
-    def status(self) -> dict[str, Any]:
-        """Where the robot is and what it is doing, for a higher-level agent."""
-        return {
-            "time": round(self.time, 3),
-            "pose": {"x": self.pose.x, "y": self.pose.y, "theta": self.pose.theta},
-            "at": self.at,
-            "last_via": self.last_via,
-            "heading_to": self.leg.motion.target if self.leg else None,
-            "route": list(self.route),
-            "steering": self.steering is not None,
-            "autonomy": self.autonomy.value,
-            "paused": self.paused,
-            "speed": self.speed,
-            "start": self.start,
-            "goal": self.goal,
-            "episode": self.learner.episodes,
-            "episodes_by_goal": {g: lrn.episodes for g, lrn in self.learners.items()},
-        }
-
-    def policy(self) -> dict[str, Any]:
-        """The greedy next via point and the Q-values of every via point's actions."""
-        lrn, names = self.learner, self.learner.graph.names
-        greedy = lrn.greedy_policy()
-        states = []
-        for s, name in enumerate(names):
-            acts = lrn.tables.actions[s]
-            states.append(
-                {
-                    "via": name,
-                    "next": names[greedy[s]] if s in greedy else None,
-                    "q": {names[int(a)]: float(lrn.q[s, int(a)]) for a in acts},
-                }
-            )
-        return {
-            "goal": self.goal,
-            "episode": lrn.episodes,
-            "loop_free": lrn.loop_free(),
-            "states": states,
-        }
-
     # ------------------------------------------------------ snapshot, replay
-    def learning_state(self) -> dict[str, Any]:
-        """What the robot has learned, per goal: Q, bias, counts, episodes (JSON-able)."""
-        out = {}
-        for goal, lrn in sorted(self.learners.items()):
-            adm = lrn.tables.admissible
-            out[goal] = {
-                "episodes": lrn.episodes,
-                "q": np.where(adm, lrn.q, 0.0).tolist(),
-                "bias": lrn.bias.tolist(),
-                "counts": lrn.counts.tolist(),
-            }
-        return out
-
     def snapshot(self) -> dict[str, Any]:
         """The whole session as JSON-able data (the event log is kept separately)."""
         return {
@@ -723,13 +595,6 @@ class RobotSession:
             "patterns": None if self.patterns is None
             else _agent_to_dict(self.learner, self.patterns)["patterns"],
         }
-
-    def pattern_values(self) -> list[dict[str, Any]] | None:
-        """The pattern learner's values as the agent file writes them (``None`` on wheels)."""
-        if self.patterns is None:
-            return None
-        return [{"from": a, "to": b, "values": dict(v)}
-                for (a, b), v in sorted(self.patterns.values.items())]
 
     def restore(self, snap: Mapping[str, Any], events: Iterable[Mapping[str, Any]] = ()) -> None:
         """Resume from :meth:`snapshot`: same zones, learners, log; the robot at its last via point.

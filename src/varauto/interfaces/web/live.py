@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from varauto.commands import views
 from varauto.commands.joystick import JoystickCommand
 from varauto.commands.session import RobotSession
 from varauto.commands.types import ActionCommand, SubgoalCommand
@@ -189,7 +190,7 @@ class LiveSession:
     def _tick(self, wall_dt: float) -> None:
         with self.lock:
             self.session.advance(wall_dt)
-            frame = self.session.frame()
+            frame = views.frame(self.session)
         frame["type"], frame["session"], frame["job"] = "frame", self.sid, self.job
         self.frames += 1
         frame["frame"] = self.frames

@@ -30,6 +30,7 @@ from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 
 import varauto
+from varauto.commands import views
 from varauto.commands.types import ActionCommand, SubgoalCommand
 from varauto.interfaces.web import messages as m
 from varauto.interfaces.web.config import ServerConfig
@@ -216,14 +217,14 @@ def _routes(app: FastAPI) -> None:  # noqa: C901 - one place that lists every ro
     async def status(session: SessionParam = None) -> Any:
         live = await _live(app, session)
         with live.lock:
-            out = live.session.status()
+            out = views.status(live.session)
         return {"session": live.sid, "map": live.map_name, "robot": live.robot, **out}
 
     @app.get("/api/policy", summary="Greedy next via point and Q-values per via point")
     async def policy(session: SessionParam = None) -> Any:
         live = await _live(app, session)
         with live.lock:
-            out = live.session.policy()
+            out = views.policy(live.session)
         return {"session": live.sid, **out}
 
     @app.post("/api/task", status_code=202, summary="Hand the robot a task: reach this goal",
@@ -289,7 +290,7 @@ def _replay(hub: Hub, doc: dict[str, Any]) -> dict[str, Any]:
     info = doc["session"]
     fresh = new_session(hub.maps[info["map"]], info["robot"], info.get("settings", {}))
     applied = fresh.replay(doc.get("records", []))
-    replayed = fresh.learning_state()
+    replayed = views.learning_state(fresh)
     snapshot = doc.get("snapshot")
     if snapshot is None:
         return {"session": info.get("id"), "applied": applied, "matches": None, "goals": {}}
@@ -309,7 +310,7 @@ def _replay(hub: Hub, doc: dict[str, Any]) -> dict[str, Any]:
                        "max_q_diff": dq, "max_bias_diff": db, "matches": same}
     result = {"session": info.get("id"), "applied": applied, "matches": matches, "goals": goals}
     exported = (snapshot.get("patterns") or {}).get("values")
-    replayed_patterns = fresh.pattern_values()
+    replayed_patterns = views.pattern_values(fresh)
     if exported is not None or replayed_patterns is not None:
         same = (replayed_patterns or []) == (exported or [])
         result["patterns"] = {"matches": same, "pairs": len(replayed_patterns or [])}

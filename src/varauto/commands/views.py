@@ -1,0 +1,142 @@
+"""Read-only views of a live session: what viewers draw and what a higher-level agent asks.
+
+Each view is a function of a :class:`~varauto.commands.session.RobotSession` that returns
+plain JSON-able data and changes nothing: :func:`frame` (what the web page draws, 30 times
+a second), :func:`action_panel` (Q-values and bounded user rewards of one via point's
+actions, MODEL.md §3), :func:`status`, :func:`policy`, :func:`learning_state` and
+:func:`pattern_values`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict
+from typing import Any
+
+import numpy as np
+
+from varauto.commands.session import RobotSession
+from varauto.learning.user_reward import bounded_user_reward
+
+
+def frame(session: RobotSession) -> dict[str, Any]:
+    """The state viewers draw, 30 times a second: JSON-able and small."""
+    s, leg, lrn = session, session.leg, session.learner
+    here = s.decision_point()
+    return {
+        "t": round(s.time, 3),
+        "pose": {"x": round(s.pose.x, 3), "y": round(s.pose.y, 3),
+                 "theta": round(s.pose.theta, 3)},
+        "at": s.at,
+        "last_via": s.last_via,
+        "heading_to": leg.motion.target if leg else None,
+        "pattern": leg.motion.pattern.value if leg else None,
+        "path": leg.motion.path.points.round(3).tolist() if leg else [],
+        "steering": s.steering is not None,
+        "autonomy": s.autonomy.value,
+        "paused": s.paused,
+        "speed": s.speed,
+        "start": s.start,
+        "goal": s.goal,
+        "episode": lrn.episodes,
+        "epsilon": round(lrn.epsilon, 4),
+        "route": list(s.route),
+        "policy": [{"from": s.names[a], "to": s.names[b]}
+                   for a, b in lrn.greedy_policy().items()],
+        "decision_at": here,
+        "actions": action_panel(s, here) if here else [],
+        "zones": [{"name": z.name, "active": z.active} for z in s.world.grid.zones],
+        "episode_durations": s.episode_durations[-200:],
+        "events": [asdict(e) for e in list(s.events)[-30:]],
+    }
+
+
+def action_panel(session: RobotSession, here: str) -> list[dict[str, Any]]:
+    """Q-values, user rewards and their bounds for the actions of via point ``here``."""
+    s, lrn, t = session.world.graph.index(here), session.learner, session.learner.tables
+    rows = []
+    for a in t.actions[s]:
+        a = int(a)
+        raw = lrn.user_reward(s, a)
+        r_u, lo, hi = bounded_user_reward(
+            raw, float(lrn.q[s, a]), lrn.value(s), float(t.task_reward[s, a]),
+            float(t.discount[s, a]), a == t.goal, lrn.settings,
+        )
+        rows.append({
+            "action": session.names[a],
+            "q": round(float(lrn.q[s, a]), 3),
+            "bias": float(lrn.bias[s, a]),
+            "r_user_raw": round(float(raw), 3),
+            "r_user": round(float(r_u), 3),
+            "lower": round(float(lo), 3),
+            "upper": None if not np.isfinite(hi) else round(float(hi), 3),
+            "greedy": a == lrn.greedy(s),
+            "pattern": _greedy_pattern(session, here, session.names[a]),
+        })
+    return rows
+
+
+def _greedy_pattern(session: RobotSession, src: str, dst: str) -> str | None:
+    """The walking robot's learned pattern for ``src -> dst`` (``None`` on wheels)."""
+    motions = session.world.supervisor.motions
+    if session.patterns is None or (src, dst) not in motions:
+        return None
+    return session.patterns.greedy((src, dst), list(motions[(src, dst)]))
+
+
+def status(session: RobotSession) -> dict[str, Any]:
+    """Where the robot is and what it is doing, for a higher-level agent."""
+    s, leg = session, session.leg
+    return {
+        "time": round(s.time, 3),
+        "pose": {"x": s.pose.x, "y": s.pose.y, "theta": s.pose.theta},
+        "at": s.at,
+        "last_via": s.last_via,
+        "heading_to": leg.motion.target if leg else None,
+        "route": list(s.route),
+        "steering": s.steering is not None,
+        "autonomy": s.autonomy.value,
+        "paused": s.paused,
+        "speed": s.speed,
+        "start": s.start,
+        "goal": s.goal,
+        "episode": s.learner.episodes,
+        "episodes_by_goal": {g: lrn.episodes for g, lrn in s.learners.items()},
+    }
+
+
+def policy(session: RobotSession) -> dict[str, Any]:
+    """The greedy next via point and the Q-values of every via point's actions."""
+    lrn, names = session.learner, session.learner.graph.names
+    greedy = lrn.greedy_policy()
+    states = [
+        {
+            "via": name,
+            "next": names[greedy[s]] if s in greedy else None,
+            "q": {names[int(a)]: float(lrn.q[s, int(a)]) for a in lrn.tables.actions[s]},
+        }
+        for s, name in enumerate(names)
+    ]
+    return {"goal": session.goal, "episode": lrn.episodes, "loop_free": lrn.loop_free(),
+            "states": states}
+
+
+def learning_state(session: RobotSession) -> dict[str, Any]:
+    """What the robot has learned, per goal: Q, bias, counts, episodes (JSON-able)."""
+    out = {}
+    for goal, lrn in sorted(session.learners.items()):
+        adm = lrn.tables.admissible
+        out[goal] = {
+            "episodes": lrn.episodes,
+            "q": np.where(adm, lrn.q, 0.0).tolist(),
+            "bias": lrn.bias.tolist(),
+            "counts": lrn.counts.tolist(),
+        }
+    return out
+
+
+def pattern_values(session: RobotSession) -> list[dict[str, Any]] | None:
+    """The pattern learner's values as the agent file writes them (``None`` on wheels)."""
+    if session.patterns is None:
+        return None
+    return [{"from": a, "to": b, "values": dict(v)}
+            for (a, b), v in sorted(session.patterns.values.items())]
