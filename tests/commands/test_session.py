@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from varauto.commands import views
+from varauto.commands import persistence, views
 from varauto.commands.autonomy import Autonomy
 from varauto.commands.joystick import JoystickCommand
 from varauto.commands.session import RobotSession
@@ -148,11 +148,11 @@ def test_snapshot_restore_resumes_the_same_learning_and_place(grid: GridMap) -> 
     s.command(SubgoalCommand("b"))
     run_until(s, lambda: s.at == "b")
     s.set_zone("hazard", False)
-    snap = s.snapshot()
+    snap = persistence.snapshot(s)
     events = [e.__dict__ for e in s.events]
 
     t = new_session(grid)
-    t.restore(snap, events)
+    persistence.restore(t, snap, events)
     assert views.learning_state(t) == views.learning_state(s)
     assert t.at == "b" and t.learner.episodes == 20
     assert [z.active for z in t.world.grid.zones] == [False]
@@ -172,7 +172,7 @@ def test_replaying_the_journal_reproduces_q_bias_and_episodes(grid: GridMap) -> 
     for _ in range(400):
         s.tick(0.1)
     fresh = new_session(grid)
-    applied = fresh.replay(s.take_journal())
+    applied = persistence.replay(fresh, s.take_journal())
     assert applied["transition"] > 0 and applied["zone"] == 1
     assert views.learning_state(fresh) == views.learning_state(s)
     assert s.journal == []
@@ -181,7 +181,9 @@ def test_replaying_the_journal_reproduces_q_bias_and_episodes(grid: GridMap) -> 
 def test_replay_names_a_record_that_does_not_fit(grid: GridMap) -> None:
     fresh = new_session(grid)
     with pytest.raises(ValueError, match="record 0"):
-        fresh.replay([{"kind": "transition", "s": "a", "a": "elsewhere", "commanded": False}])
+        persistence.replay(
+            fresh, [{"kind": "transition", "s": "a", "a": "elsewhere", "commanded": False}]
+        )
 
 
 def test_frame_and_status_are_json_for_viewers(grid: GridMap) -> None:
@@ -231,10 +233,10 @@ def test_the_walking_robot_learns_the_pattern_closest_to_the_users_steering(
     assert any(e.kind == "pattern" for e in s.events)
 
     t = RobotSession(make_world(grid, "legged", cache=False), QLearner(world.task(), seed=3))
-    t.restore(s.snapshot())
+    persistence.restore(t, persistence.snapshot(s))
     assert views.pattern_values(t) == views.pattern_values(s)
     u = RobotSession(make_world(grid, "legged", cache=False), QLearner(world.task(), seed=3))
-    u.replay(s.take_journal())
+    persistence.replay(u, s.take_journal())
     assert views.pattern_values(u) == views.pattern_values(s)
     u.reset(learning=True)
     assert views.pattern_values(u) == []

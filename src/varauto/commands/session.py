@@ -6,22 +6,18 @@ steered with the joystick (MODEL.md §3). Everything it executes has passed the 
 
 Everything that changes what the robot has learned is also written to a *journal* of plain
 records (transitions, finished episodes, zone toggles, task changes, resets, commands), so
-that a session can be persisted, exported and replayed: :meth:`RobotSession.replay` applies
-a journal to a fresh session and reproduces its Q, bias and episode count exactly.
-:meth:`RobotSession.snapshot` and :meth:`RobotSession.restore` save and resume the whole
-session; the learners are stored in the agent-file format of :mod:`varauto.learning.agent_file`.
+that a session can be persisted, exported and replayed by :mod:`varauto.commands.persistence`
+(``snapshot``, ``restore``, ``replay``). What viewers draw is read by the functions of
+:mod:`varauto.commands.views`.
 """
 
 from __future__ import annotations
 
-import json
 import math
-import tempfile
 import time as wallclock
 from collections import deque
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -33,15 +29,12 @@ from varauto.control.follow import follow_path
 from varauto.control.paths import descend
 from varauto.control.patterns import Pattern
 from varauto.control.robots import LeggedRobot, Pose
-from varauto.learning.agent_file import load_agent, load_patterns, save_agent
 from varauto.learning.patterns import PatternLearner
 from varauto.learning.qlearning import QLearner
 from varauto.smdp.world import World
 from varauto.supervisor.deds import Motion, Supervisor
 from varauto.supervisor.verdicts import Reason, Verdict
 
-SNAPSHOT_FORMAT = "varauto-session"
-SNAPSHOT_VERSION = 1
 MAX_SPEED = 100.0
 """Fastest simulation speed (simulated seconds per wall-clock second)."""
 TICK_S = 0.05
@@ -243,7 +236,7 @@ class RobotSession:
             self.world.supervisor.set_zone(name, bool(active))
         else:
             self.world.supervisor = supervisor
-        self._adopt_graph()
+        self.adopt_graph()
         self.route.clear()
         if self.leg is not None and not self._leg_still_safe(self.leg):
             self._resume(
@@ -259,7 +252,8 @@ class RobotSession:
         rest = np.vstack([[self.pose.x, self.pose.y], poses[k:, :2]])
         return self.world.supervisor.check_motion(rest).accepted
 
-    def _adopt_graph(self) -> None:
+    def adopt_graph(self) -> None:
+        """Move every goal's learner onto the world's current graph (after a zone toggle)."""
         graph = self.world.graph
         for lrn in self.learners.values():
             lrn.set_graph(graph.with_task(graph.start, lrn.graph.goal))
@@ -282,12 +276,13 @@ class RobotSession:
                 reason=verdict.reason.value if verdict.reason else None,
             )
             return verdict
-        self._switch_task(goal)
+        self.switch_task(goal)
         self._record("task", goal=goal)
         self._log("task", f"task: reach {goal}", commanded=goal)
         return verdict
 
-    def _switch_task(self, goal: str) -> None:
+    def switch_task(self, goal: str) -> None:
+        """Make ``goal``'s learner current (a new one if needed), unchecked and unrecorded."""
         if goal not in self.learners:
             graph = self.world.graph
             base = self.learner
@@ -332,12 +327,12 @@ class RobotSession:
     def reset(self, learning: bool = False) -> None:
         """Put the robot back at the start; with ``learning`` also forget everything learned."""
         if learning:
-            self._forget()
+            self.forget()
         self._record("reset", learning=bool(learning))
-        self._to_start()
+        self.to_start()
         self._log("control", "reset: learning forgotten" if learning else "reset: back at start")
 
-    def _forget(self) -> None:
+    def forget(self) -> None:
         """Fresh learners (same settings and seed) for the current task; no other task."""
         graph, base = self.learner.graph, self.learner
         self.learner = QLearner(graph, base.settings, base.seed)
@@ -346,7 +341,8 @@ class RobotSession:
             self.patterns = PatternLearner(self.patterns.settings, self.patterns.seed)
         self.episode_durations.clear()
 
-    def _to_start(self) -> None:
+    def to_start(self) -> None:
+        """Put the robot at the start, still, with no route or steering; a new episode clock."""
         self.leg, self.steering, self._stick = None, None, None
         self.route.clear()
         self.waited = 0.0
@@ -414,7 +410,8 @@ class RobotSession:
         available = list(self.world.supervisor.motions[(src, dst)])
         return Pattern(self.patterns.choose((src, dst), available))
 
-    def _planned(self, src: str, dst: str) -> dict[Pattern, np.ndarray]:
+    def planned_paths(self, src: str, dst: str) -> dict[Pattern, np.ndarray]:
+        """The planned path of each movement pattern from ``src`` to ``dst``."""
         return {p: m.path.points for p, m in self.world.supervisor.motions[(src, dst)].items()}
 
     def _learn_pattern(self, src: str, dst: str, points: list[tuple[float, float]]) -> None:
@@ -422,7 +419,8 @@ class RobotSession:
         if self.patterns is None or len(points) < 2:
             return
         executed = np.asarray(points, dtype=float)
-        rewards = self.patterns.learn_from_steering((src, dst), self._planned(src, dst), executed)
+        planned = self.planned_paths(src, dst)
+        rewards = self.patterns.learn_from_steering((src, dst), planned, executed)
         self._record("steered", s=src, a=dst, points=executed.tolist())
         best = max(rewards, key=lambda p: rewards[p])
         self._log("pattern", f"steered {src} -> {dst}: closest pattern {best} "
@@ -459,7 +457,7 @@ class RobotSession:
             f"episode {self.learner.episodes} reached {self.goal} in {duration:.1f} s",
         )
         pending = self.route[-1] if self.route else None
-        self._to_start()
+        self.to_start()
         if pending is not None and pending != self.at:
             # A subgoal whose route passed the goal is carried into the next episode.
             verdict = self.world.supervisor.check_subgoal(self.at, pending)
@@ -575,130 +573,3 @@ class RobotSession:
             self._record("episode", duration=duration, trained=True)
             self.episode_durations.append(duration)
         return sum(ep.reached_goal for ep in log.episodes)
-
-    # ------------------------------------------------------ snapshot, replay
-    def snapshot(self) -> dict[str, Any]:
-        """The whole session as JSON-able data (the event log is kept separately)."""
-        return {
-            "format": SNAPSHOT_FORMAT,
-            "version": SNAPSHOT_VERSION,
-            "time": self.time,
-            "at": self.last_via,
-            "autonomy": self.autonomy.value,
-            "speed": self.speed,
-            "paused": self.paused,
-            "goal": self.goal,
-            "zones": {z.name: z.active for z in self.world.grid.zones},
-            "episode_durations": list(self.episode_durations),
-            "event_seq": self.event_seq,
-            "agents": {goal: _agent_to_dict(lrn) for goal, lrn in self.learners.items()},
-            "patterns": None if self.patterns is None
-            else _agent_to_dict(self.learner, self.patterns)["patterns"],
-        }
-
-    def restore(self, snap: Mapping[str, Any], events: Iterable[Mapping[str, Any]] = ()) -> None:
-        """Resume from :meth:`snapshot`: same zones, learners, log; the robot at its last via point.
-
-        Raises:
-            ValueError: if ``snap`` is not a session snapshot of this map.
-        """
-        if snap.get("format") != SNAPSHOT_FORMAT or snap.get("version") != SNAPSHOT_VERSION:
-            raise ValueError("not a varauto session snapshot (format/version)")
-        for name, active in dict(snap.get("zones", {})).items():
-            zone = next((z for z in self.world.grid.zones if z.name == name), None)
-            if zone is not None and zone.active != bool(active):
-                self.world.supervisor.set_zone(name, bool(active))
-        graph = self.world.graph
-        agents = dict(snap["agents"])
-        self.learners = {
-            goal: _agent_from_dict(data, graph.with_task(graph.start, graph.index(goal)))
-            for goal, data in agents.items()
-        }
-        self.learner = self.learners[str(snap["goal"])]
-        if self.patterns is not None and snap.get("patterns") is not None:
-            self.patterns = _patterns_from_dict(agents[str(snap["goal"])], snap["patterns"])
-        self.autonomy = Autonomy(snap.get("autonomy", self.autonomy.value))
-        self.speed = float(snap.get("speed", 1.0))
-        self.paused = bool(snap.get("paused", False))
-        self.time = float(snap.get("time", 0.0))
-        self.episode_durations = [float(d) for d in snap.get("episode_durations", [])]
-        self.events.clear()
-        for e in events:
-            self.events.append(Event(**{k: e.get(k) for k in Event.__dataclass_fields__}))
-        last = self.events[-1].seq if self.events else 0
-        self.event_seq = max(int(snap.get("event_seq", 0)), last)
-        self._to_start()
-        at = snap.get("at")
-        if isinstance(at, str) and at in self.world.supervisor.usable:
-            self.at = at
-            self.pose = Pose(*self.world.grid.via_xy(at), 0.0)
-        self._log("control", f"session resumed at {self.at}")
-
-    def replay(self, records: Iterable[Mapping[str, Any]]) -> dict[str, int]:
-        """Apply a journal to this (fresh) session: the same learning, in the same order.
-
-        Transitions are re-learned, episodes counted, zones toggled, tasks switched and
-        resets done exactly as recorded; commands and autonomy changes are informational.
-        Returns how many records of each kind were applied.
-
-        Raises:
-            ValueError: naming the first record that does not fit this session's map.
-        """
-        applied: dict[str, int] = {}
-        for i, rec in enumerate(records):
-            kind = rec.get("kind")
-            try:
-                self._apply(rec)
-            except (KeyError, ValueError) as err:
-                raise ValueError(f"journal record {i} ({kind}): {err}") from None
-            applied[str(kind)] = applied.get(str(kind), 0) + 1
-        return applied
-
-    def _apply(self, rec: Mapping[str, Any]) -> None:
-        kind = rec.get("kind")
-        if kind == "transition":
-            self.learner.update(
-                self._index(rec["s"]), self._index(rec["a"]), commanded=bool(rec["commanded"])
-            )
-        elif kind == "episode":
-            self.learner.end_episode()
-            self.episode_durations.append(float(rec.get("duration", 0.0)))
-        elif kind == "zone":
-            self.world.supervisor.set_zone(str(rec["name"]), bool(rec["active"]))
-            self._adopt_graph()
-        elif kind == "task":
-            self._switch_task(str(rec["goal"]))
-        elif kind == "steered" and self.patterns is not None:
-            s, a = str(rec["s"]), str(rec["a"])
-            self.patterns.learn_from_steering(
-                (s, a), self._planned(s, a), np.asarray(rec["points"], dtype=float)
-            )
-        elif kind == "reset" and rec.get("learning"):
-            self._forget()
-
-
-def _agent_to_dict(learner: QLearner, patterns: PatternLearner | None = None) -> dict[str, Any]:
-    """The learner as an agent file's JSON (:func:`varauto.learning.agent_file.save_agent`)."""
-    with tempfile.TemporaryDirectory(prefix="varauto-agent-") as tmp:
-        path = Path(tmp) / "agent.json"
-        save_agent(path, learner, patterns=patterns)
-        return json.loads(path.read_text(encoding="utf-8"))
-
-
-def _patterns_from_dict(agent: Mapping[str, Any], patterns: Mapping[str, Any]) -> PatternLearner:
-    """The pattern learner of an agent file's ``patterns`` part."""
-    with tempfile.TemporaryDirectory(prefix="varauto-agent-") as tmp:
-        path = Path(tmp) / "agent.json"
-        path.write_text(json.dumps({**agent, "patterns": dict(patterns)}), encoding="utf-8")
-        learner = load_patterns(path)
-    if learner is None:  # pragma: no cover - the part is there by construction
-        raise ValueError("the snapshot's patterns are missing")
-    return learner
-
-
-def _agent_from_dict(data: Mapping[str, Any], graph: Any) -> QLearner:
-    """The learner of an agent file's JSON, on ``graph`` (Q kept where still admissible)."""
-    with tempfile.TemporaryDirectory(prefix="varauto-agent-") as tmp:
-        path = Path(tmp) / "agent.json"
-        path.write_text(json.dumps(dict(data)), encoding="utf-8")
-        return load_agent(path, graph, allow_graph_change=True)

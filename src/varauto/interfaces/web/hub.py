@@ -7,6 +7,7 @@ import logging
 from dataclasses import asdict
 from typing import Any
 
+from varauto.commands import persistence
 from varauto.commands.autonomy import Autonomy, SessionSettings
 from varauto.commands.session import RobotSession
 from varauto.interfaces.web.config import ROBOTS, ServerConfig, map_key, session_id
@@ -91,7 +92,7 @@ class Hub:
             session.speed = self.config.speed
             return session
         try:
-            session.restore(snapshot, self.store.events(sid, last=RESUME_EVENTS))
+            persistence.restore(session, snapshot, self.store.events(sid, last=RESUME_EVENTS))
         except (KeyError, ValueError) as err:  # the map changed since: keep it, start anew
             kept = self.store.archive(sid)
             log.warning("session %s no longer fits its map (%s); kept as %s", sid, err, kept)

@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from varauto.commands import views
+from varauto.commands import persistence, views
 from varauto.commands.joystick import JoystickCommand
 from varauto.commands.session import RobotSession
 from varauto.commands.types import ActionCommand, SubgoalCommand
@@ -207,7 +207,7 @@ class LiveSession:
                 s = self.session
                 records = s.take_journal()
                 events = [asdict(e) for e in s.events if e.seq > self._saved_seq]
-                snapshot = s.snapshot()
+                snapshot = persistence.snapshot(s)
                 self._saved_seq = s.event_seq
             self.store.save(self.sid, records, events, snapshot)
         except Exception:  # noqa: BLE001 - keep what was not written for the next save

@@ -30,7 +30,7 @@ from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 
 import varauto
-from varauto.commands import views
+from varauto.commands import persistence, views
 from varauto.commands.types import ActionCommand, SubgoalCommand
 from varauto.interfaces.web import messages as m
 from varauto.interfaces.web.config import ServerConfig
@@ -289,7 +289,7 @@ def _replay(hub: Hub, doc: dict[str, Any]) -> dict[str, Any]:
     """Apply an export's journal to a fresh session; compare with the export's snapshot."""
     info = doc["session"]
     fresh = new_session(hub.maps[info["map"]], info["robot"], info.get("settings", {}))
-    applied = fresh.replay(doc.get("records", []))
+    applied = persistence.replay(fresh, doc.get("records", []))
     replayed = views.learning_state(fresh)
     snapshot = doc.get("snapshot")
     if snapshot is None:

@@ -1,0 +1,177 @@
+"""Saving, resuming and replaying a live session.
+
+A :class:`~varauto.commands.session.RobotSession` writes everything that changes what the
+robot has learned to its *journal* (transitions, finished episodes, zone toggles, task
+changes, resets, commands). :func:`replay` applies a journal to a fresh session and
+reproduces its Q, bias and episode count exactly; :func:`snapshot` and :func:`restore` save
+and resume the whole session, with the learners in the agent-file format of
+:mod:`varauto.learning.agent_file`.
+"""
+
+from __future__ import annotations
+
+import json
+import tempfile
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from varauto.commands.autonomy import Autonomy
+from varauto.commands.session import Event, RobotSession
+from varauto.control.robots import Pose
+from varauto.learning.agent_file import load_agent, load_patterns, save_agent
+from varauto.learning.patterns import PatternLearner
+from varauto.learning.qlearning import QLearner
+
+SNAPSHOT_FORMAT = "varauto-session"
+SNAPSHOT_VERSION = 1
+
+
+def snapshot(session: RobotSession) -> dict[str, Any]:
+    """The whole session as JSON-able data (the event log is kept separately)."""
+    s = session
+    return {
+        "format": SNAPSHOT_FORMAT,
+        "version": SNAPSHOT_VERSION,
+        "time": s.time,
+        "at": s.last_via,
+        "autonomy": s.autonomy.value,
+        "speed": s.speed,
+        "paused": s.paused,
+        "goal": s.goal,
+        "zones": {z.name: z.active for z in s.world.grid.zones},
+        "episode_durations": list(s.episode_durations),
+        "event_seq": s.event_seq,
+        "agents": {goal: _agent_to_dict(lrn) for goal, lrn in s.learners.items()},
+        "patterns": None if s.patterns is None
+        else _agent_to_dict(s.learner, s.patterns)["patterns"],
+    }
+
+
+def restore(
+    session: RobotSession, snap: Mapping[str, Any], events: Iterable[Mapping[str, Any]] = ()
+) -> None:
+    """Resume from :func:`snapshot`: same zones, learners, log; the robot at its last via point.
+
+    Raises:
+        ValueError: if ``snap`` is not a session snapshot of this map.
+    """
+    if snap.get("format") != SNAPSHOT_FORMAT or snap.get("version") != SNAPSHOT_VERSION:
+        raise ValueError("not a varauto session snapshot (format/version)")
+    _restore_zones(session, dict(snap.get("zones", {})))
+    _restore_learners(session, snap)
+    session.autonomy = Autonomy(snap.get("autonomy", session.autonomy.value))
+    session.speed = float(snap.get("speed", 1.0))
+    session.paused = bool(snap.get("paused", False))
+    session.time = float(snap.get("time", 0.0))
+    session.episode_durations = [float(d) for d in snap.get("episode_durations", [])]
+    _restore_events(session, events, int(snap.get("event_seq", 0)))
+    session.to_start()
+    at = snap.get("at")
+    if isinstance(at, str) and at in session.world.supervisor.usable:
+        session.at = at
+        session.pose = Pose(*session.world.grid.via_xy(at), 0.0)
+    session.note("control", f"session resumed at {session.at}")
+
+
+def _restore_zones(session: RobotSession, zones: Mapping[str, Any]) -> None:
+    for name, active in zones.items():
+        zone = next((z for z in session.world.grid.zones if z.name == name), None)
+        if zone is not None and zone.active != bool(active):
+            session.world.supervisor.set_zone(name, bool(active))
+
+
+def _restore_learners(session: RobotSession, snap: Mapping[str, Any]) -> None:
+    """Every goal's learner (Q kept where still admissible) and the pattern learner."""
+    graph, agents, goal = session.world.graph, dict(snap["agents"]), str(snap["goal"])
+    session.learners = {
+        g: _agent_from_dict(data, graph.with_task(graph.start, graph.index(g)))
+        for g, data in agents.items()
+    }
+    session.learner = session.learners[goal]
+    if session.patterns is not None and snap.get("patterns") is not None:
+        session.patterns = _patterns(agents[goal], snap["patterns"])
+
+
+def _patterns(agent: Mapping[str, Any], patterns: Mapping[str, Any]) -> PatternLearner:
+    """The pattern learner of a snapshot's ``patterns`` part (stored beside an agent)."""
+    with tempfile.TemporaryDirectory(prefix="varauto-agent-") as tmp:
+        path = Path(tmp) / "agent.json"
+        path.write_text(json.dumps({**agent, "patterns": dict(patterns)}), encoding="utf-8")
+        learner = load_patterns(path)
+    if learner is None:  # pragma: no cover - the part is there by construction
+        raise ValueError("the snapshot's patterns are missing")
+    return learner
+
+
+def _restore_events(
+    session: RobotSession, events: Iterable[Mapping[str, Any]], event_seq: int
+) -> None:
+    session.events.clear()
+    for e in events:
+        session.events.append(Event(**{k: e.get(k) for k in Event.__dataclass_fields__}))
+    last = session.events[-1].seq if session.events else 0
+    session.event_seq = max(event_seq, last)
+
+
+def replay(session: RobotSession, records: Iterable[Mapping[str, Any]]) -> dict[str, int]:
+    """Apply a journal to this (fresh) session: the same learning, in the same order.
+
+    Transitions are re-learned, episodes counted, zones toggled, tasks switched and
+    resets done exactly as recorded; commands and autonomy changes are informational.
+    Returns how many records of each kind were applied.
+
+    Raises:
+        ValueError: naming the first record that does not fit this session's map.
+    """
+    applied: dict[str, int] = {}
+    for i, rec in enumerate(records):
+        kind = rec.get("kind")
+        try:
+            _apply(session, rec)
+        except (KeyError, ValueError) as err:
+            raise ValueError(f"journal record {i} ({kind}): {err}") from None
+        applied[str(kind)] = applied.get(str(kind), 0) + 1
+    return applied
+
+
+def _apply(session: RobotSession, rec: Mapping[str, Any]) -> None:
+    kind = rec.get("kind")
+    if kind == "transition":
+        index = session.world.graph.index
+        session.learner.update(
+            index(rec["s"]), index(rec["a"]), commanded=bool(rec["commanded"])
+        )
+    elif kind == "episode":
+        session.learner.end_episode()
+        session.episode_durations.append(float(rec.get("duration", 0.0)))
+    elif kind == "zone":
+        session.world.supervisor.set_zone(str(rec["name"]), bool(rec["active"]))
+        session.adopt_graph()
+    elif kind == "task":
+        session.switch_task(str(rec["goal"]))
+    elif kind == "steered" and session.patterns is not None:
+        s, a = str(rec["s"]), str(rec["a"])
+        session.patterns.learn_from_steering(
+            (s, a), session.planned_paths(s, a), np.asarray(rec["points"], dtype=float)
+        )
+    elif kind == "reset" and rec.get("learning"):
+        session.forget()
+
+
+def _agent_to_dict(learner: QLearner, patterns: PatternLearner | None = None) -> dict[str, Any]:
+    """The learner as an agent file's JSON (:func:`varauto.learning.agent_file.save_agent`)."""
+    with tempfile.TemporaryDirectory(prefix="varauto-agent-") as tmp:
+        path = Path(tmp) / "agent.json"
+        save_agent(path, learner, patterns=patterns)
+        return json.loads(path.read_text(encoding="utf-8"))
+
+
+def _agent_from_dict(data: Mapping[str, Any], graph: Any) -> QLearner:
+    """The learner of an agent file's JSON, on ``graph`` (Q kept where still admissible)."""
+    with tempfile.TemporaryDirectory(prefix="varauto-agent-") as tmp:
+        path = Path(tmp) / "agent.json"
+        path.write_text(json.dumps(dict(data)), encoding="utf-8")
+        return load_agent(path, graph, allow_graph_change=True)
