@@ -10,10 +10,7 @@ and resume the whole session, with the learners in the agent-file format of
 
 from __future__ import annotations
 
-import json
-import tempfile
 from collections.abc import Iterable, Mapping
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -21,12 +18,13 @@ import numpy as np
 from varauto.commands.autonomy import Autonomy
 from varauto.commands.session import Event, RobotSession
 from varauto.control.robots import Pose
-from varauto.learning.agent_file import load_agent, load_patterns, save_agent
+from varauto.learning.agent_file import agent_from_dict, agent_to_dict, patterns_from_dict
 from varauto.learning.patterns import PatternLearner
-from varauto.learning.qlearning import QLearner
 
 SNAPSHOT_FORMAT = "varauto-session"
 SNAPSHOT_VERSION = 1
+SOURCE = "session snapshot"
+"""How errors in a snapshot's agent documents name where they come from."""
 
 
 def snapshot(session: RobotSession) -> dict[str, Any]:
@@ -44,9 +42,9 @@ def snapshot(session: RobotSession) -> dict[str, Any]:
         "zones": {z.name: z.active for z in s.world.grid.zones},
         "episode_durations": list(s.episode_durations),
         "event_seq": s.event_seq,
-        "agents": {goal: _agent_to_dict(lrn) for goal, lrn in s.learners.items()},
+        "agents": {goal: agent_to_dict(lrn) for goal, lrn in s.learners.items()},
         "patterns": None if s.patterns is None
-        else _agent_to_dict(s.learner, s.patterns)["patterns"],
+        else agent_to_dict(s.learner, s.patterns)["patterns"],
     }
 
 
@@ -87,7 +85,8 @@ def _restore_learners(session: RobotSession, snap: Mapping[str, Any]) -> None:
     """Every goal's learner (Q kept where still admissible) and the pattern learner."""
     graph, agents, goal = session.world.graph, dict(snap["agents"]), str(snap["goal"])
     session.learners = {
-        g: _agent_from_dict(data, graph.with_task(graph.start, graph.index(g)))
+        g: agent_from_dict(data, graph.with_task(graph.start, graph.index(g)), source=SOURCE,
+                           allow_graph_change=True)
         for g, data in agents.items()
     }
     session.learner = session.learners[goal]
@@ -97,10 +96,7 @@ def _restore_learners(session: RobotSession, snap: Mapping[str, Any]) -> None:
 
 def _patterns(agent: Mapping[str, Any], patterns: Mapping[str, Any]) -> PatternLearner:
     """The pattern learner of a snapshot's ``patterns`` part (stored beside an agent)."""
-    with tempfile.TemporaryDirectory(prefix="varauto-agent-") as tmp:
-        path = Path(tmp) / "agent.json"
-        path.write_text(json.dumps({**agent, "patterns": dict(patterns)}), encoding="utf-8")
-        learner = load_patterns(path)
+    learner = patterns_from_dict({**agent, "patterns": dict(patterns)}, source=SOURCE)
     if learner is None:  # pragma: no cover - the part is there by construction
         raise ValueError("the snapshot's patterns are missing")
     return learner
@@ -159,19 +155,3 @@ def _apply(session: RobotSession, rec: Mapping[str, Any]) -> None:
         )
     elif kind == "reset" and rec.get("learning"):
         session.forget()
-
-
-def _agent_to_dict(learner: QLearner, patterns: PatternLearner | None = None) -> dict[str, Any]:
-    """The learner as an agent file's JSON (:func:`varauto.learning.agent_file.save_agent`)."""
-    with tempfile.TemporaryDirectory(prefix="varauto-agent-") as tmp:
-        path = Path(tmp) / "agent.json"
-        save_agent(path, learner, patterns=patterns)
-        return json.loads(path.read_text(encoding="utf-8"))
-
-
-def _agent_from_dict(data: Mapping[str, Any], graph: Any) -> QLearner:
-    """The learner of an agent file's JSON, on ``graph`` (Q kept where still admissible)."""
-    with tempfile.TemporaryDirectory(prefix="varauto-agent-") as tmp:
-        path = Path(tmp) / "agent.json"
-        path.write_text(json.dumps(dict(data)), encoding="utf-8")
-        return load_agent(path, graph, allow_graph_change=True)

@@ -82,9 +82,8 @@ class _AgentFile(_Strict):
     patterns: _Patterns | None = None
 
 
-def save_agent(path: str | Path, learner: QLearner, *,
-               patterns: PatternLearner | None = None) -> None:
-    """Write the learner (and optionally the pattern learner) to ``path``, atomically."""
+def agent_to_dict(learner: QLearner, patterns: PatternLearner | None = None) -> dict[str, Any]:
+    """The learner (and optionally the pattern learner) as the agent file's JSON document."""
     names, adm = learner.graph.names, learner.tables.admissible
     data: dict[str, Any] = {
         "format": FORMAT, "version": VERSION, "names": list(names),
@@ -103,6 +102,13 @@ def save_agent(path: str | Path, learner: QLearner, *,
             "values": [{"from": a, "to": b, "values": dict(v)}
                        for (a, b), v in sorted(patterns.values.items())]},
     }
+    return data
+
+
+def save_agent(path: str | Path, learner: QLearner, *,
+               patterns: PatternLearner | None = None) -> None:
+    """Write the learner (and optionally the pattern learner) to ``path``, atomically."""
+    data = agent_to_dict(learner, patterns)
     text = json.dumps(data, allow_nan=False, indent=1)
     target = Path(path)
     fd, tmp = tempfile.mkstemp(dir=target.parent or ".", prefix=f".{target.name}.", suffix=".tmp")
@@ -131,8 +137,15 @@ def load_agent(path: str | Path, graph: SMDPGraph, *,
     Raises:
         AgentFileError: naming the file and the field at fault.
     """
-    doc = _read(Path(path))
-    fail = _failer(Path(path))
+    return agent_from_dict(_read_json(Path(path)), graph, source=str(path),
+                           allow_graph_change=allow_graph_change)
+
+
+def agent_from_dict(data: Any, graph: SMDPGraph, *, source: str = "<agent>",
+                    allow_graph_change: bool = False) -> QLearner:
+    """The learner of an agent document (see :func:`load_agent`); errors name ``source``."""
+    doc = _validate(data, source)
+    fail = _failer(source)
     n = len(doc.names)
     if tuple(doc.names) != tuple(graph.names):
         raise fail("names", f"the agent knows via points {doc.names}, the graph has "
@@ -171,8 +184,13 @@ def load_agent(path: str | Path, graph: SMDPGraph, *,
 
 def load_patterns(path: str | Path) -> PatternLearner | None:
     """The pattern learner stored in an agent file, or ``None`` if it has none."""
-    doc = _read(Path(path))
-    fail = _failer(Path(path))
+    return patterns_from_dict(_read_json(Path(path)), source=str(path))
+
+
+def patterns_from_dict(data: Any, *, source: str = "<agent>") -> PatternLearner | None:
+    """The pattern learner of an agent document, or ``None`` if it has none."""
+    doc = _validate(data, source)
+    fail = _failer(source)
     if doc.patterns is None:
         return None
     try:
@@ -185,20 +203,23 @@ def load_patterns(path: str | Path) -> PatternLearner | None:
     return learner
 
 
-def _failer(path: Path) -> Callable[[str, str], AgentFileError]:
-    return lambda field, why: AgentFileError(f"{path}: field {field!r}: {why}")
+def _failer(source: str | Path) -> Callable[[str, str], AgentFileError]:
+    return lambda field, why: AgentFileError(f"{source}: field {field!r}: {why}")
 
 
-def _read(path: Path) -> _AgentFile:
+def _read_json(path: Path) -> Any:
     def no_constants(name: str) -> None:
         raise ValueError(f"{name} is not allowed")
 
     try:
-        raw = json.loads(path.read_text(encoding="utf-8"), parse_constant=no_constants)
+        return json.loads(path.read_text(encoding="utf-8"), parse_constant=no_constants)
     except OSError as err:
         raise AgentFileError(f"{path}: cannot read the agent file: {err.strerror}") from None
     except (UnicodeDecodeError, ValueError) as err:
         raise AgentFileError(f"{path}: not a JSON agent file: {err}") from None
+
+
+def _validate(raw: Any, path: str) -> _AgentFile:
     if not isinstance(raw, dict) or raw.get("format") != FORMAT:
         found = raw.get("format") if isinstance(raw, dict) else type(raw).__name__
         raise AgentFileError(f"{path}: field 'format': not a {FORMAT} file (found {found!r})")
