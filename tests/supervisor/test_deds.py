@@ -154,3 +154,13 @@ def test_legged_robot_gets_movement_patterns() -> None:
     for by_pattern in sup.motions.values():
         for motion in by_pattern.values():
             assert first_unsafe_cell(sup.grid, motion.trajectory.poses[:, :2]) is None
+
+
+def test_with_zone_builds_a_new_supervisor_and_leaves_the_old_one_serving(tmp_path: Path) -> None:
+    sup = Supervisor(zoned_map(tmp_path), WheeledRobot(), cache=False)
+    zoned = sup.with_zone("pit", True)
+    assert not zoned.check_subgoal("a", "c").accepted
+    assert sup.check_subgoal("a", "c").accepted
+    assert not sup.grid.zones[0].active and zoned.grid.zones[0].active
+    with pytest.raises(ValueError, match="no forbidden zone 'lava' \\(zones: pit\\)"):
+        sup.with_zone("lava", True)
