@@ -7,6 +7,7 @@ and runs until Ctrl-C; sessions are kept in a SQLite file and resume on the next
 from __future__ import annotations
 
 import os
+import sqlite3
 from pathlib import Path
 from typing import Annotated
 
@@ -19,6 +20,22 @@ def default_db() -> Path:
     """``$XDG_DATA_HOME/varauto/sessions.sqlite`` (default ``~/.local/share/varauto/...``)."""
     base = os.environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
     return Path(base) / "varauto" / "sessions.sqlite"
+
+
+def check_db(path: Path) -> Path:
+    """Open (creating if needed) the sessions file now, so a bad ``--db`` fails before serving.
+
+    Raises:
+        ValueError: naming the file and why it cannot be used.
+    """
+    from varauto.interfaces.web.store import Store
+
+    try:
+        Store(path).close()
+    except (OSError, sqlite3.Error) as exc:
+        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+        raise ValueError(f"--db {path}: cannot open the sessions file ({reason})") from None
+    return path
 
 
 def serve(
@@ -54,9 +71,12 @@ def serve(
             raise ValueError(f"--robot {robot!r}: choose one of {', '.join(ROBOTS)}")
         if not (0 < speed <= 100):
             raise ValueError(f"--speed {speed}: must be in (0, 100]")
+        if not (1 <= port <= 65535):
+            raise ValueError(f"--port {port}: must be in 1..65535")
         load_map(map_source)
+        db = check_db(db or default_db())
     access = token_for(host, token)
-    config = ServerConfig(map=map_source, robot=robot, db=db or default_db(), host=host,
+    config = ServerConfig(map=map_source, robot=robot, db=db, host=host,
                           port=port, token=access, speed=speed)
     shown = f"[{host}]" if ":" in host else host
     url = f"http://{shown}:{port}/" + (f"?token={access}" if access else "")
