@@ -81,3 +81,13 @@ def test_summary_counts_warnings():
     grid = room(split=True)  # a and b each cut off, and the goal unreachable: 3 warnings
     assert len(check_map(grid)) == 3
     assert summarize(grid).endswith("3 warnings.")
+
+
+def test_two_via_points_in_one_cell_are_a_warning():
+    # Two SMDP states joined by a motion of zero time: almost certainly a typo in the map.
+    grid = room(vias={"a": (5, 4), "b": (5, 15), "also-a": (5, 4)})
+    assert check_map(grid) == [
+        "<memory>: via_points.also-a: shares cell (5, 4) with via point 'a' "
+        "(a motion between them takes no time)"
+    ]
+    assert summarize(grid).endswith("1 warning.")

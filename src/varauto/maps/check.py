@@ -31,7 +31,8 @@ def check_map(grid: GridMap) -> list[str]:
 
     Returns:
         Warnings, one line each (``FILE: FIELD: reason``): via points that no other via
-        point can reach, and a goal that cannot be reached from the start.
+        point can reach, a goal that cannot be reached from the start, and via points that
+        share a cell (:func:`map_warnings`).
 
     Raises:
         MapError: listing every error found.
@@ -46,7 +47,7 @@ def check_map(grid: GridMap) -> list[str]:
     _check_via_cells(grid, problems)
     _check_zones(grid, problems)
     problems.raise_if_any()
-    return reachability_warnings(grid)
+    return map_warnings(grid)
 
 
 def _check_frame(grid: GridMap, problems: ProblemList) -> None:
@@ -180,6 +181,25 @@ def reachability_warnings(grid: GridMap) -> list[str]:
     return out
 
 
+def shared_cell_warnings(grid: GridMap) -> list[str]:
+    """Via points in the cell of an earlier one: two states joined by a zero-time motion."""
+    first_at: dict[tuple[int, int], str] = {}
+    out = []
+    for name, via in grid.via_points.items():
+        other = first_at.setdefault(tuple(via.cell), name)
+        if other != name:
+            out.append(
+                f"{grid.source}: via_points.{name}: shares cell {tuple(via.cell)} with via point "
+                f"{other!r} (a motion between them takes no time)"
+            )
+    return out
+
+
+def map_warnings(grid: GridMap) -> list[str]:
+    """Every warning of :func:`check_map`: reachability first, then shared cells."""
+    return reachability_warnings(grid) + shared_cell_warnings(grid)
+
+
 # ------------------------------------------------------------------------- summary
 def summarize(grid: GridMap) -> str:
     """One paragraph about a map: size, resolution, free space, via points, task, zones."""
@@ -189,7 +209,7 @@ def summarize(grid: GridMap) -> str:
     usable = 100.0 * float((~grid.inflated).mean())
     task = f"start {grid.start or '-'}, goal {grid.goal or '-'}"
     zones = ", ".join(f"{z.name} ({'active' if z.active else 'inactive'})" for z in grid.zones)
-    warnings = reachability_warnings(grid)
+    warnings = map_warnings(grid)
     return (
         f"{grid.name} ({grid.source}): {rows} x {cols} cells ({w:g} m x {h:g} m) at "
         f"{grid.resolution:g} m per cell, origin ({grid.origin[0]:g}, {grid.origin[1]:g}); "
