@@ -94,3 +94,24 @@ def test_agent_trained_on_another_map_is_refused(tmp_path: Path) -> None:
     train(tmp_path, "loop", "--episodes", "5", "--save", str(agent))
     result = runner.invoke(app, ["run", "office", "--agent", str(agent)])
     assert result.exit_code == 2 and "names" in result.output
+
+
+@pytest.mark.parametrize("option", ["--save", "--json"])
+def test_train_output_in_a_missing_folder_exits_2_before_learning(tmp_path: Path,
+                                                                  option: str) -> None:
+    missing = tmp_path / "no-such-folder"
+    result = runner.invoke(app, ["train", "office", "--episodes", "100000",
+                                 option, str(missing / "out.json")])
+    assert result.exit_code == 2 and str(missing) in result.output
+    assert "Traceback" not in result.output
+
+
+@pytest.mark.parametrize("option", ["--png", "--json"])
+def test_run_output_in_a_missing_folder_exits_2(tmp_path: Path, option: str) -> None:
+    agent = tmp_path / "agent.json"
+    train(tmp_path, "office", "--episodes", "5", "--save", str(agent))
+    missing = tmp_path / "no-such-folder"
+    result = runner.invoke(app, ["run", "office", "--agent", str(agent),
+                                 option, str(missing / "out")])
+    assert result.exit_code == 2 and str(missing) in result.output
+    assert result.exception is None or isinstance(result.exception, SystemExit)

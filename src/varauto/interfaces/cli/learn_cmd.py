@@ -10,7 +10,12 @@ import typer
 
 from varauto.commands.episodes import train as train_episodes
 from varauto.commands.users import parse_users
-from varauto.interfaces.cli.common import fail_on_bad_input, progress_bar, write_json
+from varauto.interfaces.cli.common import (
+    check_output,
+    fail_on_bad_input,
+    progress_bar,
+    write_json,
+)
 from varauto.learning.agent_file import load_agent, save_agent
 from varauto.learning.qlearning import QLearner
 from varauto.learning.settings import LearnSettings
@@ -30,6 +35,13 @@ def _tables(world: World, learner: QLearner) -> dict[str, Any]:
     return {"policy": policy, "q": q, "user_reward": r_u}
 
 
+def _check_outputs(*paths: Path | None) -> None:
+    """Exit 2 before any work if an output file's folder does not exist."""
+    for path in paths:
+        if path is not None:
+            check_output(path)
+
+
 def train(
     map_source: str = typer.Argument(..., metavar="MAP", help="Built-in map name or map file."),
     robot: str = typer.Option("wheeled", help="wheeled or legged."),
@@ -44,6 +56,7 @@ def train(
     json_out: Path = typer.Option(None, "--json", help="Write the result JSON here."),
 ) -> None:
     """Learn the map's navigation task by SMDP Q-learning, with optional simulated users."""
+    _check_outputs(save, json_out)
     with fail_on_bad_input():
         world = make_world(map_source, robot)
         graph = world.task(start, goal)
@@ -110,6 +123,7 @@ def run(
     png: Path = typer.Option(None, help="Draw the executed trajectory here."),
 ) -> None:
     """Execute a learned agent's greedy policy on the map in continuous simulation."""
+    _check_outputs(json_out, png)
     with fail_on_bad_input():
         world = make_world(map_source, robot)
         learner = load_agent(agent, world.task(start, goal))
