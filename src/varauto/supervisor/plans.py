@@ -10,8 +10,12 @@ from varauto.supervisor.graph import SMDPGraph
 
 
 def _weights(graph: SMDPGraph, cost: str) -> csr_matrix:
+    """The admissible edges with their cost, as explicit entries: a zero-cost edge (two via
+    points in one cell) stays an edge, where a dense matrix would read 0 as "no edge"."""
     w = graph.tau if cost == "tau" else graph.length
-    return csr_matrix(np.where(graph.admissible, w, 0.0))
+    rows, cols = np.nonzero(graph.admissible)
+    n = graph.n_states
+    return csr_matrix((w[rows, cols], (rows, cols)), shape=(n, n))
 
 
 def shortest_route(
