@@ -8,8 +8,10 @@ import pytest
 from varauto.commands import persistence, views
 from varauto.commands.autonomy import Autonomy
 from varauto.commands.joystick import JoystickCommand
+from varauto.commands.planning import NoResume, captured_via, resume_motion
 from varauto.commands.session import RobotSession
 from varauto.commands.types import ActionCommand, SubgoalCommand
+from varauto.control.robots import Pose
 from varauto.learning.qlearning import QLearner
 from varauto.maps.grid import GridMap, ViaPoint, Zone
 from varauto.smdp.world import make_world
@@ -240,3 +242,26 @@ def test_the_walking_robot_learns_the_pattern_closest_to_the_users_steering(
     assert views.pattern_values(u) == views.pattern_values(s)
     u.reset(learning=True)
     assert views.pattern_values(u) == []
+
+
+def test_capture_picks_the_via_point_within_the_radius_other_than_the_source(
+    grid: GridMap,
+) -> None:
+    bx, by = grid.via_xy("b")
+    near_b = Pose(bx + 0.3, by, 0.0)
+    assert captured_via(grid, grid.via_points, near_b, "a", 0.35) == "b"
+    assert captured_via(grid, grid.via_points, near_b, "b", 0.35) is None
+    assert captured_via(grid, grid.via_points, near_b, "a", 0.25) is None
+
+
+def test_resume_plans_a_safe_motion_to_the_strongest_field_or_says_why_not(
+    grid: GridMap,
+) -> None:
+    world = make_world(grid, "wheeled", cache=False)
+    ax, ay = grid.via_xy("a")
+    motion = resume_motion(world, Pose(ax + 0.5, ay, 0.0), "a")
+    assert not isinstance(motion, NoResume)
+    assert motion.source == "a" and motion.target in grid.via_points
+    assert world.supervisor.check_motion(motion.trajectory.poses[:, :2]).accepted
+    outside = resume_motion(world, Pose(-5.0, -5.0, 0.0), "a")
+    assert outside == NoResume(None, Reason.UNREACHABLE)

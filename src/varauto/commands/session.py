@@ -8,7 +8,8 @@ Everything that changes what the robot has learned is also written to a *journal
 records (transitions, finished episodes, zone toggles, task changes, resets, commands), so
 that a session can be persisted, exported and replayed by :mod:`varauto.commands.persistence`
 (``snapshot``, ``restore``, ``replay``). What viewers draw is read by the functions of
-:mod:`varauto.commands.views`.
+:mod:`varauto.commands.views`; where a steered robot has arrived and how it gets back to a
+via point are planned by the pure functions of :mod:`varauto.commands.planning`.
 """
 
 from __future__ import annotations
@@ -24,9 +25,8 @@ import numpy as np
 
 from varauto.commands.autonomy import Autonomy, SessionSettings
 from varauto.commands.joystick import JoystickCommand, steer
+from varauto.commands.planning import NoResume, captured_via, resume_motion
 from varauto.commands.types import ActionCommand, SubgoalCommand
-from varauto.control.follow import follow_path
-from varauto.control.paths import descend
 from varauto.control.patterns import Pattern
 from varauto.control.robots import LeggedRobot, Pose
 from varauto.learning.patterns import PatternLearner
@@ -499,24 +499,21 @@ class RobotSession:
         seg = self.steering
         if seg is None:
             return
-        for name in self.names:
-            if name == seg.source:
-                continue
-            x, y = self.world.grid.via_xy(name)
-            if np.hypot(self.pose.x - x, self.pose.y - y) <= self.settings.capture_radius_m:
-                self.at = name
-                self.arrivals += 1
-                if seg.source is not None and (seg.source, name) in self.world.supervisor.motions:
-                    self._learn(seg.source, name, commanded=True)
-                    self._learn_pattern(seg.source, name, seg.points)
-                else:
-                    self._log(
-                        "arrival",
-                        f"steered to {name} (no controller from {seg.source})",
-                        executed=name,
-                    )
-                self.steering = _Steer(name, self.time, [(self.pose.x, self.pose.y)])
-                return
+        name = captured_via(
+            self.world.grid, self.names, self.pose, seg.source, self.settings.capture_radius_m
+        )
+        if name is None:
+            return
+        self.at = name
+        self.arrivals += 1
+        if seg.source is not None and (seg.source, name) in self.world.supervisor.motions:
+            self._learn(seg.source, name, commanded=True)
+            self._learn_pattern(seg.source, name, seg.points)
+        else:
+            self._log(
+                "arrival", f"steered to {name} (no controller from {seg.source})", executed=name
+            )
+        self.steering = _Steer(name, self.time, [(self.pose.x, self.pose.y)])
 
     def _release(self) -> None:
         """The stream ended: resume autonomously from wherever the robot is."""
@@ -527,33 +524,18 @@ class RobotSession:
     def _resume(self, source: str | None, reason: str) -> None:
         """Drive to the via point whose controller field is strongest here, then decide.
 
-        The motion is checked by the supervisor like any other; if it is not safe the robot
-        stays where it is and the override is logged.
+        The motion (:func:`~varauto.commands.planning.resume_motion`) is checked by the
+        supervisor like any other; if it is not safe the robot stays where it is and the
+        override is logged.
         """
-        grid, sup = self.world.grid, self.world.supervisor
-        row, col = grid.world_to_cell(self.pose.x, self.pose.y)
-        inside = grid.in_bounds(row, col)
-        candidates = [(float(f[row, col]), n) for n, f in sup.fields.items() if inside]
-        value, target = max(candidates, default=(0.0, None))
+        plan = resume_motion(self.world, self.pose, source)
         self.leg = None
-        if target is None or value <= 0.0:
-            self._log("override", f"cannot resume from here ({reason})", reason="unreachable")
+        if isinstance(plan, NoResume):
+            where = "from here" if plan.target is None else f"safely to {plan.target}"
+            self._log("override", f"cannot resume {where} ({reason})", reason=plan.reason.value)
             return
-        path = descend(
-            grid, sup.fields[target], (self.pose.x, self.pose.y), grid.via_points[target].cell
-        )
-        traj = follow_path(self.world.robot, grid, path, theta0=self.pose.theta)
-        check = sup.check_motion(traj.poses[:, :2])
-        if not (path.reached and traj.reached) or not check.accepted:
-            self._log(
-                "override",
-                f"cannot resume safely to {target} ({reason})",
-                reason=(check.reason or Reason.UNREACHABLE).value,
-            )
-            return
-        src = source or target
-        self.leg = _Leg(Motion(src, target, Pattern.HARMONIC, path, traj), commanded=False)
-        self._log("command", f"resuming: {reason}; heading to {target}")
+        self.leg = _Leg(plan, commanded=False)
+        self._log("command", f"resuming: {reason}; heading to {plan.target}")
 
     # ---------------------------------------------------------------- training
     def train(self, episodes: int) -> int:
