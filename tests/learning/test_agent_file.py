@@ -140,3 +140,9 @@ def test_a_failed_save_overwrites_nothing(tmp_path: Path, monkeypatch) -> None:
         save_agent(path, trained())
     assert path.read_bytes() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["agent.json"]  # no temp file left
+
+
+def test_saving_into_a_missing_folder_names_the_file(tmp_path: Path) -> None:
+    path = tmp_path / "no-such-folder" / "agent.json"
+    with pytest.raises(AgentFileError, match=f"{path}: cannot write the agent file"):
+        save_agent(path, trained())

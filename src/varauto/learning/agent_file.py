@@ -107,11 +107,18 @@ def agent_to_dict(learner: QLearner, patterns: PatternLearner | None = None) -> 
 
 def save_agent(path: str | Path, learner: QLearner, *,
                patterns: PatternLearner | None = None) -> None:
-    """Write the learner (and optionally the pattern learner) to ``path``, atomically."""
+    """Write the learner (and optionally the pattern learner) to ``path``, atomically.
+
+    Raises:
+        AgentFileError: naming ``path`` when its folder cannot be written.
+    """
     data = agent_to_dict(learner, patterns)
     text = json.dumps(data, allow_nan=False, indent=1)
     target = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=target.parent or ".", prefix=f".{target.name}.", suffix=".tmp")
+    try:
+        fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+    except OSError as err:
+        raise AgentFileError(f"{target}: cannot write the agent file: {err.strerror}") from None
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as out:
             out.write(text)
