@@ -73,3 +73,11 @@ def test_bad_input_exits_2_naming_the_problem(args, message):
     assert result.exit_code == 2
     assert message in result.output
     assert "Traceback" not in result.output
+
+
+@pytest.mark.parametrize("option", ["--json", "--png"])
+def test_an_output_that_is_a_folder_exits_2_naming_it(tmp_path, option):
+    result = runner.invoke(app, ["plan", *NEAR, option, str(tmp_path)])
+    assert result.exit_code == 2
+    assert f"{tmp_path}: {option}: is a folder" in result.output
+    assert "Traceback" not in result.output

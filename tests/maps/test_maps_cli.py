@@ -85,3 +85,15 @@ def test_render_with_a_controller_overlay(tmp_path, monkeypatch):
     )
     assert result.exit_code == 0, result.output
     assert Image.open(out).size[0] == 700
+
+
+def test_render_to_a_folder_exits_2_before_any_work(tmp_path, monkeypatch):
+    def no_solve(*args, **kwargs):
+        raise AssertionError("the overlay was computed before --out was checked")
+
+    monkeypatch.setattr("varauto.control.harmonic.controller_fields", no_solve)
+    result = runner.invoke(
+        app, ["maps", "render", "office", "--out", str(tmp_path), "--via", "cubicle"]
+    )
+    assert result.exit_code == 2
+    assert f"{tmp_path}: --out: is a folder" in result.stderr

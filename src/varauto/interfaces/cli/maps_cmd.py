@@ -66,11 +66,13 @@ def render(
     from varauto.rendering.scene import map_scene
 
     grid = _load(source)
+    if not out.parent.is_dir():
+        raise _fail([f"{out}: --out: folder {out.parent} does not exist"])
+    if out.is_dir():
+        raise _fail([f"{out}: --out: is a folder; give a file name in it"])
     extra: dict[str, Any] = {}
     if via is not None:
         extra = _controller_overlay(grid, via)
-    if not out.parent.is_dir():
-        raise _fail([f"{out}: --out: folder {out.parent} does not exist"])
     scene = map_scene(grid, **extra)
     render_png(scene, out, dpi=dpi)
     typer.echo(f"wrote {out}")

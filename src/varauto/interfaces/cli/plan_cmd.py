@@ -43,6 +43,14 @@ def _not_applicable(src: str, dst: str, reason: str) -> typer.Exit:
     return typer.Exit(NOT_APPLICABLE)
 
 
+def _check_out(option: str, out: FilePath) -> None:
+    """An output file whose folder exists and which is not a folder itself."""
+    if not out.parent.is_dir():
+        raise _bad(f"{out}: folder {out.parent} does not exist")
+    if out.is_dir():
+        raise _bad(f"{out}: {option}: is a folder; give a file name in it")
+
+
 def _check_vias(grid: GridMap, src: str, dst: str) -> None:
     names = ", ".join(grid.via_points)
     for option, name in (("--from", src), ("--to", dst)):
@@ -102,9 +110,9 @@ def plan(
         body = robot_named(robot.value)
         grid = for_robot(load_map(map_source), body)
         _check_vias(grid, src, dst)
-    for out in (json_out, png):
-        if out is not None and not out.parent.is_dir():
-            raise _bad(f"{out}: folder {out.parent} does not exist")
+    for option, out in (("--json", json_out), ("--png", png)):
+        if out is not None:
+            _check_out(option, out)
     settings = DomainSettings(max_path_m=max_path)
     fields = controller_fields(grid)
     paths = controller_paths(grid, fields, settings)
