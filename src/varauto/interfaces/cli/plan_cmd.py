@@ -64,6 +64,12 @@ def _check_vias(grid: GridMap, src: str, dst: str) -> None:
 
 def _why_not(grid: GridMap, fields: dict, src: str, dst: str, settings: DomainSettings) -> str:
     """Why the harmonic controller to ``dst`` is not applicable from ``src``."""
+    for name in (src, dst):
+        if grid.blocked[grid.via_points[name].cell]:
+            return (
+                f"{name} is too close to an obstacle or in an active zone for a robot of "
+                f"radius {grid.robot_radius} m"
+            )
     full = descend(grid, fields[dst], grid.via_xy(src), grid.via_points[dst].cell)
     if not full.reached:
         return f"{dst} cannot be reached (no safe path for a robot of radius {grid.robot_radius} m)"
