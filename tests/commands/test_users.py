@@ -42,6 +42,11 @@ def test_bad_specs_name_the_spec_and_the_problem(spec: str, message: str) -> Non
         parse_user(spec, GRID)
 
 
+def test_a_loop_spec_with_an_empty_episode_is_refused() -> None:
+    with pytest.raises(ValueError, match=r"--user 'loop:via-000,via-001:5@': episode E ''"):
+        parse_user("loop:via-000,via-001:5@", GRID)
+
+
 def test_oracle_commands_optimal_actions_with_its_probability() -> None:
     learner = QLearner(GRID)
     always = parse_user("oracle:1", GRID, seed=3)

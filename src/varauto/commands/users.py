@@ -261,14 +261,14 @@ def parse_user(spec: str, graph: SMDPGraph, seed: int | np.random.SeedSequence =
     if kind == "loop":
         pair, _, tail = rest.partition(":")
         names = pair.split(",")
-        k_text, _, episode = tail.partition("@")
+        k_text, at, episode = tail.partition("@")
         if len(names) != 2 or not k_text:
             raise bad("expected loop:A,B:K or loop:A,B:K@E")
         a, b = via(names[0]), via(names[1])
         for u, v in ((a, b), (b, a)):
             if not graph.admissible[u, v]:
                 raise bad(f"go to {graph.names[v]} is not admissible from {graph.names[u]}")
-        start = int(number(episode, "episode E")) if episode else None
+        start = int(number(episode, "episode E")) if at else None
         return LoopUser(spec, graph, a, b, int(number(k_text, "count K")), start)
     if kind == "subgoal":
         name, sep, episode = rest.partition("@")
