@@ -72,3 +72,11 @@ def test_time_cost_is_charged_per_second() -> None:
     _, reward, terminated, _, info = env.step(a)
     expected = (100.0 if terminated else 0.0) - 0.5 * info["smdp"]["tau"]
     assert reward == pytest.approx(expected)
+
+
+@pytest.mark.parametrize("action", [-1, 12, 2.5])
+def test_an_action_outside_the_space_is_an_error_naming_it(env: gym.Env, action) -> None:
+    # -1 used to run the controller to the last via point (Python's negative indexing).
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=f"action {action!r} is not a via point index in 0..11"):
+        env.unwrapped.step(action)

@@ -70,8 +70,13 @@ class NavigationEnv(gym.Env[np.int64, np.int64]):
         return np.int64(self._state), self._info()
 
     def step(self, action: Any) -> tuple[np.int64, float, bool, bool, dict[str, Any]]:
+        index = int(action)
+        if index != action or not 0 <= index < self.graph.n_states:
+            raise ValueError(
+                f"action {action!r} is not a via point index in 0..{self.graph.n_states - 1}"
+            )
         here = self.graph.names[self._state]
-        target, commanded_by = self.graph.names[int(action)], "agent"
+        target, commanded_by = self.graph.names[index], "agent"
         if self.commander is not None:
             wish = self.commander(here, self.world.supervisor.admissible(here))
             if wish is not None:
