@@ -15,9 +15,7 @@ from __future__ import annotations
 
 import asyncio
 import json
-import socket
 import statistics
-import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -45,40 +43,6 @@ class WebBench:
     @classmethod
     def quick(cls) -> WebBench:
         return cls(clients=(1, 2), seconds=1.0, trials=3)
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-class _Server:
-    def __init__(self, map_name: str) -> None:
-        import uvicorn
-
-        from varauto.interfaces.web.config import ServerConfig
-        from varauto.interfaces.web.server import create_app
-
-        self.port = _free_port()
-        config = ServerConfig(map=map_name, db=":memory:", port=self.port, save_every_s=3600)
-        self.fps = config.fps
-        self.server = uvicorn.Server(uvicorn.Config(
-            create_app(config), host="127.0.0.1", port=self.port, log_level="warning"))
-        self.thread = threading.Thread(target=self.server.run, daemon=True)
-
-    def __enter__(self) -> _Server:
-        self.thread.start()
-        deadline = time.monotonic() + 60
-        while not self.server.started:
-            if not self.thread.is_alive() or time.monotonic() > deadline:
-                raise RuntimeError("the web server did not start")
-            time.sleep(0.02)
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.server.should_exit = True
-        self.thread.join(timeout=30)
 
 
 class _Watcher:
@@ -191,17 +155,20 @@ def run(bench: WebBench | None = None,
     """Measure every client count of ``bench``; a JSON-able report with the machine."""
     bench = bench or WebBench()
     results = []
-    with _Server(bench.map) as server:
+    from varauto.interfaces.web.background import BackgroundServer, free_port
+    from varauto.interfaces.web.config import ServerConfig
+
+    config = ServerConfig(map=bench.map, db=":memory:", port=free_port(), save_every_s=3600)
+    with BackgroundServer(config) as server:
         for n in bench.clients:
             if progress is not None:
                 progress(f"{n} client(s)")
             results.append(asyncio.run(_measure(server.port, n, bench)))
-        fps_rate = server.fps
     return {
         "benchmark": "web",
         "machine": machine_info(),
         "map": bench.map,
-        "server_fps": fps_rate,
+        "server_fps": config.fps,
         "seconds": bench.seconds,
         "trials": bench.trials,
         "targets": {"fps": TARGET_FPS, "p95_ms": TARGET_P95_MS},

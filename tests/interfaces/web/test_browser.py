@@ -1,23 +1,21 @@
 """The page in a real browser: Debian's chromium driven by Playwright against a real server.
 
-Each test starts uvicorn in a thread on a free loopback port and stops it at the end.
+Each test starts the app in a thread on a free loopback port (``BackgroundServer``) and
+stops it at the end.
 Screenshots go to ``artifacts/`` (git-ignored).
 """
 
 from __future__ import annotations
 
 import re
-import socket
-import threading
-import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
 
+from varauto.interfaces.web.background import BackgroundServer, free_port
 from varauto.interfaces.web.config import ServerConfig
-from varauto.interfaces.web.server import create_app
 
 CHROMIUM = Path("/usr/bin/chromium")
 ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
@@ -29,38 +27,6 @@ pytestmark = [
     pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian's chromium (/usr/bin/chromium) "
                        "is not installed: run `make browser`"),
 ]
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-class Server:
-    """uvicorn serving the app in a thread."""
-
-    def __init__(self, config: ServerConfig) -> None:
-        import uvicorn
-
-        self.config = config
-        self.url = f"http://127.0.0.1:{config.port}/"
-        self.server = uvicorn.Server(uvicorn.Config(
-            create_app(config), host="127.0.0.1", port=config.port, log_level="warning"))
-        self.thread = threading.Thread(target=self.server.run, daemon=True)
-
-    def __enter__(self) -> Server:
-        self.thread.start()
-        deadline = time.monotonic() + 30
-        while not self.server.started:
-            if not self.thread.is_alive() or time.monotonic() > deadline:
-                raise RuntimeError("the server did not start")
-            time.sleep(0.02)
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.server.should_exit = True
-        self.thread.join(timeout=20)
 
 
 @pytest.fixture(scope="module")
@@ -107,7 +73,7 @@ def click_via(page: Any, name: str) -> None:
 
 
 def test_click_a_subgoal_and_watch_the_robot_go_there(make_config, open_page) -> None:
-    with Server(make_config(port=free_port(), speed=3.0)) as server:
+    with BackgroundServer(make_config(port=free_port(), speed=3.0)) as server:
         page = open_page(server.url)
         page.click("#pause")
         page.wait_for_function("window.varauto.state.frame.paused")
@@ -126,7 +92,7 @@ def test_click_a_subgoal_and_watch_the_robot_go_there(make_config, open_page) ->
 def test_a_subgoal_in_a_forbidden_zone_is_shown_refused_and_not_executed(
     make_config, open_page
 ) -> None:
-    with Server(make_config(port=free_port(), speed=3.0)) as server:
+    with BackgroundServer(make_config(port=free_port(), speed=3.0)) as server:
         page = open_page(server.url)
         page.check("input[data-zone=hazard]")
         page.wait_for_function("window.varauto.state.frame.zones[0].active")
@@ -144,7 +110,7 @@ def test_a_subgoal_in_a_forbidden_zone_is_shown_refused_and_not_executed(
 def test_arrow_keys_steer_the_robot_even_when_a_control_has_the_focus(
     make_config, open_page
 ) -> None:
-    with Server(make_config(port=free_port(), speed=1.0)) as server:
+    with BackgroundServer(make_config(port=free_port(), speed=1.0)) as server:
         page = open_page(server.url)
         page.focus("#speed")  # a slider would normally take the arrow keys
         y0 = frame(page)["pose"]["y"]
@@ -160,14 +126,14 @@ def test_arrow_keys_steer_the_robot_even_when_a_control_has_the_focus(
 def test_a_restarted_server_resumes_the_session_in_the_page(tmp_path, open_page) -> None:
     config = ServerConfig(map="office", db=tmp_path / "sessions.sqlite", port=free_port(),
                           speed=2.0, save_every_s=0.5)
-    with Server(config) as server:
+    with BackgroundServer(config) as server:
         page = open_page(server.url)
         page.fill("#train-n", "150")
         page.click("#train")
         page.wait_for_function("window.varauto.state.frame.episode >= 150", timeout=20000)
         before = frame(page)["episode"]
     page.wait_for_selector("#connection.bad", timeout=10000)
-    with Server(config):
+    with BackgroundServer(config):
         page.wait_for_selector("#connection.good", timeout=15000)
         page.wait_for_selector("#events li:has-text('session resumed')", timeout=10000)
         episode = int(page.inner_text("#status-episode"))
