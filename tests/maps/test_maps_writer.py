@@ -104,3 +104,10 @@ def test_a_failed_write_leaves_the_old_files_and_no_temporary_file(tmp_path, mon
     with pytest.raises(OSError, match="disk full"):
         write_ros(load_map("office"), target)
     assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
+
+
+def test_missing_folders_are_created_as_in_the_docs(tmp_path):
+    # docs/maps.md: write_ros(grid, "out/office.yaml") in a folder without out/.
+    path = write_ros(load_map("office"), tmp_path / "out" / "office.yaml")
+    assert sorted(p.name for p in path.parent.iterdir()) == ["office.pgm", "office.yaml"]
+    assert load_map(path).via_points == load_map("office").via_points

@@ -24,7 +24,7 @@ def write_ros(grid: GridMap, yaml_path: str | Path) -> Path:
     The map is checked first (:func:`~varauto.maps.check.check_map`), so a map that could
     not be loaded back is never written. Each file is replaced atomically: a reader sees
     the old file or the new one, never half of one. The image is written before the YAML
-    that points to it.
+    that points to it. Missing folders of ``yaml_path`` are created.
 
     Returns:
         ``yaml_path``, ready for :func:`~varauto.maps.loader.load_map`.
@@ -37,6 +37,7 @@ def write_ros(grid: GridMap, yaml_path: str | Path) -> Path:
     image_path = yaml_path.with_name(f"{yaml_path.stem}.pgm")
     if image_path == yaml_path:
         raise ValueError(f"{yaml_path}: the YAML file cannot be named like its .pgm image")
+    yaml_path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_bytes(image_path, ros.pgm_bytes(grid.occupied))
     text = "# Written by varauto.maps.write_ros (ROS map_server form).\n"
     text += yaml.safe_dump(ros_document(grid, image_path.name), sort_keys=False)
