@@ -47,6 +47,11 @@ def test_a_loop_spec_with_an_empty_episode_is_refused() -> None:
         parse_user("loop:via-000,via-001:5@", GRID)
 
 
+def test_avoiding_the_goal_is_refused() -> None:
+    with pytest.raises(ValueError, match=r"--user 'avoid:via-011': 'via-011' is the goal"):
+        parse_user("avoid:via-011", GRID)
+
+
 def test_oracle_commands_optimal_actions_with_its_probability() -> None:
     learner = QLearner(GRID)
     always = parse_user("oracle:1", GRID, seed=3)

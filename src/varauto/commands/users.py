@@ -277,7 +277,10 @@ def parse_user(spec: str, graph: SMDPGraph, seed: int | np.random.SeedSequence =
         via(name)
         return SubgoalUser(spec, name, int(number(episode, "episode E")))
     if kind == "avoid":
-        return AvoidUser(spec, graph, via(rest))
+        v = via(rest)
+        if v == graph.goal:
+            raise bad(f"{rest!r} is the goal: every route to the goal enters it")
+        return AvoidUser(spec, graph, v)
     if kind == "script":
         if not rest:
             raise bad("expected script:FILE")
