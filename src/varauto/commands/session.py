@@ -159,6 +159,12 @@ class RobotSession:
         self.event_seq += 1
         self.events.append(Event(round(self.time, 3), kind, text, seq=self.event_seq, **kw))
 
+    def _log_refused(self, what: str, verdict: Verdict, commanded: str | None) -> None:
+        """Log a command the supervisor refused: what was commanded and the reason (§5)."""
+        reason = verdict.reason.value if verdict.reason else None
+        self._log("override", f"{what}: refused, {verdict.detail}", commanded=commanded,
+                  reason=reason)
+
     def note(self, kind: str, text: str) -> None:
         """Add a line to the event log (e.g. what a viewer started: ``train``)."""
         self._log(kind, text)
@@ -200,12 +206,7 @@ class RobotSession:
             self.route = list(verdict.route[1:])
             self._log("command", f"{cmd.name}: accepted", commanded=target)
         else:
-            self._log(
-                "override",
-                f"{cmd.name}: refused, {verdict.detail}",
-                commanded=target,
-                reason=verdict.reason.value if verdict.reason else None,
-            )
+            self._log_refused(cmd.name, verdict, commanded=target)
         return verdict
 
     def set_autonomy(self, level: Autonomy) -> None:
@@ -269,12 +270,7 @@ class RobotSession:
         if not verdict.accepted and verdict.reason is Reason.UNREACHABLE and goal == self.start:
             verdict = Verdict.ok((goal,))
         if not verdict.accepted:
-            self._log(
-                "override",
-                f"task go to {goal}: refused, {verdict.detail}",
-                commanded=goal,
-                reason=verdict.reason.value if verdict.reason else None,
-            )
+            self._log_refused(f"task go to {goal}", verdict, commanded=goal)
             return verdict
         self.switch_task(goal)
         self._record("task", goal=goal)
@@ -389,12 +385,7 @@ class RobotSession:
             target = self.names[self.learner.choose(self._index(here))]
         verdict = self.world.supervisor.check_action(here, target)
         if not verdict.accepted:  # the map changed under a queued route
-            self._log(
-                "override",
-                f"go to {target}: refused, {verdict.detail}",
-                commanded=target,
-                reason=verdict.reason.value if verdict.reason else None,
-            )
+            self._log_refused(f"go to {target}", verdict, commanded=target)
             self.route.clear()
             return
         self.waited = 0.0
