@@ -1,8 +1,8 @@
 """Read-only views of a live session: what viewers draw and what a higher-level agent asks.
 
 Each view is a function of a :class:`~varauto.commands.session.RobotSession` that returns
-plain JSON-able data and changes nothing: :func:`frame` (what the web page draws, 30 times
-a second), :func:`action_panel` (Q-values and bounded user rewards of one via point's
+plain JSON-able data and changes nothing: :func:`frame` (what the web page draws
+every frame), :func:`action_panel` (Q-values and bounded user rewards of one via point's
 actions, MODEL.md §3), :func:`status`, :func:`policy`, :func:`learning_state` and
 :func:`pattern_values`.
 """
@@ -19,27 +19,17 @@ from varauto.learning.user_reward import bounded_user_reward
 
 
 def frame(session: RobotSession) -> dict[str, Any]:
-    """The state viewers draw, 30 times a second: JSON-able and small."""
+    """The state viewers draw every frame (32 a second in the web app): JSON-able and small."""
     s, leg, lrn = session, session.leg, session.learner
     here = s.decision_point()
     return {
         "t": round(s.time, 3),
         "pose": {"x": round(s.pose.x, 3), "y": round(s.pose.y, 3),
                  "theta": round(s.pose.theta, 3)},
-        "at": s.at,
-        "last_via": s.last_via,
-        "heading_to": leg.motion.target if leg else None,
+        **_situation(s),
         "pattern": leg.motion.pattern.value if leg else None,
         "path": leg.motion.path.points.round(3).tolist() if leg else [],
-        "steering": s.steering is not None,
-        "autonomy": s.autonomy.value,
-        "paused": s.paused,
-        "speed": s.speed,
-        "start": s.start,
-        "goal": s.goal,
-        "episode": lrn.episodes,
         "epsilon": round(lrn.epsilon, 4),
-        "route": list(s.route),
         "policy": [{"from": s.names[a], "to": s.names[b]}
                    for a, b in lrn.greedy_policy().items()],
         "decision_at": here,
@@ -83,15 +73,12 @@ def _greedy_pattern(session: RobotSession, src: str, dst: str) -> str | None:
     return session.patterns.greedy((src, dst), list(motions[(src, dst)]))
 
 
-def status(session: RobotSession) -> dict[str, Any]:
-    """Where the robot is and what it is doing, for a higher-level agent."""
-    s, leg = session, session.leg
+def _situation(s: RobotSession) -> dict[str, Any]:
+    """What :func:`frame` and :func:`status` both say: where the robot is, what it does."""
     return {
-        "time": round(s.time, 3),
-        "pose": {"x": s.pose.x, "y": s.pose.y, "theta": s.pose.theta},
         "at": s.at,
         "last_via": s.last_via,
-        "heading_to": leg.motion.target if leg else None,
+        "heading_to": s.leg.motion.target if s.leg else None,
         "route": list(s.route),
         "steering": s.steering is not None,
         "autonomy": s.autonomy.value,
@@ -100,6 +87,16 @@ def status(session: RobotSession) -> dict[str, Any]:
         "start": s.start,
         "goal": s.goal,
         "episode": s.learner.episodes,
+    }
+
+
+def status(session: RobotSession) -> dict[str, Any]:
+    """Where the robot is and what it is doing, for a higher-level agent."""
+    s = session
+    return {
+        "time": round(s.time, 3),
+        "pose": {"x": s.pose.x, "y": s.pose.y, "theta": s.pose.theta},
+        **_situation(s),
         "episodes_by_goal": {g: lrn.episodes for g, lrn in s.learners.items()},
     }
 
