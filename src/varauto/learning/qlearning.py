@@ -190,7 +190,7 @@ class QLearner:
     def set_graph(self, graph: SMDPGraph) -> None:
         """Adopt new admissible sets (zones toggled), keeping Q and bias where still admissible.
 
-        Newly admissible actions start at ``Q = 0`` with no bias or commands. In a state
+        Newly admissible actions start at ``q_init`` with no bias or commands. In a state
         that lost actions, the remaining biases are re-centred so they still sum to zero.
         """
         if tuple(graph.names) != tuple(self.graph.names):
