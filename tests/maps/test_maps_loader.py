@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import yaml
 from maps_testfiles import ROOM, room_doc
 
 from varauto.maps import GridMap, MapError, load_map
@@ -88,3 +89,18 @@ def test_a_loaded_map_is_a_gridmap_with_string_names(map_file):
     grid = load_map(map_file(room_doc()))
     assert isinstance(grid, GridMap)
     assert all(name == via.name for name, via in grid.via_points.items())
+
+
+def test_numbers_with_an_exponent_and_no_dot_are_numbers(map_file):
+    # PyYAML (YAML 1.1) reads 5e-2 as the string '5e-2'; a map file means the number.
+    text = yaml.safe_dump(room_doc(), sort_keys=False)
+    text = text.replace("resolution: 0.25", "resolution: 25e-2")
+    grid = load_map(map_file(text + "robot:\n  radius: 2E-1\n"))
+    assert (grid.resolution, grid.robot_radius) == (0.25, 0.2)
+
+
+def test_a_quoted_exponent_is_still_text(map_file):
+    text = yaml.safe_dump(room_doc(), sort_keys=False).replace("0.25", "'25e-2'")
+    with pytest.raises(MapError) as err:
+        load_map(map_file(text))
+    assert [p.field for p in err.value.problems] == ["resolution"]

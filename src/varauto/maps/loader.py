@@ -10,6 +10,7 @@ checks of :func:`varauto.maps.check.check_map`.
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 from typing import Any, cast
 
@@ -87,6 +88,13 @@ def _construct_mapping(loader: _Loader, node: yaml.MappingNode) -> dict[Any, Any
 
 
 _Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+# YAML 1.1 (PyYAML) reads an exponent without a dot (``5e-2``, ``1e3``) as a string; YAML 1.2
+# and every other reader take it as a number, and so does a map file. Quoted text stays text.
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+$"),
+    list("-+0123456789"),
+)
 
 
 def _read_yaml(path: Path, problems: ProblemList) -> dict[str, Any]:
