@@ -223,6 +223,76 @@ def _read_script(path: Path, graph: SMDPGraph) -> list[_ScriptLine]:
     return lines
 
 
+class _Spec:
+    """One ``--user`` spec being parsed: its errors name the spec and the problem."""
+
+    def __init__(self, spec: str, graph: SMDPGraph):
+        self.spec, self.graph = spec, graph
+
+    def bad(self, why: str) -> ValueError:
+        return ValueError(f"--user {self.spec!r}: {why}")
+
+    def via(self, name: str) -> int:
+        if name not in self.graph.names:
+            raise self.bad(f"unknown via point {name!r}")
+        return self.graph.index(name)
+
+    def number(self, text: str, what: str, cast: type = int) -> float:
+        try:
+            value = cast(text)
+        except ValueError:
+            raise self.bad(f"{what} {text!r} is not a number") from None
+        if not value >= 0:
+            raise self.bad(f"{what} {text!r} must be >= 0")
+        return value
+
+
+def _budgeted(sp: _Spec, kind: str, rest: str, rng: np.random.Generator) -> User:
+    parts = rest.split(":")
+    if not rest or len(parts) > 2:
+        raise sp.bad(f"expected {kind}:P or {kind}:P:K")
+    p = sp.number(parts[0], "probability P", float)
+    if p > 1.0:
+        raise sp.bad(f"probability P {parts[0]!r} must be in [0, 1]")
+    k = int(sp.number(parts[1], "budget K")) if len(parts) == 2 else None
+    return _BUDGETED[kind](sp.spec, sp.graph, p, k, rng)
+
+
+def _loop(sp: _Spec, rest: str) -> User:
+    pair, _, tail = rest.partition(":")
+    names = pair.split(",")
+    k_text, at, episode = tail.partition("@")
+    if len(names) != 2 or not k_text:
+        raise sp.bad("expected loop:A,B:K or loop:A,B:K@E")
+    a, b = sp.via(names[0]), sp.via(names[1])
+    for u, v in ((a, b), (b, a)):
+        if not sp.graph.admissible[u, v]:
+            raise sp.bad(f"go to {sp.graph.names[v]} is not admissible from {sp.graph.names[u]}")
+    start = int(sp.number(episode, "episode E")) if at else None
+    return LoopUser(sp.spec, sp.graph, a, b, int(sp.number(k_text, "count K")), start)
+
+
+def _subgoal(sp: _Spec, rest: str) -> User:
+    name, sep, episode = rest.partition("@")
+    if not sep:
+        raise sp.bad("expected subgoal:V@E")
+    sp.via(name)
+    return SubgoalUser(sp.spec, name, int(sp.number(episode, "episode E")))
+
+
+def _avoid(sp: _Spec, rest: str) -> User:
+    v = sp.via(rest)
+    if v == sp.graph.goal:
+        raise sp.bad(f"{rest!r} is the goal: every route to the goal enters it")
+    return AvoidUser(sp.spec, sp.graph, v)
+
+
+def _script(sp: _Spec, rest: str) -> User:
+    if not rest:
+        raise sp.bad("expected script:FILE")
+    return ScriptUser(sp.spec, sp.graph, Path(rest))
+
+
 def parse_user(spec: str, graph: SMDPGraph, seed: int | np.random.SeedSequence = 0) -> User:
     """A simulated user from its ``--user`` spec (syntax in docs/learning.md).
 
@@ -230,62 +300,13 @@ def parse_user(spec: str, graph: SMDPGraph, seed: int | np.random.SeedSequence =
         ValueError: naming the spec and what is wrong with it.
     """
     kind, _, rest = spec.partition(":")
-
-    def bad(why: str) -> ValueError:
-        return ValueError(f"--user {spec!r}: {why}")
-
-    def via(name: str) -> int:
-        if name not in graph.names:
-            raise bad(f"unknown via point {name!r}")
-        return graph.index(name)
-
-    def number(text: str, what: str, cast: type = int) -> float:
-        try:
-            value = cast(text)
-        except ValueError:
-            raise bad(f"{what} {text!r} is not a number") from None
-        if not value >= 0:
-            raise bad(f"{what} {text!r} must be >= 0")
-        return value
-
-    rng = np.random.default_rng(seed)
+    sp = _Spec(spec, graph)
     if kind in _BUDGETED:
-        parts = rest.split(":")
-        if not rest or len(parts) > 2:
-            raise bad(f"expected {kind}:P or {kind}:P:K")
-        p = number(parts[0], "probability P", float)
-        if p > 1.0:
-            raise bad(f"probability P {parts[0]!r} must be in [0, 1]")
-        k = int(number(parts[1], "budget K")) if len(parts) == 2 else None
-        return _BUDGETED[kind](spec, graph, p, k, rng)
-    if kind == "loop":
-        pair, _, tail = rest.partition(":")
-        names = pair.split(",")
-        k_text, at, episode = tail.partition("@")
-        if len(names) != 2 or not k_text:
-            raise bad("expected loop:A,B:K or loop:A,B:K@E")
-        a, b = via(names[0]), via(names[1])
-        for u, v in ((a, b), (b, a)):
-            if not graph.admissible[u, v]:
-                raise bad(f"go to {graph.names[v]} is not admissible from {graph.names[u]}")
-        start = int(number(episode, "episode E")) if at else None
-        return LoopUser(spec, graph, a, b, int(number(k_text, "count K")), start)
-    if kind == "subgoal":
-        name, sep, episode = rest.partition("@")
-        if not sep:
-            raise bad("expected subgoal:V@E")
-        via(name)
-        return SubgoalUser(spec, name, int(number(episode, "episode E")))
-    if kind == "avoid":
-        v = via(rest)
-        if v == graph.goal:
-            raise bad(f"{rest!r} is the goal: every route to the goal enters it")
-        return AvoidUser(spec, graph, v)
-    if kind == "script":
-        if not rest:
-            raise bad("expected script:FILE")
-        return ScriptUser(spec, graph, Path(rest))
-    raise bad(f"unknown kind {kind!r} (expected one of {', '.join(KINDS)})")
+        return _budgeted(sp, kind, rest, np.random.default_rng(seed))
+    parsers = {"loop": _loop, "subgoal": _subgoal, "avoid": _avoid, "script": _script}
+    if kind not in parsers:
+        raise sp.bad(f"unknown kind {kind!r} (expected one of {', '.join(KINDS)})")
+    return parsers[kind](sp, rest)
 
 
 def parse_users(specs: list[str] | tuple[str, ...], graph: SMDPGraph,
