@@ -163,6 +163,20 @@ def test_a_field_overlay_is_the_scene_field_of_a_controller(client) -> None:
         assert len(field["field"]["values"]) == 16 and field["field"]["stride"] == 1
 
 
+def test_a_rejected_message_names_what_is_unknown_in_plain_words(client) -> None:
+    with client.websocket_connect("/ws") as ws:
+        ws.receive_json()
+        ws.send_json({"type": "field", "via": "attic"})
+        error = reply(ws, "error")
+        assert error["error"] == "rejected" and error["detail"].startswith("no via point 'attic'")
+    with client.websocket_connect("/ws?session=attic-wheeled") as ws:
+        error = reply(ws, "error")
+        assert error["error"] == "unknown-session"
+        assert error["detail"] == "no session 'attic-wheeled'"
+    missing = client.get("/api/status?session=attic-wheeled")
+    assert missing.status_code == 404 and missing.json()["detail"] == "no session 'attic-wheeled'"
+
+
 def test_rest_status_policy_task_and_command(client) -> None:
     status = client.get("/api/status").json()
     assert status["session"] == SID and status["goal"] == "c" and "pose" in status

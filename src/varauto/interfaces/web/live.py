@@ -229,7 +229,7 @@ class LiveSession:
         try:
             return await self._dispatch(client, msg, hub)
         except (ValueError, KeyError) as err:
-            client.post(m.error_reply(str(err).strip("'\""), error="rejected"))
+            client.post(m.error_reply(m.error_text(err), error="rejected"))
         except Exception as err:  # noqa: BLE001 - a failed command must not end the socket
             log.exception("message %s failed", type(msg).__name__)
             client.post(m.error_reply(f"{type(err).__name__}: {err}", error="internal"))

@@ -151,6 +151,13 @@ def parse_message(text: str | bytes) -> Any:
         raise InvalidMessage(f"field {where!r}: {first['msg']}") from None
 
 
+def error_text(err: Exception) -> str:
+    """An error's message as a person reads it (a ``KeyError``'s without the quotes repr adds)."""
+    if isinstance(err, KeyError) and err.args:
+        return str(err.args[0])
+    return str(err)
+
+
 def error_reply(detail: str, error: str = "invalid-message") -> dict[str, Any]:
     """The reply to a message that was not executed."""
     return {"type": "error", "error": error, "detail": detail}

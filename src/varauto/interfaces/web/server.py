@@ -192,7 +192,7 @@ def _routes(app: FastAPI) -> None:  # noqa: C901 - one place that lists every ro
         try:
             live = await hub.session_by_id(session)
         except (KeyError, ValueError) as err:
-            client.post(m.error_reply(str(err).strip("'\""), error="unknown-session"))
+            client.post(m.error_reply(m.error_text(err), error="unknown-session"))
             live = await hub.session_by_id(None)
         live = live.attach(client, hub.map_names())
         try:
@@ -282,7 +282,7 @@ async def _live(app: FastAPI, session: str | None) -> LiveSession:
     try:
         return await _hub(app).session_by_id(session)
     except (KeyError, ValueError) as err:
-        raise HTTPException(404, detail=str(err).strip("'\"")) from None
+        raise HTTPException(404, detail=m.error_text(err)) from None
 
 
 def _replay(hub: Hub, doc: dict[str, Any]) -> dict[str, Any]:
