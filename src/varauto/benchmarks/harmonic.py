@@ -97,8 +97,13 @@ def _timed(fn: Callable[[], Any]) -> tuple[float, Any]:
     return time.perf_counter() - start, value
 
 
-def _median_time(fn: Callable[[], Any], repeats: int) -> float:
-    return statistics.median(_timed(fn)[0] for _ in range(max(1, repeats)))
+def _median_time(fn: Callable[[], Any], repeats: int) -> tuple[float, Any]:
+    """The median time of ``repeats`` runs, and the last run's value."""
+    times, value = [], None
+    for _ in range(max(1, repeats)):
+        elapsed, value = _timed(fn)
+        times.append(elapsed)
+    return statistics.median(times), value
 
 
 def _connected(blocked: np.ndarray) -> np.ndarray:
@@ -139,10 +144,9 @@ def bench_small(name: str, bench: HarmonicBench, rng: np.random.Generator) -> di
     vias = [vp.cell for vp in grid.via_points.values()]
     extra = [g for g in random_goals(blocked, bench.small_goals, rng) if g not in vias]
     goals = (vias + extra)[: max(bench.small_goals, len(vias))]
-    t_vias = _median_time(lambda: HarmonicSolver(blocked).fields(vias), bench.repeats)
-    t_one = _median_time(lambda: HarmonicSolver(blocked).fields(goals), bench.repeats)
+    t_vias, _ = _median_time(lambda: HarmonicSolver(blocked).fields(vias), bench.repeats)
+    t_one, one = _median_time(lambda: HarmonicSolver(blocked).fields(goals), bench.repeats)
     t_each, each = _timed(lambda: [per_goal_field(blocked, g) for g in goals])
-    one = HarmonicSolver(blocked).fields(goals)
     rel = np.abs(one - np.array(each)) / np.maximum(np.array(each), 1e-300)
     return {
         "map": name,
