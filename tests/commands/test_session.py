@@ -265,3 +265,17 @@ def test_resume_plans_a_safe_motion_to_the_strongest_field_or_says_why_not(
     assert world.supervisor.check_motion(motion.trajectory.poses[:, :2]).accepted
     outside = resume_motion(world, Pose(-5.0, -5.0, 0.0), "a")
     assert outside == NoResume(None, Reason.UNREACHABLE)
+
+
+def test_a_zone_toggle_or_the_autonomous_level_drops_a_subgoal_and_says_so(
+    grid: GridMap,
+) -> None:
+    s = new_session(grid)
+    s.pause()
+    assert s.command(SubgoalCommand("c")).accepted and s.route
+    s.set_zone("hazard", False)
+    dropped = [e for e in s.events if e.kind == "override" and e.commanded == "c"]
+    assert s.route == [] and dropped and "dropped" in dropped[-1].text
+    assert s.command(SubgoalCommand("b")).accepted
+    s.set_autonomy(Autonomy.AUTONOMOUS)
+    assert s.route == [] and any("go via b dropped" in e.text for e in s.events)

@@ -213,7 +213,7 @@ class RobotSession:
         """Switch who decides at the via points (MODEL.md §3)."""
         self.autonomy = Autonomy(level)
         if self.autonomy is Autonomy.AUTONOMOUS:
-            self.route.clear()
+            self._drop_route("the robot is autonomous")
         self._record("autonomy", level=self.autonomy.value)
         self._log("autonomy", f"autonomy level: {self.autonomy.value}")
 
@@ -238,13 +238,20 @@ class RobotSession:
         else:
             self.world.supervisor = supervisor
         self.adopt_graph()
-        self.route.clear()
+        self._drop_route(f"zone {name} changed")
         if self.leg is not None and not self._leg_still_safe(self.leg):
             self._resume(
                 self.leg.motion.source, reason="the zone change stopped the current motion"
             )
         self._record("zone", name=name, active=bool(active))
         self._log("zone", f"zone {name} {'on' if active else 'off'}")
+
+    def _drop_route(self, why: str) -> None:
+        """Forget the route of a subgoal, saying so in the log (the user may command it again)."""
+        if self.route:
+            target = self.route[-1]
+            self._log("override", f"go via {target} dropped: {why}", commanded=target)
+        self.route.clear()
 
     def _leg_still_safe(self, leg: _Leg) -> bool:
         """Is the rest of the leg's trajectory safe on the map as it is now?"""
