@@ -83,11 +83,9 @@ def _controller_overlay(grid: GridMap, via: str) -> dict[str, Any]:
     if via not in grid.via_points:
         names = ", ".join(grid.via_points)
         raise _fail([f"{grid.source}: --via: no via point named {via!r} (via points: {names})"])
-    try:
-        from varauto.control.harmonic import controller_fields
-        from varauto.control.paths import descend
-    except ImportError as exc:  # the control layer is optional at this level
-        raise _fail([f"--via needs the harmonic controllers (varauto.control): {exc}"]) from None
+    from varauto.control.harmonic import controller_fields
+    from varauto.control.paths import descend
+
     field = controller_fields(grid)[via]
     goal = grid.via_points[via].cell
     paths = []
