@@ -145,7 +145,7 @@ def steer(world: World, src: str, dst: str, max_steps: int = 400) -> dict[str, A
 def repetition(world: World, learner: QLearner, patterns: PatternLearner,
                users: list[User]) -> dict[str, Any]:
     """The task done once, greedily, with the users; learns from every transition."""
-    graph, sup = learner.graph, world.supervisor
+    graph = learner.graph
     s, states, legs = graph.start, [graph.start], []
     for d in range(learner.settings.decisions_limit(graph.n_states)):
         if s == graph.goal:
@@ -158,10 +158,7 @@ def repetition(world: World, learner: QLearner, patterns: PatternLearner,
                 if verdict.accepted:
                     a, commanded = verdict.route[0], True
                 break
-        pair = (graph.names[s], graph.names[a])
-        legs.append({"leg": list(pair), "pattern": choose_pattern(world, patterns, pair),
-                     "tau_s": 0.0})
-        legs[-1]["tau_s"] = sup.motion(*pair, Pattern(legs[-1]["pattern"])).tau
+        legs.append(_leg(world, patterns, s, a))
         learner.update(s, a, commanded=commanded)
         s = a
         states.append(s)
@@ -222,15 +219,17 @@ def run(ctx: Context, cfg: MultiLevel | None = None) -> ExperimentResult:
 
 def _plan(world: World, learner: QLearner, patterns: PatternLearner) -> dict[str, Any]:
     """The greedy route from the start and the greedy pattern of each of its legs."""
-    graph, sup = world.graph, world.supervisor
-    states = learner.greedy_route(graph.start)
-    legs = []
-    for s, a in zip(states, states[1:], strict=False):
-        pair = (graph.names[s], graph.names[a])
-        pattern = choose_pattern(world, patterns, pair)
-        legs.append({"leg": list(pair), "pattern": pattern,
-                     "tau_s": sup.motion(*pair, Pattern(pattern)).tau})
+    states = learner.greedy_route(world.graph.start)
+    legs = [_leg(world, patterns, s, a) for s, a in zip(states, states[1:], strict=False)]
     return {"states": states, "legs": legs, "duration_s": sum(leg["tau_s"] for leg in legs)}
+
+
+def _leg(world: World, patterns: PatternLearner, s: int, a: int) -> dict[str, Any]:
+    """The leg s -> a with the robot's pattern on it and that pattern's motion time."""
+    pair = (world.graph.names[s], world.graph.names[a])
+    pattern = choose_pattern(world, patterns, pair)
+    return {"leg": list(pair), "pattern": pattern,
+            "tau_s": world.supervisor.motion(*pair, Pattern(pattern)).tau}
 
 
 def _public(graph: Any, plan: dict[str, Any]) -> dict[str, Any]:
