@@ -107,6 +107,22 @@ def test_a_subgoal_in_a_forbidden_zone_is_shown_refused_and_not_executed(
         assert "forbidden-zone" in page.inner_text("#events")
 
 
+def test_choosing_another_robot_shows_its_session_without_the_old_sessions_message(
+    make_config, open_page
+) -> None:
+    with BackgroundServer(make_config(port=free_port(), speed=3.0)) as server:
+        page = open_page(server.url)
+        page.check("input[data-zone=hazard]")
+        page.wait_for_function("window.varauto.state.frame.zones[0].active")
+        click_via(page, "nook")
+        page.wait_for_selector("#toast.refused")
+        page.select_option("#robot-select", "legged")
+        page.wait_for_function("window.varauto.state.hello.robot === 'legged'", timeout=60000)
+        assert page.inner_text("#session-id").endswith("-legged")
+        page.wait_for_selector("#toast.hidden", state="attached", timeout=2000)
+        assert page.input_value("#robot-select") == "legged"
+
+
 def test_arrow_keys_steer_the_robot_even_when_a_control_has_the_focus(
     make_config, open_page
 ) -> None:

@@ -34,6 +34,7 @@ function setConnection(ok) {
 
 const handlers = {
   hello(msg) {
+    if (state.hello && state.hello.session !== msg.session) $("toast").classList.add("hidden");
     state.hello = msg;
     sessionId = msg.session;
     $("session-id").textContent = `session ${msg.session}`;
