@@ -52,10 +52,15 @@ def progress_bar(label: str, total: int) -> Iterator[Callable[[], None]]:
 
 
 def check_output(path: Path) -> Path:
-    """Exit 2 now, before any work, if ``path`` cannot be written because its folder is missing."""
+    """Exit 2 now, before any work, if ``path`` cannot be a file: a folder, or in a missing one."""
     path = Path(path)
-    if not path.parent.is_dir():
-        typer.echo(f"error: {path}: folder {path.parent} does not exist", err=True)
+    problem = None
+    if path.is_dir():
+        problem = "is a folder; name a file"
+    elif not path.parent.is_dir():
+        problem = f"folder {path.parent} does not exist"
+    if problem is not None:
+        typer.echo(f"error: {path}: {problem}", err=True)
         raise typer.Exit(BAD_INPUT)
     return path
 
