@@ -138,13 +138,21 @@ class QLearner:
             return None
         if commanded and self.settings.mode == "full":
             self.record_command(s, a)
+        raw = self.user_reward(s, a) if self.settings.mode == "full" else 0.0
+        return self._learn(s, a, raw, commanded)
+
+    def _learn(self, s: int, a: int, raw: float, commanded: bool,
+               extra: float = 0.0) -> UpdateRecord:
+        """``Q(s,a) <- Q(s,a) + alpha (r_T + r_u + extra + g V(s') - Q(s,a))``, r_u bounded.
+
+        ``extra`` is 0 for this learner; the reward-shaping baseline passes its ``F(s, s')``.
+        """
         t, q_sa = self.tables, float(self.q[s, a])
         r_task, g, terminal = float(t.task_reward[s, a]), float(t.discount[s, a]), a == t.goal
-        raw = self.user_reward(s, a) if self.settings.mode == "full" else 0.0
         r_u, lower, upper = bounded_user_reward(raw, q_sa, self.value(s), r_task, g, terminal,
                                                 self.settings)
         v_next = 0.0 if terminal else self.value(a)
-        q_new, td = smdp_update(q_sa, r_task + r_u, g, v_next, self.settings.alpha)
+        q_new, td = smdp_update(q_sa, r_task + r_u + extra, g, v_next, self.settings.alpha)
         self.q[s, a] = q_new
         return UpdateRecord(s, a, float(self.graph.tau[s, a]), r_task, raw, float(r_u),
                             float(lower), float(upper), float(td), q_sa, float(q_new), commanded)

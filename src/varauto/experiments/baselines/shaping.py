@@ -27,9 +27,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from varauto.learning.qlearning import QLearner, UpdateRecord, smdp_update
+from varauto.learning.qlearning import QLearner, UpdateRecord
 from varauto.learning.settings import LearnSettings
-from varauto.learning.user_reward import bounded_user_reward
 from varauto.supervisor.graph import SMDPGraph
 
 
@@ -67,14 +66,5 @@ class ShapingLearner(QLearner):
         self._check(s, a)
         if commanded:
             self.advised_into[a] += 1
-        t, q_sa = self.tables, float(self.q[s, a])
-        r_task, g, terminal = float(t.task_reward[s, a]), float(t.discount[s, a]), a == t.goal
-        r_u, lower, upper = bounded_user_reward(0.0, q_sa, self.value(s), r_task, g, terminal,
-                                                self.settings)
-        shaped = g * self.potential(a) - self.potential(s)
-        v_next = 0.0 if terminal else self.value(a)
-        q_new, td = smdp_update(q_sa, r_task + float(r_u) + shaped, g, v_next,
-                                self.settings.alpha)
-        self.q[s, a] = q_new
-        return UpdateRecord(s, a, float(self.graph.tau[s, a]), r_task, 0.0, float(r_u),
-                            float(lower), float(upper), float(td), q_sa, float(q_new), commanded)
+        shaped = float(self.tables.discount[s, a]) * self.potential(a) - self.potential(s)
+        return self._learn(s, a, 0.0, commanded, extra=shaped)
