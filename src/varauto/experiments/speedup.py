@@ -28,10 +28,10 @@ from varauto.experiments.common import (
     BASE_SETTINGS,
     Context,
     ExperimentResult,
+    is_optimal,
     mean_interval,
     optimal_duration,
     ratio_interval,
-    route_duration,
     t_band,
     user_seed,
     wilson,
@@ -94,8 +94,7 @@ def learning_run(method: str, graph: SMDPGraph, settings: LearnSettings, user: s
                                    np.zeros(episodes, dtype=int))
     for e in range(episodes):
         log = run_episode(learner, users)
-        route = learner.greedy_route(graph.start)
-        optimal[e] = route_duration(graph, route) <= best + 1e-9
+        optimal[e] = is_optimal(learner, best)
         duration[e], commands[e] = log.duration, len(log.commands)
     return {"optimal": optimal, "duration": duration, "commands": commands}
 
