@@ -115,3 +115,8 @@ def test_run_output_in_a_missing_folder_exits_2(tmp_path: Path, option: str) -> 
                                  option, str(missing / "out")])
     assert result.exit_code == 2 and str(missing) in result.output
     assert result.exception is None or isinstance(result.exception, SystemExit)
+
+
+def test_a_negative_seed_exits_2_naming_the_option() -> None:
+    result = runner.invoke(app, ["train", "office", "--episodes", "1", "--seed", "-1"])
+    assert result.exit_code == 2 and "--seed" in result.output

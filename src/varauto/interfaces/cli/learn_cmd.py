@@ -46,7 +46,7 @@ def train(
     map_source: str = typer.Argument(..., metavar="MAP", help="Built-in map name or map file."),
     robot: str = typer.Option("wheeled", help="wheeled or legged."),
     episodes: int = typer.Option(200, min=0, help="Episodes to learn."),
-    seed: int = typer.Option(0, help="One seed for everything."),
+    seed: int = typer.Option(0, min=0, help="One seed for everything (>= 0)."),
     user: list[str] = typer.Option([], "--user", help="Simulated user SPEC (repeatable)."),
     no_bounds: bool = typer.Option(False, "--no-bounds", help="Ablation: unbounded user reward."),
     mode: str = typer.Option("full", help="guidance | training | full: how commands are used."),
