@@ -120,3 +120,8 @@ def test_run_output_in_a_missing_folder_exits_2(tmp_path: Path, option: str) -> 
 def test_a_negative_seed_exits_2_naming_the_option() -> None:
     result = runner.invoke(app, ["train", "office", "--episodes", "1", "--seed", "-1"])
     assert result.exit_code == 2 and "--seed" in result.output
+
+
+def test_training_from_the_goal_exits_2() -> None:
+    result = runner.invoke(app, ["train", "office", "--start", "room-se"])
+    assert result.exit_code == 2 and "start room-se is the goal" in result.output

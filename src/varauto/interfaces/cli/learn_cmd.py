@@ -60,6 +60,8 @@ def train(
     with fail_on_bad_input():
         world = make_world(map_source, robot)
         graph = world.task(start, goal)
+        if graph.start == graph.goal:
+            raise ValueError(f"start {graph.names[graph.start]} is the goal: nothing to learn")
         settings = LearnSettings(bounds=not no_bounds, mode=mode)
         users = parse_users(tuple(user), graph, seed=seed)
         learner = QLearner(graph, settings, seed=seed)
