@@ -107,7 +107,17 @@ def test_a_subgoal_in_a_forbidden_zone_is_shown_refused_and_not_executed(
         assert "forbidden-zone" in page.inner_text("#events")
 
 
-def test_choosing_another_robot_shows_its_session_without_the_old_sessions_message(
+WATCH_JOB_TEXT = """() => {
+  const job = document.getElementById("job-text"), sid = document.getElementById("session-id");
+  window.jobText = { changes: [], hello: null };
+  new MutationObserver(() => window.jobText.changes.push([performance.now(), job.textContent]))
+    .observe(job, { childList: true, characterData: true, subtree: true });
+  new MutationObserver(() => { window.jobText.hello ??= performance.now(); })
+    .observe(sid, { childList: true, characterData: true, subtree: true });
+}"""
+
+
+def test_choosing_another_robot_or_map_shows_its_progress_then_its_session(
     make_config, open_page
 ) -> None:
     with BackgroundServer(make_config(port=free_port(), speed=3.0)) as server:
@@ -121,6 +131,14 @@ def test_choosing_another_robot_shows_its_session_without_the_old_sessions_messa
         assert page.inner_text("#session-id").endswith("-legged")
         page.wait_for_selector("#toast.hidden", state="attached", timeout=2000)
         assert page.input_value("#robot-select") == "legged"
+        page.evaluate(WATCH_JOB_TEXT)
+        page.select_option("#map-select", "office")  # takes a while to build: the page says so
+        page.wait_for_function("window.varauto.state.hello.map === 'office'", timeout=120000)
+        seen = page.evaluate("window.jobText")
+        texts = [text for _, text in seen["changes"]]
+        assert texts[0] == "building office for the legged robot" and texts[-1] == "", seen
+        cleared = next(t for t, text in seen["changes"] if text == "")
+        assert seen["hello"] - cleared < 150, f"the progress went before the session came: {seen}"
 
 
 def test_arrow_keys_steer_the_robot_even_when_a_control_has_the_focus(

@@ -4,7 +4,9 @@ import { drawCurve } from "./curve.js";
 
 const $ = (id) => document.getElementById(id);
 const view = new MapView($("map"));
-const state = { frame: null, hello: null, lastVerdict: null, lastError: null, connected: false };
+const state = {
+  frame: null, hello: null, lastVerdict: null, lastError: null, connected: false, opening: null,
+};
 let socket = null;
 let sessionId = new URLSearchParams(location.search).get("session");
 
@@ -68,7 +70,11 @@ const handlers = {
     state.lastError = msg;
     toast(`Error: ${msg.detail}`, "refused");
   },
-  progress(msg) { showJob(msg.finished ? null : msg); },
+  progress(msg) {
+    // Opening another session is not a job of the session whose frames still arrive.
+    if (msg.kind === "open") state.opening = msg.finished ? null : msg;
+    showJob(msg.finished ? null : msg);
+  },
   field(msg) { view.setField(msg.field); },
   scene(msg) { view.setScene(msg.scene); },
   trail(msg) { view.trail = msg.trail.slice(); },
@@ -105,7 +111,7 @@ function updatePanel() {
   $("speed-value").textContent = `×${fmtSpeed(f.speed)}`;
   if (document.activeElement !== $("speed")) $("speed").value = Math.log2(f.speed);
   for (const r of document.querySelectorAll("input[name=autonomy]")) r.checked = r.value === f.autonomy;
-  showJob(f.job);
+  showJob(f.job || state.opening);
   updateActions(f);
   updateZones(f);
   if (f.episode_durations.length !== lastCurve || f.episode !== lastEpisode) {
