@@ -195,7 +195,10 @@ def loop_ablation(
 
 
 def synthetic_graphs() -> dict[str, SMDPGraph]:
-    """Stand-ins until the real maps' graphs exist: a 3 x 4 grid world and a random graph."""
+    """A 3 x 4 grid world and a random graph: what ``run`` measures when given no graphs.
+
+    ``varauto bench learn`` passes the built-in maps' graphs instead.
+    """
     return {"grid-3x4": grid_graph(3, 4, seed=0), "random-12": random_graph(12, 7)}
 
 
