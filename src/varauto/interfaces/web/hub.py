@@ -50,8 +50,9 @@ class Hub:
         future: asyncio.Future[LiveSession] = loop.create_future()
         self._opening[sid] = future
         if notify is not None:
+            text = f"opening map {map_name} for the {robot} robot"
             notify.post({"type": "progress", "kind": "open", "done": 0, "total": 1,
-                         "finished": False, "text": f"building {map_name} for the {robot} robot"})
+                         "finished": False, "text": text})
         try:
             session = await loop.run_in_executor(None, self._build, sid, map_name, robot)
             live = LiveSession(sid, map_name, robot, session, self.store, self.config)
