@@ -72,6 +72,14 @@ def click_via(page: Any, name: str) -> None:
     page.mouse.click(xy["x"], xy["y"])
 
 
+def click_nook_in_the_active_zone(page: Any) -> Any:
+    """Switch the zone ``hazard`` on, click ``nook`` inside it; the refusal's toast."""
+    page.check("input[data-zone=hazard]")
+    page.wait_for_function("window.varauto.state.frame.zones[0].active")
+    click_via(page, "nook")
+    return page.wait_for_selector("#toast.refused")
+
+
 def test_click_a_subgoal_and_watch_the_robot_go_there(make_config, open_page) -> None:
     with BackgroundServer(make_config(port=free_port(), speed=3.0)) as server:
         page = open_page(server.url)
@@ -94,10 +102,7 @@ def test_a_subgoal_in_a_forbidden_zone_is_shown_refused_and_not_executed(
 ) -> None:
     with BackgroundServer(make_config(port=free_port(), speed=3.0)) as server:
         page = open_page(server.url)
-        page.check("input[data-zone=hazard]")
-        page.wait_for_function("window.varauto.state.frame.zones[0].active")
-        click_via(page, "nook")
-        toast = page.wait_for_selector("#toast.refused")
+        toast = click_nook_in_the_active_zone(page)
         assert "forbidden-zone" in toast.inner_text() and "hazard" in toast.inner_text()
         shot(page, "web-refused")
         for _ in range(10):
@@ -122,10 +127,7 @@ def test_choosing_another_robot_or_map_shows_its_progress_then_its_session(
 ) -> None:
     with BackgroundServer(make_config(port=free_port(), speed=3.0)) as server:
         page = open_page(server.url)
-        page.check("input[data-zone=hazard]")
-        page.wait_for_function("window.varauto.state.frame.zones[0].active")
-        click_via(page, "nook")
-        page.wait_for_selector("#toast.refused")
+        click_nook_in_the_active_zone(page)
         page.select_option("#robot-select", "legged")
         page.wait_for_function("window.varauto.state.hello.robot === 'legged'", timeout=60000)
         assert page.inner_text("#session-id").endswith("-legged")
