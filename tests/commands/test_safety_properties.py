@@ -4,6 +4,7 @@ enters an inflated obstacle or an active forbidden zone, whatever the user sends
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -109,7 +110,10 @@ def test_no_executed_step_enters_an_obstacle_or_active_zone(
             clock.now += 1.0  # release: the dead-man timeout ends the stream
         elif kind == "zone":
             here = world.grid.world_to_cell(session.pose.x, session.pose.y)
-            if not world.grid.zones[0].contains(*here):
+            if arg and world.grid.zones[0].contains(*here):
+                with pytest.raises(ValueError, match="inside zone"):  # never around the robot
+                    session.set_zone("zone", arg)
+            else:
                 session.set_zone("zone", arg)
         elif kind == "autonomy":
             session.set_autonomy(arg)

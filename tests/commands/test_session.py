@@ -279,3 +279,18 @@ def test_a_zone_toggle_or_the_autonomous_level_drops_a_subgoal_and_says_so(
     assert s.command(SubgoalCommand("b")).accepted
     s.set_autonomy(Autonomy.AUTONOMOUS)
     assert s.route == [] and any("go via b dropped" in e.text for e in s.events)
+
+
+def test_a_zone_is_not_switched_on_around_the_robot(grid: GridMap) -> None:
+    s = new_session(grid)
+    s.set_zone("hazard", False)
+    s.command(SubgoalCommand("nook"))
+    run_until(s, lambda: s.at == "nook")
+    assert s.at == "nook"
+    with pytest.raises(ValueError, match="robot is inside zone 'hazard'"):
+        s.set_zone("hazard", True)
+    assert not s.world.grid.zones[0].active
+    s.command(SubgoalCommand("a"))
+    run_until(s, lambda: s.at == "a")
+    s.set_zone("hazard", True)
+    assert s.world.grid.zones[0].active

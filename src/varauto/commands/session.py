@@ -228,11 +228,16 @@ class RobotSession:
                 on); it replaces the world's.
 
         Raises:
-            ValueError: naming the unknown zone.
+            ValueError: naming the unknown zone, or the zone the robot stands in: switched on
+                around it, the robot could never leave (every motion out of it is forbidden).
         """
-        zones = [z.name for z in self.world.grid.zones]
+        grid = self.world.grid
+        zones = {z.name: z for z in grid.zones}
         if name not in zones:
             raise ValueError(f"no forbidden zone {name!r} (zones: {', '.join(zones) or 'none'})")
+        if active and zones[name].contains(*grid.world_to_cell(self.pose.x, self.pose.y)):
+            raise ValueError(f"the robot is inside zone {name!r}: move it out before switching "
+                             "the zone on")
         if supervisor is None:
             self.world.supervisor.set_zone(name, bool(active))
         else:
