@@ -125,3 +125,19 @@ def test_a_negative_seed_exits_2_naming_the_option() -> None:
 def test_training_from_the_goal_exits_2() -> None:
     result = runner.invoke(app, ["train", "office", "--start", "room-se"])
     assert result.exit_code == 2 and "start room-se is the goal" in result.output
+
+
+def test_resumed_training_equals_training_at_once(tmp_path: Path) -> None:
+    agent = tmp_path / "agent.json"
+    train(tmp_path, "office", "--episodes", "40", "--seed", "5", "--save", str(agent))
+    code, resumed, _ = train(tmp_path, "office", "--episodes", "60", "--resume", str(agent))
+    _, at_once, _ = train(tmp_path, "office", "--episodes", "100", "--seed", "5")
+    assert code == 0 and resumed["episodes"] == 100
+    assert resumed["q"] == at_once["q"] and resumed["policy"] == at_once["policy"]
+
+
+def test_resume_refuses_settings_that_the_agent_file_fixes(tmp_path: Path) -> None:
+    agent = tmp_path / "agent.json"
+    train(tmp_path, "office", "--episodes", "5", "--save", str(agent))
+    result = runner.invoke(app, ["train", "office", "--resume", str(agent), "--no-bounds"])
+    assert result.exit_code == 2 and "--resume" in result.output

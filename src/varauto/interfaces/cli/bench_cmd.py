@@ -104,8 +104,7 @@ def harmonic(
 
     from varauto.benchmarks.harmonic import HarmonicBench, run
 
-    if json_out is not None:
-        check_output(json_out)
+    check_output(json_out)
     bench = HarmonicBench.quick() if quick else HarmonicBench()
     with Progress(console=Console(stderr=True), transient=True) as progress:
         task = progress.add_task("harmonic", total=bench.steps())
@@ -162,8 +161,7 @@ def learn(
     from varauto.benchmarks.learn import run
     from varauto.smdp.world import make_world
 
-    if json_out is not None:
-        check_output(json_out)
+    check_output(json_out)
     graphs = {name: make_world(name).graph for name in ("office", "loop", "mavhome-lab")}
     console = Console(stderr=True)
     with console.status("learning benchmark") as status:

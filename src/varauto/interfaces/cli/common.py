@@ -51,23 +51,24 @@ def progress_bar(label: str, total: int) -> Iterator[Callable[[], None]]:
         yield lambda: progress.advance(task)
 
 
-def check_output(path: Path) -> Path:
-    """Exit 2 now, before any work, if ``path`` cannot be a file: a folder, or in a missing one."""
-    path = Path(path)
-    problem = None
-    if path.is_dir():
-        problem = "is a folder; name a file"
-    elif not path.parent.is_dir():
-        problem = f"folder {path.parent} does not exist"
-    if problem is not None:
-        typer.echo(f"error: {path}: {problem}", err=True)
-        raise typer.Exit(BAD_INPUT)
-    return path
+def check_output(*paths: Path | None) -> None:
+    """Exit 2 now, before any work, if an output path cannot be a file: a folder, or in a
+    missing one (``None`` entries, options not given, are skipped)."""
+    for path in map(Path, filter(None, paths)):
+        problem = None
+        if path.is_dir():
+            problem = "is a folder; name a file"
+        elif not path.parent.is_dir():
+            problem = f"folder {path.parent} does not exist"
+        if problem is not None:
+            typer.echo(f"error: {path}: {problem}", err=True)
+            raise typer.Exit(BAD_INPUT)
 
 
 def write_json(path: Path, data: Any) -> None:
     """Write JSON atomically: a reader sees the old file or the new one, never half of one."""
-    path = check_output(path)
+    check_output(path)
+    path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as fh:

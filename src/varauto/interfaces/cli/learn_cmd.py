@@ -35,13 +35,6 @@ def _tables(world: World, learner: QLearner) -> dict[str, Any]:
     return {"policy": policy, "q": q, "user_reward": r_u}
 
 
-def _check_outputs(*paths: Path | None) -> None:
-    """Exit 2 before any work if an output file's folder does not exist."""
-    for path in paths:
-        if path is not None:
-            check_output(path)
-
-
 def train(
     map_source: str = typer.Argument(..., metavar="MAP", help="Built-in map name or map file."),
     robot: str = typer.Option("wheeled", help="wheeled or legged."),
@@ -49,22 +42,39 @@ def train(
     seed: int = typer.Option(0, min=0, help="One seed for everything (>= 0)."),
     user: list[str] = typer.Option([], "--user", help="Simulated user SPEC (repeatable)."),
     no_bounds: bool = typer.Option(False, "--no-bounds", help="Ablation: unbounded user reward."),
-    mode: str = typer.Option("full", help="guidance | training | full: how commands are used."),
+    mode: str = typer.Option(
+        None, help="guidance | training | full (default): how commands are used."
+    ),
     start: str = typer.Option(None, help="Start via point (default: the map's)."),
     goal: str = typer.Option(None, help="Goal via point (default: the map's)."),
     save: Path = typer.Option(None, help="Write the agent file here."),
+    resume: Path = typer.Option(
+        None, help="Go on learning from this agent file (its settings and generator state)."
+    ),
     json_out: Path = typer.Option(None, "--json", help="Write the result JSON here."),
 ) -> None:
-    """Learn the map's navigation task by SMDP Q-learning, with optional simulated users."""
-    _check_outputs(save, json_out)
+    """Learn the map's navigation task by SMDP Q-learning, with optional simulated users.
+
+    With ``--resume`` the agent goes on exactly where it was saved: learning a episodes, saving
+    and resuming for b more equals learning a + b at once.
+    """
+    check_output(save, json_out)
     with fail_on_bad_input():
         world = make_world(map_source, robot)
         graph = world.task(start, goal)
         if graph.start == graph.goal:
             raise ValueError(f"start {graph.names[graph.start]} is the goal: nothing to learn")
-        settings = LearnSettings(bounds=not no_bounds, mode=mode)
         users = parse_users(tuple(user), graph, seed=seed)
-        learner = QLearner(graph, settings, seed=seed)
+        if resume is None:
+            learner = QLearner(
+                graph, LearnSettings(bounds=not no_bounds, mode=mode or "full"), seed=seed
+            )
+        elif no_bounds or mode is not None:
+            raise ValueError(
+                "--resume: the settings come from the agent file; drop --no-bounds and --mode"
+            )
+        else:
+            learner = load_agent(resume, graph)
     with progress_bar("learning", episodes) as advance:
         log = train_episodes(learner, episodes, users, progress=lambda done, total: advance())
     route = learner.greedy_route(graph.start)
@@ -125,7 +135,7 @@ def run(
     png: Path = typer.Option(None, help="Draw the executed trajectory here."),
 ) -> None:
     """Execute a learned agent's greedy policy on the map in continuous simulation."""
-    _check_outputs(json_out, png)
+    check_output(json_out, png)
     with fail_on_bad_input():
         world = make_world(map_source, robot)
         learner = load_agent(agent, world.task(start, goal))
