@@ -231,11 +231,9 @@ class RobotSession:
             ValueError: naming the unknown zone, or the zone the robot stands in: switched on
                 around it, the robot could never leave (every motion out of it is forbidden).
         """
-        grid = self.world.grid
-        zones = {z.name: z for z in grid.zones}
-        if name not in zones:
-            raise ValueError(f"no forbidden zone {name!r} (zones: {', '.join(zones) or 'none'})")
-        if active and zones[name].contains(*grid.world_to_cell(self.pose.x, self.pose.y)):
+        grid = self.world.grid.with_zone(name, bool(active))  # checks the name
+        zone = next(z for z in grid.zones if z.name == name)
+        if active and zone.contains(*grid.world_to_cell(self.pose.x, self.pose.y)):
             raise ValueError(f"the robot is inside zone {name!r}: move it out before switching "
                              "the zone on")
         if supervisor is None:

@@ -184,9 +184,14 @@ class GridMap:
 
     # ----------------------------------------------------------------- identity
     def with_zone(self, name: str, active: bool) -> GridMap:
-        """A copy with zone ``name`` switched on or off (``KeyError`` if there is none)."""
-        if name not in {z.name for z in self.zones}:
-            raise KeyError(f"{self.source}: no forbidden zone named {name!r}")
+        """A copy with zone ``name`` switched on or off.
+
+        Raises:
+            ValueError: naming the unknown zone and listing the map's zones.
+        """
+        names = [z.name for z in self.zones]
+        if name not in names:
+            raise ValueError(f"no forbidden zone {name!r} (zones: {', '.join(names) or 'none'})")
         zones = tuple(replace(z, active=active) if z.name == name else z for z in self.zones)
         return replace(self, zones=zones)
 

@@ -125,9 +125,6 @@ class Supervisor:
         Raises:
             ValueError: naming the unknown zone and listing the map's zones.
         """
-        zones = [z.name for z in self.grid.zones]
-        if name not in zones:
-            raise ValueError(f"no forbidden zone {name!r} (zones: {', '.join(zones) or 'none'})")
         return Supervisor(self.grid.with_zone(name, bool(active)), self.robot, self.domain,
                           cache=self._cache)
 
