@@ -77,8 +77,10 @@ def test_a_different_graph_is_refused_unless_allowed(tmp_path: Path) -> None:
     with pytest.raises(AgentFileError, match="agent.json: field 'graph_fingerprint'"):
         load_agent(path, closed)
     moved = load_agent(path, closed, allow_graph_change=True)
-    keep = adm & GRAPH.admissible
-    assert np.array_equal(moved.q[keep], learner.q[keep]) and moved.q[s, v] == 0.0
+    expected = QLearner(closed, learner.settings)
+    expected.q = np.where(adm, learner.q, 0.0)
+    expected.set_graph(closed)  # kept where admissible, then the order invariant (model §4.3)
+    assert np.array_equal(moved.q, expected.q) and moved.q[s, v] == 0.0
     with pytest.raises(AgentFileError, match="field 'names'"):
         load_agent(path, grid_graph(3, 4))
 

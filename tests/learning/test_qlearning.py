@@ -107,8 +107,9 @@ def test_exploration_only_picks_admissible_actions_and_breaks_ties_at_random() -
     graph = random_graph(8, 3, extra_edges=0.6)
     s = int(np.argmax(graph.admissible.sum(axis=1)))
     greedy = QLearner(graph, LearnSettings(epsilon=0.0, epsilon_min=0.0), seed=1)
+    greedy.q[s, graph.actions(s)] = 50.0
     picks = {greedy.choose(s) for _ in range(300)}
-    assert picks == set(graph.actions(s).tolist())  # all tie at q_init
+    assert picks == set(graph.actions(s).tolist())  # all tie
     greedy.q[s, graph.actions(s)[-1]] += 1.0
     assert {greedy.choose(s) for _ in range(50)} == {int(graph.actions(s)[-1])}
     soft = QLearner(graph, LearnSettings(exploration="boltzmann", temperature=0.5), seed=2)
@@ -153,7 +154,7 @@ def test_set_graph_keeps_what_is_still_admissible() -> None:
     learner.set_graph(SMDPGraph(graph.names, closed, graph.tau, graph.length, 0, 2))
     assert learner.q[0, 2] == 9.0 and learner.q[0, 1] == 0.0
     assert learner.bias[0].sum() == 0.0 and learner.counts[0, 1] == 0
-    learner.set_graph(graph)  # it opens again: a fresh, optimistic start
-    assert learner.q[0, 1] == 50.0 and learner.q[0, 2] == 9.0
+    learner.set_graph(graph)  # it opens again: a fresh, optimistic start, kept below V(b)
+    assert learner.q[0, 1] == 50.0 * (1.0 - learner.settings.margin) and learner.q[0, 2] == 9.0
     with pytest.raises(ValueError, match="same via points"):
         learner.set_graph(SMDPGraph.from_edges(["x", "y", "z"], {(0, 2): 1.0}, 0, 2))

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from varauto.learning.invariant import enforce_order, keep_factor, restore_after_update
 from varauto.learning.policy import action_probabilities, sample_actions
 from varauto.learning.qlearning import smdp_update
 from varauto.learning.settings import LearnSettings
@@ -33,8 +34,10 @@ class BatchQLearner:
         self.rng = np.random.default_rng(np.random.SeedSequence(seed))
         self.random_starts = random_starts
         n = graph.n_states
-        self.q = np.repeat(np.where(graph.admissible, self.settings.q_init_abs, 0.0)[None],
-                           agents, axis=0)
+        q0 = np.where(graph.admissible, self.settings.q_init_abs, 0.0)
+        if self.settings.bounds:
+            enforce_order(q0, self.tables, keep_factor(self.settings))
+        self.q = np.repeat(q0[None], agents, axis=0)
         self.bias = np.zeros((agents, n, n))
         self.n_commands = np.zeros((agents, n))
         self.episodes = np.zeros(agents, dtype=np.int64)
@@ -67,6 +70,7 @@ class BatchQLearner:
                                         self.settings)
         q_new, td = smdp_update(q_sa, r_task + r_u, g, v_next, self.settings.alpha)
         self.q[ar, s, a] = q_new
+        restore_after_update(self.q, t, s, a, self.settings)
         return td
 
     def step(self) -> None:

@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from varauto.learning.invariant import enforce_order, keep_factor, restore_after_update
 from varauto.learning.policy import action_probabilities, sample_actions
 from varauto.learning.settings import LearnSettings
 from varauto.learning.tables import TransitionTables
@@ -61,6 +62,8 @@ class UpdateRecord:
     """``Q(s,a)`` after the update."""
     commanded: bool
     """The transition was commanded by the user."""
+    clipped: int = 0
+    """Q entries the order invariant clipped after this update (docs/model.md §4.3)."""
 
 
 class QLearner:
@@ -75,12 +78,13 @@ class QLearner:
         self.seed = int(seed)
         self.rng = np.random.default_rng(np.random.SeedSequence(self.seed))
         n = graph.n_states
-        self.q = np.where(graph.admissible, self.settings.q_init_abs, 0.0)
         self.bias = np.zeros((n, n))
         self.counts = np.zeros((n, n), dtype=np.int64)
         self.episodes = 0
         self.command_log: list[tuple[int, int, int]] = []
         self._set_tables(graph)
+        self.q = np.where(graph.admissible, self.settings.q_init_abs, 0.0)
+        self._enforce_order()
 
     def _set_tables(self, graph: SMDPGraph) -> None:
         self.graph = graph
@@ -154,8 +158,16 @@ class QLearner:
         v_next = 0.0 if terminal else self.value(a)
         q_new, td = smdp_update(q_sa, r_task + r_u + extra, g, v_next, self.settings.alpha)
         self.q[s, a] = q_new
+        clipped = restore_after_update(self.q[None], t, np.array([s]), np.array([a]),
+                                       self.settings)
         return UpdateRecord(s, a, float(self.graph.tau[s, a]), r_task, raw, float(r_u),
-                            float(lower), float(upper), float(td), q_sa, float(q_new), commanded)
+                            float(lower), float(upper), float(td), q_sa, float(q_new), commanded,
+                            int(clipped[0]))
+
+    def _enforce_order(self) -> None:
+        """Clip Q to the order invariant (docs/model.md §4.3) unless the bounds are off."""
+        if self.settings.bounds:
+            enforce_order(self.q, self.tables, keep_factor(self.settings))
 
     def end_episode(self) -> None:
         """Count a finished episode (epsilon decays per episode)."""
@@ -214,6 +226,7 @@ class QLearner:
             acts = self.tables.actions[s]
             if len(acts):
                 self.bias[s, acts] -= self.bias[s, acts].mean()
+        self._enforce_order()
 
     def _actions(self, s: int) -> np.ndarray:
         acts = self.tables.actions[s]
