@@ -52,10 +52,11 @@ def test_update_follows_the_formula_by_hand() -> None:
     learner.q[1, 1] = 1000.0  # not admissible: never part of max Q(1, .)
     rec = learner.update(0, 1)
     g = 0.95**2
-    # r_u: upper bound (1 - g) * 0 - 0 = 0 wins, minus the margin 0.1
-    assert math.isclose(rec.r_user, -0.1) and math.isclose(rec.lower, -47.5)
-    assert math.isclose(rec.td_error, -0.1 + g * 47.5)
-    assert math.isclose(learner.q[0, 1], 0.5 * (-0.1 + g * 47.5))
+    # no user: raw r_u = 0 lies inside [lower, (1 - g) * 0] and is left alone; the lower
+    # bound is the tighter of -V(s) = -47.5 and -keep * (r_T + g V(s')) (docs/model.md §4.2)
+    assert rec.r_user == 0.0 and math.isclose(rec.lower, -0.999 * g * 47.5)
+    assert math.isclose(rec.td_error, g * 47.5)
+    assert math.isclose(learner.q[0, 1], 0.5 * g * 47.5)
 
 
 def test_step_discounting_uses_one_step_per_decision() -> None:
@@ -64,7 +65,7 @@ def test_step_discounting_uses_one_step_per_decision() -> None:
     assert math.isclose(learner.q[0, 2], 95.0)  # 0.95 ** 1 whatever the run time
     learner.update(1, 2)
     learner.update(0, 1)
-    assert math.isclose(learner.q[0, 1], -0.1 + 0.95 * 95.0)
+    assert math.isclose(learner.q[0, 1], 0.95 * 95.0)
 
 
 def test_time_cost_is_charged_per_second() -> None:

@@ -44,17 +44,26 @@ def test_linear_and_normalised_f() -> None:
     assert raw_user_reward(0.0, 4, 0, norm) == 0.0
 
 
-def _clip(raw, q_sa=50.0, v_s=60.0, r_task=0.0, g=0.9, terminal=False, **kw):
-    r_u, lo, hi = bounded_user_reward(raw, q_sa, v_s, r_task, g, terminal, LearnSettings(**kw))
+def _clip(raw, q_sa=50.0, v_s=60.0, r_task=0.0, g=0.9, terminal=False, v_next=0.0, **kw):
+    r_u, lo, hi = bounded_user_reward(raw, q_sa, v_s, r_task, g, terminal, LearnSettings(**kw),
+                                      v_next)
     return float(r_u), float(lo), float(hi)
 
 
-def test_bounds_follow_the_formula_and_keep_a_margin_inside() -> None:
-    # -max_b Q(s,b) - r_T = -60 ; (1 - g) Q(s,a) - r_T = 5 ; m = 0.001 * 100 = 0.1
+def test_bounds_follow_the_formula_and_keep_a_relative_margin_inside() -> None:
+    # -max_b Q(s,b) - r_T = -60 ; (1 - g) Q(s,a) - r_T = 5 ; margin 0.001 of each
     assert np.allclose(_clip(1.0), (1.0, -60.0, 5.0))
-    assert math.isclose(_clip(1000.0)[0], 4.9)
-    assert math.isclose(_clip(-1000.0)[0], -59.9)
+    assert math.isclose(_clip(1000.0)[0], 0.1 * (50.0 - 0.05))
+    assert math.isclose(_clip(-1000.0)[0], -60.0 + 0.06)
     assert math.isclose(_clip(1000.0, margin=0.0)[0], 5.0)
+
+
+def test_a_penalty_leaves_a_positive_target_positive() -> None:
+    # worth without the user r_T + g V(s') = 54: at most keep = 0.999 of it is taken away
+    r_u, lo, _ = _clip(-1000.0, v_next=60.0)
+    assert math.isclose(lo, -0.999 * 54.0) and math.isclose(r_u, lo)
+    assert 0.0 < r_u + 0.9 * 60.0 < 0.06
+    assert _clip(-1000.0, v_next=60.0, bounds=False)[0] == -1000.0
 
 
 def test_the_upper_bound_does_not_apply_into_the_goal() -> None:
@@ -63,10 +72,14 @@ def test_the_upper_bound_does_not_apply_into_the_goal() -> None:
     assert math.isclose(_clip(-1000.0, q_sa=0.0, v_s=0.0, r_task=100.0, terminal=True)[0], -99.9)
 
 
+def test_without_a_user_the_clip_changes_nothing() -> None:
+    for q_sa, v_s in ((0.0, 0.0), (50.0, 60.0), (3.0, 3.0)):
+        assert _clip(0.0, q_sa=q_sa, v_s=v_s, v_next=v_s)[0] == 0.0
+
+
 def test_when_the_interval_is_empty_the_upper_bound_wins() -> None:
-    # Q = 0 everywhere: lower bound 0 + m, upper bound 0 - m
-    assert math.isclose(_clip(0.0, q_sa=0.0, v_s=0.0)[0], -0.1)
-    assert math.isclose(_clip(7.0, q_sa=0.0, v_s=0.0)[0], -0.1)
+    # Q(s,a) = -100 (a penalised action): upper 0.1 * -100.1 lies below the lower -4.995
+    assert math.isclose(_clip(7.0, q_sa=-100.0, v_s=5.0)[0], 0.1 * -100.1)
 
 
 def test_the_ablation_switch_turns_the_clip_off() -> None:
@@ -78,4 +91,4 @@ def test_bounds_work_elementwise_on_arrays() -> None:
     raw = np.array([1000.0, 1.0, -1000.0])
     r_u, _, _ = bounded_user_reward(raw, 50.0, 60.0, 0.0, 0.9, np.array([True, False, False]),
                                     LearnSettings())
-    assert np.allclose(r_u, [1000.0, 1.0, -59.9])
+    assert np.allclose(r_u, [1000.0, 1.0, -59.94])

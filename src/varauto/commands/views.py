@@ -49,7 +49,7 @@ def action_panel(session: RobotSession, here: str) -> list[dict[str, Any]]:
         raw = lrn.user_reward(s, a)
         r_u, lo, hi = bounded_user_reward(
             raw, float(lrn.q[s, a]), lrn.value(s), float(t.task_reward[s, a]),
-            float(t.discount[s, a]), a == t.goal, lrn.settings,
+            float(t.discount[s, a]), a == t.goal, lrn.settings, lrn.value(a),
         )
         rows.append({
             "action": session.names[a],

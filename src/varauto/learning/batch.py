@@ -67,7 +67,7 @@ class BatchQLearner:
         raw = raw_user_reward(self.bias[ar, s, a], t.n_actions[s], self.n_commands[ar, s],
                               self.settings)
         r_u, _, _ = bounded_user_reward(raw, q_sa, q_s.max(axis=1), r_task, g, terminal,
-                                        self.settings)
+                                        self.settings, v_next)
         q_new, td = smdp_update(q_sa, r_task + r_u, g, v_next, self.settings.alpha)
         self.q[ar, s, a] = q_new
         restore_after_update(self.q, t, s, a, self.settings)

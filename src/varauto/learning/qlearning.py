@@ -153,9 +153,9 @@ class QLearner:
         """
         t, q_sa = self.tables, float(self.q[s, a])
         r_task, g, terminal = float(t.task_reward[s, a]), float(t.discount[s, a]), a == t.goal
-        r_u, lower, upper = bounded_user_reward(raw, q_sa, self.value(s), r_task, g, terminal,
-                                                self.settings)
         v_next = 0.0 if terminal else self.value(a)
+        r_u, lower, upper = bounded_user_reward(raw, q_sa, self.value(s), r_task, g, terminal,
+                                                self.settings, v_next)
         q_new, td = smdp_update(q_sa, r_task + r_u + extra, g, v_next, self.settings.alpha)
         self.q[s, a] = q_new
         clipped = restore_after_update(self.q[None], t, np.array([s]), np.array([a]),

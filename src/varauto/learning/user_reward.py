@@ -1,39 +1,26 @@
-"""The user's commands as a reward: bias, ``r_u = f(bias)`` and its loop bounds (MODEL.md §4).
+"""The user's commands as a reward: bias, ``r_u = f(bias)`` and its bounds (docs/model.md §4).
 
 Every function here works on Python floats and, element-wise, on numpy arrays of the same
 shape, so the single learner and the batch of learners share one implementation.
 
-**Why the upper bound prevents loops.** At a fixed point of the update (MODEL.md §2),
-``Q(s,a) = r + g * V(s')`` with ``g = gamma ** tau`` and ``V(s') = max_b Q(s',b)``. The bound
-``r = r_T + r_u < (1 - g) * Q(s,a)`` is therefore equivalent to ``Q(s,a) - g*V(s') <
-Q(s,a) - g*Q(s,a)``, that is ``Q(s,a) < V(s')``: along a greedy route values strictly
-increase. A greedy cycle ``s1 -> s2 -> ... -> s1`` would need ``V(s1) < V(s2) < ... < V(s1)``,
-which is impossible, so no user reward, however often it is given, makes a loop the learned
-policy. With the margin m the fixed point even satisfies ``Q(s,a) <= V(s') - m / g``.
+**The upper bound** ``r = r_T + r_u < (1 - g) Q(s,a)`` is the paper's: at a fixed point of
+the update it is equivalent to ``Q(s,a) < V(s')``, values strictly increase along a greedy
+route and a greedy cycle is impossible. It holds only at a fixed point; *at every moment*
+the same order is kept by the invariant of :mod:`varauto.learning.invariant`
+(docs/model.md §4.3), which the learners restore after every update.
 
-**Strictness.** Clipping exactly onto the bound lets a loop's values converge to a tie with
-the real route and learning noise then picks the loop; hence the clip keeps ``m = margin *
-r_goal`` inside each bound. Without a user (r_u raw = 0) the clip acts only where
-``(1 - g) * Q(s,a) < m``, i.e. while Q is still near zero or very far from the goal: there
-it works as a small cost of at most m per decision.
+**The lower bound** is the paper's ``r > -V(s)`` (no transition is penalised by more than
+the whole current value of its state), tightened where the transition is worth something
+without the user (``r_T + g V(s') > 0``): a penalty takes at most the fraction
+``keep = 1 - margin`` of that worth, so the target stays positive, a positive Q stays
+positive, and no user can drive the start's value to 0 (where the greedy policy could
+cycle among ties).
 
-**Terminal exemption.** A loop cannot pass through the terminal goal and, at Q = 0, the
-upper bound would be ``-R_goal`` and cancel the goal reward itself, so transitions into the
-goal are clipped from below only.
-
-**Empty interval.** When ``lo + m > hi - m`` the upper bound wins: it is the one that
-prevents loops.
-
-**Lower bound** ``r_u > -max_b Q(s,b) - r_T``, i.e. ``r > -V(s)``: no single transition can
-be penalised by more than the whole current value of its state, so a persistent penalty
-cannot drive an action's value without limit below zero (at a fixed point with ``V(s') >= 0``,
-``Q(s,a) > -V(s)``) and a discouraged action can recover once the user's view changes. It
-does *not* keep a penalised action greedy or ordered (a penalty up to V(s) is enough to
-reorder any state), it does nothing for loop-freedom (that is the upper bound's job), it is
-given up when the interval is empty, and the paper gives no derivation for it (it cites
-Papudesi 2002). When the greedy action itself sits at the lower bound, r_u contains the
-value being updated and the update is ``Q <- (1 - 2 alpha) Q + alpha (m + g V(s'))``: it
-settles for alpha < 1 and cycles for ever at alpha = 1 (hence the default alpha = 0.5).
+**Strict, relative margin.** Each bound is made strict by ``margin * |bound term|``, so the
+clip never touches an update without a user (raw r_u = 0 lies inside whenever Q >= 0): the
+task's own learning is plain Q-learning. Transitions into the goal have no upper bound (a
+loop cannot pass the terminal goal, and at Q = 0 the bound would cancel the goal reward).
+When the interval is empty the upper bound wins.
 """
 
 from __future__ import annotations
@@ -78,13 +65,17 @@ def raw_user_reward(bias: Any, n_actions: Any, n_commands: Any, settings: LearnS
 
 
 def bounded_user_reward(
-    raw: Any, q_sa: Any, v_s: Any, r_task: Any, g: Any, terminal: Any, settings: LearnSettings
+    raw: Any, q_sa: Any, v_s: Any, r_task: Any, g: Any, terminal: Any, settings: LearnSettings,
+    v_next: Any = 0.0,
 ) -> tuple[Any, Any, Any]:
-    """Clip r_u into ``-max_b Q(s,b) - r_T < r_u < (1 - g) * Q(s,a) - r_T`` (MODEL.md §4).
+    """Clip r_u into ``lower < r_u < upper`` (docs/model.md §4.2).
 
-    The bounds use the current estimates and are re-applied at every update; they are made
-    strict by the margin m, the upper one is not applied to transitions into the goal, and
-    the upper one wins when the interval is empty (see the module docstring for why).
+    ``upper = (1 - g) Q(s,a) - r_T`` (the paper's; not applied into the goal) and
+    ``lower = max(-V(s) - r_T, -keep * (r_T + g V(s')))``: the paper's lower bound, and, where
+    the transition is worth something without the user (``r_T + g V(s') > 0``), a penalty
+    may take away at most the fraction ``keep = 1 - margin`` of it, so a positive target stays
+    positive. Both are made strict by the relative margin (``|bound| * margin`` inside), the
+    upper one wins when the interval is empty, and ``bounds=False`` switches the clip off.
 
     Args:
         raw: ``f(bias(s,a))``.
@@ -93,15 +84,21 @@ def bounded_user_reward(
         r_task: The task reward r_T of the transition.
         g: ``gamma ** tau`` of the transition.
         terminal: Whether the transition enters the goal.
-        settings: ``bounds`` switches the clip off; ``margin`` sets m.
+        settings: ``bounds`` and ``margin``.
+        v_next: ``V(s')`` (ignored into the goal).
 
     Returns:
-        ``(r_u, lower, upper)``; ``upper`` is ``inf`` for terminal transitions.
+        ``(r_u, lower, upper)``, the bounds before the margin; ``upper`` is ``inf`` into the goal.
     """
-    lower = -np.asarray(v_s, dtype=float) - r_task
-    upper = np.where(terminal, np.inf, (1.0 - g) * np.asarray(q_sa, dtype=float) - r_task)
+    q_sa, v_s = np.asarray(q_sa, dtype=float), np.asarray(v_s, dtype=float)
+    keep, margin = 1.0 - settings.margin, settings.margin
+    natural = r_task + g * np.where(terminal, 0.0, v_next)
+    worth = np.where(natural > 0.0, -keep * natural, -np.inf)
+    lower = np.maximum(-v_s - r_task, worth)
+    upper = np.where(terminal, np.inf, (1.0 - g) * q_sa - r_task)
     if not settings.bounds:
         return np.asarray(raw, dtype=float), lower, upper
-    m = settings.margin_abs
-    r_u = np.minimum(np.maximum(raw, lower + m), upper - m)
+    lo = np.maximum(-v_s + margin * np.abs(v_s) - r_task, worth)
+    hi = np.where(terminal, np.inf, (1.0 - g) * (q_sa - margin * np.abs(q_sa)) - r_task)
+    r_u = np.minimum(np.maximum(raw, lo), hi)
     return r_u, lower, upper
