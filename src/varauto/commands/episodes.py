@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 from varauto.commands.types import Command, SubgoalCommand
 from varauto.commands.users import Decision, User
@@ -191,3 +192,48 @@ def train(
         if progress is not None:
             progress(i + 1, episodes)
     return log
+
+
+def has_revisit(route: Sequence[int]) -> bool:
+    """The route visits some state twice (a greedy route that does so has a loop)."""
+    return len(set(route)) < len(route)
+
+
+def episode_history(log: TrainLog, greedy_routes: Sequence[Sequence[int]],
+                    graph: SMDPGraph) -> list[dict[str, Any]]:
+    """One entry per episode for ``varauto train --json`` (docs/learning.md).
+
+    ``greedy_routes[i]`` is the greedy route from the start after episode i. An episode
+    boundary has a greedy loop iff that route revisits a state.
+    """
+    if len(greedy_routes) != len(log.episodes):
+        raise ValueError("episode_history: one greedy route per episode is needed")
+    names = graph.names
+    return [{
+        "episode": ep.episode,
+        "route": [names[s] for s in ep.states],
+        "greedy_route": [names[s] for s in route],
+        "greedy_loop_free": not has_revisit(route),
+        "reached_goal": ep.reached_goal,
+        "commands": len(ep.commands),
+    } for ep, route in zip(log.episodes, greedy_routes, strict=True)]
+
+
+def history_summary(history: Sequence[dict[str, Any]], goal: str) -> dict[str, Any]:
+    """What ``train`` prints: when the final greedy route was first reached, greedy loops.
+
+    Args:
+        history: ``episode_history`` entries.
+        goal: The goal's name.
+    """
+    loops = [not h["greedy_loop_free"] for h in history]
+    reached = [i for i, h in enumerate(history)
+               if h["greedy_loop_free"] and h["greedy_route"][-1] == goal]
+    final = history[-1]["greedy_route"] if history else None
+    return {
+        "final_route_first_at": next((h["episode"] for h in history
+                                      if h["greedy_route"] == final), None),
+        "greedy_route_first_reached_goal_at": history[reached[0]]["episode"] if reached else None,
+        "episodes_with_a_greedy_loop": sum(loops),
+        "greedy_loops_after_first_reaching_goal": sum(loops[reached[0]:]) if reached else 0,
+    }

@@ -27,6 +27,7 @@ from varauto.commands.autonomy import Autonomy, SessionSettings
 from varauto.commands.joystick import JoystickCommand, steer
 from varauto.commands.planning import NoResume, captured_via, resume_motion
 from varauto.commands.types import ActionCommand, SubgoalCommand
+from varauto.commands.users import dead_end_note
 from varauto.control.patterns import Pattern
 from varauto.control.robots import LeggedRobot, Pose
 from varauto.learning.patterns import PatternLearner
@@ -205,9 +206,18 @@ class RobotSession:
         if verdict.accepted:
             self.route = list(verdict.route[1:])
             self._log("command", f"{cmd.name}: accepted", commanded=target)
+            if isinstance(cmd, SubgoalCommand):
+                self._note_dead_end(verdict.route[0], cmd.target)
         else:
             self._log_refused(cmd.name, verdict, commanded=target)
         return verdict
+
+    def _note_dead_end(self, at: str, target: str) -> None:
+        """Say when a subgoal can only be passed by coming back (it will not stick)."""
+        graph = self.learner.graph
+        note = dead_end_note(graph, graph.index(at), graph.index(target))
+        if note is not None:
+            self._log("command", note, commanded=target)
 
     def set_autonomy(self, level: Autonomy) -> None:
         """Switch who decides at the via points (MODEL.md §3)."""

@@ -8,8 +8,9 @@ from typing import Any
 import numpy as np
 import typer
 
+from varauto.commands.episodes import episode_history, history_summary
 from varauto.commands.episodes import train as train_episodes
-from varauto.commands.users import parse_users
+from varauto.commands.users import parse_users, subgoal_warnings
 from varauto.interfaces.cli.common import (
     check_output,
     fail_on_bad_input,
@@ -65,6 +66,7 @@ def train(
         if graph.start == graph.goal:
             raise ValueError(f"start {graph.names[graph.start]} is the goal: nothing to learn")
         users = parse_users(tuple(user), graph, seed=seed)
+        warnings = subgoal_warnings(graph, user)
         if resume is None:
             learner = QLearner(
                 graph, LearnSettings(bounds=not no_bounds, mode=mode or "full"), seed=seed
@@ -75,26 +77,55 @@ def train(
             )
         else:
             learner = load_agent(resume, graph)
+    greedy_routes: list[list[int]] = []
+
+    def after_episode(done: int, total: int) -> None:
+        greedy_routes.append(learner.greedy_route(graph.start))
+        advance()
+
     with progress_bar("learning", episodes) as advance:
-        log = train_episodes(learner, episodes, users, progress=lambda done, total: advance())
+        log = train_episodes(learner, episodes, users, progress=after_episode)
     route = learner.greedy_route(graph.start)
+    history = episode_history(log, greedy_routes, graph)
+    summary = history_summary(history, graph.names[graph.goal])
     result = {
         "route": [graph.names[s] for s in route],
         "reached_goal": route[-1] == graph.goal,
         "loop_free": learner.loop_free(),
         **_tables(world, learner),
         "episodes": learner.episodes,
+        "commands": log.commands,
         "overrides": log.overrides,
+        "summary": summary,
+        "warnings": warnings,
+        "history": history,
     }
     if save is not None:
         with fail_on_bad_input():
             save_agent(save, learner)
     if json_out is not None:
         write_json(json_out, result)
-    typer.echo(
-        f"route: {' -> '.join(result['route'])}  (reached goal: {result['reached_goal']}, "
-        f"loop-free: {result['loop_free']}, overrides: {log.overrides})"
-    )
+    for warning in warnings:
+        typer.echo(f"note: {warning}")
+    typer.echo(_summary_line(result, graph.names[graph.goal]))
+
+
+def _summary_line(result: dict[str, Any], goal: str) -> str:
+    """``route: ...`` and, from the history, what the commands did to the greedy policy."""
+    route, s = result["route"], result["summary"]
+    if len(route) == 1:
+        state = "the greedy route does not leave the start"
+    elif result["reached_goal"]:
+        state = f"reaches {goal}, loop-free"
+    else:
+        state = f"does not reach {goal}" + (" (greedy loop)" if len(set(route)) < len(route)
+                                             else "")
+    first = s["final_route_first_at"]
+    since = "" if first is None else f", first at episode {first}"
+    return (f"route: {' -> '.join(route)}  ({state}{since}; commands: {result['commands']}, "
+            f"overrides: {result['overrides']}, episodes with a greedy loop: "
+            f"{s['episodes_with_a_greedy_loop']}, after the route first reached the goal: "
+            f"{s['greedy_loops_after_first_reaching_goal']})")
 
 
 def _execute(world: World, learner: QLearner) -> dict[str, Any]:
