@@ -141,3 +141,52 @@ def test_resume_refuses_settings_that_the_agent_file_fixes(tmp_path: Path) -> No
     train(tmp_path, "office", "--episodes", "5", "--save", str(agent))
     result = runner.invoke(app, ["train", "office", "--resume", str(agent), "--no-bounds"])
     assert result.exit_code == 2 and "--resume" in result.output
+
+
+def test_history_has_one_entry_per_episode_and_no_greedy_loop_with_the_bounds(
+        tmp_path: Path) -> None:
+    spec = ["--user", "loop:hall-w,door-w:150@0", "--episodes", "80"]
+    code, bounded, output = train(tmp_path, "loop", *spec)
+    history = bounded["history"]
+    assert code == 0 and [h["episode"] for h in history] == list(range(80))
+    assert set(history[0]) == {"episode", "route", "greedy_route", "greedy_loop_free",
+                               "reached_goal", "commands"}
+    assert all(h["greedy_loop_free"] and h["greedy_route"][-1] == "east" for h in history)
+    assert sum(h["commands"] for h in history) == bounded["commands"] > 0
+    assert "episodes with a greedy loop: 0" in output
+    _, unbounded, output = train(tmp_path, "loop", *spec, "--no-bounds")
+    loops = sum(not h["greedy_loop_free"] for h in unbounded["history"])
+    assert loops > 0 and f"episodes with a greedy loop: {loops}" in output
+
+
+def ward_yaml(path: Path) -> Path:
+    """A held-out ward: a corridor, three deep rooms; each desk is reached only from its bed."""
+    w, h = 61, 47
+    rows = [["." for _ in range(w)] for _ in range(h)]
+    for c in range(w):
+        rows[0][c] = rows[h - 1][c] = rows[11][c] = "#"
+    for r in range(h):
+        rows[r][0] = rows[r][w - 1] = "#"
+        if r >= 11:
+            rows[r][20] = rows[r][40] = "#"
+    for c0 in (7, 27, 47):
+        rows[11][c0: c0 + 6] = ["."] * 6
+    via = {"west": (5, 3), "hall-a": (5, 10), "hall-b": (5, 30), "hall-c": (5, 50),
+           "east": (5, 57)}
+    for k, c in (("a", 10), ("b", 30), ("c", 50)):
+        via.update({f"door-{k}": (13, c), f"bed-{k}": (27, c), f"desk-{k}": (41, c)})
+    lines = ["name: ward", "resolution: 0.2", "robot:", "  radius: 0.25", "grid: |"]
+    lines += ["  " + "".join(r) for r in rows] + ["via_points:"]
+    lines += [f"  {k}: {{cell: [{r}, {c}]}}" for k, (r, c) in via.items()]
+    path.write_text("\n".join([*lines, "start: west", "goal: east"]) + "\n")
+    return path
+
+
+def test_a_dead_end_subgoal_is_said_and_not_kept(tmp_path: Path) -> None:
+    ward = str(ward_yaml(tmp_path / "ward.yaml"))
+    code, data, output = train(tmp_path, ward, "--episodes", "40", "--user", "subgoal:desk-b@20")
+    note = ("a route through desk-b must come back through bed-b; the learned task cannot "
+            "keep it without a loop")
+    assert code == 0 and note in output and data["warnings"] == [f"--user subgoal:desk-b@20: {note}"]
+    assert "desk-b" in data["history"][20]["route"] and "desk-b" not in data["route"]
+    assert all(h["greedy_loop_free"] for h in data["history"])
