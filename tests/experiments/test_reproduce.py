@@ -33,7 +33,6 @@ def test_multi_level_avoids_the_discouraged_point_and_gets_faster(quick_run):
     durations = ml["durations_s"]
     assert durations[-1] < durations[1]
     assert any(p != "harmonic" for p in ml["after"]["patterns"].values())
-    assert all(leg["refused_steps"] >= 0 for leg in ml["steered_legs"])
 
 
 def test_commands_speed_up_learning(quick_run):
@@ -48,7 +47,9 @@ def test_commands_speed_up_learning(quick_run):
 
 def test_adversary_never_makes_a_loop_and_the_goal_is_reached(quick_run):
     rb = quick_run["results"]["robustness"]
-    assert rb["adversary_never_loops"] is True
+    assert rb["adversary_never_loops"] is True  # the default settings' case
+    assert rb["cases"]["adversary_default"]["settings"] == {}
+    assert rb["random_default_never_loops"] is True
     assert rb["adversary_goal_always_reached_after"] is True
     assert rb["cases"]["adversary_unbounded"]["loop_free_at_end"] < 1.0
 

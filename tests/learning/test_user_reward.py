@@ -92,3 +92,11 @@ def test_bounds_work_elementwise_on_arrays() -> None:
     r_u, _, _ = bounded_user_reward(raw, 50.0, 60.0, 0.0, 0.9, np.array([True, False, False]),
                                     LearnSettings())
     assert np.allclose(r_u, [1000.0, 1.0, -59.94])
+
+
+def test_share_f_is_the_centred_share_of_the_commands_scaled_to_r_goal() -> None:
+    share = LearnSettings(kappa=0.5, user_reward="share")
+    # n = 4, 3 commands in s, 2 of them a: bias = 4 * 2 - 3 = 5, share = 2/3
+    assert math.isclose(raw_user_reward(5.0, 4, 3, share), 0.5 * 100.0 * (4 * 2 / 3 - 1))
+    assert math.isclose(raw_user_reward(-1.0, 3, 1, share), -50.0)  # one command elsewhere
+    assert raw_user_reward(0.0, 4, 0, share) == 0.0

@@ -58,13 +58,17 @@ class Robustness:
 
 
 CASES: dict[str, tuple[str, dict[str, Any]]] = {
-    "random_linear": ("random", {}),
-    "random_normalised": ("random", {"user_reward": "normalised"}),
-    "adversary_bounded": ("adversary", {}),
-    "adversary_normalised": ("adversary", {"user_reward": "normalised"}),
+    "random_default": ("random", {}),
+    "random_linear": ("random", {"user_reward": "linear", "kappa": 5.0}),
+    "random_normalised": ("random", {"user_reward": "normalised", "kappa": 5.0}),
+    "adversary_default": ("adversary", {}),
+    "adversary_bounded": ("adversary", {"user_reward": "linear", "kappa": 5.0}),
+    "adversary_normalised": ("adversary", {"user_reward": "normalised", "kappa": 5.0}),
     "adversary_unbounded": ("adversary", {"bounds": False}),
 }
-"""Each case: the user's kind and the fields changed from BASE_SETTINGS."""
+"""Each case: the user's kind and the fields changed from BASE_SETTINGS. The ``*_default``
+cases run the default settings and give the headline flags; ``*_bounded`` is the linear f of
+the first version (kappa 5)."""
 
 
 def robust_run(graph: SMDPGraph, settings: LearnSettings, spec: str, seed: int,
@@ -117,13 +121,14 @@ def run(ctx: Context, cfg: Robustness | None = None) -> ExperimentResult:
         ctx.advance(i + 1, len(CASES))
     results = {"map": cfg.map_name, "p": cfg.p, "seeds": ctx.seeds, "episodes": cfg.episodes,
                "after_episodes": cfg.after_episodes, "cases": summary,
-               "adversary_never_loops": summary["adversary_normalised"]["never_a_loop"] == 1.0,
+               "adversary_never_loops": summary["adversary_default"]["never_a_loop"] == 1.0,
                "adversary_goal_always_reached_after":
-                   summary["adversary_normalised"]["goal_always_reached_after"] == 1.0,
+                   summary["adversary_default"]["goal_always_reached_after"] == 1.0,
                "adversary_linear_f": {
                    "never_loops": summary["adversary_bounded"]["never_a_loop"] == 1.0,
                    "goal_always_reached_after":
                        summary["adversary_bounded"]["goal_always_reached_after"] == 1.0},
+               "random_default_never_loops": summary["random_default"]["never_a_loop"] == 1.0,
                "random_normalised_stays_optimal":
                    summary["random_normalised"]["optimal_at_end"] == 1.0}
     figures = _figures(ctx, raw, cfg)

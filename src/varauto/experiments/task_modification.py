@@ -19,10 +19,15 @@ can do. The run reports both, and the fraction of seeds where the detour persist
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
+from pathlib import Path
 from typing import Any
 
-from varauto.commands.users import parse_user
+import numpy as np
+
+from varauto.commands.episodes import run_episode
+from varauto.commands.users import parse_user, simple_route_through
 from varauto.experiments import plots
 from varauto.experiments.common import (
     BASE_SETTINGS,
@@ -33,12 +38,15 @@ from varauto.experiments.common import (
     learn_task,
     names,
     route_duration,
+    wilson,
 )
 from varauto.experiments.report_text import task_modification_text
 from varauto.learning.qlearning import QLearner, UpdateRecord
+from varauto.learning.settings import LearnSettings
 from varauto.rendering.scene import map_scene
 from varauto.smdp.world import make_world
 from varauto.supervisor.graph import SMDPGraph
+from varauto.supervisor.plans import cost_to_go, shortest_route
 
 NAME = "task-modification"
 
@@ -185,3 +193,99 @@ def _figures(ctx: Context, world: Any, graph: SMDPGraph, main: dict[str, Any],
         ("fig3_policy.png", "Fig. 3: greedy policy before (left) and after (right) the command"),
         ("fig4_values.png", f"Fig. 4: Q (top) and r_u (bottom) of the two actions at {n[s]}"),
     ]
+
+
+# ------------------------------------------------------------ sensitivity study
+@dataclass(frozen=True)
+class Sensitivity:
+    """Budget of the maps x f x kappa study of one subgoal command."""
+
+    learn_episodes: int = 200
+    """Autonomous episodes, from random via points, before the command."""
+    after_episodes: int = 150
+    """Autonomous episodes after it."""
+    subgoals_per_map: int = 4
+    """Subgoals tried per map (off the fastest route, on some loop-free route)."""
+
+
+def eligible_subgoals(graph: SMDPGraph, count: int) -> list[int]:
+    """Up to ``count`` via points off the fastest route that a loop-free route can pass.
+
+    Spread evenly over the candidates sorted by the detour they cost.
+    """
+    best = shortest_route(graph, graph.start, graph.goal) or []
+    back = SMDPGraph(graph.names, graph.admissible.T, graph.tau.T, graph.length.T,
+                     graph.goal, graph.start)
+    togo, come = cost_to_go(graph, graph.goal), cost_to_go(back, graph.start)
+    cands = sorted((float(come[v] + togo[v]), v) for v in range(graph.n_states)
+                   if v not in best and simple_route_through(graph, graph.start, v) is not None)
+    if len(cands) <= count:
+        return [v for _, v in cands]
+    picks = np.linspace(0, len(cands) - 1, count).round().astype(int)
+    return [cands[i][1] for i in dict.fromkeys(picks)]
+
+
+def subgoal_sticks(graph: SMDPGraph, settings: LearnSettings, via: int, seed: int,
+                   cfg: Sensitivity) -> dict[str, Any]:
+    """Learn, command ``go via`` once from the start, learn on: is the route through it kept?"""
+    learner = QLearner(graph, settings, seed=seed)
+    learn_task(learner, cfg.learn_episodes)
+    user = parse_user(f"subgoal:{graph.names[via]}@{learner.episodes}", graph)
+    run_episode(learner, [user], start=graph.start)
+    passes = []
+    for _ in range(cfg.after_episodes):
+        learn_task(learner, 1)
+        passes.append(via in learner.greedy_route(graph.start))
+    route = learner.greedy_route(graph.start)
+    return {"kept": bool(passes[-1]) if passes else False,
+            "loop_free": route[-1] == graph.goal and len(set(route)) == len(route),
+            "episodes_passing": float(np.mean(passes)) if passes else 0.0}
+
+
+def sensitivity(graphs: Mapping[str, SMDPGraph], variants: Mapping[str, LearnSettings],
+                seeds: Sequence[int], cfg: Sensitivity | None = None,
+                progress: Any = None) -> list[dict[str, Any]]:
+    """One row per map x variant: the fraction of (subgoal, seed) trials that kept the route.
+
+    ``variants`` maps a label to the settings (typically the defaults with another ``f`` or
+    ``kappa``). Each row has the Wilson 95% interval of the fraction.
+    """
+    cfg = cfg or Sensitivity()
+    rows, done = [], 0
+    for map_name, graph in graphs.items():
+        subgoals = eligible_subgoals(graph, cfg.subgoals_per_map)
+        for label, settings in variants.items():
+            trials = [subgoal_sticks(graph, settings, v, seed, cfg)
+                      for v in subgoals for seed in seeds]
+            n, kept = len(trials), sum(t["kept"] for t in trials)
+            lo, hi = wilson(np.array(kept), max(n, 1))
+            rows.append({"map": map_name, "variant": label, "f": settings.user_reward,
+                         "kappa": settings.kappa, "subgoals": [graph.names[v] for v in subgoals],
+                         "trials": n, "kept": kept, "rate": kept / n if n else None,
+                         "ci": [float(lo), float(hi)],
+                         "loop_free": sum(t["loop_free"] for t in trials)})
+            done += 1
+            if progress is not None:
+                progress(done, len(graphs) * len(variants))
+    return rows
+
+
+def sensitivity_plot(rows: Sequence[dict[str, Any]], path: Path) -> None:
+    """Kept fraction per variant (x) and map (one line each), with the Wilson intervals."""
+    fig = plots.figure(9.0, 4.5)
+    ax = fig.add_subplot(1, 1, 1)
+    variants = list(dict.fromkeys(r["variant"] for r in rows))
+    for map_name in dict.fromkeys(r["map"] for r in rows):
+        mine = {r["variant"]: r for r in rows if r["map"] == map_name and r["trials"]}
+        xs = [i for i, v in enumerate(variants) if v in mine]
+        ys = [mine[variants[i]]["rate"] for i in xs]
+        err = [[ys[k] - mine[variants[i]]["ci"][0] for k, i in enumerate(xs)],
+               [mine[variants[i]]["ci"][1] - ys[k] for k, i in enumerate(xs)]]
+        ax.errorbar(xs, ys, yerr=err, marker="o", capsize=3, label=map_name)
+    ax.axhline(0.9, color="grey", lw=0.8, ls=":")
+    ax.set_xticks(range(len(variants)), variants, rotation=20)
+    ax.set_ylim(0.0, 1.05)
+    ax.set_ylabel("subgoal kept at the end (fraction of trials)")
+    ax.set_title("one subgoal command: kept route vs f and kappa (95% Wilson)")
+    ax.legend(fontsize=7)
+    plots.save(fig, path)

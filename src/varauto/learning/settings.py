@@ -8,7 +8,7 @@ from typing import Any
 
 DISCOUNTS = ("smdp", "step")
 EXPLORATIONS = ("epsilon", "boltzmann")
-USER_REWARDS = ("linear", "normalised")
+USER_REWARDS = ("linear", "normalised", "share")
 MODES = ("guidance", "training", "full")
 
 
@@ -45,7 +45,8 @@ class LearnSettings:
     kappa: float = 5.0
     """Scale of the user reward ``f`` (MODEL.md §4), >= 0."""
     user_reward: str = "linear"
-    """``"linear"``: ``f(b) = kappa * b``; ``"normalised"``: ``kappa * b / ((n - 1) * N(s))``."""
+    """``"linear"``: ``f(b) = kappa * b``; ``"normalised"``: ``kappa * b / ((n - 1) * N(s))``;
+    ``"share"``: ``kappa * r_goal * b / N(s)`` (docs/model.md §4.1)."""
     bounds: bool = True
     """Clip r_u to the loop bounds of MODEL.md §4 (``False`` is the unbounded ablation)."""
     margin: float = 0.001

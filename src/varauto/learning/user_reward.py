@@ -50,7 +50,13 @@ def add_command(bias: np.ndarray, counts: np.ndarray, actions: np.ndarray, a: in
 
 
 def raw_user_reward(bias: Any, n_actions: Any, n_commands: Any, settings: LearnSettings) -> Any:
-    """``r_u = f(bias(s,a))`` before the bounds (MODEL.md §4).
+    """``r_u = f(bias(s,a))`` before the bounds (docs/model.md §4.1).
+
+    Share: ``kappa * r_goal * b / N(s) = kappa * r_goal * (n * N(s,a) / N(s) - 1)``, in
+    ``[-kappa r_goal, (n - 1) kappa r_goal]``: the action's share of the commands given in s,
+    centred on the uniform share and scaled to the range of the values, so one consistent
+    command reaches the bounds and a user who answers at random fades out as
+    ``1 / sqrt(N(s))``.
 
     Linear: ``f(b) = kappa * b``. Normalised: ``kappa * b / ((n - 1) * N(s))`` with N(s) the
     commands given in s; it lies in ``[-kappa / (n - 1), kappa]`` and a user who answers at
@@ -59,6 +65,10 @@ def raw_user_reward(bias: Any, n_actions: Any, n_commands: Any, settings: LearnS
     bias = np.asarray(bias, dtype=float)
     if settings.user_reward == "linear":
         return settings.kappa * bias
+    if settings.user_reward == "share":
+        n_cmd = np.asarray(n_commands, dtype=float)
+        scale = settings.kappa * settings.r_goal
+        return np.where(n_cmd > 0.0, scale * bias / np.where(n_cmd > 0.0, n_cmd, 1.0), 0.0)
     denom = (np.asarray(n_actions, dtype=float) - 1.0) * np.asarray(n_commands, dtype=float)
     safe = np.where(denom > 0.0, denom, 1.0)
     return np.where(denom > 0.0, settings.kappa * bias / safe, 0.0)
