@@ -187,6 +187,7 @@ def test_a_dead_end_subgoal_is_said_and_not_kept(tmp_path: Path) -> None:
     code, data, output = train(tmp_path, ward, "--episodes", "40", "--user", "subgoal:desk-b@20")
     note = ("a route through desk-b must come back through bed-b; the learned task cannot "
             "keep it without a loop")
-    assert code == 0 and note in output and data["warnings"] == [f"--user subgoal:desk-b@20: {note}"]
+    assert code == 0 and note in output
+    assert data["warnings"] == [f"--user subgoal:desk-b@20: {note}"]
     assert "desk-b" in data["history"][20]["route"] and "desk-b" not in data["route"]
     assert all(h["greedy_loop_free"] for h in data["history"])
