@@ -13,15 +13,19 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from varauto.commands.episodes import run_episode
 from varauto.commands.users import parse_user
-from varauto.experiments.common import user_seed, wilson
+from varauto.experiments import plots
+from varauto.experiments.common import Context, ExperimentResult, user_seed, wilson
+from varauto.experiments.generated_maps import generated_maps
 from varauto.learning.qlearning import QLearner
 from varauto.learning.settings import LearnSettings
+from varauto.smdp.world import make_world
 from varauto.supervisor.graph import SMDPGraph
 from varauto.supervisor.plans import shortest_route
 
@@ -102,7 +106,11 @@ def loop_run(graph: SMDPGraph, settings: LearnSettings, spec: str, seed: int,
 def loop_study(graphs: Mapping[str, SMDPGraph], settings: Mapping[str, LearnSettings],
                seeds: Sequence[int], cfg: LoopStudy | None = None,
                users: Sequence[str] = USERS) -> list[dict[str, Any]]:
-    """One row per map x settings label x user: seeds with a loop and boundaries with one."""
+    """One row per map x settings label x user: seeds with a loop and boundaries with one.
+
+    With the bounds, boundaries count from the first one whose greedy route reached the goal;
+    for the ablation (``bounds=False``), every boundary counts.
+    """
     cfg = cfg or LoopStudy()
     rows = []
     for map_name, graph in graphs.items():
@@ -111,12 +119,13 @@ def loop_study(graphs: Mapping[str, SMDPGraph], settings: Mapping[str, LearnSett
                 spec = user_spec(kind, graph, cfg)
                 runs = [loop_run(graph, s, spec, seed, cfg) for seed in seeds]
                 n = len(runs)
-                bad = sum(r["loops_after_first_reached"] > 0 for r in runs)
+                key = "loops_after_first_reached" if s.bounds else "loops_any"
+                bad = sum(r[key] > 0 for r in runs)
                 lo, hi = wilson(np.array(bad), n)
                 rows.append({
                     "map": map_name, "settings": label, "user": spec, "seeds": n,
                     "seeds_with_a_loop": bad, "seeds_with_a_loop_ci": [float(lo), float(hi)],
-                    "boundaries_with_a_loop": sum(r["loops_after_first_reached"] for r in runs),
+                    "boundaries_with_a_loop": sum(r[key] for r in runs),
                     "boundaries_with_a_loop_while_commanding":
                         sum(r["loops_with_user"] for r in runs),
                     "boundaries_with_a_loop_after": sum(r["loops_after_user"] for r in runs),
@@ -128,3 +137,78 @@ def loop_study(graphs: Mapping[str, SMDPGraph], settings: Mapping[str, LearnSett
                     "reached_goal_at_end": sum(r["reached_at_end"] for r in runs),
                 })
     return rows
+
+
+NAME = "loop-freedom"
+
+BUILTIN = ("office", "loop", "mavhome-lab", "building")
+"""The built-in maps of the study (``building`` is left out of the quick run: its fields
+take ~40 s to build the first time)."""
+
+
+def study_graphs(quick: bool) -> dict[str, SMDPGraph]:
+    """The built-in maps' and the generated maps' task graphs (wheeled robot)."""
+    builtin = BUILTIN[:2] if quick else BUILTIN
+    gens = generated_maps(0)
+    if quick:
+        gens = dict(list(gens.items())[:1])
+    graphs = {name: make_world(name).task() for name in builtin}
+    graphs.update({name: make_world(grid).task() for name, grid in gens.items()})
+    return graphs
+
+
+def run(ctx: Context) -> ExperimentResult:
+    """Default settings and the unbounded ablation, every map x user x ``ctx.seeds`` seeds."""
+    cfg = LoopStudy(episodes_with_user=20, episodes_after=20) if ctx.quick else LoopStudy(
+        episodes_with_user=60, episodes_after=60)
+    graphs = study_graphs(ctx.quick)
+    settings = {"default": LearnSettings(), "no-bounds": LearnSettings(bounds=False)}
+    rows = loop_study(graphs, settings, range(ctx.seeds), cfg)
+    ctx.advance(1, 1)
+    default = [r for r in rows if r["settings"] == "default"]
+    results = {
+        "seeds": ctx.seeds, "maps": list(graphs), "episodes_with_user": cfg.episodes_with_user,
+        "episodes_after": cfg.episodes_after, "rows": rows,
+        "default_greedy_loop_boundaries": sum(r["boundaries_with_a_loop"] for r in default),
+        "default_boundaries": sum(r["boundaries"] for r in default),
+        "unbounded_greedy_loop_boundaries": sum(r["boundaries_with_a_loop"]
+                                                for r in rows if r["settings"] == "no-bounds"),
+    }
+    _figure(rows, ctx.out / "loop_freedom.png")
+    return ExperimentResult(NAME, "Loop-freedom at every episode boundary", results,
+                            [("loop_freedom.png", "Episode boundaries with a greedy loop")],
+                            _text(results))
+
+
+def _text(r: dict[str, Any]) -> str:
+    head = ("| map | settings | user | seeds with a loop (95% CI) | boundaries with a loop "
+            "(commanding / after) | of boundaries |\n|---|---|---|---|---|---|\n")
+    body = "".join(
+        f"| {x['map']} | {x['settings']} | `{x['user']}` | {x['seeds_with_a_loop']} of "
+        f"{x['seeds']} ({x['seeds_with_a_loop_ci'][0]:.2f}-{x['seeds_with_a_loop_ci'][1]:.2f})"
+        f" | {x['boundaries_with_a_loop']}"
+        f" ({x['boundaries_with_a_loop_while_commanding']} / {x['boundaries_with_a_loop_after']})"
+        f" | {x['boundaries']} |\n" for x in r["rows"])
+    return (f"\n**Setup.** {r['seeds']} seeds per map and user; the user commands for "
+            f"{r['episodes_with_user']} episodes from episode 0, then {r['episodes_after']} "
+            "autonomous episodes. At every episode boundary the greedy route from the start is "
+            "followed; a boundary has a greedy loop iff it revisits a state (counted from the "
+            "first boundary where the route reached the goal; for `no-bounds`, at all "
+            f"boundaries). Default settings: {r['default_greedy_loop_boundaries']} of "
+            f"{r['default_boundaries']} boundaries with a greedy loop; unbounded ablation: "
+            f"{r['unbounded_greedy_loop_boundaries']}.\n\n" + head + body)
+
+
+def _figure(rows: Sequence[dict[str, Any]], path: Path) -> None:
+    fig = plots.figure(10.0, 4.0)
+    ax = fig.add_subplot(1, 1, 1)
+    labels = [f"{r['map']}\n{r['user'].split(':')[0]}" for r in rows if r["settings"] == "default"]
+    for k, label in enumerate(("default", "no-bounds")):
+        mine = [r for r in rows if r["settings"] == label]
+        ys = [r["boundaries_with_a_loop"] / r["boundaries"] for r in mine]
+        ax.bar(np.arange(len(mine)) + 0.4 * k, ys, width=0.4, label=label)
+    ax.set_xticks(np.arange(len(labels)) + 0.2, labels, fontsize=6)
+    ax.set_ylabel("fraction of episode boundaries with a greedy loop")
+    ax.set_ylim(0.0, 1.0)
+    ax.legend()
+    plots.save(fig, path)

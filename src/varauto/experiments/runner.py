@@ -19,6 +19,7 @@ from typing import Any
 
 from varauto.experiments import (
     loop_filtering,
+    loop_freedom,
     multi_level,
     robustness,
     speedup,
@@ -34,6 +35,8 @@ EXPERIMENTS: dict[str, Callable[[Context], ExperimentResult]] = {
     multi_level.NAME: multi_level.run,
     speedup.NAME: speedup.run,
     robustness.NAME: robustness.run,
+    loop_freedom.NAME: loop_freedom.run,
+    task_modification.SENSITIVITY: task_modification.run_sensitivity,
 }
 """The experiments by CLI name, in the order ``all`` runs them."""
 RESULTS_VERSION = 1

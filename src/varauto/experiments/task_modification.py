@@ -289,3 +289,40 @@ def sensitivity_plot(rows: Sequence[dict[str, Any]], path: Path) -> None:
     ax.set_title("one subgoal command: kept route vs f and kappa (95% Wilson)")
     ax.legend(fontsize=7)
     plots.save(fig, path)
+
+
+SENSITIVITY = "subgoal-sensitivity"
+
+VARIANTS = {"linear, kappa 5": ("linear", 5.0), "linear, kappa 40": ("linear", 40.0),
+            "normalised, kappa 5": ("normalised", 5.0), "share, kappa 0.3": ("share", 0.3),
+            "share, kappa 1 (default)": ("share", 1.0)}
+"""The f x kappa variants of the sensitivity study."""
+
+
+def run_sensitivity(ctx: Context) -> ExperimentResult:
+    """The maps x f x kappa study at the default settings otherwise (docs/learning.md)."""
+    from varauto.experiments.loop_freedom import study_graphs
+
+    cfg = Sensitivity(learn_episodes=80, after_episodes=40, subgoals_per_map=2) if ctx.quick \
+        else Sensitivity()
+    seeds = range(min(ctx.seeds, 2 if ctx.quick else 10))
+    graphs = study_graphs(ctx.quick)
+    variants = {label: replace(LearnSettings(), user_reward=f, kappa=k)
+                for label, (f, k) in VARIANTS.items()}
+    rows = sensitivity(graphs, variants, seeds, cfg, ctx.progress)
+    sensitivity_plot(rows, ctx.out / "subgoal_sensitivity.png")
+    head = "| map | subgoals | " + " | ".join(variants) + " |\n|---|---|" + "---|" * len(variants)
+    lines = []
+    for map_name in graphs:
+        mine = {r["variant"]: r for r in rows if r["map"] == map_name}
+        cells = [f"{mine[v]['kept']}/{mine[v]['trials']}" for v in variants]
+        subs = ", ".join(next(iter(mine.values()))["subgoals"]) or "none (all dead ends)"
+        lines.append(f"| {map_name} | {subs} | " + " | ".join(cells) + " |")
+    text = (f"\n**Setup.** Per map, up to {cfg.subgoals_per_map} via points off the fastest "
+            "route that some loop-free route passes; per subgoal and seed the robot learns for "
+            f"{cfg.learn_episodes} episodes, gets one `go via` command from the start, learns "
+            f"{cfg.after_episodes} more; kept = the final greedy route passes the subgoal. "
+            f"{len(seeds)} seeds.\n\n" + head + "\n" + "\n".join(lines) + "\n")
+    return ExperimentResult(SENSITIVITY, "One subgoal command: sensitivity to f and kappa",
+                            {"rows": rows, "seeds": len(seeds)},
+                            [("subgoal_sensitivity.png", "Subgoal kept vs f and kappa")], text)
