@@ -74,7 +74,8 @@ def enforce_order(q: np.ndarray, tables: TransitionTables, keep: float) -> int:
     settled = np.zeros(n, dtype=bool)
     heap = [(-float(best[s]), s) for s in range(n) if s != goal and np.isfinite(best[s])]
     heapq.heapify(heap)
-    preds = [np.flatnonzero(positive[:, s]) for s in range(n)]
+    succ, pred = np.nonzero(positive.T)  # every guarded p -> s, sorted by s
+    bounds = np.searchsorted(succ, np.arange(n + 1))
     while heap:
         neg, s = heapq.heappop(heap)
         if settled[s]:
@@ -82,7 +83,7 @@ def enforce_order(q: np.ndarray, tables: TransitionTables, keep: float) -> int:
         settled[s] = True
         if -neg <= 0.0:
             continue
-        for p in preds[s]:
+        for p in pred[bounds[s]:bounds[s + 1]]:
             through = min(float(q[p, s]), keep * -neg)
             if through > best[p] and not settled[p]:
                 best[p] = through
