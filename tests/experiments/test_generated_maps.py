@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from varauto.commands.users import dead_end_note, simple_route_through
+from varauto.commands.subgoals import dead_end_note, simple_route_through
 from varauto.experiments.generated_maps import ROOM, random_rooms_map, ring_map
 from varauto.smdp.world import make_world
 from varauto.supervisor.plans import cost_to_go

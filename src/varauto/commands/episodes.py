@@ -13,6 +13,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from varauto.commands.subgoals import subgoal_route
 from varauto.commands.types import Command, SubgoalCommand
 from varauto.commands.users import Decision, User
 from varauto.learning.qlearning import QLearner, UpdateRecord
@@ -39,12 +40,19 @@ class CheckResult:
 
 
 def check_command(graph: SMDPGraph, state: int, command: Command) -> CheckResult:
-    """Check a command over the graph with the supervisor's rules (``check_on_graph``)."""
+    """Check a command over the graph with the supervisor's rules (``check_on_graph``).
+
+    An accepted subgoal is led along ``subgoals.subgoal_route``: the supervisor's shortest
+    route, unless the robot could then only go on to the goal by coming back through it.
+    """
     subgoal = isinstance(command, SubgoalCommand)
     verdict = check_on_graph(graph, graph.names[state], command.target, subgoal=subgoal)
     if not verdict.accepted:
         return CheckResult(verdict.reason.value if verdict.reason else "unknown")
-    return CheckResult("ok", tuple(graph.index(name) for name in verdict.route[1:]))
+    route = [graph.index(name) for name in verdict.route]
+    if subgoal:
+        route = subgoal_route(graph, state, route[-1]) or route
+    return CheckResult("ok", tuple(route[1:]))
 
 
 @dataclass(frozen=True)

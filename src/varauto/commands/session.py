@@ -26,8 +26,8 @@ import numpy as np
 from varauto.commands.autonomy import Autonomy, SessionSettings
 from varauto.commands.joystick import JoystickCommand, steer
 from varauto.commands.planning import NoResume, captured_via, resume_motion
+from varauto.commands.subgoals import dead_end_note
 from varauto.commands.types import ActionCommand, SubgoalCommand
-from varauto.commands.users import dead_end_note
 from varauto.control.patterns import Pattern
 from varauto.control.robots import LeggedRobot, Pose
 from varauto.learning.patterns import PatternLearner

@@ -14,9 +14,10 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from varauto.commands.subgoals import dead_end_note
 from varauto.commands.types import ActionCommand, Command, SubgoalCommand
 from varauto.supervisor.graph import SMDPGraph
-from varauto.supervisor.plans import cost_to_go, optimal_actions, shortest_route
+from varauto.supervisor.plans import cost_to_go, optimal_actions
 
 if TYPE_CHECKING:
     from varauto.learning.qlearning import QLearner
@@ -322,71 +323,6 @@ _BUDGETED: dict[str, type[_Budgeted]] = {
 }
 KINDS = ("oracle", "random", "adversary", "loop", "subgoal", "avoid", "script")
 """The kinds of simulated user ``parse_user`` knows."""
-
-
-def simple_route_through(graph: SMDPGraph, at: int, via: int,
-                         budget: int = 20000) -> list[int] | None:
-    """A route ``at -> ... -> via -> ... -> goal`` that visits no via point twice, or ``None``.
-
-    Depth-first over the simple routes from ``via`` to the goal, fastest continuation first,
-    each checked for a way from ``at`` to ``via`` that avoids it; at most ``budget`` routes
-    are tried (the maps' graphs have tens of via points, so this is exhaustive in practice).
-    """
-    goal, adm = graph.goal, graph.admissible
-    if via == goal or via == at:
-        route = shortest_route(graph, at, goal)
-        return list(route) if route is not None else None
-    togo = cost_to_go(graph, goal)
-    tried, path = 0, [via]
-
-    def head(avoid: set[int]) -> list[int] | None:
-        keep = adm.copy()
-        for s in avoid - {via}:
-            keep[s, :] = keep[:, s] = False
-        if at in avoid - {via}:
-            return None
-        sub = SMDPGraph(graph.names, keep, graph.tau, graph.length, at, via)
-        route = shortest_route(sub, at, via)
-        return list(route) if route is not None else None
-
-    def dfs() -> list[int] | None:
-        nonlocal tried
-        s = path[-1]
-        if s == goal:
-            tried += 1
-            first = head(set(path))
-            return None if first is None else first[:-1] + path
-        if tried >= budget:
-            return None
-        for v in sorted(np.flatnonzero(adm[s]), key=lambda v: graph.tau[s, v] + togo[v]):
-            if v not in path and np.isfinite(togo[v]):
-                path.append(int(v))
-                found = dfs()
-                path.pop()
-                if found is not None:
-                    return found
-        return None
-
-    return dfs()
-
-
-def dead_end_note(graph: SMDPGraph, at: int, via: int) -> str | None:
-    """Why a subgoal cannot stick, or ``None``: every route through it repeats a via point.
-
-    The learned task keeps the greedy route loop-free (docs/model.md §4.3), so a subgoal
-    that only a route coming back through some via point can pass is executed but not kept.
-    The message names the via point the shortest such route passes twice.
-    """
-    if simple_route_through(graph, at, via) is not None:
-        return None
-    there, back = shortest_route(graph, at, via), shortest_route(graph, via, graph.goal)
-    if there is None or back is None:
-        return None  # unreachable: the supervisor refuses it with its own reason
-    seen = set(there)
-    again = next((s for s in back[1:] if s in seen), via)
-    names = graph.names
-    return (f"a route through {names[via]} must come back through {names[again]}; "
-            "the learned task cannot keep it without a loop")
 
 
 def subgoal_warnings(graph: SMDPGraph, specs: list[str] | tuple[str, ...]) -> list[str]:

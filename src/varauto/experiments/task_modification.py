@@ -27,7 +27,8 @@ from typing import Any
 import numpy as np
 
 from varauto.commands.episodes import run_episode
-from varauto.commands.users import parse_user, simple_route_through
+from varauto.commands.subgoals import simple_route_through
+from varauto.commands.users import parse_user
 from varauto.experiments import plots
 from varauto.experiments.common import (
     BASE_SETTINGS,
