@@ -81,7 +81,8 @@ def test_inadmissible_transitions_are_refused() -> None:
 
 @pytest.mark.parametrize("mode", ["guidance", "training", "full"])
 def test_modes_decide_what_a_commanded_transition_teaches(mode: str) -> None:
-    learner = QLearner(tiny(), LearnSettings(mode=mode, q_init=0.0, kappa=1.0))
+    learner = QLearner(tiny(), LearnSettings(mode=mode, q_init=0.0, kappa=1.0,
+                                             user_reward="linear"))
     learner.update(1, 2)
     rec = learner.update(0, 2, commanded=True)
     if mode == "guidance":

@@ -35,7 +35,7 @@ def test_biases_of_a_state_sum_to_zero_and_follow_the_closed_form(graph, picks) 
 
 
 def test_linear_and_normalised_f() -> None:
-    lin = LearnSettings(kappa=2.0)
+    lin = LearnSettings(kappa=2.0, user_reward="linear")
     norm = LearnSettings(kappa=2.0, user_reward="normalised")
     assert raw_user_reward(6.0, 4, 3, lin) == 12.0
     # always the same action: bias = (n-1) N, the normalised reward is kappa

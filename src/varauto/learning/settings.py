@@ -42,11 +42,12 @@ class LearnSettings:
     """Floor of the decayed epsilon, in [0, epsilon]."""
     temperature: float = 1.0
     """Temperature of Boltzmann exploration (same units as Q), > 0."""
-    kappa: float = 5.0
-    """Scale of the user reward ``f`` (MODEL.md §4), >= 0."""
-    user_reward: str = "linear"
-    """``"linear"``: ``f(b) = kappa * b``; ``"normalised"``: ``kappa * b / ((n - 1) * N(s))``;
-    ``"share"``: ``kappa * r_goal * b / N(s)`` (docs/model.md §4.1)."""
+    kappa: float = 1.0
+    """Scale of the user reward ``f`` (docs/model.md §4.1), >= 0; for ``"share"`` in units of
+    ``r_goal`` (1: one consistent command reaches the bounds)."""
+    user_reward: str = "share"
+    """``"share"`` (default): ``kappa * r_goal * b / N(s)``; ``"linear"``: ``kappa * b`` (the
+    paper's form); ``"normalised"``: ``kappa * b / ((n - 1) * N(s))`` (docs/model.md §4.1)."""
     bounds: bool = True
     """Clip r_u to the loop bounds of MODEL.md §4 (``False`` is the unbounded ablation)."""
     margin: float = 0.001
