@@ -108,3 +108,17 @@ def test_unwritable_folder_is_bad_input_and_nothing_is_written(tmp_path, cli):
         assert result.exit_code == 2, result.output
         assert str(out) in result.output
     assert blocker.read_text(encoding="utf-8") == "not a folder"
+
+
+def test_no_greedy_loop_at_any_boundary_with_the_default_settings(quick_run):
+    lf = quick_run["results"]["loop-freedom"]
+    assert lf["default_boundaries"] > 0 and lf["default_greedy_loop_boundaries"] == 0
+    rows = [r for r in lf["rows"] if r["settings"] == "default"]
+    assert {r["user"].split(":")[0] for r in rows} == {"loop", "random", "adversary"}
+    assert all(r["v_start_stayed_positive"] == r["seeds"] for r in rows)
+
+
+def test_the_subgoal_study_has_every_variant_and_map(quick_run):
+    ss = quick_run["results"]["subgoal-sensitivity"]
+    assert len({r["variant"] for r in ss["rows"]}) == 5
+    assert all(r["loop_free"] == r["trials"] for r in ss["rows"])

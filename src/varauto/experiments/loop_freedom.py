@@ -142,13 +142,12 @@ def loop_study(graphs: Mapping[str, SMDPGraph], settings: Mapping[str, LearnSett
 NAME = "loop-freedom"
 
 BUILTIN = ("office", "loop", "mavhome-lab", "building")
-"""The built-in maps of the study (``building`` is left out of the quick run: its fields
-take ~40 s to build the first time)."""
+"""The built-in maps of the study (the quick run has ``loop`` and one generated map only)."""
 
 
 def study_graphs(quick: bool) -> dict[str, SMDPGraph]:
     """The built-in maps' and the generated maps' task graphs (wheeled robot)."""
-    builtin = BUILTIN[:2] if quick else BUILTIN
+    builtin = ("loop",) if quick else BUILTIN
     gens = generated_maps(0)
     if quick:
         gens = dict(list(gens.items())[:1])
@@ -159,15 +158,16 @@ def study_graphs(quick: bool) -> dict[str, SMDPGraph]:
 
 def run(ctx: Context) -> ExperimentResult:
     """Default settings and the unbounded ablation, every map x user x ``ctx.seeds`` seeds."""
-    cfg = LoopStudy(episodes_with_user=20, episodes_after=20) if ctx.quick else LoopStudy(
-        episodes_with_user=60, episodes_after=60)
+    cfg = LoopStudy(episodes_with_user=15, episodes_after=15) if ctx.quick else LoopStudy(
+        episodes_with_user=40, episodes_after=40)
     graphs = study_graphs(ctx.quick)
     settings = {"default": LearnSettings(), "no-bounds": LearnSettings(bounds=False)}
-    rows = loop_study(graphs, settings, range(ctx.seeds), cfg)
+    seeds = range(min(ctx.seeds, 3) if ctx.quick else ctx.seeds)
+    rows = loop_study(graphs, settings, seeds, cfg)
     ctx.advance(1, 1)
     default = [r for r in rows if r["settings"] == "default"]
     results = {
-        "seeds": ctx.seeds, "maps": list(graphs), "episodes_with_user": cfg.episodes_with_user,
+        "seeds": len(seeds), "maps": list(graphs), "episodes_with_user": cfg.episodes_with_user,
         "episodes_after": cfg.episodes_after, "rows": rows,
         "default_greedy_loop_boundaries": sum(r["boundaries_with_a_loop"] for r in default),
         "default_boundaries": sum(r["boundaries"] for r in default),

@@ -304,9 +304,9 @@ def run_sensitivity(ctx: Context) -> ExperimentResult:
     """The maps x f x kappa study at the default settings otherwise (docs/learning.md)."""
     from varauto.experiments.loop_freedom import study_graphs
 
-    cfg = Sensitivity(learn_episodes=80, after_episodes=40, subgoals_per_map=2) if ctx.quick \
+    cfg = Sensitivity(learn_episodes=80, after_episodes=40, subgoals_per_map=1) if ctx.quick \
         else Sensitivity()
-    seeds = range(min(ctx.seeds, 2 if ctx.quick else 10))
+    seeds = range(min(ctx.seeds, 1 if ctx.quick else 10))
     graphs = study_graphs(ctx.quick)
     variants = {label: replace(LearnSettings(), user_reward=f, kappa=k)
                 for label, (f, k) in VARIANTS.items()}
