@@ -111,7 +111,7 @@ def test_unwritable_folder_is_bad_input_and_nothing_is_written(tmp_path, cli):
 
 
 def test_no_greedy_loop_at_any_boundary_with_the_default_settings(quick_run):
-    lf = quick_run["results"]["loop-freedom"]
+    lf = quick_run["results"]["loop_freedom"]
     assert lf["default_boundaries"] > 0 and lf["default_greedy_loop_boundaries"] == 0
     rows = [r for r in lf["rows"] if r["settings"] == "default"]
     assert {r["user"].split(":")[0] for r in rows} == {"loop", "random", "adversary"}
@@ -119,6 +119,6 @@ def test_no_greedy_loop_at_any_boundary_with_the_default_settings(quick_run):
 
 
 def test_the_subgoal_study_has_every_variant_and_map(quick_run):
-    ss = quick_run["results"]["subgoal-sensitivity"]
+    ss = quick_run["results"]["subgoal_sensitivity"]
     assert len({r["variant"] for r in ss["rows"]}) == 5
     assert all(r["loop_free"] == r["trials"] for r in ss["rows"])

@@ -44,14 +44,14 @@ def task_modification_text(r: dict[str, Any], settings: Any) -> str:
 from the start, the user gives a single subgoal command `go via {r['subgoal']}` at the
 first decision (the supervisor's shortest safe route there is followed, each step a user
 command), the robot resumes from `{r['subgoal']}`, and {r['after_episodes']} more
-autonomous episodes follow. Settings: the shared ones with **kappa = {num(r['kappa'], 0)}**
-instead of {num(settings.kappa, 0)}: with the bounds, a commanded action can at most reach
-the value of the via point it leads to, and the cubicle, a detour, is worth less than the
-direct way on from desk-sw. The policy only changes if the same command's penalty on the
-other actions (bias -1 each, times kappa; the lower bound lets it go down to -V(s))
-outweighs that gap; kappa = 40 takes it to the lower bound. With kappa =
-{num(settings.kappa, 0)}, the same run ends on {route(r['default_kappa']['route_after'])}
-(passes the cubicle: {r['default_kappa']['passes_subgoal']}).
+autonomous episodes follow. Settings: the shared ones (f = {r['f']}, kappa
+{num(r['kappa'], 1)}). With the bounds, a commanded action can at most reach the value of
+the via point it leads to, so the policy changes through the penalty the same command puts
+on the other actions of each commanded state (the lower bound lets it take almost all of
+their worth). With the first version's f ({r['default_kappa']['f']}, kappa
+{num(r['default_kappa']['kappa'], 0)}), the same run ends on
+{route(r['default_kappa']['route_after'])} (passes the subgoal:
+{r['default_kappa']['passes_subgoal']}).
 
 {table(["", "this run (seed 0)"], [
     ["route before", route(r["route_before"]) + f" ({num(r['duration_before_s'])} s)"],
@@ -61,9 +61,9 @@ outweighs that gap; kappa = 40 takes it to the lower bound. With kappa =
      f"{r['passes_subgoal']} / {r['reached_goal']} / {r['loop_free_after']}"],
     ["later episodes whose greedy route passes the subgoal",
      pct(r["after_episodes_passing_subgoal"])],
-    [f"seeds passing the subgoal at the end, kappa {num(seeds['kappa'], 0)}",
+    [f"seeds passing the subgoal at the end, f = {seeds['f']}, kappa {num(seeds['kappa'], 1)}",
      f"{pct(seeds['passes_subgoal'])} of {seeds['seeds']}"],
-    [f"the same with kappa {num(weak['kappa'], 0)}",
+    [f"the same with f = {weak['f']}, kappa {num(weak['kappa'], 0)}",
      f"{pct(weak['passes_subgoal'])} of {weak['seeds']}"],
 ])}
 
@@ -88,7 +88,7 @@ outweighs that gap; kappa = 40 takes it to the lower bound. With kappa =
 ])}
 
 **Where they differ.** The paper shows the effect with its own (unstated) reward scale;
-here it needs a large kappa, and before the command the bound is only as wide as the
+here the share f scales it to the values, and before the command the bound is only as wide as the
 values learned so far (MODEL.md §4: at Q = 0 the user cannot add reward; the dashed
 bound in Fig. 4 opens as the task is learned). The change rests on the penalties of the
 other actions more than on the commanded action's reward, which the bounds cap.

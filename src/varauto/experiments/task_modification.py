@@ -6,15 +6,13 @@ robot follows the supervisor's route there and resumes; learning then goes on au
 The subgoal's steps are user commands, so they enter the bias and, as the bounded user
 reward, every later update.
 
-Why kappa is 40 here. With the bounds, a commanded action can at most approach the value of
-the state it leads to (``Q(s,a) < V(s')``, MODEL.md §4). The cubicle is a detour: its own
-value, reached autonomously, is below that of the direct action from desk-sw, so raising
-the commanded actions alone can never make the detour greedy. What makes it greedy is the
-negative bias the same command puts on the *other* actions of each commanded state (-1
-each, times kappa), which the lower bound lets go down to ``-V(s)``. With the default
-kappa = 5 that penalty is smaller than the value gaps (about 14 at desk-sw) and the policy
-does not change; kappa = 40 takes every penalty to the lower bound, the most one command
-can do. The run reports both, and the fraction of seeds where the detour persists.
+It runs at the default settings (f = share, docs/model.md §4.1), and, for comparison, with
+the first version's linear f (kappa 5). With the bounds, a commanded action can at most
+approach the value of the state it leads to (``Q(s,a) < V(s')``), so what makes the detour
+greedy is the penalty the same command puts on the *other* actions of each commanded state;
+the share f takes it to the lower bound with one command, the linear f with kappa 5 does
+not (it worked only with kappa 40, tuned for this map). ``sensitivity`` below measures this
+over maps x f x kappa.
 """
 
 from __future__ import annotations
@@ -60,19 +58,21 @@ class TaskModification:
     """Built-in map (start room-nw, goal room-se)."""
     subgoal: str = "cubicle"
     """The via point of the single subgoal command, off the learned route."""
-    kappa: float = 40.0
-    """Scale of the linear user reward for this experiment (see the module docstring)."""
     learn_episodes: int = 500
     """Autonomous episodes, from random via points, before the command."""
     after_episodes: int = 500
     """Autonomous episodes after the command."""
 
 
-def modify(graph: SMDPGraph, cfg: TaskModification, kappa: float, seed: int,
+FIRST_VERSION = replace(BASE_SETTINGS, user_reward="linear", kappa=5.0)
+"""The first version's user reward (linear f, kappa 5), run beside the defaults."""
+
+
+def modify(graph: SMDPGraph, cfg: TaskModification, settings: LearnSettings, seed: int,
            updates: list[UpdateRecord] | None = None) -> dict[str, Any]:
     """Learn, command the subgoal once, learn on; the routes and policies before and after."""
     updates = [] if updates is None else updates
-    learner = QLearner(graph, replace(BASE_SETTINGS, kappa=kappa), seed=seed)
+    learner = QLearner(graph, settings, seed=seed)
     learn_task(learner, cfg.learn_episodes, updates=updates)
     before = learner.greedy_route(graph.start)
     policy_before, arrows_before = learner.greedy_policy(), arrows(learner)
@@ -111,22 +111,23 @@ def run(ctx: Context, cfg: TaskModification | None = None) -> ExperimentResult:
     graph = world.task()
     sub = graph.index(cfg.subgoal)
     updates: list[UpdateRecord] = []
-    main = modify(graph, cfg, cfg.kappa, ctx.seed, updates)
-    weak = modify(graph, cfg, BASE_SETTINGS.kappa, ctx.seed)
+    main = modify(graph, cfg, BASE_SETTINGS, ctx.seed, updates)
+    weak = modify(graph, cfg, FIRST_VERSION, ctx.seed)
     seeds = max(1, min(ctx.seeds, 5 if ctx.quick else 20))
     summary = {}
-    for label, kappa in (("kappa", cfg.kappa), ("default_kappa", BASE_SETTINGS.kappa)):
-        outs = [modify(graph, cfg, kappa, seed) for seed in range(seeds)]
+    for label, s in (("kappa", BASE_SETTINGS), ("default_kappa", FIRST_VERSION)):
+        outs = [modify(graph, cfg, s, seed) for seed in range(seeds)]
         ctx.advance(len(summary) + 1, 2)
         summary[label] = {
-            "kappa": kappa, "seeds": seeds,
+            "kappa": s.kappa, "f": s.user_reward, "seeds": seeds,
             "passes_subgoal": sum(sub in o["after"] for o in outs) / seeds,
             "reached_goal": sum(o["after"][-1] == graph.goal for o in outs) / seeds,
             "loop_free": sum(o["learner"].loop_free() for o in outs) / seeds,
         }
     s, old, new = changed_state(graph, main)
     results = {
-        "map": cfg.map_name, "subgoal": cfg.subgoal, "kappa": cfg.kappa,
+        "map": cfg.map_name, "subgoal": cfg.subgoal, "kappa": BASE_SETTINGS.kappa,
+        "f": BASE_SETTINGS.user_reward,
         "learn_episodes": cfg.learn_episodes, "after_episodes": cfg.after_episodes,
         "route_before": names(graph, main["before"]),
         "route_after": names(graph, main["after"]),
@@ -139,7 +140,8 @@ def run(ctx: Context, cfg: TaskModification | None = None) -> ExperimentResult:
         "after_episodes_passing_subgoal": sum(main["passes"]) / max(1, len(main["passes"])),
         "changed_state": graph.names[s], "previous_best": graph.names[old],
         "new_best": graph.names[new],
-        "default_kappa": {"kappa": BASE_SETTINGS.kappa, "route_after": names(graph, weak["after"]),
+        "default_kappa": {"kappa": FIRST_VERSION.kappa, "f": FIRST_VERSION.user_reward,
+                          "route_after": names(graph, weak["after"]),
                           "passes_subgoal": sub in weak["after"]},
         "over_seeds": summary,
     }
