@@ -88,9 +88,8 @@ def commanded_loop(graph: SMDPGraph, cfg: LoopFiltering, settings: LearnSettings
     stop = len(updates)
     loop_pairs = {(a, b), (b, a)}
     executed = sum(u.commanded and (u.state, u.action) in loop_pairs for u in updates[start:stop])
-    m = settings.margin_abs
     at_bound = [u for u in updates[start:stop] if u.commanded and (u.state, u.action) in loop_pairs
-                and np.isfinite(u.upper) and u.r_user_raw >= u.upper - m - 1e-9]
+                and np.isfinite(u.upper) and u.r_user_raw > u.r_user + 1e-9]  # clipped
     loop_free_history = []
     for _ in range(cfg.after_episodes):
         learn_task(learner, 1, updates=updates)
@@ -116,7 +115,7 @@ def run(ctx: Context, cfg: LoopFiltering | None = None) -> ExperimentResult:
             for label, s in (("bounded", BASE_SETTINGS), ("unbounded", unbounded))}
     ctx.advance(1, 2)
     seeds = max(1, min(ctx.seeds, 5 if ctx.quick else 20))
-    normalised = replace(BASE_SETTINGS, user_reward="normalised")
+    normalised = replace(BASE_SETTINGS, user_reward="normalised", kappa=5.0)
     over_runs = {label: [commanded_loop(graph, cfg, s, seed) for seed in range(seeds)]
                  for label, s in (("bounded", BASE_SETTINGS), ("unbounded", unbounded),
                                   ("normalised", normalised))}
@@ -129,7 +128,6 @@ def run(ctx: Context, cfg: LoopFiltering | None = None) -> ExperimentResult:
     results = {
         "map": cfg.map_name, "loop": [cfg.a, cfg.b], "commands": cfg.k,
         "learn_episodes": cfg.learn_episodes, "after_episodes": cfg.after_episodes,
-        "decay_per_update": BASE_SETTINGS.alpha * BASE_SETTINGS.margin_abs,
         "route_before": names(graph, bounded["before"]),
         "loop_executed_while_commanded": bounded["executed"] == cfg.k,
         "loop_steps_executed": bounded["executed"],

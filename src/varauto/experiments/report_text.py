@@ -156,25 +156,22 @@ is the ablation.
      "again, as soon as no further commands are received.",
      f"The user reward of `{a} -> {b}` is clipped at the upper bound in "
      f"{r['commands_at_bound']} of {r['loop_steps_executed']} commanded updates and the "
-     f"original best, `{r['order_before'][0]}`, is best again at the end. But not at once: "
-     f"after the commands the robot keeps looping on its own for "
-     f"{r['episodes_with_a_loop_after']} episodes."],
+     f"original best, `{r['order_before'][0]}`, is best again at the end; autonomous "
+     f"episodes after the commands with a greedy loop: {r['episodes_with_a_loop_after']}."],
 ])}
 
-**Where they differ, and why.** The bounds are applied with the current estimates. The loop
-commands also put a negative bias on `{a}`'s other actions, and the lower bound lets that
-penalty remove up to the whole value V({a}) the first time the original best action runs
-after the commands. The loop's values had been raised to just below the *old* V({a}); now
-they exceed the new one, and a greedy loop exists until they decay, by about alpha x margin
-x R_goal ({num(r['decay_per_update'], 3)}) per update, i.e. for {spread} episodes over the
-seeds. MODEL.md §4's
-argument (values strictly increase along a greedy route) holds at the fixed point the
-learner converges to, which is what the end of the run shows; it does not hold while stale
-values are being unlearned. Without the bounds nothing pulls the loop's values back: the
-ablation loops forever. With the normalised f (`kappa * b / ((n - 1) N(s))`) the exits'
-penalty is at most kappa / (n - 1) and the same commands {after_normalised}
-({pct(over['loop_free_normalised'])} of the seeds loop-free at the end); docs/learning.md
-("Loop recovery is slow with the linear f") measures the same effect on random graphs.
+**Where they differ, and why.** The bounds are applied with the current estimates, and the
+paper's argument (values strictly increase along a greedy route) holds at a fixed point.
+The loop commands also put a negative bias on `{a}`'s other actions, so a penalty can lower
+V({a}) at once while the loop's values, raised against the old V({a}), stay above it: in
+the first version that left a greedy loop for dozens of episodes after the commands. The
+learner now restores the order invariant `Q(p,s) <= (1 - margin) V(s)` after every update
+(docs/model.md §4.3), so the greedy policy has no loop at any moment: here
+{r['episodes_with_a_loop_after']} of {r['after_episodes']} episodes after the commands had
+one, and over {over['seeds']} seeds the policy was loop-free for good after {spread}
+episodes. Without the bounds nothing pulls the loop's values back: the ablation loops
+forever. With the normalised f (`kappa * b / ((n - 1) N(s))`) the same commands
+{after_normalised} ({pct(over['loop_free_normalised'])} of the seeds loop-free at the end).
 """
 
 
