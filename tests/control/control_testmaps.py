@@ -114,7 +114,7 @@ def serpentine_map(lanes: int = 7, length: int = 13) -> GridMap:
         if k + 1 < lanes:
             pattern[2 * k + 2, length if k % 2 == 0 else 1] = False
     occupied = np.kron(pattern, np.ones((3, 3), dtype=bool))  # 3-wide -> 1 free after inflation
-    grid = GridMap(name="serpentine", occupied=occupied, resolution=0.1, robot_radius=0.0)
+    grid = GridMap(name="serpentine", occupied=occupied, resolution=0.1, robot_radius=0.05)
     free = np.argwhere(~grid.blocked)
     near = tuple(int(x) for x in free[np.lexsort((free[:, 1], free[:, 0]))[0]])
     last_row = free[free[:, 0] == free[:, 0].max()]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -19,6 +20,7 @@ from varauto.control.robots import (
     Pose,
     Velocity,
     WheeledRobot,
+    fit_robot,
     for_robot,
     joystick_step,
     joystick_step_time,
@@ -56,10 +58,20 @@ def test_joystick_step_walks_a_fixed_distance_in_the_commanded_direction():
     assert joystick_step_time(robot, Pose(1.0, 2.0, 0.0), math.pi / 2) == pytest.approx(expected)
 
 
-def test_for_robot_inflates_by_the_robot_radius(office):
-    legged = for_robot(office, LeggedRobot())
-    assert legged.robot_radius == LeggedRobot().radius
-    assert legged.blocked.sum() >= office.blocked.sum()
+def test_the_maps_radius_is_the_footprint_and_the_robots_only_the_default(office):
+    # This map gives robot.radius 0.1: the legged robot (0.2 m by default) takes it.
+    grid, legged = fit_robot(office, LeggedRobot())
+    assert grid.robot_radius == legged.radius == office.robot_radius == 0.1
+    assert for_robot(office, LeggedRobot()) is office
+    # A map without robot.radius takes the robot kind's radius; --radius overrides both.
+    bare = replace(office, robot_radius=None)
+    assert fit_robot(bare, LeggedRobot())[0].robot_radius == LeggedRobot().radius
+    wider, robot = fit_robot(office, LeggedRobot(), radius=0.4)
+    assert wider.robot_radius == robot.radius == 0.4
+    assert wider.blocked.sum() > office.blocked.sum()
+    assert robot.speed == LeggedRobot().speed  # the kind keeps its dynamics
+    with pytest.raises(ValueError, match="--radius"):
+        fit_robot(office, LeggedRobot(), radius=-0.1)
     assert robot_named("legged") == LeggedRobot()
     with pytest.raises(ValueError, match="unknown robot 'cart'"):
         robot_named("cart")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-ROOM = [  # 10 x 16; free cells after inflation (radius 0.25 m = 1 cell): rows 3..6, cols 3..12
+ROOM = [  # 10 x 16; free for a robot of radius 0.25 m (1 cell): rows 2..7, cols 2..13
     "################",
     "#..............#",
     "#..............#",

@@ -35,7 +35,8 @@ def test_defaults_name_source_radius_and_task(map_file):
     grid = load_map(path)
     assert grid.name == "my-lab"
     assert grid.source == str(path)
-    assert grid.robot_radius == 0.25
+    assert grid.robot_radius is None  # no robot.radius: the robot kind's radius is used
+    assert grid.radius == 0.25
     assert grid.start is None and grid.goal is None
     assert list(grid.via_points) == ["a", "b"]
 
@@ -43,8 +44,11 @@ def test_defaults_name_source_radius_and_task(map_file):
 def test_robot_radius_is_read_and_changes_the_inflation(map_file):
     grid = load_map(map_file(room_doc(robot={"radius": 0.0})))
     assert grid.robot_radius == 0.0
-    # Radius 0 still keeps one cell diagonal (sqrt 2 cells) of margin: row 1 is blocked.
-    assert grid.blocked[1, 5] and not grid.blocked[2, 5]
+    # Radius 0: only the occupied cells are blocked (a point robot may touch a wall).
+    assert np.array_equal(grid.blocked, grid.occupied)
+    # 0.3 m at 0.25 m per cell: the cell touching the wall (0 m) and the next (0.25 m away).
+    wider = load_map(map_file(room_doc(robot={"radius": 0.3})))
+    assert wider.blocked[1, 5] and wider.blocked[2, 5] and not wider.blocked[3, 5]
 
 
 def test_zone_in_metres_covers_the_cells_it_overlaps(map_file):
@@ -58,13 +62,13 @@ def test_zone_in_metres_covers_the_cells_it_overlaps(map_file):
 
 def test_zone_in_cells_takes_corners_in_any_order_and_is_active_by_default(map_file):
     zones = [
-        {"name": "stairs", "rect": {"cell": [[8, 14], [7, 10]]}},
-        {"name": "short", "cell": [[1, 1], [2, 2]]},
+        {"name": "stairs", "rect": {"cell": [[8, 14], [8, 13]]}},
+        {"name": "short", "cell": [[1, 2], [1, 1]]},
     ]
     grid = load_map(map_file(room_doc(forbidden=zones)))
-    assert grid.zones[0].cells == (7, 10, 8, 14)
+    assert grid.zones[0].cells == (8, 13, 8, 14)
     assert grid.zones[0].active is True
-    assert grid.zones[1].cells == (1, 1, 2, 2)
+    assert grid.zones[1].cells == (1, 1, 1, 2)
 
 
 def test_active_zone_blocks_motion(map_file):

@@ -45,7 +45,6 @@ CASES = {  # case id: (document changes, field at fault, words of the reason)
     "grid and image": (IMAGE, "grid", "not both"),
     "image-only key with a grid": ({"negate": 0}, "negate", "only applies to image maps"),
     "non-positive resolution": ({"resolution": 0}, "resolution", "greater than 0"),
-    "yaw": ({"origin": [0.0, 0.0, 0.5]}, "origin", "yaw"),
     "origin length": ({"origin": [0.0, 0.0]}, "origin", "3 items"),
     "via point name not text": (
         {"via_points": {1: {"cell": [3, 3]}, "b": {"cell": [6, 12]}}},
@@ -77,9 +76,9 @@ CASES = {  # case id: (document changes, field at fault, words of the reason)
         "inside an obstacle",
     ),
     "via point in the margin": (
-        via(a={"cell": [2, 5]}, b={"cell": [6, 12]}),
+        via(a={"cell": [1, 5]}, b={"cell": [6, 12]}),
         "via_points.a",
-        "too close to an obstacle",
+        "the cell keeps only 0.00 m",
     ),
     "via point in an active zone": (
         {"forbidden": [ZONE | {"rect": {"cell": [[2, 2], [4, 4]]}}]},
@@ -166,7 +165,7 @@ def test_every_problem_is_reported_at_once(map_file):
 
 def test_semantic_problems_are_reported_together(map_file):
     doc = room_doc(start="door", forbidden=[ZONE, ZONE])
-    doc["via_points"] = {"a": {"cell": [0, 0]}, "b": {"cell": [2, 12]}, "c": {"cell": [40, 1]}}
+    doc["via_points"] = {"a": {"cell": [0, 0]}, "b": {"cell": [1, 12]}, "c": {"cell": [40, 1]}}
     fields = [p.field for p in problems_of(map_file(doc))]
     assert fields.count("via_points.a") == 1 and "via_points.b" in fields
     assert {"via_points.c", "start", "forbidden[1].name"} <= set(fields)

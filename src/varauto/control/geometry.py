@@ -4,9 +4,11 @@ Continuous *cell coordinates* ``(i, j)`` are fractional ``(row, col)``: the cent
 ``(r, c)`` is the point ``(r, c)`` and the cell is the closed square
 ``[r - 1/2, r + 1/2] x [c - 1/2, c + 1/2]``. Every motion in :mod:`varauto.control` is a chain
 of straight segments, and a segment is *free* when no closed square of a blocked cell
-touches it (a supercover test: touching a corner counts). Since any point of a free cell of
-``GridMap.blocked`` has a clearance of at least the robot radius (``maps/grid.py``), a free
-segment is a provably safe motion.
+touches it (a supercover test: touching a corner counts). Every point of a free cell of
+``GridMap.blocked`` keeps at least the robot radius from every obstacle square and every
+active zone, by the exact square-to-square rule (``maps/footprint.py``, docs/model.md
+§5.1); a free segment lies in the union of free cells, so every point of it keeps the
+radius too: a free segment is a provably safe motion.
 """
 
 from __future__ import annotations
@@ -19,18 +21,25 @@ from varauto.maps.grid import GridMap
 
 
 def world_to_ij(grid: GridMap, x: float, y: float) -> tuple[float, float]:
-    """World metres -> continuous cell coordinates (inverse of ``GridMap.cell_to_world``)."""
-    j = (x - grid.origin[0]) / grid.resolution - 0.5
-    i = grid.shape[0] - 0.5 - (y - grid.origin[1]) / grid.resolution
-    return (i, j)
+    """World metres -> continuous cell coordinates (inverse of ``GridMap.cell_to_world``).
+
+    ``x`` and ``y`` may be arrays of equal shape; the map frame's yaw is applied.
+    """
+    xa, ya = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    uv = grid.to_map_frame(np.stack([xa.ravel(), ya.ravel()], axis=1))
+    j = uv[:, 0] / grid.resolution - 0.5
+    i = grid.shape[0] - 0.5 - uv[:, 1] / grid.resolution
+    if xa.ndim == 0:
+        return (float(i[0]), float(j[0]))
+    return (i.reshape(xa.shape), j.reshape(xa.shape))
 
 
 def ij_to_world(grid: GridMap, ij: np.ndarray) -> np.ndarray:
     """Vectorised continuous cell coordinates ``(N, 2)`` -> world metres ``(N, 2)``."""
     ij = np.asarray(ij, dtype=float).reshape(-1, 2)
-    x = grid.origin[0] + (ij[:, 1] + 0.5) * grid.resolution
-    y = grid.origin[1] + (grid.shape[0] - ij[:, 0] - 0.5) * grid.resolution
-    return np.stack([x, y], axis=1)
+    u = (ij[:, 1] + 0.5) * grid.resolution
+    v = (grid.shape[0] - ij[:, 0] - 0.5) * grid.resolution
+    return grid.from_map_frame(np.stack([u, v], axis=1))
 
 
 EDGE_EPS = 1e-9

@@ -75,6 +75,11 @@ def two_segment_path(
         if corner is not None:
             points = np.array([a_xy, grid.cell_to_world(*corner), b_xy], dtype=float)
             return Path.from_points(grid, points, reached=True)
+    straight = float(np.linalg.norm(b - a)) * grid.resolution
+    fits = max_length_m is None or straight <= max_length_m
+    if fits and segment_free_ij(grid.blocked, a[0], a[1], b[0], b[1]):  # no centre in between
+        mid = (np.asarray(a_xy, dtype=float) + np.asarray(b_xy, dtype=float)) / 2.0
+        return Path.from_points(grid, np.array([a_xy, mid, b_xy], dtype=float), reached=True)
     return None
 
 

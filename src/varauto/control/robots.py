@@ -41,7 +41,8 @@ class WheeledRobot:
     """A differential-drive robot like the paper's Pioneer 2, tracked by pursuit."""
 
     radius: float = 0.25
-    """Footprint radius in metres (the map is inflated by it)."""
+    """Footprint radius in metres: only the default for a map without ``robot.radius``
+    (:func:`fit_robot`)."""
     max_speed: float = 0.5
     """Largest linear speed, m/s."""
     max_turn_rate: float = 1.5
@@ -65,7 +66,8 @@ class LeggedRobot:
     """A walking robot like the paper's Astro: walks straight, turns on the spot."""
 
     radius: float = 0.2
-    """Footprint radius in metres (the map is inflated by it)."""
+    """Footprint radius in metres: only the default for a map without ``robot.radius``
+    (:func:`fit_robot`)."""
     speed: float = 0.3
     """Walking speed, m/s."""
     turn_cost_s_per_rad: float = 0.5
@@ -125,11 +127,29 @@ def joystick_step_time(robot: LeggedRobot, pose: Pose, direction: float) -> floa
     return turn * robot.turn_cost_s_per_rad + robot.joystick_step_m / robot.speed
 
 
+def fit_robot(grid: GridMap, robot: Robot, radius: float | None = None) -> tuple[GridMap, Robot]:
+    """The map and the robot with one footprint radius (docs/model.md §5.1).
+
+    The radius is ``radius`` if given (a user's override, ``--radius``), else the map's
+    ``robot.radius``, else the robot kind's own radius. The robot kind keeps its dynamics
+    and movement patterns; only its radius is replaced.
+
+    Raises:
+        ValueError: for a negative or non-finite ``radius``.
+    """
+    if radius is not None and not (math.isfinite(radius) and radius >= 0.0):
+        raise ValueError(f"--radius: must be >= 0 metres, got {radius}")
+    if radius is None:
+        radius = robot.radius if grid.robot_radius is None else grid.robot_radius
+    radius = float(radius)
+    fitted_grid = grid if grid.robot_radius == radius else replace(grid, robot_radius=radius)
+    fitted_robot = robot if robot.radius == radius else replace(robot, radius=radius)
+    return fitted_grid, fitted_robot
+
+
 def for_robot(grid: GridMap, robot: Robot) -> GridMap:
-    """The map inflated for this robot's footprint (``robot_radius = robot.radius``)."""
-    if grid.robot_radius == robot.radius:
-        return grid
-    return replace(grid, robot_radius=robot.radius)
+    """The map with the footprint :func:`fit_robot` chooses for this robot."""
+    return fit_robot(grid, robot)[0]
 
 
 def robot_named(name: str) -> Robot:

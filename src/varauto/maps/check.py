@@ -26,8 +26,8 @@ def check_map(grid: GridMap) -> list[str]:
     Errors: a malformed grid, a resolution or robot radius out of range, fewer than two via
     points, via point names that differ only by case or separators, a start or goal naming
     no via point, a via point outside the grid, in an obstacle, in the inflated margin of
-    an obstacle (``GridMap.inflated``) or in an active forbidden zone, a zone outside the
-    grid, zone names used twice.
+    an obstacle (``GridMap.inflated``, with the clearance it would need) or in an active
+    forbidden zone or its margin, a zone outside the grid, zone names used twice.
 
     Returns:
         Warnings, one line each (``FILE: FIELD: reason``): via points that no other via
@@ -56,8 +56,9 @@ def _check_frame(grid: GridMap, problems: ProblemList) -> None:
         problems.add("grid", "occupied must be a non-empty 2-D bool array")
     if not (np.isfinite(grid.resolution) and grid.resolution > 0):
         problems.add("resolution", f"must be a positive number of metres, got {grid.resolution}")
-    if not (np.isfinite(grid.robot_radius) and grid.robot_radius >= 0):
-        problems.add("robot.radius", f"must be >= 0 metres, got {grid.robot_radius}")
+    radius = grid.robot_radius
+    if radius is not None and not (np.isfinite(radius) and radius >= 0):
+        problems.add("robot.radius", f"must be >= 0 metres, got {radius}")
 
 
 def name_key(name: str) -> str:
@@ -113,14 +114,27 @@ def _check_via_cells(grid: GridMap, problems: ProblemList) -> None:
         if grid.occupied[row, col]:
             problems.add(field, f"is inside an obstacle ({where})")
         elif grid.inflated[row, col]:
-            clear = float(grid.clearance(np.array([[x, y]]))[0])
-            problems.add(
-                field,
-                f"is too close to an obstacle for a robot of radius {grid.robot_radius} m "
-                f"({where}, clearance {clear:.2f} m): the inflated map blocks this cell",
-            )
+            problems.add(field, _margin_reason(grid, row, col, where))
         elif zones:
             problems.add(field, f"is inside active forbidden zone {zones[0]!r} ({where})")
+        elif grid.zone_blocked[row, col]:
+            problems.add(
+                field,
+                f"is too close to an active forbidden zone for a robot of radius "
+                f"{grid.radius:g} m ({where}): its body would overlap the zone",
+            )
+
+
+def _margin_reason(grid: GridMap, row: int, col: int, where: str) -> str:
+    """Why a via point's cell is in the obstacle margin, and what clearance it needs."""
+    keeps = float(grid.obstacle_distance[row, col])
+    return (
+        f"is too close to an obstacle for a robot of radius {grid.radius:g} m ({where}): "
+        f"every point of its cell must keep {grid.radius:.2f} m from the nearest occupied "
+        f"cell, the cell keeps only {keeps:.2f} m; move it at least "
+        f"{grid.radius - keeps:.2f} m further from the obstacle, or use a radius of at most "
+        f"{keeps:.2f} m"
+    )
 
 
 def _check_zones(grid: GridMap, problems: ProblemList) -> None:
@@ -210,11 +224,14 @@ def summarize(grid: GridMap) -> str:
     task = f"start {grid.start or '-'}, goal {grid.goal or '-'}"
     zones = ", ".join(f"{z.name} ({'active' if z.active else 'inactive'})" for z in grid.zones)
     warnings = map_warnings(grid)
+    radius_from = " (the map's robot.radius)" if grid.robot_radius is not None else (
+        " (the map gives no robot.radius: the robot's own radius will be used)"
+    )
     return (
         f"{grid.name} ({grid.source}): {rows} x {cols} cells ({w:g} m x {h:g} m) at "
         f"{grid.resolution:g} m per cell, origin ({grid.origin[0]:g}, {grid.origin[1]:g}); "
         f"{free:.0f}% free, {usable:.0f}% free after inflating by the robot radius "
-        f"{grid.robot_radius:g} m. {len(grid.via_points)} via points: "
+        f"{grid.radius:g} m{radius_from}. {len(grid.via_points)} via points: "
         f"{_listing(list(grid.via_points), limit=3 * _MAX_LISTED)}; {task}. "
         f"Forbidden zones: {zones or 'none'}. "
         f"{len(warnings) or 'No'} warning{'' if len(warnings) == 1 else 's'}."

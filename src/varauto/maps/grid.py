@@ -3,15 +3,16 @@
 This is the one place where world metres and grid cells meet (MAP_FORMAT.md, "Coordinates"):
 
 * cell ``(row, col)`` counts rows from the top as in the file;
-* world ``(x, y)`` is metres in the map frame, x right, y up, with the lower-left corner
-  of the lower-left cell at ``origin``.
+* the *map frame* has its x axis along the rows (to the right), y up, and the lower-left
+  corner of the lower-left cell at its origin;
+* world ``(x, y)`` is metres, x right, y up; the map frame sits at ``origin`` turned by
+  ``yaw`` radians counter-clockwise (ROS map_server: the pose of the lower-left pixel).
 
-Safety margin (MODEL.md §5): a cell is *blocked* for a robot of radius ``r`` when it is
-occupied, or when some point of the cell may lie closer than ``r`` to an occupied cell.
-The exact rule is ``(d_c - sqrt(2)) * resolution < r`` with ``d_c`` the distance in cells
-from the cell's centre to the nearest occupied cell's centre (the grid's outside counts as
-occupied). Any point inside a free cell of the inflated grid therefore has a true clearance
-of at least ``r``: the union of free inflated cells is a provably safe region.
+Footprint (docs/model.md §5.1, :mod:`varauto.maps.footprint`): a cell is *blocked* for a
+robot of radius ``r`` iff some point of it is closer than ``r`` to an occupied cell (the
+grid's outside counts as occupied), by the exact square-to-square distance. Active
+forbidden zones are inflated the same way (§5.2). Every point of a free cell of
+:attr:`GridMap.blocked` therefore keeps ``r`` from every obstacle and every active zone.
 """
 
 from __future__ import annotations
@@ -25,7 +26,14 @@ import numpy as np
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
-SQRT2 = float(np.sqrt(2.0))
+from varauto.maps import footprint
+
+DEFAULT_RADIUS = 0.25
+"""Metres: the footprint of a map that gives no ``robot.radius`` until a robot is fitted to
+it (:func:`varauto.control.robots.fit_robot` then uses the robot kind's radius)."""
+FOOTPRINT_VERSION = "exact-square-v2"
+"""Part of :attr:`GridMap.content_key`: bumped when the inflation rule changes, so no cached
+field computed under an older rule is ever read."""
 
 
 @dataclass(frozen=True)
@@ -67,11 +75,14 @@ class GridMap:
     """Metres per cell."""
     origin: tuple[float, float] = (0.0, 0.0)
     """World position of the lower-left corner of the lower-left cell."""
+    yaw: float = 0.0
+    """Radians, counter-clockwise: how the map frame is turned in the world (ROS origin yaw)."""
     via_points: Mapping[str, ViaPoint] = field(default_factory=dict)
     start: str | None = None
     goal: str | None = None
-    robot_radius: float = 0.25
-    """Metres; the map is inflated by this before planning."""
+    robot_radius: float | None = None
+    """Metres: the footprint every command uses on this map (``robot.radius`` of the file);
+    ``None`` when the map gives none (then the robot kind's radius, see :attr:`radius`)."""
     zones: tuple[Zone, ...] = ()
     source: str = "<memory>"
     """Where the map came from (a file path or ``builtin:NAME``), for messages."""
@@ -87,25 +98,44 @@ class GridMap:
         rows, cols = self.shape
         return (cols * self.resolution, rows * self.resolution)
 
+    @property
+    def radius(self) -> float:
+        """The footprint radius in metres: :attr:`robot_radius`, or :data:`DEFAULT_RADIUS`."""
+        return DEFAULT_RADIUS if self.robot_radius is None else float(self.robot_radius)
+
+    def to_map_frame(self, xy: np.ndarray) -> np.ndarray:
+        """World metres ``(N, 2)`` -> map-frame metres (the grid's axes, its corner at 0)."""
+        d = np.asarray(xy, dtype=float).reshape(-1, 2) - np.asarray(self.origin, dtype=float)
+        if self.yaw == 0.0:
+            return d
+        c, s = np.cos(self.yaw), np.sin(self.yaw)
+        return np.stack([c * d[:, 0] + s * d[:, 1], c * d[:, 1] - s * d[:, 0]], axis=1)
+
+    def from_map_frame(self, uv: np.ndarray) -> np.ndarray:
+        """Map-frame metres ``(N, 2)`` -> world metres (inverse of :meth:`to_map_frame`)."""
+        uv = np.asarray(uv, dtype=float).reshape(-1, 2)
+        if self.yaw != 0.0:
+            c, s = np.cos(self.yaw), np.sin(self.yaw)
+            uv = np.stack([c * uv[:, 0] - s * uv[:, 1], s * uv[:, 0] + c * uv[:, 1]], axis=1)
+        return uv + np.asarray(self.origin, dtype=float)
+
     def cell_to_world(self, row: float, col: float) -> tuple[float, float]:
         """Centre of cell ``(row, col)`` in world metres (fractional cells allowed)."""
         rows = self.shape[0]
-        x = self.origin[0] + (col + 0.5) * self.resolution
-        y = self.origin[1] + (rows - row - 0.5) * self.resolution
+        uv = np.array([[(col + 0.5) * self.resolution, (rows - row - 0.5) * self.resolution]])
+        x, y = self.from_map_frame(uv)[0]
         return (float(x), float(y))
 
     def world_to_cell(self, x: float, y: float) -> tuple[int, int]:
         """The cell that contains world point ``(x, y)`` (may lie outside the grid)."""
-        rows = self.shape[0]
-        col = int(np.floor((x - self.origin[0]) / self.resolution))
-        row = rows - 1 - int(np.floor((y - self.origin[1]) / self.resolution))
-        return (row, col)
+        row, col = self.world_to_cells(np.array([[x, y]]))[0]
+        return (int(row), int(col))
 
     def world_to_cells(self, xy: np.ndarray) -> np.ndarray:
         """Vectorised :meth:`world_to_cell`: ``(N, 2)`` metres -> ``(N, 2)`` int ``(row, col)``."""
-        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
-        col = np.floor((xy[:, 0] - self.origin[0]) / self.resolution).astype(np.int64)
-        row = self.shape[0] - 1 - np.floor((xy[:, 1] - self.origin[1]) / self.resolution)
+        uv = self.to_map_frame(xy)
+        col = np.floor(uv[:, 0] / self.resolution).astype(np.int64)
+        row = self.shape[0] - 1 - np.floor(uv[:, 1] / self.resolution)
         return np.stack([row.astype(np.int64), col], axis=1)
 
     def in_bounds(self, row: int, col: int) -> bool:
@@ -119,19 +149,17 @@ class GridMap:
 
     # ------------------------------------------------------------ safety layers
     @cached_property
-    def _center_distance(self) -> np.ndarray:
-        """Distance in cells from each cell centre to the nearest occupied centre.
-
-        The grid's outside is occupied: the array is padded by one occupied ring first.
-        """
-        free = np.pad(~self.occupied, 1, constant_values=False)
-        return ndimage.distance_transform_edt(free)[1:-1, 1:-1]
+    def obstacle_distance(self) -> np.ndarray:
+        """Exact distance in metres from each cell's square to the nearest occupied square
+        (the grid's outside is occupied): the largest radius for which the cell is free."""
+        cells = footprint.square_distance_cells(self.occupied, outside=True)
+        return cells * self.resolution
 
     @cached_property
     def inflated(self) -> np.ndarray:
-        """Cells blocked by obstacles for a robot of :attr:`robot_radius` (see module doc)."""
-        margin_cells = self.robot_radius / self.resolution + SQRT2
-        return self.occupied | (self._center_distance < margin_cells)
+        """Cells blocked by obstacles for a robot of :attr:`radius` (see module doc)."""
+        distance = footprint.square_distance_cells(self.occupied, outside=True)
+        return footprint.blocked_cells(self.occupied, distance, self.resolution, self.radius)
 
     def zone_mask(self, active_only: bool = True) -> np.ndarray:
         """Cells covered by forbidden zones (only the active ones by default)."""
@@ -143,9 +171,36 @@ class GridMap:
         return mask
 
     @cached_property
+    def zone_blocked(self) -> np.ndarray:
+        """Cells the robot's body would overlap an active zone from: the zones inflated by
+        the footprint exactly like obstacles (docs/model.md §5.2)."""
+        mask = self.zone_mask()
+        if not mask.any():
+            return mask
+        distance = footprint.square_distance_cells(mask, outside=False)
+        return footprint.blocked_cells(mask, distance, self.resolution, self.radius)
+
+    @cached_property
     def blocked(self) -> np.ndarray:
-        """Cells no motion may enter: the inflated obstacles and the active zones."""
-        return self.inflated | self.zone_mask()
+        """Cells no motion may enter: the inflated obstacles and the inflated active zones."""
+        return self.inflated | self.zone_blocked
+
+    def zone_rects(self, active_only: bool = True) -> list[tuple[str, tuple[float, ...]]]:
+        """Each (active) zone's name and rectangle ``(u0, v0, u1, v1)`` in map-frame metres."""
+        rows, res = self.shape[0], self.resolution
+        return [
+            (z.name, (c0 * res, (rows - 1 - r1) * res, (c1 + 1) * res, (rows - r0) * res))
+            for z in self.zones
+            if z.active or not active_only
+            for r0, c0, r1, c1 in [z.cells]
+        ]
+
+    def zone_overlap(self, xy: np.ndarray) -> np.ndarray:
+        """Whether a disc of :attr:`radius` at each world point ``(N, 2)`` overlaps an active
+        zone (exact distance to the zone's rectangle below the radius; inside counts)."""
+        rects = [rect for _, rect in self.zone_rects()]
+        distance = footprint.distance_to_rects(self.to_map_frame(xy), np.array(rects))
+        return distance + footprint.TOLERANCE_M < self.radius if self.radius > 0 else distance <= 0
 
     def is_free_xy(self, x: float, y: float) -> bool:
         """Whether world point ``(x, y)`` lies in a cell that motion may enter."""
@@ -158,14 +213,9 @@ class GridMap:
         occ = np.pad(self.occupied, 1, constant_values=True)
         interior = ndimage.binary_erosion(occ, structure=np.ones((3, 3)), border_value=1)
         edge_rc = np.argwhere(occ & ~interior) - 1  # back to unpadded indices
-        rows = self.shape[0]
-        centres = np.stack(
-            [
-                self.origin[0] + (edge_rc[:, 1] + 0.5) * self.resolution,
-                self.origin[1] + (rows - edge_rc[:, 0] - 0.5) * self.resolution,
-            ],
-            axis=1,
-        )
+        rows, res = self.shape[0], self.resolution
+        u, v = (edge_rc[:, 1] + 0.5) * res, (rows - edge_rc[:, 0] - 0.5) * res
+        centres = np.stack([u, v], axis=1)  # in the map frame
         return cKDTree(centres), centres
 
     def clearance(self, xy: np.ndarray) -> np.ndarray:
@@ -174,7 +224,7 @@ class GridMap:
         ``xy`` is ``(N, 2)``; the result is ``(N,)``. Points inside an occupied cell give 0.
         """
         tree, centres = self._obstacle_tree
-        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+        xy = self.to_map_frame(xy)
         k = min(8, len(centres))
         _, idx = tree.query(xy, k=k)
         idx = np.asarray(idx).reshape(len(xy), k)
@@ -201,11 +251,25 @@ class GridMap:
             z.name for z in self.zones if (z.active or not active_only) and z.contains(row, col)
         ]
 
+    def zones_blocking(self, row: int, col: int) -> list[str]:
+        """Names of the active zones that a robot centred in cell ``(row, col)`` could
+        overlap: the zones whose inflation (:attr:`zone_blocked`) covers the cell."""
+        out = []
+        for zone in self.zones:
+            r0, c0, r1, c1 = zone.cells
+            gap_r, gap_c = max(r0 - row - 1, row - r1 - 1, 0), max(c0 - col - 1, col - c1 - 1, 0)
+            inside = zone.contains(row, col)
+            near = np.hypot(gap_r, gap_c) * self.resolution + footprint.TOLERANCE_M < self.radius
+            if zone.active and (inside or near):
+                out.append(zone.name)
+        return out
+
     @cached_property
     def content_key(self) -> str:
-        """A hash of everything the controllers depend on (grid, resolution, radius, zones)."""
+        """A hash of everything the controllers depend on (grid, resolution, radius, zones,
+        and the footprint rule's version)."""
         h = hashlib.sha256()
         h.update(np.packbits(self.occupied).tobytes())
-        h.update(repr((self.shape, self.resolution, self.robot_radius)).encode())
+        h.update(repr((FOOTPRINT_VERSION, self.shape, self.resolution, self.radius)).encode())
         h.update(repr(sorted((z.cells, z.active) for z in self.zones)).encode())
         return h.hexdigest()[:24]

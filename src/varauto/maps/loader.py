@@ -161,8 +161,6 @@ def _salvage(doc: dict[str, Any], problems: ProblemList) -> None:
 
 # -------------------------------------------------------------------------- the grid
 def _occupancy(spec: MapSpec, path: Path, problems: ProblemList) -> np.ndarray | None:
-    if spec.origin[2] != 0.0:
-        problems.add("origin", f"yaw (third value) must be 0, got {spec.origin[2]}")
     if spec.grid is not None:
         return _ascii_grid(spec.grid, problems)
     return _image_grid(spec, path, problems) if spec.image is not None else None
@@ -214,7 +212,8 @@ def _image_grid(spec: MapSpec, path: Path, problems: ProblemList) -> np.ndarray 
 
 # ------------------------------------------------------------------ points and zones
 def _build(spec: MapSpec, occupied: np.ndarray, path: Path, problems: ProblemList) -> GridMap:
-    frame = GridMap("frame", occupied, spec.resolution, (spec.origin[0], spec.origin[1]))
+    origin, yaw = (spec.origin[0], spec.origin[1]), spec.origin[2]
+    frame = GridMap("frame", occupied, spec.resolution, origin, yaw)
     vias = {name: ViaPoint(name, _cell(frame, p)) for name, p in spec.via_points.items()}
     zones = [_zone(frame, z, f"forbidden[{i}]", problems) for i, z in enumerate(spec.forbidden)]
     if spec.name is not None and not spec.name.strip():
@@ -224,6 +223,7 @@ def _build(spec: MapSpec, occupied: np.ndarray, path: Path, problems: ProblemLis
         occupied=occupied,
         resolution=spec.resolution,
         origin=frame.origin,
+        yaw=yaw,
         via_points=vias,
         start=spec.start,
         goal=spec.goal,
@@ -252,9 +252,9 @@ def _zone(frame: GridMap, spec: ZoneSpec, field: str, problems: ProblemList) -> 
         (ra, ca), (rb, cb) = corners
         return Zone(spec.name, (min(ra, rb), min(ca, cb), max(ra, rb), max(ca, cb)), spec.active)
     xy = cast(list[list[float]], cast(RectSpec, spec.rect).xy)  # ZoneSpec: exactly one form
-    (xa, ya), (xb, yb) = xy
-    cols = _span(xa, xb, frame.origin[0], frame.resolution)
-    ups = _span(ya, yb, frame.origin[1], frame.resolution)
+    (ua, va), (ub, vb) = frame.to_map_frame(np.array(xy, dtype=float)).tolist()
+    cols = _span(ua, ub, 0.0, frame.resolution)
+    ups = _span(va, vb, 0.0, frame.resolution)
     if cols is None or ups is None:
         problems.add(f"{field}.rect", f"zone {spec.name!r} has no area: {xy}")
         return None

@@ -76,8 +76,8 @@ class ZoneSpec(_Strict):
 
 
 class RobotSpec(_Strict):
-    radius: float = Field(0.25, ge=0.0)
-    """Metres; the map is inflated by this before planning."""
+    radius: float | None = Field(None, ge=0.0)
+    """Metres: the footprint of every command on this map (``None``: the robot kind's)."""
 
 
 class MapSpec(_Strict):

@@ -51,15 +51,16 @@ def ros_document(grid: GridMap, image_name: str) -> dict[str, Any]:
         "name": grid.name,
         "image": image_name,
         "resolution": float(grid.resolution),
-        "origin": [float(grid.origin[0]), float(grid.origin[1]), 0.0],
+        "origin": [float(grid.origin[0]), float(grid.origin[1]), float(grid.yaw)],
         "negate": 0,
         "occupied_thresh": ros.DEFAULT_OCCUPIED_THRESH,
         "free_thresh": ros.DEFAULT_FREE_THRESH,
-        "robot": {"radius": float(grid.robot_radius)},
         "via_points": {
             name: {"cell": [int(v.cell[0]), int(v.cell[1])]} for name, v in grid.via_points.items()
         },
     }
+    if grid.robot_radius is not None:
+        doc["robot"] = {"radius": float(grid.robot_radius)}
     for key in ("start", "goal"):
         if getattr(grid, key) is not None:
             doc[key] = getattr(grid, key)

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from varauto.control.domains import DomainSettings
-from varauto.control.robots import Robot, robot_named
+from varauto.control.robots import Robot, fit_robot, robot_named
 from varauto.maps import load_map
 from varauto.maps.grid import GridMap
 from varauto.supervisor.deds import Supervisor
@@ -49,8 +49,15 @@ def make_world(
     domain: DomainSettings | None = None,
     *,
     cache: bool = True,
+    radius: float | None = None,
 ) -> World:
-    """Load a map (built-in name, file or :class:`GridMap`) and build its supervisor."""
+    """Load a map (built-in name, file or :class:`GridMap`) and build its supervisor.
+
+    The footprint is the map's ``robot.radius`` for every command, ``radius`` overrides it,
+    and the robot kind's radius is only the default of a map without one
+    (:func:`~varauto.control.robots.fit_robot`).
+    """
     grid = source if isinstance(source, GridMap) else load_map(source)
     bot = robot_named(robot) if isinstance(robot, str) else robot
+    grid, bot = fit_robot(grid, bot, radius)
     return World(Supervisor(grid, bot, domain, cache=cache))

@@ -20,7 +20,7 @@ from varauto.control.follow import Trajectory, follow_path
 from varauto.control.harmonic import controller_fields
 from varauto.control.paths import Path
 from varauto.control.patterns import Pattern, straight_path, two_segment_path
-from varauto.control.robots import LeggedRobot, Robot, for_robot
+from varauto.control.robots import LeggedRobot, Robot, fit_robot
 from varauto.maps.grid import GridMap
 from varauto.supervisor.checks import check_on_graph
 from varauto.supervisor.graph import SMDPGraph
@@ -55,10 +55,10 @@ class Supervisor:
         *,
         cache: bool = True,
     ) -> None:
-        self.robot = robot
+        grid, self.robot = fit_robot(grid, robot)
         self.domain = domain or DomainSettings()
         self._cache = cache
-        self._rebuild(for_robot(grid, robot))
+        self._rebuild(grid)
 
     # ------------------------------------------------------------------ building
     def _rebuild(self, grid: GridMap) -> None:
@@ -143,10 +143,13 @@ class Supervisor:
         """Refuse a target inside an active forbidden zone, naming the zone."""
         if target not in self.grid.via_points:
             return None
-        zones = self.grid.zones_containing(*self.grid.via_points[target].cell)
+        cell = self.grid.via_points[target].cell
+        zones = self.grid.zones_blocking(*cell)
         if zones:
+            where = "in" if self.grid.zones_containing(*cell) else "too close to"
             return Verdict.refuse(
-                Reason.FORBIDDEN_ZONE, f"{target} lies in the active forbidden zone {zones[0]!r}"
+                Reason.FORBIDDEN_ZONE, f"{target} lies {where} the active forbidden zone "
+                f"{zones[0]!r} (the robot's body would overlap it)"
             )
         return None
 
@@ -166,7 +169,7 @@ class Supervisor:
         if bad is None:
             return Verdict.ok()
         inside = self.grid.in_bounds(*bad) and not self.grid.inflated[bad]
-        zones = self.grid.zones_containing(*bad) if inside else []
+        zones = self.grid.zones_blocking(*bad) if inside else []
         if zones:
             return Verdict.refuse(
                 Reason.FORBIDDEN_ZONE, f"the motion would enter the forbidden zone {zones[0]!r}"
