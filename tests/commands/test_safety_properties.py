@@ -1,10 +1,11 @@
 """Safety as a property (MODEL.md §5): no executed step, autonomous, commanded or steered,
-enters an inflated obstacle or an active forbidden zone, whatever the user sends."""
+enters an inflated obstacle or an active forbidden zone, whatever the user sends; the
+robot's body never overlaps an active zone (also after resets and episode ends), and an
+accepted zone switch never cuts the goal off from the start."""
 
 from __future__ import annotations
 
 import numpy as np
-import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -12,6 +13,7 @@ from varauto.commands.autonomy import Autonomy
 from varauto.commands.joystick import JoystickCommand
 from varauto.commands.session import RobotSession
 from varauto.commands.types import ActionCommand, SubgoalCommand
+from varauto.commands.zones import ZoneRefused
 from varauto.learning.qlearning import QLearner
 from varauto.maps.grid import GridMap, ViaPoint, Zone
 from varauto.smdp.world import make_world
@@ -82,12 +84,29 @@ def _tick(session: RobotSession, clock: Clock, steps: int) -> None:
         session.tick(0.1)
         clock.now += 0.1
         step = np.array([start, [session.pose.x, session.pose.y]])
+        body = session.world.grid.zone_overlap(step[1:])[0]
+        assert not body, f"the robot's body overlaps an active zone at {step[1].tolist()}"
         if was_free and session.learner.episodes == episode:  # a new episode starts anew
 
             assert first_unsafe_cell(session.world.grid, step) is None, (
                 f"executed step {step.tolist()} enters a blocked cell; "
                 f"events: {[e.text for e in session.events][-4:]}"
             )
+
+
+def _switch(session: RobotSession, active: bool) -> None:
+    """Switch the zone; a refusal changes nothing, an accepted switch keeps the task doable."""
+    before = session.world.supervisor
+    try:
+        session.set_zone("zone", active)
+    except ZoneRefused as refused:
+        assert active, "switching a zone off is never refused"
+        assert session.world.supervisor is before and str(refused)
+        return
+    assert session.world.grid.zones[0].active is active
+    assert session.world.supervisor.check_subgoal(session.start, session.goal).accepted, (
+        "an accepted zone cut the goal off from the start"
+    )
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -109,12 +128,7 @@ def test_no_executed_step_enters_an_obstacle_or_active_zone(
                 _tick(session, clock, 1)
             clock.now += 1.0  # release: the dead-man timeout ends the stream
         elif kind == "zone":
-            here = world.grid.world_to_cell(session.pose.x, session.pose.y)
-            if arg and world.grid.zones[0].contains(*here):
-                with pytest.raises(ValueError, match="inside zone"):  # never around the robot
-                    session.set_zone("zone", arg)
-            else:
-                session.set_zone("zone", arg)
+            _switch(session, arg)
         elif kind == "autonomy":
             session.set_autonomy(arg)
         _tick(session, clock, arg if kind == "wait" else 5)

@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from varauto.commands import zones
 from varauto.commands.autonomy import Autonomy, SessionSettings
 from varauto.commands.joystick import JoystickCommand, steer
 from varauto.commands.planning import NoResume, captured_via, resume_motion
@@ -220,6 +221,9 @@ class RobotSession:
     def set_zone(self, name: str, active: bool, supervisor: Supervisor | None = None) -> None:
         """Toggle a forbidden zone; the supervisor recomputes every admissible set.
 
+        Switching a zone on is refused when it would cover the start or the goal, cut the
+        goal off from the start, or trap the robot (:mod:`varauto.commands.zones`).
+
         Args:
             name: The zone.
             active: Switch it on (forbidden) or off.
@@ -228,18 +232,19 @@ class RobotSession:
                 on); it replaces the world's.
 
         Raises:
-            ValueError: naming the unknown zone, or the zone the robot stands in: switched on
-                around it, the robot could never leave (every motion out of it is forbidden).
+            ValueError: naming the unknown zone; :class:`~varauto.commands.zones.ZoneRefused`
+                (a ``ValueError``) with the reason the switch is refused.
         """
-        grid = self.world.grid.with_zone(name, bool(active))  # checks the name
-        zone = next(z for z in grid.zones if z.name == name)
-        if active and zone.contains(*grid.world_to_cell(self.pose.x, self.pose.y)):
-            raise ValueError(f"the robot is inside zone {name!r}: move it out before switching "
-                             "the zone on")
-        if supervisor is None:
-            self.world.supervisor.set_zone(name, bool(active))
-        else:
-            self.world.supervisor = supervisor
+        self.world.grid.with_zone(name, bool(active))  # checks the name
+        after = supervisor or self.world.supervisor.with_zone(name, bool(active))
+        problem = None
+        if active:
+            state = zones.robot_state(self, after)
+            problem = zones.switch_problem(after, name, self.start, self.goal, state)
+        if problem is not None:
+            self._log("override", f"zone {name} on: refused, {problem}", reason="zone-refused")
+            raise zones.ZoneRefused(problem)
+        self.world.supervisor = after
         self.adopt_graph()
         self._drop_route(f"zone {name} changed")
         if self.leg is not None and not self._leg_still_safe(self.leg):

@@ -12,7 +12,9 @@ from pathlib import Path
 from varauto.control.domains import DomainSettings
 from varauto.control.robots import Robot, fit_robot, robot_named
 from varauto.maps import load_map
+from varauto.maps.budget import check_budget
 from varauto.maps.grid import GridMap
+from varauto.maps.reach import task_reason
 from varauto.supervisor.deds import Supervisor
 from varauto.supervisor.graph import SMDPGraph
 
@@ -42,6 +44,21 @@ class World:
         g = graph.index(goal) if goal else graph.goal
         return graph.with_task(s, g)
 
+    def task_problem(self, start: str | None = None, goal: str | None = None) -> str | None:
+        """Why the task cannot be done (docs/model.md §5.1), or ``None``: the goal cannot be
+        reached from the start, naming what cuts it off and where the narrowest passage is."""
+        graph = self.task(start, goal)
+        s, g = graph.names[graph.start], graph.names[graph.goal]
+        if s == g:
+            return None
+        reason = task_reason(self.grid, s, g)
+        if reason is None and not self.supervisor.check_subgoal(s, g).accepted:
+            reason = (
+                f"the goal {g} cannot be reached from the start {s}: no safe route of "
+                f"controllers leads there (raise --max-path?)"
+            )
+        return reason
+
 
 def make_world(
     source: str | Path | GridMap,
@@ -50,14 +67,17 @@ def make_world(
     *,
     cache: bool = True,
     radius: float | None = None,
+    big: bool = False,
 ) -> World:
     """Load a map (built-in name, file or :class:`GridMap`) and build its supervisor.
 
     The footprint is the map's ``robot.radius`` for every command, ``radius`` overrides it,
     and the robot kind's radius is only the default of a map without one
-    (:func:`~varauto.control.robots.fit_robot`).
+    (:func:`~varauto.control.robots.fit_robot`). A map whose solve would exceed the memory
+    budget is refused before any work (:class:`~varauto.maps.budget.MapTooBig`) unless ``big``.
     """
     grid = source if isinstance(source, GridMap) else load_map(source)
     bot = robot_named(robot) if isinstance(robot, str) else robot
     grid, bot = fit_robot(grid, bot, radius)
+    check_budget(grid, go_ahead=big)
     return World(Supervisor(grid, bot, domain, cache=cache))

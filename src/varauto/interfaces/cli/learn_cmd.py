@@ -21,6 +21,19 @@ from varauto.learning.qlearning import QLearner
 from varauto.learning.settings import LearnSettings
 from varauto.smdp.world import World, make_world
 
+CANNOT = 1
+"""Exit code of a task that cannot be done (its goal is cut off from its start)."""
+RADIUS = typer.Option(None, min=0.0, help="Footprint radius, m (default: the map's robot.radius).")
+BIG = typer.Option(False, "--allow-big-map", help="Solve even a map beyond the memory budget.")
+
+
+def _refuse_impossible(world: World, start: str | None, goal: str | None) -> None:
+    """Exit 1 naming the goal and what cuts it off, before any learning (docs/maps.md)."""
+    problem = world.task_problem(start, goal)
+    if problem is not None:
+        typer.echo(f"error: {problem}", err=True)
+        raise typer.Exit(CANNOT)
+
 
 def _tables(world: World, learner: QLearner) -> dict[str, Any]:
     """Q, user reward and greedy policy by via-point name, as the train JSON reports them."""
@@ -52,6 +65,8 @@ def train(
         None, help="Go on learning from this agent file (its settings and generator state)."
     ),
     json_out: Path = typer.Option(None, "--json", help="Write the result JSON here."),
+    radius: float = RADIUS,
+    big: bool = BIG,
 ) -> None:
     """Learn the map's navigation task by SMDP Q-learning, with optional simulated users.
 
@@ -60,10 +75,12 @@ def train(
     """
     check_output(save, json_out)
     with fail_on_bad_input():
-        world = make_world(map_source, robot)
+        world = make_world(map_source, robot, radius=radius, big=big)
         graph = world.task(start, goal)
         if graph.start == graph.goal:
             raise ValueError(f"start {graph.names[graph.start]} is the goal: nothing to learn")
+    _refuse_impossible(world, start, goal)
+    with fail_on_bad_input():
         users = parse_users(tuple(user), graph, seed=seed)
         if resume is None:
             learner = QLearner(
@@ -113,9 +130,7 @@ def _execute(world: World, learner: QLearner) -> dict[str, Any]:
         if a in route[:-1]:
             break
     xy = np.concatenate(poses)[:, :2]
-    cells = world.grid.world_to_cells(xy)
-    zones = world.grid.zone_mask()
-    entries = int(np.count_nonzero(zones[cells[:, 0], cells[:, 1]]))
+    entries = int(np.count_nonzero(world.grid.zone_overlap(xy)))  # the body overlaps a zone
     return {
         "route": [graph.names[s] for s in route],
         "reached_goal": route[-1] == graph.goal,
@@ -133,11 +148,15 @@ def run(
     goal: str = typer.Option(None, help="Goal via point, as it was trained."),
     json_out: Path = typer.Option(None, "--json", help="Write the result JSON here."),
     png: Path = typer.Option(None, help="Draw the executed trajectory here."),
+    radius: float = RADIUS,
+    big: bool = BIG,
 ) -> None:
     """Execute a learned agent's greedy policy on the map in continuous simulation."""
     check_output(json_out, png)
     with fail_on_bad_input():
-        world = make_world(map_source, robot)
+        world = make_world(map_source, robot, radius=radius, big=big)
+    _refuse_impossible(world, start, goal)
+    with fail_on_bad_input():
         learner = load_agent(agent, world.task(start, goal))
     result = _execute(world, learner)
     if json_out is not None:

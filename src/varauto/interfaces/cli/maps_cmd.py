@@ -6,12 +6,14 @@ Bad input never shows a traceback: a map problem prints one line per problem to 
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
 
 from varauto.maps import GridMap, MapError, builtin_names, check_map, load_map, summarize
+from varauto.maps.budget import budget_problem
 from varauto.maps.builtin import describe
 
 app = typer.Typer(help="List, check and render maps.", no_args_is_help=True)
@@ -44,12 +46,31 @@ def list_maps() -> None:
 
 
 @app.command("check")
-def check(source: Annotated[str, typer.Argument(help=MAP_HELP)]) -> None:
-    """Check a map file: print its summary and warnings, or every problem (exit code 2)."""
+def check(
+    source: Annotated[str, typer.Argument(help=MAP_HELP)],
+    radius: Annotated[
+        float | None,
+        typer.Option(min=0.0, help="Check for this footprint radius, m (default: the map's)."),
+    ] = None,
+) -> None:
+    """Check a map file: print its summary and warnings, or every problem (exit code 2).
+
+    A via point too close to a wall is refused with the clearance its cell keeps and the
+    clearance the robot needs; a map too big to solve here is a warning with the estimate.
+    """
     grid = _load(source)
+    if radius is not None:
+        grid = replace(grid, robot_radius=radius)
+        try:
+            check_map(grid)
+        except MapError as exc:
+            raise _fail([f"{p} (--radius {radius:g})" for p in exc.problems]) from None
     typer.echo(summarize(grid))
     for warning in check_map(grid):
         typer.echo(f"warning: {warning}")
+    too_big = budget_problem(grid)
+    if too_big is not None:
+        typer.echo(f"warning: {too_big}")
 
 
 @app.command("render")

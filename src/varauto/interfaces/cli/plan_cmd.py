@@ -1,8 +1,11 @@
-"""``varauto plan``: the motion of one controller between two via points.
+"""``varauto plan``: the motion of one controller between two via points, or of the
+supervisor's whole route of controllers (``--route``).
 
-Exit codes: 0 when the robot reaches ``--to``; 1 when no controller to ``--to`` is
-applicable from ``--from`` (the reason on stderr); 2 for bad input (unknown map, via point
-or option), one line per problem and never a traceback.
+The footprint is the map's ``robot.radius`` (``--radius`` overrides it; the robot kind's
+radius only when the map gives none). Exit codes: 0 when the robot reaches ``--to``; 1
+when no controller to ``--to`` is applicable from ``--from`` (the reason on stderr, and for
+a pair beyond ``--max-path`` the supervisor's route there); 2 for bad input (unknown map,
+via point or option), one line per problem and never a traceback.
 """
 
 from __future__ import annotations
@@ -11,6 +14,7 @@ from enum import StrEnum
 from pathlib import Path as FilePath
 from typing import Annotated, Any
 
+import numpy as np
 import typer
 
 from varauto.control.domains import DomainSettings, controller_paths
@@ -18,9 +22,12 @@ from varauto.control.follow import Trajectory, follow_path
 from varauto.control.harmonic import controller_fields
 from varauto.control.paths import Path, descend
 from varauto.control.patterns import Pattern, pattern_path
-from varauto.control.robots import for_robot, robot_named
+from varauto.control.robots import Robot, fit_robot, robot_named
 from varauto.interfaces.cli.common import BAD_INPUT, fail_on_bad_input, write_json
 from varauto.maps import GridMap, load_map
+from varauto.maps.budget import check_budget
+from varauto.maps.reach import cell_reason, unreachable_reason
+from varauto.supervisor.deds import Supervisor
 
 NOT_APPLICABLE = 1
 """Exit code when the controller cannot run (the input itself is fine)."""
@@ -62,19 +69,26 @@ def _check_vias(grid: GridMap, src: str, dst: str) -> None:
         raise _bad(f"--from and --to are the same via point {src!r}")
 
 
-def _why_not(grid: GridMap, fields: dict, src: str, dst: str, settings: DomainSettings) -> str:
+def _why_not(
+    grid: GridMap, body: Robot, fields: dict, src: str, dst: str, settings: DomainSettings
+) -> str:
     """Why the harmonic controller to ``dst`` is not applicable from ``src``."""
     for name in (src, dst):
-        if grid.blocked[grid.via_points[name].cell]:
-            return (
-                f"{name} is too close to an obstacle or in an active zone for a robot of "
-                f"radius {grid.robot_radius} m"
-            )
+        reason = cell_reason(grid, grid.via_points[name].cell, name)
+        if reason is not None:
+            return reason
     full = descend(grid, fields[dst], grid.via_xy(src), grid.via_points[dst].cell)
     if not full.reached:
-        return f"{dst} cannot be reached (no safe path for a robot of radius {grid.robot_radius} m)"
+        cut = unreachable_reason(grid, grid.via_points[src].cell, grid.via_points[dst].cell)
+        return f"{dst} cannot be reached: {cut or 'no safe path'}"
     if full.length_m > settings.max_path_m:
-        return f"path {full.length_m:.1f} m > max {settings.max_path_m:.1f} m"
+        verdict = Supervisor(grid, body, settings).check_subgoal(src, dst)
+        way = (
+            f"; the supervisor's route: {' -> '.join(verdict.route)} (run it with --route)"
+            if verdict.accepted
+            else f"; {verdict.detail}"
+        )
+        return f"path {full.length_m:.1f} m > max {settings.max_path_m:.1f} m{way}"
     return "no line of sight"
 
 
@@ -110,38 +124,90 @@ def plan(
     max_path: Annotated[
         float, typer.Option("--max-path", min=0.01, help="Longest applicable controller path, m.")
     ] = DomainSettings().max_path_m,
+    radius: Annotated[
+        float | None,
+        typer.Option(help="Footprint radius, m (default: the map's robot.radius).", min=0.0),
+    ] = None,
+    route: Annotated[
+        bool, typer.Option("--route", help="Run the supervisor's whole route of controllers.")
+    ] = False,
+    big: Annotated[
+        bool, typer.Option("--big", help="Solve even a map beyond the memory budget.")
+    ] = False,
 ) -> None:
-    """Plan and simulate the controller from one via point to another."""
+    """Plan and simulate one controller (with --route: the whole route) between via points."""
     with fail_on_bad_input():
-        body = robot_named(robot.value)
-        grid = for_robot(load_map(map_source), body)
+        grid, body = fit_robot(load_map(map_source), robot_named(robot.value), radius)
         _check_vias(grid, src, dst)
+        check_budget(grid, go_ahead=big)
     for option, out in (("--json", json_out), ("--png", png)):
         if out is not None:
             _check_out(option, out)
     settings = DomainSettings(max_path_m=max_path)
-    fields = controller_fields(grid)
-    paths = controller_paths(grid, fields, settings)
-    if (src, dst) not in paths:
-        raise _not_applicable(src, dst, _why_not(grid, fields, src, dst, settings))
-    path = paths[(src, dst)] if pattern is Pattern.HARMONIC else None
-    path = path or pattern_path(grid, fields, pattern, src, dst)
-    if path is None:
-        raise _not_applicable(src, dst, _pattern_failure(pattern))
-    traj = follow_path(body, grid, path)
+    if route:
+        path, traj, legs, field = _route(grid, body, settings, src, dst, pattern)
+    else:
+        path, traj, field = _one_controller(grid, body, settings, src, dst, pattern)
+        legs = [(src, dst)]
     meta = {"from": src, "to": dst, "robot": robot.value, "pattern": pattern.value}
     result = result_json(grid, path, traj, **meta)
+    result["route"] = [legs[0][0], *(b for _, b in legs)]
     if json_out is not None:
         write_json(json_out, result)
     if png is not None:
-        _draw(grid, fields[dst], path, traj, src, dst, png)
+        _draw(grid, field, path, traj, src, dst, png)
+    via = f" via {' -> '.join(result['route'])}" if len(legs) > 1 else ""
     typer.echo(
-        f"{src} -> {dst} ({robot.value}, {pattern.value}): {path.length_m:.2f} m in "
+        f"{src} -> {dst} ({robot.value}, {pattern.value}{via}): {path.length_m:.2f} m in "
         f"{traj.duration_s:.1f} s, clearance {result['min_clearance_m']:.2f} m"
         + ("" if result["reached"] else ", NOT reached")
     )
     if not result["reached"]:
         raise typer.Exit(NOT_APPLICABLE)
+
+
+def _one_controller(
+    grid: GridMap, body: Robot, settings: DomainSettings, src: str, dst: str, pattern: Pattern
+) -> tuple[Path, Trajectory, np.ndarray]:
+    """The path of the controller to ``dst`` from ``src`` and the robot following it."""
+    fields = controller_fields(grid)
+    paths = controller_paths(grid, fields, settings)
+    if (src, dst) not in paths:
+        raise _not_applicable(src, dst, _why_not(grid, body, fields, src, dst, settings))
+    path = paths[(src, dst)] if pattern is Pattern.HARMONIC else None
+    path = path or pattern_path(grid, fields, pattern, src, dst)
+    if path is None:
+        raise _not_applicable(src, dst, _pattern_failure(pattern))
+    return path, follow_path(body, grid, path), fields[dst]
+
+
+def _route(
+    grid: GridMap, body: Robot, settings: DomainSettings, src: str, dst: str, pattern: Pattern
+) -> tuple[Path, Trajectory, list[tuple[str, str]], np.ndarray]:
+    """The supervisor's shortest route of controllers, run leg by leg as one motion.
+
+    Each leg uses ``pattern`` where the supervisor has it (the walking robot's patterns),
+    else the harmonic controller; the legs' paths and trajectories are joined.
+    """
+    sup = Supervisor(grid, body, settings)
+    verdict = sup.check_subgoal(src, dst)
+    if not verdict.accepted:
+        cut = unreachable_reason(sup.grid, grid.via_points[src].cell, grid.via_points[dst].cell)
+        typer.echo(f"no route from {src} to {dst}: {cut or verdict.detail}", err=True)
+        raise typer.Exit(NOT_APPLICABLE)
+    legs = list(zip(verdict.route[:-1], verdict.route[1:], strict=True))
+    motions = [sup.motion(a, b, pattern) for a, b in legs]
+    points = np.vstack([motions[0].path.points[:1], *(m.path.points[1:] for m in motions)])
+    path = Path.from_points(grid, points, reached=all(m.path.reached for m in motions))
+    poses = np.vstack([m.trajectory.poses for m in motions])
+    traj = Trajectory(
+        poses=poses,
+        duration_s=sum(m.tau for m in motions),
+        min_clearance_m=min(m.trajectory.min_clearance_m for m in motions),
+        reached=all(m.trajectory.reached for m in motions),
+        collided=any(m.trajectory.collided for m in motions),
+    )
+    return path, traj, legs, sup.fields[dst]
 
 
 def _draw(grid, field, path: Path, traj: Trajectory, src: str, dst: str, out: FilePath) -> None:

@@ -38,6 +38,18 @@ def check_db(path: Path) -> Path:
     return path
 
 
+def _refuse_impossible_task(grid) -> None:
+    """Exit 1 when the map's own task cannot be done: its goal is cut off from its start."""
+    from varauto.maps.reach import task_reason
+
+    names = list(grid.via_points)
+    start, goal = grid.start or names[0], grid.goal or names[-1]
+    problem = task_reason(grid, start, goal) if start != goal else None
+    if problem is not None:
+        typer.echo(f"error: {grid.source}: {problem}", err=True)
+        raise typer.Exit(1)
+
+
 def serve(
     map_source: Annotated[
         str, typer.Argument(metavar="MAP", help="A built-in map name or a map file.")
@@ -73,8 +85,9 @@ def serve(
             raise ValueError(f"--speed {speed}: must be in (0, 100]")
         if not (1 <= port <= 65535):
             raise ValueError(f"--port {port}: must be in 1..65535")
-        load_map(map_source)
+        grid = load_map(map_source)
         db = check_db(db or default_db())
+    _refuse_impossible_task(grid)
     access = token_for(host, token)
     config = ServerConfig(map=map_source, robot=robot, db=db, host=host,
                           port=port, token=access, speed=speed)
