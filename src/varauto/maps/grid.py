@@ -75,8 +75,6 @@ class GridMap:
     """Metres per cell."""
     origin: tuple[float, float] = (0.0, 0.0)
     """World position of the lower-left corner of the lower-left cell."""
-    yaw: float = 0.0
-    """Radians, counter-clockwise: how the map frame is turned in the world (ROS origin yaw)."""
     via_points: Mapping[str, ViaPoint] = field(default_factory=dict)
     start: str | None = None
     goal: str | None = None
@@ -86,6 +84,8 @@ class GridMap:
     zones: tuple[Zone, ...] = ()
     source: str = "<memory>"
     """Where the map came from (a file path or ``builtin:NAME``), for messages."""
+    yaw: float = 0.0
+    """Radians, counter-clockwise: how the map frame is turned in the world (ROS origin yaw)."""
 
     # ----------------------------------------------------------------- geometry
     @property

@@ -213,7 +213,7 @@ def _image_grid(spec: MapSpec, path: Path, problems: ProblemList) -> np.ndarray 
 # ------------------------------------------------------------------ points and zones
 def _build(spec: MapSpec, occupied: np.ndarray, path: Path, problems: ProblemList) -> GridMap:
     origin, yaw = (spec.origin[0], spec.origin[1]), spec.origin[2]
-    frame = GridMap("frame", occupied, spec.resolution, origin, yaw)
+    frame = GridMap("frame", occupied, spec.resolution, origin, yaw=yaw)
     vias = {name: ViaPoint(name, _cell(frame, p)) for name, p in spec.via_points.items()}
     zones = [_zone(frame, z, f"forbidden[{i}]", problems) for i, z in enumerate(spec.forbidden)]
     if spec.name is not None and not spec.name.strip():

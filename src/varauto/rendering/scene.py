@@ -64,7 +64,8 @@ def map_scene(
         "size": {"rows": rows, "cols": cols, "width": width, "height": height},
         "resolution": float(grid.resolution),
         "origin": [float(grid.origin[0]), float(grid.origin[1])],
-        "robot_radius": float(grid.robot_radius),
+        "yaw": float(grid.yaw),
+        "robot_radius": float(grid.radius),
         "occupancy": encode_mask(grid.occupied),
         "margin": encode_mask(grid.inflated & ~grid.occupied),
         "zones": [_zone(grid, z) for z in grid.zones],
@@ -72,10 +73,10 @@ def map_scene(
         "start": grid.start,
         "goal": grid.goal,
         "field": None if field is None else _field(grid, field),
-        "paths": [_path(p) for p in paths],
+        "paths": [_path(grid, p) for p in paths],
         "arrows": [_arrow(grid, a) for a in arrows],
         "robot": None if robot is None else _robot(grid, robot),
-        "trail": None if trail is None else _points(trail),
+        "trail": None if trail is None else _points(grid, trail),
     }
 
 
@@ -115,7 +116,7 @@ def _zone(grid: GridMap, zone: Zone) -> dict[str, Any]:
 def _vias(grid: GridMap, highlight: set[str]) -> list[dict[str, Any]]:
     out = []
     for name, via in grid.via_points.items():
-        x, y = grid.cell_to_world(*via.cell)
+        x, y = drawing_xy(grid, grid.cell_to_world(*via.cell))[0].tolist()
         out.append(
             {
                 "name": name,
@@ -144,24 +145,29 @@ def _field(grid: GridMap, field: np.ndarray) -> dict[str, Any]:
     }
 
 
-def _points(points: Any) -> list[list[float]]:
+def drawing_xy(grid: GridMap, points: Any) -> np.ndarray:
+    """World metres ``(N, 2)`` -> the drawing frame: the map frame placed at ``origin``
+    unturned (the world itself when the map has no yaw), so the grid draws axis-aligned."""
     xy = np.asarray(points, dtype=float).reshape(-1, 2)
-    return np.round(xy, _DECIMALS).tolist()
+    return xy if grid.yaw == 0.0 else grid.to_map_frame(xy) + np.asarray(grid.origin)
 
 
-def _path(path: Any) -> dict[str, Any]:
+def _points(grid: GridMap, points: Any) -> list[list[float]]:
+    return np.round(drawing_xy(grid, points), _DECIMALS).tolist()
+
+
+def _path(grid: GridMap, path: Any) -> dict[str, Any]:
     if isinstance(path, Mapping):
-        return {"points": _points(path["points"]), "style": str(path.get("style", "path"))}
-    if hasattr(path, "points"):
-        return {"points": _points(path.points), "style": str(getattr(path, "style", "path"))}
-    return {"points": _points(path), "style": "path"}
+        points, style = path["points"], path.get("style", "path")
+    else:
+        points, style = getattr(path, "points", path), getattr(path, "style", "path")
+    return {"points": _points(grid, points), "style": str(style)}
 
 
 def _arrow(grid: GridMap, arrow: Any) -> dict[str, Any]:
     a, b = (arrow["from"], arrow["to"]) if isinstance(arrow, Mapping) else arrow
     _require_vias(grid, {a, b}, "arrows")
-    ax, ay = grid.via_xy(a)
-    bx, by = grid.via_xy(b)
+    (ax, ay), (bx, by) = drawing_xy(grid, [grid.via_xy(a), grid.via_xy(b)]).tolist()
     return {"from": a, "to": b, "from_xy": [ax, ay], "to_xy": [bx, by]}
 
 
@@ -170,7 +176,8 @@ def _robot(grid: GridMap, pose: Any) -> dict[str, float]:
         x, y, theta = pose["x"], pose["y"], pose.get("theta", 0.0)
     else:
         x, y, theta = (list(pose) + [0.0])[:3]
-    return {"x": float(x), "y": float(y), "theta": float(theta), "radius": grid.robot_radius}
+    (x, y), theta = drawing_xy(grid, [x, y])[0].tolist(), float(theta) - grid.yaw
+    return {"x": float(x), "y": float(y), "theta": float(theta), "radius": grid.radius}
 
 
 def _require_vias(grid: GridMap, names: Iterable[str], what: str) -> None:
