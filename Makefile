@@ -1,19 +1,33 @@
 # varauto: `make run` starts the app, `make test` runs lint and the whole test suite.
-# Both install everything first (the virtual environment, the package and Debian's chromium).
+# Both install everything first (the virtual environment, the package, CHOLMOD when it builds,
+# and Debian's chromium).
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install run test lint bench browser clean
+.PHONY: install cholmod run test lint bench browser clean
 
-install: $(STAMP)
+install: $(STAMP) cholmod
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
 	touch $(STAMP)
+
+# The CHOLMOD backend of the harmonic fields (optional, GPL: see the README's licence section):
+# Debian's SuiteSparse and OpenBLAS, then scikit-sparse built against them. When any step
+# fails (no apt, no sudo, no compiler) the install still succeeds and the fields use SuperLU.
+CHOLMOD_DEBS := libsuitesparse-dev libopenblas0-pthread
+cholmod: $(STAMP)
+	@$(BIN)/python -c 'import sksparse.cholmod' 2>/dev/null || { \
+	  SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
+	  { dpkg -s $(CHOLMOD_DEBS) >/dev/null 2>&1 || { $$SUDO apt-get update -qq && \
+	    DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq $(CHOLMOD_DEBS); }; } && \
+	  $(BIN)/python -m pip install --quiet -e '.[dev,cholmod]' && \
+	  $(BIN)/python -c 'import sksparse.cholmod'; } || \
+	  echo "CHOLMOD is not installed: the harmonic fields use SuperLU (slower, same fields)."
 
 # Debian's chromium for the browser tests; Playwright drives it (no browser download).
 browser:

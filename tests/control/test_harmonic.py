@@ -7,9 +7,20 @@ from dataclasses import replace
 import numpy as np
 import pytest
 from control_testmaps import ascii_map, rect_map, serpentine_map
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
+from varauto.benchmarks.maps import serpentine
 from varauto.control import cache
-from varauto.control.harmonic import HarmonicSolver, controller_fields, paper_convention_field
+from varauto.control.harmonic import (
+    FAR,
+    HarmonicSolver,
+    compress_far,
+    controller_fields,
+    far_log_field,
+    paper_convention_field,
+)
+from varauto.control.paths import descend, discrete_ascent_reaches
 from varauto.maps.grid import Zone
 
 
@@ -118,3 +129,41 @@ def test_cache_key_changes_with_map_and_via_points(office):
     assert cache.fields_key(office, names, moved) != key
     wider = ascii_map(["#" * 5] * 5, robot_radius=0.2)
     assert cache.fields_key(wider, [], []) != cache.fields_key(ascii_map(["#" * 5] * 5), [], [])
+
+
+def test_a_field_that_underflows_float64_is_solved_again_and_descends_everywhere():
+    grid = serpentine(120, 6)  # about 1950 cells of a corridor 4 cells wide
+    goal = grid.via_points["goal"].cell
+    field = HarmonicSolver(grid.blocked).field(goal)
+    free = ~grid.blocked
+    log_phi = far_log_field(field, free)
+    assert log_phi[free].min() < np.log(1e-320)  # the exact field is below float64's range
+    assert np.all(field[free] > 0.0)
+    assert discrete_ascent_reaches(field, grid.blocked, goal)[free].all()
+    assert descend(grid, field, grid.via_xy("start"), goal).reached
+
+
+def test_the_far_field_is_the_exact_harmonic_function_in_the_log_domain():
+    grid = serpentine(90, 5)
+    goal = grid.via_points["goal"].cell
+    free = ~grid.blocked
+    stored = HarmonicSolver(grid.blocked).field(goal)
+    log_phi = far_log_field(stored, free)
+    shifts = ((1, 0), (-1, 0), (1, 1), (-1, 1))  # the border is blocked: roll wraps nothing free
+    neighbours = np.stack([np.roll(log_phi, s, axis) for s, axis in shifts])
+    inner = free.copy()
+    inner[goal] = False
+    mean_ratio = np.exp(neighbours[:, inner] - log_phi[inner]).sum(axis=0) / 4
+    assert np.abs(mean_ratio - 1.0).max() < 1e-10
+    above = stored >= FAR
+    np.testing.assert_allclose(np.log(stored[above]), log_phi[above], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(compress_far(log_phi[~above & free]), stored[~above & free])
+
+
+@given(st.integers(40, 110), st.integers(3, 9))
+@settings(max_examples=12, deadline=None)
+def test_descent_reaches_the_goal_from_every_cell_of_any_serpentine(size, width):
+    grid = serpentine(size, width)
+    goal = grid.via_points["goal"].cell
+    field = HarmonicSolver(grid.blocked).field(goal)
+    assert discrete_ascent_reaches(field, grid.blocked, goal)[~grid.blocked].all()

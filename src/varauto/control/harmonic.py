@@ -15,11 +15,17 @@ in float64, whereas ``1 - tiny`` rounds to exactly 1.0 and the paper's field tur
 **One factorisation.** With ``A`` the negative 4-neighbour Laplacian of the free cells
 (blocked neighbours are the zero boundary), the solution of ``A x = e_g`` is harmonic at
 every free cell except ``g`` and zero on the boundary, so ``x / x[g]`` is the field of goal
-``g``. One LU of ``A`` serves every via point; only a change of the blocked cells (map or
-active zones) needs a new one. ``A`` is a symmetric diagonally dominant M-matrix, so the
-triangular solves add only non-negative terms and keep tiny values to full relative
-precision: a direct solve, never an iterative one stopped on a residual tolerance (which
-leaves the far field unresolved).
+``g``. One factorisation of ``A`` (:mod:`varauto.control.factor`: CHOLMOD or SuperLU)
+serves every via point; only a change of the blocked cells (map or active zones) needs a
+new one. ``A`` is a symmetric diagonally dominant M-matrix, so the triangular solves add
+only non-negative terms and keep tiny values to full relative precision: a direct solve,
+never an iterative one stopped on a residual tolerance (which leaves the far field
+unresolved).
+
+**Far field.** Where the field falls below :data:`FAR` (1e-250; float64 ends at 1e-308)
+it is solved again in the log domain (:func:`far_log_field`) and stored compressed by the
+increasing map :func:`compress_far`, so it never underflows to 0 and descent reaches the
+goal from every connected cell, however long the corridor (docs/control.md, "Far field").
 """
 
 from __future__ import annotations
@@ -30,12 +36,14 @@ from pathlib import Path
 import numpy as np
 import scipy.sparse as sp
 from scipy import ndimage
-from scipy.sparse.linalg import SuperLU, splu
 
+from varauto.control.factor import SOLVE_CHUNK, Factor, factorise
 from varauto.maps.grid import GridMap
 
-SOLVE_CHUNK = 2
-"""Goals per multi-column solve: SuperLU's solve slows per column beyond 2-4 (measured)."""
+FAR = 1e-250
+"""Below this value a field is solved again in the log domain (docs/control.md, "Far field")."""
+
+_LOG_FAR = float(np.log(FAR))
 
 
 def free_index(blocked: np.ndarray) -> np.ndarray:
@@ -50,31 +58,25 @@ def laplacian(blocked: np.ndarray) -> sp.csc_matrix:
     """The negative 4-neighbour Laplacian of the free cells, blocked cells as zero boundary.
 
     Row ``i`` reads ``4 x_i - sum of x_j over free 4-neighbours j``: the discrete Laplace
-    equation at cell ``i`` with every blocked (or outside) neighbour at 0.
+    equation at cell ``i`` with every blocked (or outside) neighbour at 0. Built in CSC
+    directly: column ``i`` holds its up, left, own, right and down entries, already in
+    row order because the unknowns are numbered row-major (no COO sort, no duplicates).
     """
     index = free_index(blocked)
     n = int((index >= 0).sum())
-    rows, cols, vals = [np.arange(n)], [np.arange(n)], [np.full(n, 4.0)]
-    for dr, dc in ((0, 1), (1, 0)):
-        a = index[: index.shape[0] - dr, : index.shape[1] - dc]
-        b = index[dr:, dc:]
-        both = (a >= 0) & (b >= 0)
-        rows += [a[both], b[both]]
-        cols += [b[both], a[both]]
-        vals += [np.full(int(both.sum()), -1.0)] * 2
-    data = (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols)))
-    return sp.csc_matrix(data, shape=(n, n))
-
-
-def factorise(a: sp.csc_matrix) -> SuperLU:
-    """Sparse LU with a symmetric minimum-degree ordering and diagonal pivots.
-
-    ``MMD_AT_PLUS_A`` in SuperLU's symmetric mode needs about half the fill of ``COLAMD``
-    on grid Laplacians (measured: 5.0 GB vs 8.9 GB peak on 3.1M unknowns, see
-    docs/benchmarks.md); diagonal pivots are safe because ``A`` is diagonally dominant.
-    """
-    options = {"SymmetricMode": True}
-    return splu(a, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options=options)
+    padded = np.pad(index, 1, constant_values=-1)
+    rows, cols = index.shape
+    free = index >= 0
+    around = [padded[1 + dr : 1 + dr + rows, 1 + dc : 1 + dc + cols][free]
+              for dr, dc in ((-1, 0), (0, -1), (0, 0), (0, 1), (1, 0))]
+    entries = np.stack(around, axis=1)  # (n, 5), -1 where the neighbour is blocked
+    present = entries >= 0
+    data = np.where(np.arange(5) == 2, 4.0, -1.0)[None, :].repeat(n, axis=0)[present]
+    itype = np.int32 if n < 2**31 - 1 else np.int64
+    indptr = np.zeros(n + 1, dtype=itype)
+    np.cumsum(present.sum(axis=1), out=indptr[1:])
+    indices = entries[present].astype(itype)
+    return sp.csc_matrix((data, indices, indptr), shape=(n, n))
 
 
 class HarmonicSolver:
@@ -82,17 +84,27 @@ class HarmonicSolver:
 
     Args:
         blocked: ``(rows, cols)`` bool, the cells no motion may enter (``GridMap.blocked``).
+        backend: ``"cholmod"`` or ``"superlu"`` (default: :func:`~varauto.control.factor.
+            default_backend`).
     """
 
-    def __init__(self, blocked: np.ndarray) -> None:
+    def __init__(self, blocked: np.ndarray, backend: str | None = None) -> None:
         self.blocked = np.array(blocked, dtype=bool)
         self._index = free_index(self.blocked)
         self._labels, _ = ndimage.label(~self.blocked)
-        self._lu = factorise(laplacian(self.blocked)) if (self._index >= 0).any() else None
+        self._backend = backend
+        self._lu: Factor | None = None
+        if (self._index >= 0).any():
+            self._lu = factorise(laplacian(self.blocked), backend)
 
     @property
     def shape(self) -> tuple[int, int]:
         return (int(self.blocked.shape[0]), int(self.blocked.shape[1]))
+
+    @property
+    def backend(self) -> str:
+        """The factorisation's backend (``"cholmod"`` or ``"superlu"``)."""
+        return "superlu" if self._lu is None else self._lu.backend
 
     def _check(self, goal: tuple[int, int]) -> tuple[int, int]:
         r, c = int(goal[0]), int(goal[1])
@@ -111,8 +123,9 @@ class HarmonicSolver:
         """Fields of several goals, ``(k, rows, cols)`` float64, solved as multi-column RHS."""
         cells = [self._check(g) for g in goals]
         out = np.zeros((len(cells), *self.shape))
-        for start in range(0, len(cells), SOLVE_CHUNK):
-            chunk = cells[start : start + SOLVE_CHUNK]
+        chunk_size = SOLVE_CHUNK[self.backend]
+        for start in range(0, len(cells), chunk_size):
+            chunk = cells[start : start + chunk_size]
             self._solve_into(chunk, out[start : start + len(chunk)])
         return out
 
@@ -126,8 +139,68 @@ class HarmonicSolver:
             values = x[:, k] / x[goal_idx[k], k]
             field = out[k]
             field[free] = values
-            field[self._labels != self._labels[cell]] = 0.0
+            component = self._labels == self._labels[cell]
+            field[~component] = 0.0
             field[cell] = 1.0
+            if (field[component] < FAR).any():
+                far = component & (field < FAR)
+                field[far] = compress_far(far_log_field(field, component, self._backend)[far])
+
+
+def far_log_field(
+    field: np.ndarray, component: np.ndarray, backend: str | None = None
+) -> np.ndarray:
+    """``log`` of the exact harmonic field on ``component``, also where it underflows.
+
+    ``field`` is resolved (full relative precision) wherever it is at least :data:`FAR`.
+    The rest ``R`` is solved again, rescaled: on ``R`` the field is the harmonic function
+    whose boundary values are the resolved cells next to ``R`` (and 0 on blocked cells).
+    Divide the boundary values next to each connected part of ``R`` by their largest,
+    ``exp(m)``; the solution ``psi`` of ``A_RR psi = b`` is then the field divided by
+    ``exp(m)`` (``A_RR`` does not couple the parts), and ``log psi + m`` is its log.
+    Where ``psi`` again falls below ``FAR`` the step repeats on the smaller rest; each
+    step resolves at least the cells next to the largest boundary value, because such a
+    cell is at least a quarter of it (docs/control.md, "Far field"). Cells off
+    ``component`` are ``-inf``.
+    """
+    log_phi = np.full(field.shape, -np.inf)
+    resolved = component & (field >= FAR)
+    log_phi[resolved] = np.log(field[resolved])
+    while True:
+        rest = component & ~resolved
+        if not rest.any():
+            return log_phi
+        neighbours = _shifted(np.where(resolved, log_phi, -np.inf))
+        parts, count = ndimage.label(rest)
+        nearest = np.max(neighbours, axis=0)
+        top = ndimage.maximum(nearest, parts, np.arange(1, count + 1))
+        m = np.concatenate([[0.0], np.asarray(top, dtype=float)])[parts]
+        rhs = np.exp(neighbours - m).sum(axis=0)
+        psi = factorise(laplacian(~rest), backend).solve(rhs[rest])
+        level = np.zeros(field.shape)
+        level[rest] = psi
+        new = rest & (level >= FAR)
+        log_phi[new] = np.log(level[new]) + m[new]
+        resolved |= new
+
+
+def _shifted(values: np.ndarray) -> np.ndarray:
+    """``(4, rows, cols)``: each cell's up, down, left and right neighbour (``-inf`` outside)."""
+    padded = np.pad(values, 1, constant_values=-np.inf)
+    return np.stack(
+        [padded[:-2, 1:-1], padded[2:, 1:-1], padded[1:-1, :-2], padded[1:-1, 2:]]
+    )
+
+
+def compress_far(log_phi: np.ndarray) -> np.ndarray:
+    """Stored values of field cells below :data:`FAR`, from their log: ``FAR / (1 - u)``.
+
+    ``u = log(phi / FAR) < 0``. The map is strictly increasing, continuous at ``FAR`` with
+    the exact field above it, and positive for every finite ``u``, so the stored field
+    orders every pair of cells as the exact field does and never reaches 0: descent, which
+    only compares values, reaches the goal from every connected cell.
+    """
+    return FAR / (1.0 - (np.asarray(log_phi) - _LOG_FAR))
 
 
 def paper_convention_field(blocked: np.ndarray, goal: tuple[int, int]) -> np.ndarray:
