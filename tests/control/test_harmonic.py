@@ -96,7 +96,7 @@ def test_controller_fields_one_per_via_point_and_zero_inside_an_active_zone(offi
 
 def test_second_start_reads_the_cache(office, monkeypatch):
     first = controller_fields(office)
-    files = list(cache.cache_dir().glob("fields-*.npz"))
+    files = list(cache.cache_dir().glob("fields-*.npy"))
     assert len(files) == 1
 
     def no_solver(*args, **kwargs):
@@ -111,8 +111,8 @@ def test_second_start_reads_the_cache(office, monkeypatch):
 def test_corrupt_cache_file_is_ignored_and_rewritten(office):
     expected = controller_fields(office, cache=False)
     controller_fields(office)
-    (path,) = cache.cache_dir().glob("fields-*.npz")
-    path.write_bytes(b"not an npz file")
+    (path,) = cache.cache_dir().glob("fields-*.npy")
+    path.write_bytes(b"not an npy file")
     fields = controller_fields(office)
     np.testing.assert_array_equal(fields["via-a"], expected["via-a"])
     assert (

@@ -268,7 +268,7 @@ def bench_cache(name: str) -> dict[str, Any]:
         t_cold, _ = _timed(lambda: controller_fields(load_map(name), cache_dir=Path(tmp)))
         grid = load_map(name)
         t_warm, _ = _timed(lambda: controller_fields(grid, cache_dir=Path(tmp)))
-        size = sum(p.stat().st_size for p in Path(tmp).glob("fields-*.npz"))
+        size = sum(p.stat().st_size for p in Path(tmp).glob("fields-*.npy"))
     return {
         "map": name,
         "via_points": len(grid.via_points),

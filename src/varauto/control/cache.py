@@ -1,10 +1,13 @@
 """On-disk cache of controller fields, so a second start needs no factorisation.
 
-Files live in ``$VARAUTO_CACHE_DIR`` (default ``~/.cache/varauto``) as compressed ``.npz``
-named by a hash of the map's ``content_key``, the via points and a format version. Writes
-are atomic (a temporary file in the same directory, then ``os.replace``); a file that
-cannot be read or does not match is ignored and rewritten. Fields stay float64: float32
-would underflow the far field (values below ~1e-38) to zero.
+Files live in ``$VARAUTO_CACHE_DIR`` (default ``~/.cache/varauto``) as one uncompressed
+``.npy`` array ``(via points, rows, cols)`` named by a hash of the map's ``content_key``,
+the via points (names and cells, in order) and a format version. It is read memory-mapped
+(read-only), so a start touches only the pages it uses: float64 mantissas barely
+compress, and ``savez_compressed`` cost 3.8 s of the ``building`` cold start
+(docs/benchmarks.md). Writes are atomic (a temporary file in the same directory, then
+``os.replace``); a file that cannot be read or does not match is ignored and rewritten.
+Fields stay float64: float32 would underflow the far field (values below ~1e-38) to zero.
 """
 
 from __future__ import annotations
@@ -18,8 +21,9 @@ import numpy as np
 
 from varauto.maps.grid import GridMap
 
-FORMAT = "varauto-fields-v1"
-"""Bumped whenever the meaning of a stored field changes."""
+FORMAT = "varauto-fields-v2"
+"""Bumped whenever the meaning of a stored field changes (v2: ``.npy``, far field stored
+compressed below 1e-250, docs/control.md "Far field")."""
 
 
 def cache_dir() -> Path:
@@ -37,7 +41,7 @@ def fields_key(grid: GridMap, names: list[str], cells: list[tuple[int, int]]) ->
 
 
 def _path(key: str, directory: Path | None) -> Path:
-    return (cache_dir() if directory is None else Path(directory)) / f"fields-{key}.npz"
+    return (cache_dir() if directory is None else Path(directory)) / f"fields-{key}.npy"
 
 
 def load_fields(
@@ -48,14 +52,12 @@ def load_fields(
     if not path.is_file():
         return None
     try:
-        with np.load(path, allow_pickle=False) as data:
-            stored_names = [str(n) for n in data["names"]]
-            fields = np.asarray(data["fields"], dtype=np.float64)
+        fields = np.load(path, mmap_mode="r", allow_pickle=False)
     except Exception:  # a corrupt file of any kind is simply recomputed
         return None
-    if stored_names != names or fields.shape != (len(names), *shape):
+    if fields.dtype != np.float64 or fields.shape != (len(names), *shape):
         return None
-    return fields
+    return np.asarray(fields)  # a read-only view of the mapping, not an np.memmap
 
 
 def save_fields(
@@ -71,7 +73,7 @@ def save_fields(
         path.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.NamedTemporaryFile(dir=path.parent, suffix=".tmp", delete=False) as tmp:
             tmp_name = tmp.name
-            np.savez_compressed(tmp, names=np.array(names, dtype=str), fields=fields)
+            np.save(tmp, np.ascontiguousarray(fields, dtype=np.float64), allow_pickle=False)
         os.replace(tmp_name, path)
     except OSError:
         if tmp_name is not None and os.path.exists(tmp_name):
