@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -95,3 +96,24 @@ def test_a_via_point_too_tight_for_the_robot_is_named(tmp_path):
     assert "a is too close to an obstacle or in an active zone for a robot of radius 0.25 m" in (
         result.output
     )
+
+
+def test_the_query_path_is_the_pair_of_controller_paths_for_every_pair(monkeypatch):
+    from varauto.control.domains import DomainSettings, controller_paths
+    from varauto.control.harmonic import controller_fields
+    from varauto.control.robots import for_robot, robot_named
+    from varauto.interfaces.cli import plan_cmd
+    from varauto.maps import load_map
+
+    grid = for_robot(load_map("office"), robot_named("wheeled"))
+    fields, settings = controller_fields(grid), DomainSettings()
+    every = controller_paths(grid, fields, settings)
+    monkeypatch.setattr(plan_cmd, "controller_paths", lambda *args: every)  # the slow fallback
+    for u in grid.via_points:
+        for v in grid.via_points:
+            if u == v:
+                continue
+            path = plan_cmd.query_path(grid, fields, u, v, settings)
+            assert (path is None) == ((u, v) not in every)
+            if path is not None:
+                np.testing.assert_array_equal(path.points, every[(u, v)].points)

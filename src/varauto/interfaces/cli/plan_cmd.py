@@ -13,7 +13,7 @@ from typing import Annotated, Any
 
 import typer
 
-from varauto.control.domains import DomainSettings, controller_paths
+from varauto.control.domains import DomainSettings, applicable, controller_paths
 from varauto.control.follow import Trajectory, follow_path
 from varauto.control.harmonic import controller_fields
 from varauto.control.paths import Path, descend
@@ -78,6 +78,22 @@ def _why_not(grid: GridMap, fields: dict, src: str, dst: str, settings: DomainSe
     return "no line of sight"
 
 
+def query_path(
+    grid: GridMap, fields: dict, src: str, dst: str, settings: DomainSettings
+) -> Path | None:
+    """The controller path ``src -> dst`` of ``controller_paths``, computing only what it needs.
+
+    Rule 1 (docs/control.md, "Domains") is one descent; only when it fails are all pairs
+    computed, since rule 2 (the connecting tree) depends on the whole graph.
+    """
+    cell = grid.via_points[dst].cell
+    if not grid.blocked[grid.via_points[src].cell] and not grid.blocked[cell]:
+        path = descend(grid, fields[dst], grid.via_xy(src), cell, max_length_m=settings.max_path_m)
+        if applicable(path, grid, src, dst, settings):
+            return path
+    return controller_paths(grid, fields, settings).get((src, dst))
+
+
 def _pattern_failure(pattern: Pattern) -> str:
     if pattern is Pattern.STRAIGHT:
         return "straight line blocked"
@@ -121,10 +137,10 @@ def plan(
             _check_out(option, out)
     settings = DomainSettings(max_path_m=max_path)
     fields = controller_fields(grid)
-    paths = controller_paths(grid, fields, settings)
-    if (src, dst) not in paths:
+    harmonic = query_path(grid, fields, src, dst, settings)
+    if harmonic is None:
         raise _not_applicable(src, dst, _why_not(grid, fields, src, dst, settings))
-    path = paths[(src, dst)] if pattern is Pattern.HARMONIC else None
+    path = harmonic if pattern is Pattern.HARMONIC else None
     path = path or pattern_path(grid, fields, pattern, src, dst)
     if path is None:
         raise _not_applicable(src, dst, _pattern_failure(pattern))
