@@ -1,10 +1,85 @@
-"""The ``varauto`` command line (Typer). Each command group lives in its own module."""
+"""The ``varauto`` command line (Typer). Each command group lives in its own module.
+
+The modules are imported only when their command runs: ``varauto --help`` lists the
+commands from :data:`COMMANDS` (name, module, attribute, one-line help) without importing
+matplotlib, scipy or gymnasium (docs/benchmarks.md, "Start-up").
+"""
 
 from __future__ import annotations
 
+import importlib
+from typing import Any
+
+import click
 import typer
+from typer.core import TyperGroup
 
 import varauto
+
+COMMANDS: dict[str, tuple[str, str, str]] = {
+    "maps": ("maps_cmd", "app", "List, check and render maps."),
+    "bench": ("bench_cmd", "app", "Run the benchmarks and print their figures."),
+    "plan": ("plan_cmd", "plan", "Plan and simulate the controller from one via point to another."),
+    "train": (
+        "learn_cmd",
+        "train",
+        "Learn the map's navigation task by SMDP Q-learning, with optional simulated users.",
+    ),
+    "run": (
+        "learn_cmd",
+        "run",
+        "Execute a learned agent's greedy policy on the map in continuous simulation.",
+    ),
+    "serve": (
+        "serve_cmd",
+        "serve",
+        "Start the web app: watch the robot learn on MAP and command it from the browser.",
+    ),
+    "reproduce": (
+        "reproduce_cmd",
+        "reproduce",
+        "Reproduce the paper's experiments, measured against baselines, with figures and a report.",
+    ),
+}
+"""``name -> (module in varauto.interfaces.cli, attribute, one-line help)``: a Typer app
+(a command group) or a command function. The help line is what ``--help`` lists; a test
+checks it against the command's own."""
+
+
+def load_command(name: str) -> click.Command:
+    """The real click command ``name``: imports its module, registers it as the root would."""
+    module, attribute, _ = COMMANDS[name]
+    target = getattr(importlib.import_module(f"varauto.interfaces.cli.{module}"), attribute)
+    holder = typer.Typer(add_completion=False)
+    holder.callback()(lambda: None)  # keeps ``holder`` a group with ``name`` inside
+    if isinstance(target, typer.Typer):
+        holder.add_typer(target, name=name)
+    else:
+        holder.command(name)(target)
+    return typer.main.get_command(holder).commands[name]
+
+
+class _Listed(click.Command):
+    """A command as ``--help`` lists it: name and help line, nothing imported."""
+
+
+class LazyGroup(TyperGroup):
+    """The root group: lists :data:`COMMANDS` cheaply, imports one only to run it."""
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return [*super().list_commands(ctx), *COMMANDS]
+
+    def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
+        if cmd_name in COMMANDS:
+            return _Listed(cmd_name, help=COMMANDS[cmd_name][2])
+        return super().get_command(ctx, cmd_name)
+
+    def resolve_command(self, ctx: click.Context, args: list[str]) -> Any:
+        name, command, rest = super().resolve_command(ctx, args)
+        if isinstance(command, _Listed):
+            command = load_command(command.name)
+        return name, command, rest
+
 
 app = typer.Typer(
     name="varauto",
@@ -12,6 +87,7 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    cls=LazyGroup,
 )
 
 
@@ -28,24 +104,6 @@ def _root(
     ),
 ) -> None:
     """Variable autonomy by reinforcement learning with user commands."""
-
-
-# Command groups register themselves here, one import per module (see docs/architecture.md).
-from varauto.interfaces.cli import bench_cmd, learn_cmd, maps_cmd, plan_cmd  # noqa: E402
-
-app.add_typer(maps_cmd.app, name="maps")
-app.add_typer(bench_cmd.app, name="bench")
-app.command("plan")(plan_cmd.plan)
-app.command("train")(learn_cmd.train)
-app.command("run")(learn_cmd.run)
-
-from varauto.interfaces.cli import serve_cmd  # noqa: E402
-
-app.command("serve")(serve_cmd.serve)
-
-from varauto.interfaces.cli import reproduce_cmd  # noqa: E402
-
-app.command("reproduce")(reproduce_cmd.reproduce)
 
 
 def main() -> None:
