@@ -30,7 +30,7 @@ goal from every connected cell, however long the corridor (docs/control.md, "Far
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 import numpy as np
@@ -44,6 +44,9 @@ FAR = 1e-250
 """Below this value a field is solved again in the log domain (docs/control.md, "Far field")."""
 
 _LOG_FAR = float(np.log(FAR))
+
+Progress = Callable[[str], None]
+"""Told what a long computation is doing, one short line at a time."""
 
 
 def free_index(blocked: np.ndarray) -> np.ndarray:
@@ -119,13 +122,17 @@ class HarmonicSolver:
         """The field of one goal: 1 at the goal, 0 at blocked cells and unconnected cells."""
         return self.fields([goal])[0]
 
-    def fields(self, goals: Iterable[tuple[int, int]]) -> np.ndarray:
+    def fields(
+        self, goals: Iterable[tuple[int, int]], progress: Progress | None = None
+    ) -> np.ndarray:
         """Fields of several goals, ``(k, rows, cols)`` float64, solved as multi-column RHS."""
         cells = [self._check(g) for g in goals]
         out = np.zeros((len(cells), *self.shape))
         chunk_size = SOLVE_CHUNK[self.backend]
         for start in range(0, len(cells), chunk_size):
             chunk = cells[start : start + chunk_size]
+            if progress is not None:
+                progress(f"harmonic fields: solving {start + len(chunk)} of {len(cells)}")
             self._solve_into(chunk, out[start : start + len(chunk)])
         return out
 
@@ -226,7 +233,11 @@ def paper_convention_field(blocked: np.ndarray, goal: tuple[int, int]) -> np.nda
 
 
 def controller_fields(
-    grid: GridMap, *, cache: bool = True, cache_dir: Path | None = None
+    grid: GridMap,
+    *,
+    cache: bool = True,
+    cache_dir: Path | None = None,
+    progress: Progress | None = None,
 ) -> dict[str, np.ndarray]:
     """The harmonic field of every via point's controller, keyed by via-point name.
 
@@ -245,19 +256,25 @@ def controller_fields(
         stored = disk.load_fields(key, names, grid.shape, cache_dir)
         if stored is not None:
             return dict(zip(names, stored, strict=True))
-    stack = _solve_via_points(grid.blocked, cells)
+    stack = _solve_via_points(grid.blocked, cells, progress)
     if cache:
         disk.save_fields(key, names, stack, cache_dir)
     return dict(zip(names, stack, strict=True))
 
 
-def _solve_via_points(blocked: np.ndarray, cells: list[tuple[int, int]]) -> np.ndarray:
+def _solve_via_points(
+    blocked: np.ndarray, cells: list[tuple[int, int]], progress: Progress | None
+) -> np.ndarray:
     rows, cols = blocked.shape
     ok = [i for i, (r, c) in enumerate(cells) if 0 <= r < rows and 0 <= c < cols]
     ok = [i for i in ok if not blocked[cells[i]]]
+    if not cells:
+        return np.zeros((0, rows, cols))
+    if ok and progress is not None:
+        progress(f"harmonic fields: factorising {int((~blocked).sum()):,} free cells")
     if len(ok) == len(cells):
-        return HarmonicSolver(blocked).fields(cells)
+        return HarmonicSolver(blocked).fields(cells, progress)
     stack = np.zeros((len(cells), rows, cols))
     if ok:
-        stack[ok] = HarmonicSolver(blocked).fields([cells[i] for i in ok])
+        stack[ok] = HarmonicSolver(blocked).fields([cells[i] for i in ok], progress)
     return stack

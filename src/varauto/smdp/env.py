@@ -10,6 +10,7 @@ Each step's duration is ``info["smdp"]["tau"]``, for SMDP discounting ``gamma **
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -23,6 +24,19 @@ from varauto.smdp.world import make_world
 
 Commander = Callable[[str, list[str]], str | None]
 """Optional user: given the current via point and its admissible targets, a target or None."""
+
+
+def _terminal_progress() -> Callable[[str], None] | None:
+    """Building a large map's controllers takes a while the first time: say each step on a
+    terminal's stderr (one overwritten line), nothing when stderr is not a terminal."""
+    if not sys.stderr.isatty():
+        return None
+
+    def say(line: str) -> None:
+        sys.stderr.write(f"\r\033[Kvarauto: {line}")
+        sys.stderr.flush()
+
+    return say
 
 
 class NavigationEnv(gym.Env[np.int64, np.int64]):
@@ -41,8 +55,12 @@ class NavigationEnv(gym.Env[np.int64, np.int64]):
         max_decisions: int = 100,
         commander: Commander | None = None,
         render_mode: str | None = None,
+        progress: Callable[[str], None] | None = None,
     ) -> None:
-        self.world = make_world(map, robot)
+        say = progress or _terminal_progress()
+        self.world = make_world(map, robot, progress=say)
+        if progress is None and say is not None:
+            sys.stderr.write("\r\033[K")  # the build is done: clear its line
         self.graph = self.world.task(start, goal)
         self.r_goal, self.time_cost, self.max_decisions = r_goal, time_cost, max_decisions
         self.commander, self.render_mode = commander, render_mode

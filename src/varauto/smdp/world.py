@@ -6,6 +6,7 @@ SMDP from, so that they all drive the same core.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -49,8 +50,12 @@ def make_world(
     domain: DomainSettings | None = None,
     *,
     cache: bool = True,
+    progress: Callable[[str], None] | None = None,
 ) -> World:
-    """Load a map (built-in name, file or :class:`GridMap`) and build its supervisor."""
+    """Load a map (built-in name, file or :class:`GridMap`) and build its supervisor.
+
+    ``progress`` is told each step of the build (fields, paths, motions), one line each.
+    """
     grid = source if isinstance(source, GridMap) else load_map(source)
     bot = robot_named(robot) if isinstance(robot, str) else robot
-    return World(Supervisor(grid, bot, domain, cache=cache))
+    return World(Supervisor(grid, bot, domain, cache=cache, progress=progress))

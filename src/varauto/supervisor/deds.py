@@ -11,6 +11,7 @@ before anything moves; toggling a zone rebuilds the admissible sets.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -54,11 +55,14 @@ class Supervisor:
         domain: DomainSettings | None = None,
         *,
         cache: bool = True,
+        progress: Callable[[str], None] | None = None,
     ) -> None:
         self.robot = robot
         self.domain = domain or DomainSettings()
         self._cache = cache
+        self._progress = progress  # told each step of the first build (docs/benchmarks.md)
         self._rebuild(for_robot(grid, robot))
+        self._progress = None
 
     # ------------------------------------------------------------------ building
     def _rebuild(self, grid: GridMap) -> None:
@@ -66,9 +70,19 @@ class Supervisor:
         self.names: tuple[str, ...] = tuple(grid.via_points)
         self.usable = {n for n in self.names if not grid.blocked[grid.via_points[n].cell]}
         reachable_grid = replace(grid, via_points={n: grid.via_points[n] for n in self.usable})
-        self.fields = controller_fields(reachable_grid, cache=self._cache) if self.usable else {}
+        say = self._progress
+        self.fields = (
+            controller_fields(reachable_grid, cache=self._cache, progress=say)
+            if self.usable
+            else {}
+        )
         self.motions: dict[tuple[str, str], dict[Pattern, Motion]] = {}
-        for (src, dst), path in controller_paths(reachable_grid, self.fields, self.domain).items():
+        if say is not None:
+            say(f"controller paths between {len(self.usable)} via points")
+        pairs = controller_paths(reachable_grid, self.fields, self.domain)
+        for k, ((src, dst), path) in enumerate(pairs.items()):
+            if say is not None:
+                say(f"simulating motion {k + 1} of {len(pairs)}")
             harmonic = self._motion(src, dst, Pattern.HARMONIC, path)
             if harmonic is None:
                 continue
