@@ -17,6 +17,7 @@ from scipy import stats
 
 from varauto.commands.episodes import EpisodeLog, run_episode
 from varauto.commands.users import User
+from varauto.experiments.backends import Backend, SerialBackend
 from varauto.learning.qlearning import QLearner, UpdateRecord
 from varauto.learning.settings import LearnSettings
 from varauto.supervisor.graph import SMDPGraph
@@ -47,10 +48,28 @@ class Context:
     """Seed of the single-run experiments (task modification, loops, multi-level)."""
     progress: Progress | None = None
     """Progress callback of the experiment being run."""
+    backend: Backend = field(default_factory=SerialBackend)
+    """Where the independent runs (one per seed) execute; results are the same on every one."""
 
     def advance(self, done: int, total: int) -> None:
         if self.progress is not None:
             self.progress(done, total)
+
+    def map(self, fn: Callable[[Any, Any], Any], shared: Any, items: Sequence[Any],
+            done: int = 0, total: int | None = None) -> list[Any]:
+        """``[fn(shared, item) for item in items]`` on the backend, in item order.
+
+        Progress counts on from ``done`` towards ``total`` (default ``done + len(items)``) as
+        runs finish, so an experiment with several batches shows one bar.
+        """
+        total = done + len(items) if total is None else total
+        finished = [done]
+
+        def tick(_i: int, _result: Any) -> None:
+            finished[0] += 1
+            self.advance(finished[0], total)
+
+        return self.backend.map(fn, shared, items, on_result=tick)
 
 
 @dataclass

@@ -24,6 +24,7 @@ from varauto.experiments import (
     speedup,
     task_modification,
 )
+from varauto.experiments.backends import BackendSettings, open_backend
 from varauto.experiments.common import BASE_SETTINGS, Context, ExperimentResult, rounded
 from varauto.experiments.report import write_report
 from varauto.maps.writer import atomic_write_bytes
@@ -68,8 +69,12 @@ def prepare_output(out: Path) -> Path:
 
 def reproduce(which: str, out: Path, *, seeds: int = 20, quick: bool = False,
               progress: ProgressFactory | None = None,
-              log: Callable[[str], None] | None = None) -> dict[str, Any]:
+              log: Callable[[str], None] | None = None,
+              backend: BackendSettings | None = None) -> dict[str, Any]:
     """Run ``which`` (``all`` or one experiment) into ``out``; returns what results.json holds.
+
+    ``backend`` says where the runs of each seed execute (default: in this process); the
+    results are byte-identical on every backend and with any number of workers.
 
     Raises:
         ValueError: for an unknown experiment, ``seeds < 1`` or a folder that cannot be
@@ -79,17 +84,18 @@ def reproduce(which: str, out: Path, *, seeds: int = 20, quick: bool = False,
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
         raise ValueError(f"--seeds {seeds!r}: must be an integer >= 1")
     out = prepare_output(out)
-    base = Context(out=out, seeds=seeds, quick=quick)
     results, sections, times = {}, [], {}
-    for name in names:
-        t0 = time.perf_counter()
-        ctx = replace(base, progress=progress(name) if progress else None)
-        result = EXPERIMENTS[name](ctx)
-        times[name] = time.perf_counter() - t0
-        if log is not None:
-            log(f"{name}: done in {times[name]:.1f} s")
-        results[name.replace("-", "_")] = rounded(result.results)
-        sections.append(result)
+    with open_backend(backend) as runner:
+        base = Context(out=out, seeds=seeds, quick=quick, backend=runner)
+        for name in names:
+            t0 = time.perf_counter()
+            ctx = replace(base, progress=progress(name) if progress else None)
+            result = EXPERIMENTS[name](ctx)
+            times[name] = time.perf_counter() - t0
+            if log is not None:
+                log(f"{name}: done in {times[name]:.1f} s")
+            results[name.replace("-", "_")] = rounded(result.results)
+            sections.append(result)
     data = {"version": RESULTS_VERSION, "experiments": names, "seeds": seeds, "quick": quick,
             "settings": rounded(BASE_SETTINGS.to_dict()), **results}
     write_report(out / "report.md", sections, data, times)

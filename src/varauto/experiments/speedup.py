@@ -14,7 +14,6 @@ one setting changed, to show how much the result depends on it.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -105,15 +104,21 @@ def first_optimal(optimal: np.ndarray) -> int:
     return int(hits[0]) + 1 if len(hits) else len(optimal) + 1
 
 
-def compare(graph: SMDPGraph, settings: LearnSettings, methods: list[str], seeds: int,
-            cfg: Speedup, tick: Callable[[], None]) -> dict[str, dict[str, Any]]:
-    """Every method over seeds ``0 .. seeds-1``: raw curves and summary statistics."""
+def _one_run(shared: tuple[SMDPGraph, LearnSettings, Speedup],
+             item: tuple[str, int]) -> dict[str, np.ndarray]:
+    graph, settings, cfg = shared
+    method, seed = item
+    return learning_run(method, graph, settings, cfg.user, seed, cfg.episodes)
+
+
+def compare(graph: SMDPGraph, settings: LearnSettings, methods: list[str], ctx: Context,
+            cfg: Speedup, done: int = 0, total: int | None = None) -> dict[str, dict[str, Any]]:
+    """Every method over seeds ``0 .. ctx.seeds-1`` (on ``ctx``'s backend): curves and stats."""
+    items = [(method, seed) for method in methods for seed in range(ctx.seeds)]
+    every = ctx.map(_one_run, (graph, settings, cfg), items, done, total)
     out: dict[str, dict[str, Any]] = {}
-    for method in methods:
-        runs = []
-        for seed in range(seeds):
-            runs.append(learning_run(method, graph, settings, cfg.user, seed, cfg.episodes))
-            tick()
+    for k, method in enumerate(methods):
+        runs = every[k * ctx.seeds:(k + 1) * ctx.seeds]
         firsts = [first_optimal(r["optimal"]) for r in runs]
         optimal = np.array([r["optimal"] for r in runs])
         mean, lo, hi = mean_interval(firsts)
@@ -154,16 +159,12 @@ def run(ctx: Context, cfg: Speedup | None = None) -> ExperimentResult:
     graph = make_world(cfg.map_name).task()
     methods = list(METHODS)
     total = ctx.seeds * (len(methods) + sum(len(m) for _, m in VARIANTS.values()))
-    done = [0]
-
-    def tick() -> None:
-        done[0] += 1
-        ctx.advance(done[0], total)
-
-    main = compare(graph, SETTINGS, methods, ctx.seeds, cfg, tick)
+    main = compare(graph, SETTINGS, methods, ctx, cfg, 0, total)
+    done = ctx.seeds * len(methods)
     variants: dict[str, Any] = {}
     for label, (change, names_) in VARIANTS.items():
-        stats = compare(graph, replace(SETTINGS, **change), names_, ctx.seeds, cfg, tick)
+        stats = compare(graph, replace(SETTINGS, **change), names_, ctx, cfg, done, total)
+        done += ctx.seeds * len(names_)
         stats.setdefault("autonomous", main["autonomous"])
         variants[label] = {"settings": change, "methods": _public(stats),
                            "ratio_autonomous_over_full": _ratio(stats, ctx.seed)}

@@ -47,6 +47,10 @@ from varauto.interfaces.cli import reproduce_cmd  # noqa: E402
 
 app.command("reproduce")(reproduce_cmd.reproduce)
 
+from varauto.interfaces.cli import sweep_cmd  # noqa: E402
+
+app.command("sweep")(sweep_cmd.sweep)
+
 
 def main() -> None:
     app()

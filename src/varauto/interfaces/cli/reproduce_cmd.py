@@ -14,6 +14,7 @@ import typer
 from varauto.experiments.runner import EXPERIMENTS, prepare_output, selected
 from varauto.experiments.runner import reproduce as run_all
 from varauto.interfaces.cli.common import fail_on_bad_input
+from varauto.interfaces.cli.sweep_cmd import ADDRESS, BACKEND, WORKERS, BackendKind, backend_options
 
 CHOICES = ", ".join(["all", *EXPERIMENTS])
 
@@ -68,6 +69,9 @@ def reproduce(
     out: Path = typer.Option(..., "--out", help="Folder for report.md, results.json, PNGs."),
     seeds: int = typer.Option(20, "--seeds", help="Seeds of speedup and robustness (>= 1)."),
     quick: bool = typer.Option(False, "--quick", help="Small budgets (under a minute)."),
+    backend: BackendKind = BACKEND,
+    workers: int = WORKERS,
+    address: str = ADDRESS,
 ) -> None:
     """Reproduce the paper's experiments, measured against baselines, with figures and a report."""
     with fail_on_bad_input():
@@ -75,10 +79,12 @@ def reproduce(
         if seeds < 1:
             raise ValueError(f"--seeds {seeds}: must be at least 1")
         prepare_output(out)
+        settings = backend_options(backend, workers, address)
     t0 = time.perf_counter()
     with _progress() as factory:
         data = run_all(experiment, out, seeds=seeds, quick=quick, progress=factory,
-                       log=None if factory else lambda line: typer.echo(line, err=True))
+                       log=None if factory else lambda line: typer.echo(line, err=True),
+                       backend=settings)
     for line in _summary(data):
         typer.echo(line)
     typer.echo(f"wrote {out / 'report.md'} and {out / 'results.json'} "
