@@ -1,5 +1,6 @@
 # varauto: `make run` starts the app, `make test` runs lint and the whole test suite.
-# Both install everything first (the virtual environment, the package and Debian's chromium).
+# Both install everything first (the virtual environment, the package with its dev and ray
+# extras, and Debian's chromium).
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
@@ -12,7 +13,7 @@ install: $(STAMP)
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	$(BIN)/python -m pip install --quiet -e '.[dev,ray]'
 	touch $(STAMP)
 
 # Debian's chromium for the browser tests; Playwright drives it (no browser download).

@@ -63,3 +63,14 @@ def test_bad_backend_settings_name_the_option(kwargs: dict, message: str) -> Non
 def test_one_local_worker_runs_in_this_process() -> None:
     with open_backend(BackendSettings(kind="local", workers=1)) as backend:
         assert isinstance(backend, SerialBackend)
+
+
+def test_the_backends_benchmark_reports_runs_per_s_and_equal_results(monkeypatch) -> None:
+    from varauto.benchmarks import backends as bench
+
+    monkeypatch.setattr(bench, "CASES", bench.CASES[:3])  # Ray's own test is test_ray_backend
+    report = bench.run(runs=4, episodes=5)
+    assert [r["backend"] for r in report["results"]] == ["serial", "local, 1 worker",
+                                                         "local, 2 workers"]
+    assert all(r["same_results"] and r["runs_per_s"] > 0 for r in report["results"])
+    assert report["results"][0]["speedup_over_serial"] == 1.0

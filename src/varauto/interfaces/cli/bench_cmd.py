@@ -215,3 +215,26 @@ def web(
     _print_table("Web app" + (" (quick)" if quick else ""), web_rows(report), report["machine"])
     if json_out is not None:
         write_json(json_out, report)
+
+
+@app.command("backends")
+def backends(
+    json_out: Annotated[Path | None, typer.Option("--json", help="Write the report here.")] = None,
+    quick: Annotated[bool, typer.Option(help="Small sizes (seconds; for tests).")] = False,
+) -> None:
+    """Training runs per second: in-process, process pool (1, 2 workers), local Ray."""
+    from varauto.benchmarks.backends import run
+
+    check_output(json_out)
+    console = Console(stderr=True)
+    with console.status("backends benchmark") as status:
+        report = run(*((6, 20) if quick else ()), progress=lambda line: status.update(line))
+    report["quick"] = quick
+    rows = [(f"{r['backend']}: {report['runs']} runs of {report['episodes']} episodes",
+             f"{r['runs_per_s']:.2f} runs/s ({r['speedup_over_serial']:.2f}x serial)"
+             + ("" if r["same_results"] else ", RESULTS DIFFER"), "same results")
+            for r in report["results"]]
+    _print_table("Backends" + (" (quick: small budgets)" if quick else ""), rows,
+                 report["machine"])
+    if json_out is not None:
+        write_json(json_out, report)
