@@ -65,8 +65,8 @@ def budget_problem(grid: GridMap) -> str | None:
         return None
     return (
         f"{grid.source}: the map is too big to solve here: {rows} x {cols} cells with "
-        f"{len(grid.via_points)} via points need about {need / 1e9:.1f} GB "
-        f"(64 N log2 N + 8 (k + 4) N bytes), over the budget of {budget / 1e9:.1f} GB; "
+        f"{len(grid.via_points)} via points need about {need / 1e9:.3g} GB "
+        f"(64 N log2 N + 8 (k + 4) N bytes), over the budget of {budget / 1e9:.3g} GB; "
         f"use {GO_AHEAD} (or set {BUDGET_ENV}) to go ahead, or coarsen the map"
     )
 
