@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import json
 
-import numpy as np
 import pytest
+from maps_testfiles import ward
 from typer.testing import CliRunner
 
 from varauto.interfaces.cli.app import app
@@ -17,25 +17,6 @@ from varauto.smdp.env import NavigationEnv
 from varauto.smdp.world import make_world
 
 runner = CliRunner()
-
-
-def ward(doors_m=(0.8, 0.6), radius=0.2, zone=None) -> str:
-    """A hospital ward at 0.2 m per cell: three rooms side by side joined by doors of the
-    given widths (a wall 1 cell thick between rooms), via points in each room."""
-    rows, cols, res = 25, 46, 0.2
-    occ = np.zeros((rows, cols), dtype=bool)
-    occ[[0, -1], :] = occ[:, [0, -1]] = True
-    for wall, door in zip((15, 30), doors_m, strict=True):
-        occ[:, wall] = True
-        n = int(round(door / res))
-        occ[10 : 10 + n, wall] = False
-    grid = "\n".join("  " + "".join("#" if v else "." for v in row) for row in occ)
-    text = f"name: ward\nresolution: {res}\nrobot: {{radius: {radius}}}\ngrid: |\n{grid}\n"
-    text += "via_points:\n  bed-1: {cell: [5, 5]}\n  bed-2: {cell: [20, 22]}\n"
-    text += "  bed-3: {cell: [5, 40]}\nstart: bed-1\ngoal: bed-3\n"
-    if zone:
-        text += f"forbidden:\n  - name: wet-floor\n    rect: {{cell: {zone}}}\n"
-    return text
 
 
 @pytest.fixture
