@@ -5,8 +5,8 @@
 The three 50 x 50 maps are drawn from rectangles and written in the inline ASCII form; the
 building is drawn in metres, rasterised at 0.05 m and written as a ROS map (PNG + YAML).
 Conventions: cells are ``(row from the top, column)``; walls are 1 cell (0.25 m) on the
-small maps. With the conservative inflation of ``GridMap.inflated`` (radius 0.25 m ->
-a 2.41-cell margin), doors are 7 cells wide so that 3 lanes stay free.
+small maps. Doors are 7 cells wide; with the exact footprint of ``GridMap.inflated``
+(radius 0.25 m = one cell: the cells touching a wall are blocked) 5 lanes stay free.
 """
 
 from __future__ import annotations
