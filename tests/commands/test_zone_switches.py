@@ -73,3 +73,16 @@ def test_switching_a_zone_off_is_never_refused_and_a_harmless_one_goes_on(tmp_pa
     assert s.world.grid.zones[0].active
     s.set_zone("wet-floor", False)
     assert not s.world.grid.zones[0].active
+
+
+def test_the_session_status_says_why_a_task_cannot_be_done(tmp_path):
+    from varauto.commands import views
+
+    path = tmp_path / "ward.yaml"
+    path.write_text(ward(doors_m=(0.8, 0.4)))
+    world = make_world(load_map(path), "wheeled", cache=False)
+    s = RobotSession(world, QLearner(world.task(), seed=0))
+    problem = views.status(s)["task_problem"]
+    assert problem.startswith("the goal bed-3 cannot be reached from the start bed-1")
+    assert "safety margin" in problem
+    assert views.status(session_with_zone(tmp_path, [[18, 2], [22, 6]]))["task_problem"] is None

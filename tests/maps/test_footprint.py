@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from varauto.control.robots import WheeledRobot
 from varauto.maps.grid import GridMap, ViaPoint, Zone
-from varauto.maps.reach import connected, passage_cells
+from varauto.maps.reach import connected, narrowest_cell, passage_cells, widest_radius
 from varauto.supervisor.deds import Supervisor
 
 TOL = 1e-9
@@ -159,3 +159,21 @@ def _dense(points: np.ndarray, spacing: float) -> np.ndarray:
         n = max(1, int(np.ceil(np.linalg.norm(b - a) / spacing)))
         out.append(a + np.linspace(0, 1, n + 1)[1:, None] * (b - a))
     return np.vstack(out)
+
+
+@settings(max_examples=40, deadline=None)
+@given(grid=random_grids(), picks=st.tuples(st.integers(0, 10**6), st.integers(0, 10**6)))
+def test_the_widest_radius_connects_and_nothing_wider_does(grid, picks):
+    free = np.argwhere(~grid.occupied)
+    if len(free) < 2:
+        return
+    a, b = (tuple(int(x) for x in free[k % len(free)]) for k in picks)
+    widest = widest_radius(grid, a, b)
+    clear = grid.obstacle_distance
+    if widest > 0:
+        assert connected(clear >= widest, a, b)
+        cell = narrowest_cell(grid, a, b, widest)
+        assert clear[cell] == pytest.approx(widest)
+    wider = clear[clear > widest]
+    if len(wider) and connected(~grid.occupied, a, b):
+        assert not connected(clear >= wider.min(), a, b)

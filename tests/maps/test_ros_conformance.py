@@ -2,15 +2,18 @@
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import replace
 
 import numpy as np
 import pytest
 from PIL import Image
+from typer.testing import CliRunner
 
 from varauto.control.geometry import ij_to_world, world_to_ij
 from varauto.control.robots import WheeledRobot
+from varauto.interfaces.cli.app import app
 from varauto.maps import load_map, write_ros
 from varauto.rendering.scene import map_scene
 from varauto.supervisor.deds import Supervisor
@@ -143,3 +146,12 @@ def test_a_slam_map_at_5_cm_with_unknown_cells_plans_keeping_the_radius(tmp_path
         assert motion.trajectory.reached
         assert motion.path.min_clearance_m >= 0.2 - 1e-9
         assert motion.trajectory.min_clearance_m >= 0.2 - 1e-9
+
+
+def test_a_slam_map_at_5_cm_learns_its_task(tmp_path):
+    path = slam_map(tmp_path, seed=5)
+    out = tmp_path / "train.json"
+    result = CliRunner().invoke(app, ["train", str(path), "--episodes", "40", "--json", str(out)])
+    assert result.exit_code == 0, result.output
+    learned = json.loads(out.read_text())
+    assert learned["reached_goal"] and learned["loop_free"]

@@ -98,6 +98,8 @@ def status(session: RobotSession) -> dict[str, Any]:
         "pose": {"x": s.pose.x, "y": s.pose.y, "theta": s.pose.theta},
         **_situation(s),
         "episodes_by_goal": {g: lrn.episodes for g, lrn in s.learners.items()},
+        # Why the task cannot be done (the goal cut off: walls, margin, zone), else None.
+        "task_problem": s.world.task_problem(s.start, s.goal),
     }
 
 

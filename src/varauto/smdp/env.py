@@ -41,8 +41,9 @@ class NavigationEnv(gym.Env[np.int64, np.int64]):
         max_decisions: int = 100,
         commander: Commander | None = None,
         render_mode: str | None = None,
+        radius: float | None = None,
     ) -> None:
-        self.world = make_world(map, robot)
+        self.world = make_world(map, robot, radius=radius)  # the map's radius unless given
         self.graph = self.world.task(start, goal)
         self.r_goal, self.time_cost, self.max_decisions = r_goal, time_cost, max_decisions
         self.commander, self.render_mode = commander, render_mode
