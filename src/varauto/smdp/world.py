@@ -6,6 +6,7 @@ SMDP from, so that they all drive the same core.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -68,6 +69,7 @@ def make_world(
     cache: bool = True,
     radius: float | None = None,
     big: bool = False,
+    progress: Callable[[str], None] | None = None,
 ) -> World:
     """Load a map (built-in name, file or :class:`GridMap`) and build its supervisor.
 
@@ -75,9 +77,10 @@ def make_world(
     and the robot kind's radius is only the default of a map without one
     (:func:`~varauto.control.robots.fit_robot`). A map whose solve would exceed the memory
     budget is refused before any work (:class:`~varauto.maps.budget.MapTooBig`) unless ``big``.
+    ``progress`` is told each step of the build (fields, paths, motions), one line each.
     """
     grid = source if isinstance(source, GridMap) else load_map(source)
     bot = robot_named(robot) if isinstance(robot, str) else robot
     grid, bot = fit_robot(grid, bot, radius)
     check_budget(grid, go_ahead=big)
-    return World(Supervisor(grid, bot, domain, cache=cache))
+    return World(Supervisor(grid, bot, domain, cache=cache, progress=progress))
