@@ -84,18 +84,18 @@ def test_an_output_that_is_a_folder_exits_2_naming_it(tmp_path, option):
     assert "Traceback" not in result.output
 
 
-def test_a_via_point_too_tight_for_the_robot_is_named(tmp_path):
-    # Checked for a 0.05 m robot; the wheeled robot (0.25 m) does not fit at either end.
+def test_the_maps_radius_is_the_footprint_and_a_too_tight_via_point_is_named(tmp_path):
+    # The map gives robot.radius 0.05 m: the wheeled robot (0.25 m by default) takes it.
     rows = ["#" * 10] + ["#" + "." * 8 + "#"] * 6 + ["#" * 10]
     text = "resolution: 0.1\ngrid: |\n" + "".join(f"  {r}\n" for r in rows)
     text += "via_points:\n  a: {cell: [3, 3]}\n  b: {cell: [4, 6]}\nrobot: {radius: 0.05}\n"
     path = tmp_path / "tight.yaml"
     path.write_text(text)
-    result = runner.invoke(app, ["plan", str(path), "--from", "a", "--to", "b"])
-    assert result.exit_code == 1
-    assert "a is too close to an obstacle or in an active zone for a robot of radius 0.25 m" in (
-        result.output
-    )
+    assert runner.invoke(app, ["plan", str(path), "--from", "a", "--to", "b"]).exit_code == 0
+    wide = runner.invoke(app, ["plan", str(path), "--from", "a", "--to", "b", "--radius", "0.25"])
+    assert wide.exit_code == 1
+    assert "a is inside the safety margin: its cell keeps 0.20 m from the walls, a robot of " \
+        "radius 0.25 m needs 0.25 m" in wide.output
 
 
 def test_the_query_path_is_the_pair_of_controller_paths_for_every_pair(monkeypatch):
