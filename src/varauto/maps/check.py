@@ -224,8 +224,8 @@ def summarize(grid: GridMap) -> str:
     task = f"start {grid.start or '-'}, goal {grid.goal or '-'}"
     zones = ", ".join(f"{z.name} ({'active' if z.active else 'inactive'})" for z in grid.zones)
     warnings = map_warnings(grid)
-    radius_from = " (the map's robot.radius)" if grid.robot_radius is not None else (
-        " (the map gives no robot.radius: the robot's own radius will be used)"
+    radius_from = "" if grid.robot_radius is not None else (
+        " (the map gives no robot.radius: each command uses its robot kind's radius)"
     )
     return (
         f"{grid.name} ({grid.source}): {rows} x {cols} cells ({w:g} m x {h:g} m) at "

@@ -151,7 +151,10 @@ def plan(
         bool, typer.Option("--big", help="Solve even a map beyond the memory budget.")
     ] = False,
 ) -> None:
-    """Plan and simulate one controller (with --route: the whole route) between via points."""
+    """Plan and simulate the controller from one via point to another.
+
+    With --route: the supervisor's whole route of controllers, reported as one plan.
+    """
     with fail_on_bad_input():
         grid, body = fit_robot(load_map(map_source), robot_named(robot.value), radius)
         _check_vias(grid, src, dst)
