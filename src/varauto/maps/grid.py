@@ -149,17 +149,22 @@ class GridMap:
 
     # ------------------------------------------------------------ safety layers
     @cached_property
+    def _obstacle_cells(self) -> np.ndarray:
+        """:attr:`obstacle_distance` in cells."""
+        return footprint.square_distance_cells(self.occupied, outside=True)
+
+    @cached_property
     def obstacle_distance(self) -> np.ndarray:
         """Exact distance in metres from each cell's square to the nearest occupied square
         (the grid's outside is occupied): the largest radius for which the cell is free."""
-        cells = footprint.square_distance_cells(self.occupied, outside=True)
-        return cells * self.resolution
+        return self._obstacle_cells * self.resolution
 
     @cached_property
     def inflated(self) -> np.ndarray:
         """Cells blocked by obstacles for a robot of :attr:`radius` (see module doc)."""
-        distance = footprint.square_distance_cells(self.occupied, outside=True)
-        return footprint.blocked_cells(self.occupied, distance, self.resolution, self.radius)
+        return footprint.blocked_cells(
+            self.occupied, self._obstacle_cells, self.resolution, self.radius
+        )
 
     def zone_mask(self, active_only: bool = True) -> np.ndarray:
         """Cells covered by forbidden zones (only the active ones by default)."""
