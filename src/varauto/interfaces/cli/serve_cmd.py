@@ -77,6 +77,7 @@ def serve(
     from varauto.interfaces.web.config import ROBOTS, ServerConfig
     from varauto.interfaces.web.server import create_app, is_loopback, token_for
     from varauto.maps import load_map
+    from varauto.maps.budget import check_budget
 
     with fail_on_bad_input():
         if robot not in ROBOTS:
@@ -86,6 +87,7 @@ def serve(
         if not (1 <= port <= 65535):
             raise ValueError(f"--port {port}: must be in 1..65535")
         grid = load_map(map_source)
+        check_budget(grid)  # the page's sessions solve it; $VARAUTO_MEMORY_BUDGET_GB goes ahead
         db = check_db(db or default_db())
     _refuse_impossible_task(grid)
     access = token_for(host, token)
