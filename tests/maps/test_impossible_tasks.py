@@ -121,3 +121,10 @@ def test_a_map_too_big_to_solve_is_refused_before_any_work(ward_file, monkeypatc
     assert check.exit_code == 0 and "too big to solve here" in check.output
     monkeypatch.setenv("VARAUTO_MEMORY_BUDGET_GB", "lots")
     assert runner.invoke(app, ["train", str(ward_file())]).exit_code == 2
+
+
+def test_serve_refuses_a_maps_task_that_cannot_be_done(ward_file, tmp_path):
+    path = ward_file(doors_m=(0.8, 0.4))
+    result = runner.invoke(app, ["serve", str(path), "--db", str(tmp_path / "s.sqlite")])
+    assert result.exit_code == 1
+    assert "the goal bed-3 cannot be reached from the start bed-1" in result.output
