@@ -1,10 +1,10 @@
 """Read-only views of a live session: what viewers draw and what a higher-level agent asks.
 
 Each view is a function of a :class:`~varauto.commands.session.RobotSession` that returns
-plain JSON-able data and changes nothing: :func:`frame` (what the web page draws
-every frame), :func:`action_panel` (Q-values and bounded user rewards of one via point's
-actions, MODEL.md §3), :func:`status`, :func:`policy`, :func:`learning_state` and
-:func:`pattern_values`.
+plain JSON-able data and changes nothing: :func:`frame` (what the web page draws every
+frame; the events go separately, each once: :func:`events_after`), :func:`action_panel`
+(Q-values and bounded user rewards of one via point's actions, MODEL.md §3),
+:func:`status`, :func:`policy`, :func:`learning_state` and :func:`pattern_values`.
 """
 
 from __future__ import annotations
@@ -17,9 +17,16 @@ import numpy as np
 from varauto.commands.session import RobotSession
 from varauto.learning.user_reward import bounded_user_reward
 
+FRAME_EVENTS = 30
+"""Events a viewer shows: a new viewer gets this many, then each new event once."""
+
 
 def frame(session: RobotSession) -> dict[str, Any]:
-    """The state viewers draw every frame (32 a second in the web app): JSON-able and small."""
+    """The state viewers draw every frame (32 a second in the web app): JSON-able and small.
+
+    The event log is not repeated in every frame: ``event_seq`` is the newest event's
+    number, and a viewer gets the events themselves once each (:func:`events_after`).
+    """
     s, leg, lrn = session, session.leg, session.learner
     here = s.decision_point()
     return {
@@ -36,8 +43,21 @@ def frame(session: RobotSession) -> dict[str, Any]:
         "actions": action_panel(s, here) if here else [],
         "zones": [{"name": z.name, "active": z.active} for z in s.world.grid.zones],
         "episode_durations": s.episode_durations[-200:],
-        "events": [asdict(e) for e in list(s.events)[-30:]],
+        "event_seq": s.event_seq,
     }
+
+
+def events_after(session: RobotSession, seq: int, limit: int = FRAME_EVENTS) -> list[dict]:
+    """The session's events numbered above ``seq``, oldest first, at most the last ``limit``.
+
+    Walks the log from its newest end, so a frame with nothing new costs one comparison.
+    """
+    new = []
+    for event in reversed(session.events):
+        if event.seq <= seq or len(new) == limit:
+            break
+        new.append(asdict(event))
+    return new[::-1]
 
 
 def action_panel(session: RobotSession, here: str) -> list[dict[str, Any]]:

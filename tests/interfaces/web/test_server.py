@@ -231,7 +231,7 @@ def test_a_restarted_server_resumes_the_session(make_config) -> None:
         reply(ws, "verdict")
         frame(ws, arrived("b"))
         ws.send_json({"type": "pause", "paused": True})
-        last_seq = frame(ws, lambda f: f["paused"])["events"][-1]["seq"]
+        last_seq = frame(ws, lambda f: f["paused"])["event_seq"]
         before_policy = c.get("/api/policy").json()
         before = c.get("/api/status").json()
     with TestClient(create_app(config)) as c, c.websocket_connect("/ws") as ws:

@@ -45,12 +45,18 @@ TRAIN_SLICE_S = 0.01
 
 
 class Client:
-    """One browser tab: its own outbox, and the newest frame waiting to be sent."""
+    """One browser tab: its own outbox, and the newest frame waiting to be sent.
+
+    Frames may be replaced before they are sent, events never: the events of replaced
+    frames wait in ``events`` and go out, each once, in the next frame sent
+    (docs/web.md, "frame").
+    """
 
     def __init__(self, send: Callable[[str], Any]) -> None:
         self._send = send
         self.outbox: deque[str] = deque(maxlen=256)
         self.frame: str | None = None
+        self.events: deque[dict[str, Any]] = deque(maxlen=views.FRAME_EVENTS)
         self.wake = asyncio.Event()
         self.frames_sent = 0
 
@@ -59,10 +65,17 @@ class Client:
         self.outbox.append(json.dumps(message))
         self.wake.set()
 
-    def offer_frame(self, text: str) -> None:
-        """Replace the waiting frame with a newer one."""
+    def offer_frame(self, text: str, events: list[dict[str, Any]] = ()) -> None:
+        """Replace the waiting frame with a newer one; ``events`` are new since the last."""
         self.frame = text
+        self.events.extend(events)
         self.wake.set()
+
+    def take_frame(self) -> str:
+        """The waiting frame's JSON with the events not yet sent (``"events": [...]``)."""
+        text, self.frame = self.frame, None
+        events, self.events = list(self.events), deque(maxlen=views.FRAME_EVENTS)
+        return f'{text[:-1]}, "events": {json.dumps(events)}}}'  # text is a JSON object
 
     async def pump(self) -> None:
         """Send queued messages, then the newest frame, until the connection fails."""
@@ -73,8 +86,7 @@ class Client:
                 while self.outbox:
                     await self._send(self.outbox.popleft())
                 if self.frame is not None:
-                    text, self.frame = self.frame, None
-                    await self._send(text)
+                    await self._send(self.take_frame())
                     self.frames_sent += 1
         except Exception:  # noqa: BLE001 - a closed socket ends this client only
             return
@@ -117,6 +129,7 @@ class LiveSession:
         self.scene = map_scene(session.world.grid)
         self.frames = 0
         self._saved_seq = session.event_seq
+        self._sent_seq = session.event_seq  # events up to here are in the viewers' queues
         self._task: asyncio.Task[None] | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
         self._saving = False
@@ -132,6 +145,10 @@ class LiveSession:
         }
 
     def attach(self, client: Client, maps: list[str]) -> LiveSession:
+        with self.lock:
+            client.events.clear()  # a new viewer starts with the recent log
+            recent = views.events_after(self.session, 0)
+            client.events.extend(e for e in recent if e["seq"] <= self._sent_seq)
         self.clients.add(client)
         client.post(self.hello(maps))
         return self
@@ -191,12 +208,14 @@ class LiveSession:
         with self.lock:
             self.session.advance(wall_dt)
             frame = views.frame(self.session)
+            events = views.events_after(self.session, self._sent_seq)
+            self._sent_seq = self.session.event_seq
         frame["type"], frame["session"], frame["job"] = "frame", self.sid, self.job
         self.frames += 1
         frame["frame"] = self.frames
         text = json.dumps(frame)
         for client in list(self.clients):
-            client.offer_frame(text)
+            client.offer_frame(text, events)
 
     def save(self) -> None:
         """Write what changed since the last save (journal, events, a snapshot)."""

@@ -47,7 +47,7 @@ const handlers = {
     view.setField(null);
     fillSelect($("field-select"), ["", ...msg.scene.via_points.map((v) => v.name)], "",
       (v) => v || "(none)");
-    lastEpisode = null; lastEventSeq = -1; lastActions = ""; lastCurve = -1; lastZones = "";
+    lastEpisode = null; lastEventSeq = -1; eventLog = []; lastActions = ""; lastCurve = -1; lastZones = "";
   },
   frame(msg) {
     const f = state.frame;
@@ -59,6 +59,7 @@ const handlers = {
     }
     state.frame = msg;
     view.frame = msg;
+    updateEvents(msg.events); // each frame's events are new: take them now, not at 8 Hz
     scheduleDraw();
   },
   verdict(msg) {
@@ -119,7 +120,6 @@ function updatePanel() {
     lastEpisode = f.episode;
     drawCurve($("curve"), f.episode_durations);
   }
-  updateEvents(f.events);
 }
 
 function updateActions(f) {
@@ -164,12 +164,15 @@ function updateZones(f) {
   }) : [document.createTextNode("none on this map")]));
 }
 
+// Each frame carries only the events this tab has not had yet (docs/web.md, "frame").
+let eventLog = [];
 function updateEvents(events) {
-  const seq = events.length ? events[events.length - 1].seq : 0;
-  if (seq === lastEventSeq) return;
-  lastEventSeq = seq;
+  const fresh = (events || []).filter((e) => e.seq > lastEventSeq);
+  if (!fresh.length) return;
+  lastEventSeq = fresh[fresh.length - 1].seq;
+  eventLog = eventLog.concat(fresh).slice(-30);
   const list = $("events");
-  list.replaceChildren(...events.slice().reverse().map((e) => {
+  list.replaceChildren(...eventLog.slice().reverse().map((e) => {
     const li = document.createElement("li");
     li.className = e.kind;
     li.innerHTML = `<span class="t">${e.t.toFixed(1)}</span>${esc(e.text)}`
