@@ -9,6 +9,11 @@ for each client count connects that many WebSocket clients and, for ``seconds``:
   subgoal (the route or the current leg ends at the subgoal). Target: p95 <= 100 ms.
 
 Bounded: at most ``trials`` commands of each kind per client count, loopback only.
+
+``frame_cost`` (no server): one frame of a session that has logged 40 events, built and
+encoded as the loop does, with each event sent once against the last 30 events in every
+frame (what frames carried before); time per frame (median of interleaved rounds) and
+bytes. Targets (issue 8): about 5x cheaper and about 50% smaller.
 """
 
 from __future__ import annotations
@@ -25,6 +30,8 @@ from varauto.benchmarks import machine_info
 
 TARGET_FPS = 30.0
 TARGET_P95_MS = 100.0
+TARGET_FRAME_SPEEDUP = 5.0
+TARGET_FRAME_SIZE = 0.5
 
 
 @dataclass(frozen=True)
@@ -39,10 +46,12 @@ class WebBench:
     """Commands of each kind timed per client count."""
     map: str = "office"
     """The map the server runs."""
+    frame_rounds: int = 7
+    """Interleaved rounds of 300 frames each way in ``frame_cost``."""
 
     @classmethod
     def quick(cls) -> WebBench:
-        return cls(clients=(1, 2), seconds=1.0, trials=3)
+        return cls(clients=(1, 2), seconds=1.0, trials=3, frame_rounds=1)
 
 
 class _Watcher:
@@ -150,6 +159,54 @@ async def _measure(port: int, n: int, bench: WebBench) -> dict[str, Any]:
             await ws.close()
 
 
+def frame_cost(map_name: str, rounds: int = 7, per_round: int = 300) -> dict[str, Any]:
+    """Cost and size of one frame: each event once (now) against the last 30 in every frame."""
+    from dataclasses import asdict
+
+    from varauto.commands import views
+    from varauto.commands.session import RobotSession
+    from varauto.interfaces.web.live import Client
+    from varauto.learning.qlearning import QLearner
+    from varauto.smdp.world import make_world
+
+    world = make_world(map_name)
+    session = RobotSession(world, QLearner(world.task(), seed=0))
+    while session.event_seq < 40 and session.time < 3600:
+        session.tick(0.25)
+    client = Client(send=None)
+
+    def every_frame() -> str:
+        frame = views.frame(session)
+        frame["events"] = [asdict(e) for e in list(session.events)[-views.FRAME_EVENTS :]]
+        return json.dumps(frame)
+
+    def once() -> str:
+        frame = views.frame(session)
+        client.offer_frame(json.dumps(frame), views.events_after(session, session.event_seq))
+        return client.take_frame()
+
+    times: dict[str, list[float]] = {"every_frame": [], "once": []}
+    for _ in range(rounds):
+        for name, build in (("every_frame", every_frame), ("once", once)):
+            start = time.perf_counter()
+            for _ in range(per_round):
+                build()
+            times[name].append((time.perf_counter() - start) / per_round)
+    old, new = statistics.median(times["every_frame"]), statistics.median(times["once"])
+    old_bytes, new_bytes = len(every_frame()), len(once())
+    return {
+        "map": map_name,
+        "events_logged": session.event_seq,
+        "every_frame_us": old * 1e6,
+        "once_us": new * 1e6,
+        "speedup": old / new,
+        "every_frame_bytes": old_bytes,
+        "once_bytes": new_bytes,
+        "size_ratio": new_bytes / old_bytes,
+        "targets": {"speedup": TARGET_FRAME_SPEEDUP, "size_ratio": TARGET_FRAME_SIZE},
+    }
+
+
 def run(bench: WebBench | None = None,
         progress: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Measure every client count of ``bench``; a JSON-able report with the machine."""
@@ -173,4 +230,5 @@ def run(bench: WebBench | None = None,
         "trials": bench.trials,
         "targets": {"fps": TARGET_FPS, "p95_ms": TARGET_P95_MS},
         "results": results,
+        "frame_cost": frame_cost(bench.map, bench.frame_rounds),
     }

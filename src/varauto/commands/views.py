@@ -27,7 +27,7 @@ def frame(session: RobotSession) -> dict[str, Any]:
     The event log is not repeated in every frame: ``event_seq`` is the newest event's
     number, and a viewer gets the events themselves once each (:func:`events_after`).
     """
-    s, leg, lrn = session, session.leg, session.learner
+    s, leg, lrn, names = session, session.leg, session.learner, session.names
     here = s.decision_point()
     return {
         "t": round(s.time, 3),
@@ -37,8 +37,7 @@ def frame(session: RobotSession) -> dict[str, Any]:
         "pattern": leg.motion.pattern.value if leg else None,
         "path": leg.motion.path.points.round(3).tolist() if leg else [],
         "epsilon": round(lrn.epsilon, 4),
-        "policy": [{"from": s.names[a], "to": s.names[b]}
-                   for a, b in lrn.greedy_policy().items()],
+        "policy": [{"from": names[a], "to": names[b]} for a, b in lrn.greedy_policy().items()],
         "decision_at": here,
         "actions": action_panel(s, here) if here else [],
         "zones": [{"name": z.name, "active": z.active} for z in s.world.grid.zones],
@@ -63,7 +62,7 @@ def events_after(session: RobotSession, seq: int, limit: int = FRAME_EVENTS) -> 
 def action_panel(session: RobotSession, here: str) -> list[dict[str, Any]]:
     """Q-values, user rewards and their bounds for the actions of via point ``here``."""
     s, lrn, t = session.world.graph.index(here), session.learner, session.learner.tables
-    rows = []
+    names, rows = session.names, []
     for a in t.actions[s]:
         a = int(a)
         raw = lrn.user_reward(s, a)
@@ -72,7 +71,7 @@ def action_panel(session: RobotSession, here: str) -> list[dict[str, Any]]:
             float(t.discount[s, a]), a == t.goal, lrn.settings,
         )
         rows.append({
-            "action": session.names[a],
+            "action": names[a],
             "q": round(float(lrn.q[s, a]), 3),
             "bias": float(lrn.bias[s, a]),
             "r_user_raw": round(float(raw), 3),
@@ -80,7 +79,7 @@ def action_panel(session: RobotSession, here: str) -> list[dict[str, Any]]:
             "lower": round(float(lo), 3),
             "upper": None if not np.isfinite(hi) else round(float(hi), 3),
             "greedy": a == lrn.greedy(s),
-            "pattern": _greedy_pattern(session, here, session.names[a]),
+            "pattern": _greedy_pattern(session, here, names[a]),
         })
     return rows
 

@@ -17,6 +17,11 @@ from varauto.interfaces.cli.common import check_output, fail_on_bad_input, write
 app = typer.Typer(help="Run the benchmarks and print their figures.", no_args_is_help=True)
 
 
+def met(ok: bool, target: str) -> str:
+    """A target column entry: the target and whether this run met it."""
+    return f"{target}: {'met' if ok else 'missed'}"
+
+
 def _ms(seconds: float) -> str:
     return f"{seconds * 1e3:.1f} ms" if seconds < 1.0 else f"{seconds:.2f} s"
 
@@ -185,6 +190,14 @@ def web_rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
             rows.append((f"{n} client(s): {kind} command to frame, p50 / p95 (n={lat['n']})",
                          f"{lat.get('p50_ms', 0):.1f} / {lat.get('p95_ms', 0):.1f} ms",
                          f"p95 <= {p95:.0f} ms"))
+    c = report["frame_cost"]
+    fast = c["targets"]["speedup"]
+    rows.append((f"frame, each event once vs last 30 in every frame ({c['map']})",
+                 f"{c['once_us']:.0f} vs {c['every_frame_us']:.0f} us ({c['speedup']:.1f}x)",
+                 met(c["speedup"] >= fast, f"about {fast:.0f}x")))
+    rows.append(("frame size, each event once vs last 30 in every frame",
+                 f"{c['once_bytes']:,} vs {c['every_frame_bytes']:,} B ({c['size_ratio']:.0%})",
+                 met(c["size_ratio"] <= c["targets"]["size_ratio"], "about 50%")))
     return rows
 
 
