@@ -52,10 +52,11 @@ def test_update_follows_the_formula_by_hand() -> None:
     learner.q[1, 1] = 1000.0  # not admissible: never part of max Q(1, .)
     rec = learner.update(0, 1)
     g = 0.95**2
-    # r_u: upper bound (1 - g) * 0 - 0 = 0 wins, minus the margin 0.1
-    assert math.isclose(rec.r_user, -0.1) and math.isclose(rec.lower, -47.5)
-    assert math.isclose(rec.td_error, -0.1 + g * 47.5)
-    assert math.isclose(learner.q[0, 1], 0.5 * (-0.1 + g * 47.5))
+    # no user: raw r_u = 0 lies inside [lower, (1 - g) * 0] and is left alone; the lower
+    # bound is the tighter of -V(s) = -47.5 and -keep * (r_T + g V(s')) (docs/model.md §4.2)
+    assert rec.r_user == 0.0 and math.isclose(rec.lower, -0.999 * g * 47.5)
+    assert math.isclose(rec.td_error, g * 47.5)
+    assert math.isclose(learner.q[0, 1], 0.5 * g * 47.5)
 
 
 def test_step_discounting_uses_one_step_per_decision() -> None:
@@ -64,7 +65,7 @@ def test_step_discounting_uses_one_step_per_decision() -> None:
     assert math.isclose(learner.q[0, 2], 95.0)  # 0.95 ** 1 whatever the run time
     learner.update(1, 2)
     learner.update(0, 1)
-    assert math.isclose(learner.q[0, 1], -0.1 + 0.95 * 95.0)
+    assert math.isclose(learner.q[0, 1], 0.95 * 95.0)
 
 
 def test_time_cost_is_charged_per_second() -> None:
@@ -107,8 +108,9 @@ def test_exploration_only_picks_admissible_actions_and_breaks_ties_at_random() -
     graph = random_graph(8, 3, extra_edges=0.6)
     s = int(np.argmax(graph.admissible.sum(axis=1)))
     greedy = QLearner(graph, LearnSettings(epsilon=0.0, epsilon_min=0.0), seed=1)
+    greedy.q[s, graph.actions(s)] = 50.0
     picks = {greedy.choose(s) for _ in range(300)}
-    assert picks == set(graph.actions(s).tolist())  # all tie at q_init
+    assert picks == set(graph.actions(s).tolist())  # all tie
     greedy.q[s, graph.actions(s)[-1]] += 1.0
     assert {greedy.choose(s) for _ in range(50)} == {int(graph.actions(s)[-1])}
     soft = QLearner(graph, LearnSettings(exploration="boltzmann", temperature=0.5), seed=2)
@@ -153,7 +155,7 @@ def test_set_graph_keeps_what_is_still_admissible() -> None:
     learner.set_graph(SMDPGraph(graph.names, closed, graph.tau, graph.length, 0, 2))
     assert learner.q[0, 2] == 9.0 and learner.q[0, 1] == 0.0
     assert learner.bias[0].sum() == 0.0 and learner.counts[0, 1] == 0
-    learner.set_graph(graph)  # it opens again: a fresh, optimistic start
-    assert learner.q[0, 1] == 50.0 and learner.q[0, 2] == 9.0
+    learner.set_graph(graph)  # it opens again: a fresh, optimistic start, kept below V(b)
+    assert learner.q[0, 1] == 50.0 * (1.0 - learner.settings.margin) and learner.q[0, 2] == 9.0
     with pytest.raises(ValueError, match="same via points"):
         learner.set_graph(SMDPGraph.from_edges(["x", "y", "z"], {(0, 2): 1.0}, 0, 2))
