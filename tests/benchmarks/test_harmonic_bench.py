@@ -31,3 +31,11 @@ def test_quick_harmonic_benchmark_reports_every_section(tmp_path, monkeypatch):
     assert report["huge"]["discrete_reach_fraction"] == 1.0
     for row in report["cache"]:
         assert {"cold_s", "warm_s", "file_mib"} <= set(row)
+    building = report["building"]
+    assert {"backend", "seconds", "superlu_seconds"} <= set(building)
+    assert building["backend"] == report["large"]["backend"]
+    assert building["met"] == (building["superlu_seconds"] / building["seconds"] >= 1.8)
+    snake = report["serpentine"]
+    assert snake["below_float64_fraction"] > 0.0  # the quick serpentine underflows float64
+    assert snake["discrete_reach_fraction"] == 1.0 and snake["planned"]
+    assert "met" in result.output or "missed" in result.output

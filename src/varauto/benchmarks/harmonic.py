@@ -8,6 +8,11 @@ check the report's fields in seconds. Sections (docs/benchmarks.md, "Harmonic co
 * ``large``: the ``building`` map (1000 x 1000) with 50 random connected via points; every
   connected free cell is checked to reach the goal by discrete steepest ascent (and a
   sample by continuous descent); the paper's convention on the same goals, for contrast;
+* ``building``: the same 50 fields with the default backend and with SuperLU, in the same
+  run (target: the default >= 1.8x SuperLU);
+* ``serpentine``: a 600 x 600 map of one winding corridor (about 840 m at 5 cm) whose field
+  falls far below float64's range: the share of cells that descend to the goal, and the
+  controllers between its two ends planned end to end (``controller_paths``);
 * ``huge``: the building scaled up 2x (2000 x 2000) with 20 via points, in a subprocess so
   its peak resident memory (``ru_maxrss``) is its own;
 * ``cache``: cold (solve and write) and warm (read) starts of ``controller_fields``.
@@ -31,16 +36,22 @@ import numpy as np
 from scipy import ndimage
 
 from varauto.benchmarks import machine_info
+from varauto.benchmarks.maps import scaled_map, serpentine
+from varauto.control.domains import controller_paths
+from varauto.control.factor import default_backend, factorise
 from varauto.control.harmonic import (
     HarmonicSolver,
     controller_fields,
-    factorise,
     free_index,
     laplacian,
     paper_convention_field,
+    stored_log,
 )
 from varauto.control.paths import descend, discrete_ascent_reaches
 from varauto.maps import GridMap, load_map
+
+TARGET_BUILDING_SPEEDUP = 1.8
+"""The default backend against SuperLU on ``building`` + 50 via points (issue 8)."""
 
 Progress = Callable[[str], None]
 
@@ -67,6 +78,10 @@ class HarmonicBench:
     """The large map is scaled up by this factor for the memory run (0 skips it)."""
     huge_vias: int = 20
     """Via points of the huge map."""
+    serpentine_size: int = 600
+    """Side of the serpentine map in cells (0 skips it)."""
+    serpentine_width: int = 20
+    """Lane pitch of the serpentine in cells (corridor plus one wall cell)."""
     seed: int = 0
     """Seed of every random choice."""
 
@@ -83,12 +98,15 @@ class HarmonicBench:
             descent_samples=10,
             huge_scale=2,
             huge_vias=3,
+            serpentine_size=120,
+            serpentine_width=6,
         )
 
     def steps(self) -> int:
         """Progress steps of :func:`run`."""
         caches = len({*self.small_maps[:1], self.large_map})
-        return len(self.small_maps) + 1 + self.check_goals + (self.huge_scale > 0) + caches
+        extra = (self.huge_scale > 0) + (self.serpentine_size > 0) + 1  # + SuperLU
+        return len(self.small_maps) + 1 + self.check_goals + extra + caches
 
 
 def _timed(fn: Callable[[], Any]) -> tuple[float, Any]:
@@ -168,6 +186,8 @@ def bench_large(bench: HarmonicBench, rng: np.random.Generator, progress: Progre
     goals = random_goals(blocked, bench.large_vias, rng)
     t_factor, solver = _timed(lambda: HarmonicSolver(blocked))
     t_solve, fields = _timed(lambda: solver.fields(goals))
+    progress(f"large map: the same {len(goals)} fields with SuperLU")
+    t_superlu, _ = _timed(lambda: HarmonicSolver(blocked, "superlu").fields(goals))
     checks = []
     for k in range(min(bench.check_goals, len(goals))):
         progress(f"large map: checking descent to goal {k + 1}")
@@ -177,11 +197,52 @@ def bench_large(bench: HarmonicBench, rng: np.random.Generator, progress: Progre
         "shape": list(grid.shape),
         "unknowns": int((~blocked).sum()),
         "via_points": len(goals),
+        "backend": solver.backend,
         "factorise_s": t_factor,
         "solve_s": t_solve,
         "total_s": t_factor + t_solve,
+        "superlu_s": t_superlu,
         "per_extra_via_s": t_solve / max(1, len(goals)),
         "checks": checks,
+    }
+
+
+def building_summary(large: dict[str, Any]) -> dict[str, Any]:
+    """The ``building`` block: default backend against SuperLU, measured in the same run."""
+    speedup = large["superlu_s"] / large["total_s"]
+    return {
+        "backend": large["backend"],
+        "seconds": large["total_s"],
+        "superlu_seconds": large["superlu_s"],
+        "speedup": speedup,
+        "target_speedup": TARGET_BUILDING_SPEEDUP,
+        "met": speedup >= TARGET_BUILDING_SPEEDUP,
+    }
+
+
+def bench_serpentine(bench: HarmonicBench) -> dict[str, Any]:
+    """One winding corridor: the field below float64's range, descent, the planned path."""
+    grid = serpentine(bench.serpentine_size, bench.serpentine_width)
+    blocked, goal = grid.blocked, grid.via_points["goal"].cell
+    t_fields, fields = _timed(lambda: controller_fields(grid, cache=False))
+    field = fields["goal"]
+    free = ~blocked
+    log_phi = stored_log(field)
+    reach = discrete_ascent_reaches(field, blocked, goal)
+    t_plan, paths = _timed(lambda: controller_paths(grid, fields))
+    path = paths.get(("start", "goal"))
+    return {
+        "shape": list(grid.shape),
+        "free_cells": int(free.sum()),
+        "backend": default_backend(),
+        "fields_s": t_fields,
+        "min_log10_value": float(log_phi[free].min() / np.log(10)),
+        "below_float64_fraction": float((log_phi[free] < np.log(5e-324)).mean()),
+        "discrete_reach_fraction": float(reach[free].mean()),
+        "plan_s": t_plan,
+        "planned": path is not None and path.reached,
+        "path_m": float(path.length_m) if path is not None else None,
+        "resolution_m": grid.resolution,
     }
 
 
@@ -211,17 +272,6 @@ def _check_goal(grid: GridMap, field: np.ndarray, goal, bench: HarmonicBench, rn
     }
 
 
-def scaled_map(grid: GridMap, scale: int) -> GridMap:
-    """The same building at ``scale`` times the resolution (``scale**2`` times the cells)."""
-    occupied = np.kron(grid.occupied, np.ones((scale, scale), dtype=bool))
-    return GridMap(
-        name=f"{grid.name}-x{scale}",
-        occupied=occupied,
-        resolution=grid.resolution / scale,
-        robot_radius=grid.robot_radius,
-    )
-
-
 def huge_child(source: str, scale: int, n_vias: int, seed: int) -> None:
     """Run in a subprocess: factorise the scaled map, solve, print JSON with ``ru_maxrss``."""
     grid = scaled_map(load_map(source), scale)
@@ -240,6 +290,7 @@ def huge_child(source: str, scale: int, n_vias: int, seed: int) -> None:
                 "shape": list(grid.shape),
                 "unknowns": int((~blocked).sum()),
                 "via_points": len(goals),
+                "backend": solver.backend,
                 "factorise_s": t_factor,
                 "solve_s": t_solve,
                 "total_s": t_factor + t_solve,
@@ -295,6 +346,10 @@ def run(bench: HarmonicBench | None = None, progress: Progress | None = None) ->
         report["small"].append(bench_small(name, bench, rng))
     say(f"large map {bench.large_map}: {bench.large_vias} fields")
     report["large"] = bench_large(bench, rng, say)
+    report["building"] = building_summary(report["large"])
+    if bench.serpentine_size > 0:
+        say(f"serpentine {bench.serpentine_size} x {bench.serpentine_size}: far field, plan")
+        report["serpentine"] = bench_serpentine(bench)
     if bench.huge_scale > 0:
         say(f"{bench.large_map} x{bench.huge_scale}: factorisation and peak memory")
         report["huge"] = bench_huge(bench)

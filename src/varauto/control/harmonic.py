@@ -199,6 +199,14 @@ def _shifted(values: np.ndarray) -> np.ndarray:
     )
 
 
+def stored_log(field: np.ndarray) -> np.ndarray:
+    """``log`` of the field a stored (possibly compressed) field stands for: the inverse of
+    :func:`compress_far` below :data:`FAR`; ``-inf`` where the field is 0."""
+    f = np.asarray(field, dtype=float)
+    with np.errstate(divide="ignore"):
+        return np.where(f >= FAR, np.log(np.maximum(f, FAR)), _LOG_FAR + 1.0 - FAR / f)
+
+
 def compress_far(log_phi: np.ndarray) -> np.ndarray:
     """Stored values of field cells below :data:`FAR`, from their log: ``FAR / (1 - u)``.
 

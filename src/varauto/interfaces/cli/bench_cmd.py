@@ -46,7 +46,15 @@ def harmonic_rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
             f"{large['map']} {large['shape'][0]}x{large['shape'][1]}: {large['via_points']} fields",
             f"{_ms(large['total_s'])} (factorise {_ms(large['factorise_s'])}, "
             f"{_ms(large['per_extra_via_s'])} per via point)",
-            "<= 15 s",
+            met(large["total_s"] <= 15.0, "<= 15 s"),
+        )
+    )
+    b = report["building"]
+    rows.append(
+        (
+            f"  {b['backend']} vs SuperLU, same run",
+            f"{_ms(b['seconds'])} vs {_ms(b['superlu_seconds'])} ({b['speedup']:.2f}x)",
+            met(b["met"], f">= {b['target_speedup']}x"),
         )
     )
     for c in large["checks"]:
@@ -64,6 +72,31 @@ def harmonic_rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
                 "",
             )
         )
+    if "serpentine" in report:
+        sp = report["serpentine"]
+        rows.append(
+            (
+                f"serpentine {sp['shape'][0]}x{sp['shape'][1]}: smallest field value",
+                f"1e{sp['min_log10_value']:.0f} ({sp['below_float64_fraction']:.0%} of cells "
+                "below float64)",
+                "",
+            )
+        )
+        rows.append(
+            (
+                "  descent reaches the goal from (all cells)",
+                f"{sp['discrete_reach_fraction']:.2%}",
+                met(sp["discrete_reach_fraction"] == 1.0, "100%"),
+            )
+        )
+        length = "not planned" if sp["path_m"] is None else f"{sp['path_m']:.0f} m"
+        rows.append(
+            (
+                "  start -> goal planned end to end (fields + controller paths)",
+                f"{length} ({_ms(sp['fields_s'])} + {_ms(sp['plan_s'])})",
+                met(sp["planned"], "planned"),
+            )
+        )
     if "huge" in report:
         h = report["huge"]
         rows.append(
@@ -71,7 +104,7 @@ def harmonic_rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
                 f"{h['shape'][0]}x{h['shape'][1]} ({h['unknowns'] / 1e6:.1f}M unknowns): "
                 f"{h['via_points']} fields",
                 f"{_ms(h['total_s'])}, peak {h['peak_rss_gib']:.1f} GiB",
-                "fits 24 GiB",
+                met(h["peak_rss_gib"] < 24, "fits 24 GiB"),
             )
         )
     for c in report["cache"]:
