@@ -11,12 +11,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from varauto.learning.invariant import enforce_order, keep_factor, restore_after_update
+from varauto.learning import kernels
+from varauto.learning.invariant import enforce_order, keep_factor
 from varauto.learning.policy import action_probabilities, sample_actions
-from varauto.learning.qlearning import smdp_update
 from varauto.learning.settings import LearnSettings
 from varauto.learning.tables import TransitionTables
-from varauto.learning.user_reward import bounded_user_reward, raw_user_reward
 from varauto.supervisor.graph import SMDPGraph
 from varauto.supervisor.plans import optimal_actions
 
@@ -58,20 +57,14 @@ class BatchQLearner:
 
     def update(self, s: np.ndarray, a: np.ndarray) -> np.ndarray:
         """One transition ``s[i] -> a[i]`` per agent (MODEL.md §2, §4); returns the TD errors."""
-        t, ar = self.tables, self._agents
-        terminal = a == t.goal
-        q_s = np.where(t.admissible[s], self.q[ar, s], -np.inf)
-        q_next = np.where(t.admissible[a], self.q[ar, a], -np.inf).max(axis=1)
-        v_next = np.where(terminal | (t.n_actions[a] == 0), 0.0, q_next)
-        q_sa, r_task, g = self.q[ar, s, a], t.task_reward[s, a], t.discount[s, a]
-        raw = raw_user_reward(self.bias[ar, s, a], t.n_actions[s], self.n_commands[ar, s],
-                              self.settings)
-        r_u, _, _ = bounded_user_reward(raw, q_sa, q_s.max(axis=1), r_task, g, terminal,
-                                        self.settings, v_next)
-        q_new, td = smdp_update(q_sa, r_task + r_u, g, v_next, self.settings.alpha)
-        self.q[ar, s, a] = q_new
-        restore_after_update(self.q, t, s, a, self.settings)
-        return td
+        t, st = self.tables, self.settings
+        # raw_user_reward, bounded_user_reward, smdp_update and restore_after_update per
+        # agent, compiled and bit-equal (learning/kernels.py).
+        return kernels.batch_update(
+            self.q, self.bias, self.n_commands, np.asarray(s, dtype=np.int64),
+            np.asarray(a, dtype=np.int64), t.admissible, t.n_actions, t.task_reward,
+            t.discount, t.goal, st.alpha, st.margin, st.bounds, st.kappa,
+            st.user_reward == "linear")
 
     def step(self) -> None:
         """One decision of every agent: explore, act, learn; finished episodes restart."""

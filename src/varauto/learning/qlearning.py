@@ -7,11 +7,12 @@ from typing import Any
 
 import numpy as np
 
-from varauto.learning.invariant import enforce_order, keep_factor, restore_after_update
+from varauto.learning import kernels
+from varauto.learning.invariant import enforce_order, keep_factor
 from varauto.learning.policy import action_probabilities, sample_actions
 from varauto.learning.settings import LearnSettings
 from varauto.learning.tables import TransitionTables
-from varauto.learning.user_reward import add_command, bounded_user_reward, raw_user_reward
+from varauto.learning.user_reward import add_command, raw_user_reward
 from varauto.supervisor.graph import SMDPGraph
 
 
@@ -151,18 +152,17 @@ class QLearner:
 
         ``extra`` is 0 for this learner; the reward-shaping baseline passes its ``F(s, s')``.
         """
-        t, q_sa = self.tables, float(self.q[s, a])
-        r_task, g, terminal = float(t.task_reward[s, a]), float(t.discount[s, a]), a == t.goal
-        v_next = 0.0 if terminal else self.value(a)
-        r_u, lower, upper = bounded_user_reward(raw, q_sa, self.value(s), r_task, g, terminal,
-                                                self.settings, v_next)
-        q_new, td = smdp_update(q_sa, r_task + r_u + extra, g, v_next, self.settings.alpha)
-        self.q[s, a] = q_new
-        clipped = restore_after_update(self.q[None], t, np.array([s]), np.array([a]),
-                                       self.settings)
-        return UpdateRecord(s, a, float(self.graph.tau[s, a]), r_task, raw, float(r_u),
-                            float(lower), float(upper), float(td), q_sa, float(q_new), commanded,
-                            int(clipped[0]))
+        t, st = self.tables, self.settings
+        q = self.q
+        if not (q.dtype == np.float64 and q.flags.c_contiguous and q.flags.writeable):
+            self.q = q = np.ascontiguousarray(q, dtype=np.float64)  # e.g. set from a file
+        # smdp_update with bounded_user_reward, then the order invariant restored
+        # (restore_after_update): compiled, bit-equal (learning/kernels.py).
+        r_u, lower, upper, td, q_sa, q_new, clipped = kernels.learn(
+            q, s, a, raw, extra, t.admissible, t.n_actions, t.task_reward, t.discount, t.goal,
+            st.alpha, st.margin, st.bounds)
+        return UpdateRecord(s, a, float(self.graph.tau[s, a]), float(t.task_reward[s, a]), raw,
+                            r_u, lower, upper, td, q_sa, q_new, commanded, clipped)
 
     def _enforce_order(self) -> None:
         """Clip Q to the order invariant (docs/model.md §4.3) unless the bounds are off."""
