@@ -21,3 +21,8 @@ def test_quick_learning_benchmark_learns_every_builtin_task(tmp_path, monkeypatc
         assert g["learner"]["update_per_s"] > 0 and g["batch"]["update_per_s"] > 0
         assert g["learn"]["failed"] == 0 and g["learn"]["median_episodes"] >= 1
     assert report["loops"]["unbounded"]["cases_with_a_loop"] > 0
+    ref = report["reference"]
+    assert ref["graph"] == "office"
+    for key in ("python_updates_per_s", "qlearner_updates_per_s", "batch_updates_per_s"):
+        assert ref[key] > 0
+    assert "reference" in result.output and ("met" in result.output or "missed" in result.output)

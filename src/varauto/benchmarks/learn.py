@@ -10,6 +10,9 @@ Sections per graph (docs/benchmarks.md, "Learning"):
 * ``learn``: episodes and wall time until the greedy route from the start is a fastest
   route for good (``window`` episodes in a row), learning autonomously from scratch from
   the graph's start, per seed; also the first episode it was one;
+* ``reference`` (from :func:`~varauto.benchmarks.reference.reference_rates`, on the first
+  graph): the plain-Python loop of the same bounded update against one ``QLearner`` and
+  the batch, in the same run (targets: the learner >= 1x, the batch >= 20x);
 * ``loops`` (from :func:`loop_ablation`): share of start states that cannot reach the goal
   after a user commanded a two-state loop, without bounds, with bounds but no margin, and
   with the default margin (MODEL.md §4).
@@ -25,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from varauto.benchmarks import machine_info
+from varauto.benchmarks.reference import reference_rates
 from varauto.commands.episodes import run_episode, train
 from varauto.commands.users import parse_user
 from varauto.learning.batch import BatchQLearner
@@ -35,6 +39,9 @@ from varauto.supervisor.graph import SMDPGraph
 from varauto.supervisor.plans import optimal_actions
 
 Progress = Callable[[str], None]
+
+TARGETS = {"qlearner_vs_python": 1.0, "batch_vs_python": 20.0, "decision_per_s": 300_000.0}
+"""Issue 8's targets: one learner as fast as plain Python, the batch 20x, train 300k/s."""
 
 
 def _is_fastest(graph: SMDPGraph, route: list[int], best: dict[int, set[int]]) -> bool:
@@ -221,7 +228,11 @@ def run(
             window=5,
         )
         report["loops"] = loop_ablation(cases=2, commands=20, episodes=10, progress=progress)
+        reference = reference_rates(next(iter(graphs.values())), 0.05, agents=64, steps=5)
     else:
         report = bench_learn(graphs, progress=progress)
         report["loops"] = loop_ablation(progress=progress)
+        reference = reference_rates(next(iter(graphs.values())))
+    report["reference"] = {"graph": next(iter(graphs)), **reference}
+    report["targets"] = TARGETS
     return report

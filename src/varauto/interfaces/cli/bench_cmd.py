@@ -164,15 +164,26 @@ def harmonic(
 
 def learn_rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
     """``(measure, figure, target)`` rows of the learning report, for the table."""
-    rows = []
+    rows, targets = [], report["targets"]
+    ref = report["reference"]
+    rows.append((f"{ref['graph']}: plain-Python bounded update (reference)",
+                 f"{ref['python_updates_per_s']:,.0f} /s", ""))
+    for key, label in (("qlearner", "QLearner.update"), ("batch", "BatchQLearner")):
+        ratio, goal = ref[f"{key}_vs_python"], targets[f"{key}_vs_python"]
+        rows.append((f"{ref['graph']}: {label}, same run",
+                     f"{ref[f'{key}_updates_per_s']:,.0f} /s ({ratio:.1f}x reference)",
+                     met(ratio >= goal, f">= {goal:g}x")))
     for name, g in report["graphs"].items():
         learn = g["learn"]
         rows.append((f"{name}: QLearner.update", f"{g['learner']['update_per_s']:,.0f} /s", ""))
+        decisions = g["learner"]["decision_per_s"]
+        rows.append((f"{name}: whole decisions in train", f"{decisions:,.0f} /s",
+                     met(decisions >= targets["decision_per_s"], ">= 300k/s")))
         rows.append(
             (
                 f"{name}: BatchQLearner ({g['batch']['agents']} agents)",
                 f"{g['batch']['update_per_s']:,.0f} /s",
-                "> 0.8 M/s (pure Python)",
+                "",
             )
         )
         rows.append(

@@ -1,0 +1,140 @@
+"""The plain-Python reference of the learning benchmark: the same bounded SMDP update.
+
+Issue 8's yardstick for the learner's speed is a loop of plain Python floats and lists
+doing what ``QLearner.update`` does for an autonomous transition: the SMDP update with the
+bounded user reward (raw ``r_u = 0``), then the order invariant restored (docs/model.md
+§4.2, §4.3). It is written for speed in plain Python (no numpy in the loop) and checked
+bit-equal to ``QLearner`` in ``tests/benchmarks/test_reference.py``, so the benchmark
+compares like with like. It is a measuring stick, not used by the learners.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+from varauto.learning.batch import BatchQLearner
+from varauto.learning.qlearning import QLearner
+from varauto.learning.settings import LearnSettings
+from varauto.learning.tables import TransitionTables
+from varauto.supervisor.graph import SMDPGraph
+
+
+class PlainLearner:
+    """One learner's Q as lists of floats, with the bounded update in plain Python."""
+
+    def __init__(self, graph: SMDPGraph, settings: LearnSettings | None = None) -> None:
+        st = settings or LearnSettings()
+        t = TransitionTables.from_graph(graph, st)
+        self.n, self.goal = graph.n_states, t.goal
+        self.alpha, self.margin, self.keep = st.alpha, st.margin, 1.0 - st.margin
+        self.acts = [[int(b) for b in row] for row in t.actions]
+        self.preds = [[p for p in range(self.n) if t.admissible[p, s]] for s in range(self.n)]
+        self.reward = t.task_reward.tolist()
+        self.discount = t.discount.tolist()
+        self.q = QLearner(graph, st).q.tolist()  # the learner's start, invariant enforced
+
+    def value(self, s: int) -> float:
+        if s == self.goal or not self.acts[s]:
+            return 0.0
+        row = self.q[s]
+        return max(row[b] for b in self.acts[s])
+
+    def update(self, s: int, a: int) -> float:
+        """``Q(s,a)`` after the bounded SMDP update of ``s -> a`` (raw user reward 0)."""
+        q, keep, margin = self.q, self.keep, self.margin
+        q_sa, r_task, g = q[s][a], self.reward[s][a], self.discount[s][a]
+        terminal = a == self.goal
+        v_next = 0.0 if terminal else self.value(a)
+        v_s = self.value(s)
+        natural = r_task + g * (0.0 if terminal else v_next)
+        worth = -keep * natural if natural > 0.0 else -math.inf
+        lo = max(-v_s + margin * abs(v_s) - r_task, worth)
+        hi = math.inf if terminal else (1.0 - g) * (q_sa - margin * abs(q_sa)) - r_task
+        r_u = min(max(0.0, lo), hi)
+        td = r_task + r_u + 0.0 + g * v_next - q_sa
+        q[s][a] = q_new = q_sa + self.alpha * td
+        if self._broken(s, a):
+            self._enforce()
+        return q_new
+
+    def _broken(self, s: int, a: int) -> bool:
+        q, keep, goal = self.q, self.keep, self.goal
+        if q[s][a] > 0.0 and a != goal and q[s][a] > keep * self.value(a):
+            return True
+        if s == goal:
+            return False
+        cap = keep * self.value(s)
+        return any(q[p][s] > 0.0 and q[p][s] > cap for p in self.preds[s])
+
+    def _enforce(self) -> None:
+        q, keep, goal, n = self.q, self.keep, self.goal, self.n
+        positive = [[s != goal and q[p][s] > 0.0 for s in range(n)] for p in range(n)]
+        best = []
+        for p in range(n):
+            exempt = [q[p][s] for s in self.acts[p] if not positive[p][s]]
+            best.append((max(exempt) if exempt else -math.inf) if self.acts[p] else 0.0)
+        settled = [False] * n
+        heap = [(-best[s], s) for s in range(n) if s != goal and math.isfinite(best[s])]
+        heapq.heapify(heap)
+        while heap:
+            neg, s = heapq.heappop(heap)
+            if settled[s]:
+                continue
+            settled[s] = True
+            if -neg <= 0.0:
+                continue
+            for p in self.preds[s]:
+                if positive[p][s]:
+                    through = min(q[p][s], keep * -neg)
+                    if through > best[p] and not settled[p]:
+                        best[p] = through
+                        heapq.heappush(heap, (-through, p))
+        for s in range(n):
+            cap = math.inf if s == goal else keep * max(best[s] if settled[s] else 0.0, 0.0)
+            for p in self.preds[s]:
+                if positive[p][s] and q[p][s] > cap:
+                    q[p][s] = cap
+
+
+def _transitions(graph: SMDPGraph, count: int) -> list[tuple[int, int]]:
+    rng = np.random.default_rng(0)
+    pairs = np.argwhere(graph.admissible & (np.arange(graph.n_states) != graph.goal)[:, None])
+    return [(int(s), int(a)) for s, a in pairs[rng.integers(len(pairs), size=count)]]
+
+
+def _rate(update: Any, picks: list[tuple[int, int]], seconds: float) -> float:
+    done, start = 0, time.perf_counter()
+    while True:
+        for s, a in picks:
+            update(s, a)
+        done += len(picks)
+        elapsed = time.perf_counter() - start
+        if elapsed >= seconds:
+            return done / elapsed
+
+
+def reference_rates(graph: SMDPGraph, seconds: float = 1.0, agents: int = 4096,
+                    steps: int = 50) -> dict[str, float]:
+    """Updates per second, measured one after the other in this run: the plain-Python
+    reference, one ``QLearner.update``, and the batch learner."""
+    picks = _transitions(graph, 2000)
+    python = _rate(PlainLearner(graph).update, picks, seconds)
+    learner = QLearner(graph)
+    qlearner = _rate(lambda s, a: learner.update(s, a), picks, seconds)
+    batch = BatchQLearner(graph, agents=agents, random_starts=True)
+    batch.run(2)
+    start = time.perf_counter()
+    batch.run(steps)
+    batch_rate = steps * agents / (time.perf_counter() - start)
+    return {
+        "python_updates_per_s": python,
+        "qlearner_updates_per_s": qlearner,
+        "batch_updates_per_s": batch_rate,
+        "qlearner_vs_python": qlearner / python,
+        "batch_vs_python": batch_rate / python,
+    }
