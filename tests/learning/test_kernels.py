@@ -135,3 +135,21 @@ def test_the_batch_keeps_the_invariant_and_learns_with_the_kernels():
     t, keep = batch.tables, invariant.keep_factor(batch.settings)
     assert not invariant.violations(batch.q, t, keep).any()
     assert batch.greedy_route_optimal().mean() > 0.5
+
+
+@given(cases(), st.floats(0.0, 1.0), st.integers(1, 50))
+@settings(max_examples=40, deadline=None)
+def test_epsilon_greedy_choice_kernel_equals_numpy(case, epsilon, draws):
+    from varauto.learning.policy import action_probabilities, sample_actions
+
+    graph, lset, rng = case
+    t = TransitionTables.from_graph(graph, lset)
+    q = np.where(t.admissible, rng.integers(0, 4, t.admissible.shape) * 10.0, 0.0)  # ties
+    for _ in range(draws):
+        s = int(rng.integers(graph.n_states))
+        if not t.n_actions[s]:
+            continue
+        u = rng.random(1)
+        p = action_probabilities(q[s][None], t.admissible[s][None], epsilon, lset)
+        expected = int(sample_actions(p, u)[0])
+        assert kernels.choose_epsilon(q[s], t.admissible[s], epsilon, u[0]) == expected

@@ -169,3 +169,33 @@ def batch_update(q: np.ndarray, bias: np.ndarray, n_commands: np.ndarray, s: np.
         td[i] = learn(q[i], si, ai, raw, 0.0, adm, n_actions, task_reward, discount, goal,
                       alpha, margin, bounds)[3]
     return td
+
+
+@njit(**_NJIT)
+def choose_epsilon(q_s: np.ndarray, adm_s: np.ndarray, epsilon: float, u: float) -> int:
+    """:func:`~varauto.learning.policy.action_probabilities` (epsilon-greedy) of one state
+    and :func:`~varauto.learning.policy.sample_actions` with the uniform draw ``u``."""
+    n = q_s.shape[0]
+    best, n_adm = -np.inf, 0
+    for b in range(n):
+        if adm_s[b]:
+            n_adm += 1
+            if q_s[b] > best:
+                best = q_s[b]
+    n_greedy = 0
+    for b in range(n):
+        if adm_s[b] and q_s[b] >= best:
+            n_greedy += 1
+    explore = epsilon / float(max(n_adm, 1))
+    exploit = (1.0 - epsilon) / float(max(n_greedy, 1))
+    cdf = np.empty(n)
+    total = 0.0
+    for b in range(n):
+        p = (explore if adm_s[b] else 0.0) + (exploit if adm_s[b] and q_s[b] >= best else 0.0)
+        total += p
+        cdf[b] = total
+    threshold = u * cdf[n - 1]
+    for b in range(n):
+        if cdf[b] > threshold:
+            return b
+    return 0

@@ -116,6 +116,9 @@ class QLearner:
     def choose(self, s: int) -> int:
         """An action of s under the exploration rule (ties broken at random)."""
         self._actions(s)
+        if self.settings.exploration == "epsilon":  # compiled, bit-equal (learning/kernels.py)
+            u = self.rng.random(1)[0]
+            return kernels.choose_epsilon(self.q[s], self.tables.admissible[s], self.epsilon, u)
         p = action_probabilities(self.q[s][None], self.tables.admissible[s][None],
                                  self.epsilon, self.settings)
         return int(sample_actions(p, self.rng.random(1))[0])
