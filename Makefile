@@ -49,6 +49,7 @@ bench: install
 	$(BIN)/varauto bench harmonic --json docs/bench-harmonic.json
 	$(BIN)/varauto bench learn --json docs/bench-learn.json
 	$(BIN)/varauto bench web --json docs/bench-web.json
+	$(BIN)/varauto bench startup --json docs/bench-startup.json
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache build src/*.egg-info

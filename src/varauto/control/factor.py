@@ -69,7 +69,7 @@ def check_backend(name: str) -> str:
     """``name`` if it is an available backend, else a ``ValueError`` that says why."""
     if name not in BACKENDS:
         raise ValueError(f"solver {name!r}: must be one of {', '.join(BACKENDS)}")
-    if name not in available():
+    if name != "superlu" and name not in available():  # superlu never imports CHOLMOD
         raise ValueError(
             f"solver {name!r} is not installed (scikit-sparse with Debian's "
             "libsuitesparse-dev; `make install` builds it); available: superlu"

@@ -39,3 +39,15 @@ def test_a_command_runs_through_the_lazy_root():
     result = CliRunner().invoke(app, ["maps", "list"])
     assert result.exit_code == 0, result.output
     assert "building" in result.output
+
+
+def test_the_startup_benchmark_reports_both_times_and_the_target(tmp_path):
+    out = tmp_path / "startup.json"
+    result = CliRunner().invoke(app, ["bench", "startup", "--repeats", "1", "--json", str(out)])
+    assert result.exit_code == 0, result.output
+    import json
+
+    report = json.loads(out.read_text())
+    assert report["help_s"] > 0 and report["baseline_s"] > 0
+    assert report["met"] == (report["ratio"] <= 4.0)
+    assert "met" in result.output or "missed" in result.output

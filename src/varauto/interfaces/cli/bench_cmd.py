@@ -1,6 +1,7 @@
 """``varauto bench``: measured benchmarks (never asserted), each printing a table.
 
-``varauto bench harmonic [--quick] [--json OUT]``: the harmonic controllers (docs/benchmarks.md).
+``varauto bench harmonic [--quick] [--json OUT]``: the harmonic controllers (docs/benchmarks.md);
+``learn``, ``web`` and ``startup`` likewise.
 """
 
 from __future__ import annotations
@@ -270,5 +271,28 @@ def web(
         report = run(bench, progress=lambda line: status.update(line))
     report["quick"] = quick
     _print_table("Web app" + (" (quick)" if quick else ""), web_rows(report), report["machine"])
+    if json_out is not None:
+        write_json(json_out, report)
+
+
+@app.command("startup")
+def startup(
+    json_out: Annotated[Path | None, typer.Option("--json", help="Write the report here.")] = None,
+    repeats: Annotated[int, typer.Option(min=1, max=50, help="Runs of each command.")] = 7,
+) -> None:
+    """Time `varauto --help` against `python -c "import typer, rich, numpy"`."""
+    from varauto.benchmarks.startup import run
+
+    check_output(json_out)
+    report = run(repeats)
+    rows = [
+        ('python -c "import typer, rich, numpy"', _ms(report["baseline_s"]), ""),
+        (
+            "varauto --help",
+            f"{_ms(report['help_s'])} ({report['ratio']:.1f}x)",
+            met(report["met"], f"<= {report['target_ratio']:g}x"),
+        ),
+    ]
+    _print_table("Start-up", rows, report["machine"])
     if json_out is not None:
         write_json(json_out, report)
