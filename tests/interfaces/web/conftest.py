@@ -45,12 +45,14 @@ def room_map(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.fixture
 def make_config(room_map: Path, tmp_path: Path) -> Callable[..., Any]:
-    """``make_config(**overrides)``: a ServerConfig on the room map with its db in tmp_path."""
+    """``make_config(**overrides)``: a ServerConfig on the room map with its db in tmp_path
+    (TestClient's requests carry ``Host: testserver``, so that name is allowed)."""
     from varauto.interfaces.web.config import ServerConfig
 
     def make(**overrides: Any) -> ServerConfig:
         values: dict[str, Any] = {"map": str(room_map), "db": tmp_path / "sessions.sqlite",
-                                  "speed": 16.0, "save_every_s": 0.5}
+                                  "speed": 16.0, "save_every_s": 0.5,
+                                  "allowed_hosts": ("testserver",)}
         values.update(overrides)
         return ServerConfig(**values)
 

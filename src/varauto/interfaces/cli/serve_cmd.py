@@ -58,6 +58,11 @@ def serve(
                      "when the host is not loopback)."),
     ] = None,
     speed: Annotated[float, typer.Option(help="Simulation speed of a new session.")] = 1.0,
+    allow_host: Annotated[
+        list[str] | None, typer.Option(
+            "--allow-host", help="Another name the Host header may carry (repeatable): this "
+            "machine's name, a proxy's. Loopback names and --host are always allowed.")
+    ] = None,
 ) -> None:
     """Start the web app: watch the robot learn on MAP and command it from the browser."""
     import uvicorn
@@ -77,7 +82,8 @@ def serve(
         db = check_db(db or default_db())
     access = token_for(host, token)
     config = ServerConfig(map=map_source, robot=robot, db=db, host=host,
-                          port=port, token=access, speed=speed)
+                          port=port, token=access, speed=speed,
+                          allowed_hosts=tuple(allow_host or ()))
     shown = f"[{host}]" if ":" in host else host
     url = f"http://{shown}:{port}/" + (f"?token={access}" if access else "")
     typer.echo(f"varauto web app on {map_source} ({robot}): {url}")

@@ -26,6 +26,8 @@ class ServerConfig:
     port: int = 8000
     token: str | None = None
     """Required on every request when set (it is whenever the host is not loopback)."""
+    allowed_hosts: tuple[str, ...] = ()
+    """More names a request's ``Host`` may carry, beside loopback and ``host`` (gate.py)."""
     fps: float = 32.0
     """State frames per second sent to every viewer."""
     speed: float = 1.0

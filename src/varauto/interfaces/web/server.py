@@ -7,26 +7,22 @@
 * ``/api/...`` status, policy, tasks and commands for a higher-level agent; sessions'
   export and replay.
 
-On a non-loopback host every request needs the access token (``?token=``, the
-``X-Varauto-Token`` header, ``Authorization: Bearer``, or the cookie the page sets).
+Every request passes :class:`~varauto.interfaces.web.gate.AccessGate` first: a foreign
+Host or Origin is refused, and on a non-loopback host the access token is needed.
 """
 
 from __future__ import annotations
 
 import asyncio
-import hmac
-import ipaddress
 import secrets
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
-from http.cookies import SimpleCookie
 from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any
-from urllib.parse import parse_qs
 
 from fastapi import FastAPI, HTTPException, Query, WebSocket
-from fastapi.responses import FileResponse, JSONResponse
+from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
 
 import varauto
@@ -34,24 +30,13 @@ from varauto.commands import persistence, views
 from varauto.commands.types import ActionCommand, SubgoalCommand
 from varauto.interfaces.web import messages as m
 from varauto.interfaces.web.config import ServerConfig
+from varauto.interfaces.web.gate import AccessGate, is_loopback
 from varauto.interfaces.web.hub import Hub, new_session
 from varauto.interfaces.web.live import Client, LiveSession
 from varauto.interfaces.web.store import Store
 from varauto.supervisor.verdicts import Reason, Verdict
 
-TOKEN_COOKIE = "varauto_token"
-TOKEN_HEADER = "x-varauto-token"
 STATIC_DIR = Path(str(resources.files("varauto.interfaces.web") / "static"))
-
-
-def is_loopback(host: str) -> bool:
-    """Is ``host`` a loopback address (only this machine can connect)?"""
-    if host == "localhost":
-        return True
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return False
 
 
 def token_for(host: str, token: str | None = None) -> str | None:
@@ -59,62 +44,6 @@ def token_for(host: str, token: str | None = None) -> str | None:
     if is_loopback(host) and token is None:
         return None
     return token or secrets.token_urlsafe(18)
-
-
-# ------------------------------------------------------------------- access token
-class TokenGate:
-    """ASGI middleware: without the right token, HTTP gets 401 and a WebSocket is closed."""
-
-    def __init__(self, app: Any, token: str | None) -> None:
-        self.app, self.token = app, token
-
-    async def __call__(self, scope: dict[str, Any], receive: Any, send: Any) -> None:
-        if self.token is None or scope["type"] not in ("http", "websocket"):
-            await self.app(scope, receive, send)
-            return
-        given, from_query = self._given(scope)
-        if given is not None and hmac.compare_digest(given.encode(), self.token.encode()):
-            if scope["type"] == "http" and from_query:
-                await self.app(scope, receive, self._with_cookie(send))
-            else:
-                await self.app(scope, receive, send)
-            return
-        if scope["type"] == "websocket":
-            await send({"type": "websocket.close", "code": 4401, "reason": "access token"})
-            return
-        response = JSONResponse(
-            {"error": "unauthorized", "detail": "this server needs its access token: "
-             "add ?token=... to the URL, or send the X-Varauto-Token header"},
-            status_code=401,
-        )
-        await response(scope, receive, send)
-
-    def _given(self, scope: dict[str, Any]) -> tuple[str | None, bool]:
-        query = parse_qs(scope.get("query_string", b"").decode("latin-1"))
-        if "token" in query:
-            return query["token"][0], True
-        headers = {k.decode("latin-1").lower(): v.decode("latin-1")
-                   for k, v in scope.get("headers", [])}
-        if TOKEN_HEADER in headers:
-            return headers[TOKEN_HEADER], False
-        auth = headers.get("authorization", "")
-        if auth.lower().startswith("bearer "):
-            return auth[7:].strip(), False
-        cookie = SimpleCookie(headers.get("cookie", ""))
-        if TOKEN_COOKIE in cookie:
-            return cookie[TOKEN_COOKIE].value, False
-        return None, False
-
-    def _with_cookie(self, send: Any) -> Any:
-        value = f"{TOKEN_COOKIE}={self.token}; Path=/; HttpOnly; SameSite=Strict".encode()
-
-        async def wrapped(message: dict[str, Any]) -> None:
-            if message["type"] == "http.response.start":
-                message = {**message, "headers": [*message.get("headers", []),
-                                                  (b"set-cookie", value)]}
-            await send(message)
-
-        return wrapped
 
 
 # ------------------------------------------------------------------------ the app
@@ -137,7 +66,7 @@ def _refusal(command: str, verdict: Verdict) -> HTTPException:
 
 
 def create_app(config: ServerConfig | None = None) -> Any:
-    """The ASGI app of the web interface (wrapped in the token gate when a token is set)."""
+    """The ASGI app of the web interface, behind the Host, Origin and token gate."""
     config = config or ServerConfig()
 
     @asynccontextmanager
@@ -162,7 +91,7 @@ def create_app(config: ServerConfig | None = None) -> Any:
     )
     _routes(app)
     app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
-    return TokenGate(app, config.token)
+    return AccessGate(app, config.host, config.token, config.allowed_hosts)
 
 
 def _primary(hub: Hub) -> tuple[str, str]:
