@@ -28,6 +28,8 @@ class ServerConfig:
     """Required on every request when set (it is whenever the host is not loopback)."""
     allowed_hosts: tuple[str, ...] = ()
     """More names a request's ``Host`` may carry, beside loopback and ``host`` (gate.py)."""
+    max_replay_bytes: int = 8 * 1024 * 1024
+    """Largest replay document ``POST /api/sessions/replay`` takes (bytes; others: 64 KiB)."""
     fps: float = 32.0
     """State frames per second sent to every viewer."""
     speed: float = 1.0

@@ -10,7 +10,14 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    TypeAdapter,
+    ValidationError,
+    model_validator,
+)
 
 from varauto.commands.autonomy import Autonomy
 from varauto.commands.session import MAX_SPEED
@@ -20,7 +27,10 @@ MAX_TRAIN_EPISODES = 100_000
 
 
 class _Message(BaseModel):
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    """Strict: no unknown fields, no inf or nan, no coercion (``"1"`` is not a number,
+    ``"yes"`` not a boolean)."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=True)
 
 
 class Subgoal(_Message):
@@ -177,23 +187,76 @@ class CommandBody(_Message):
     via: str = Field(min_length=1, max_length=200, examples=["cubicle"])
 
 
-class ExportedSession(BaseModel):
+MAX_REPLAY_RECORDS = 50_000
+"""Most journal records one replay may apply (docs/web.md, "Limits")."""
+MAX_REPLAY_ZONE_TOGGLES = 200
+"""Most zone toggles one replay may apply (each rebuilds the supervisor's fields)."""
+MAX_SEED = 2**63 - 1
+
+
+class _Loose(BaseModel):
+    """A part of an export: known fields checked, others (newer versions') kept."""
+
+    model_config = ConfigDict(extra="allow", allow_inf_nan=False)
+
+
+class ExportedSettings(_Loose):
+    """What a fresh copy of the session is built with (``hub.new_session``)."""
+
+    seed: int = Field(0, ge=0, le=MAX_SEED)
+    learn: dict[str, Any] = Field(default_factory=dict)
+    session: dict[str, Any] = Field(default_factory=dict)
+
+
+class ExportedSession(_Loose):
     """The ``session`` part of an export: what a fresh copy is built from."""
 
-    model_config = ConfigDict(extra="allow")
-    id: str
-    map: str
-    robot: str
-    settings: dict[str, Any] = Field(default_factory=dict)
+    id: str = Field(max_length=400)
+    map: str = Field(max_length=400)
+    robot: Literal["wheeled", "legged"]
+    settings: ExportedSettings = Field(default_factory=ExportedSettings)
 
 
-class ExportBody(BaseModel):
+class JournalRecord(_Loose):
+    """One journal record (``varauto.commands.persistence``); its kind says the rest."""
+
+    kind: str = Field(max_length=40)
+
+
+class SnapshotAgent(_Loose):
+    """One goal's learner in a snapshot (the agent-file format, docs/learning.md)."""
+
+    episodes: int = Field(ge=0)
+    q: list[list[float]]
+    bias: list[list[float]]
+    counts: list[list[int]]
+
+
+class SnapshotPatterns(_Loose):
+    values: list[dict[str, Any]] | None = None
+
+
+class ExportedSnapshot(_Loose):
+    """The parts of a session snapshot a replay compares with."""
+
+    agents: dict[str, SnapshotAgent]
+    patterns: SnapshotPatterns | None = None
+
+
+class ExportBody(_Loose):
     """``POST /api/sessions/replay``: a document from ``GET /api/sessions/{id}/export``."""
 
-    model_config = ConfigDict(extra="allow")
     format: Literal["varauto-session-export"]
     version: Literal[1]
     session: ExportedSession
-    records: list[dict[str, Any]]
+    records: list[JournalRecord] = Field(max_length=MAX_REPLAY_RECORDS)
     events: list[dict[str, Any]] = Field(default_factory=list)
-    snapshot: dict[str, Any] | None = None
+    snapshot: ExportedSnapshot | None = None
+
+    @model_validator(mode="after")
+    def _few_zone_toggles(self) -> ExportBody:
+        zones = sum(1 for r in self.records if r.kind == "zone")
+        if zones > MAX_REPLAY_ZONE_TOGGLES:
+            raise ValueError(f"{zones} zone toggles; a replay applies at most "
+                             f"{MAX_REPLAY_ZONE_TOGGLES}")
+        return self

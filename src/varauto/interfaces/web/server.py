@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Annotated, Any
 
 from fastapi import FastAPI, HTTPException, Query, WebSocket
+from fastapi.exceptions import RequestValidationError
 from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
 
@@ -29,6 +30,12 @@ import varauto
 from varauto.commands import persistence, views
 from varauto.commands.types import ActionCommand, SubgoalCommand
 from varauto.interfaces.web import messages as m
+from varauto.interfaces.web.bodies import (
+    BodyLimit,
+    StrictJSONResponse,
+    StrictRoute,
+    validation_failed,
+)
 from varauto.interfaces.web.config import ServerConfig
 from varauto.interfaces.web.gate import AccessGate, is_loopback
 from varauto.interfaces.web.hub import Hub, new_session
@@ -47,7 +54,12 @@ def token_for(host: str, token: str | None = None) -> str | None:
 
 
 # ------------------------------------------------------------------------ the app
-SessionParam = Annotated[str | None, Query(description="session id (default: the server's first)")]
+SessionParam = Annotated[str | None, Query(description="session id (default: the server's first)",
+                                           max_length=400)]
+NO_SESSION = {404: {"description": "no such session"}}
+REFUSED = {404: {"description": "unknown session or via point"},
+           409: {"description": "refused by the supervisor (reason inside)"},
+           413: {"description": "the body is larger than 64 KiB"}}
 
 STATUS_OF_REASON = {
     Reason.UNKNOWN_VIA_POINT: 404,
@@ -88,9 +100,14 @@ def create_app(config: ServerConfig | None = None) -> Any:
         docs_url=None,
         redoc_url=None,
         lifespan=lifespan,
+        default_response_class=StrictJSONResponse,
     )
+    app.router.route_class = StrictRoute
+    app.add_exception_handler(RequestValidationError, validation_failed)
+    app.state.replaying = asyncio.Lock()
     _routes(app)
     app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
+    app.add_middleware(BodyLimit, limits={"/api/sessions/replay": config.max_replay_bytes})
     return AccessGate(app, config.host, config.token, config.allowed_hosts)
 
 
@@ -142,14 +159,16 @@ def _routes(app: FastAPI) -> None:  # noqa: C901 - one place that lists every ro
         return {"maps": hub.map_names(), "robots": ["wheeled", "legged"],
                 "primary": hub.primary, "running": sorted(hub.sessions)}
 
-    @app.get("/api/status", summary="Pose, via point, episode and autonomy level")
+    @app.get("/api/status", summary="Pose, via point, episode and autonomy level",
+             responses=NO_SESSION)
     async def status(session: SessionParam = None) -> Any:
         live = await _live(app, session)
         with live.lock:
             out = views.status(live.session)
         return {"session": live.sid, "map": live.map_name, "robot": live.robot, **out}
 
-    @app.get("/api/policy", summary="Greedy next via point and Q-values per via point")
+    @app.get("/api/policy", summary="Greedy next via point and Q-values per via point",
+             responses=NO_SESSION)
     async def policy(session: SessionParam = None) -> Any:
         live = await _live(app, session)
         with live.lock:
@@ -157,8 +176,7 @@ def _routes(app: FastAPI) -> None:  # noqa: C901 - one place that lists every ro
         return {"session": live.sid, **out}
 
     @app.post("/api/task", status_code=202, summary="Hand the robot a task: reach this goal",
-              responses={404: {"description": "unknown via point"},
-                         409: {"description": "refused by the supervisor (reason inside)"}})
+              responses=REFUSED)
     async def task(body: m.TaskBody,
                    session: SessionParam = None) -> Any:
         live = await _live(app, session)
@@ -169,8 +187,7 @@ def _routes(app: FastAPI) -> None:  # noqa: C901 - one place that lists every ro
         return {"session": live.sid, "goal": body.goal, **verdict.to_dict()}
 
     @app.post("/api/command", summary="A subgoal or action command, checked by the supervisor",
-              responses={404: {"description": "unknown via point"},
-                         409: {"description": "refused by the supervisor (reason inside)"}})
+              responses=REFUSED)
     async def command(body: m.CommandBody,
                       session: SessionParam = None) -> Any:
         live = await _live(app, session)
@@ -185,7 +202,8 @@ def _routes(app: FastAPI) -> None:  # noqa: C901 - one place that lists every ro
     async def sessions() -> Any:
         return {"sessions": app.state.store.sessions()}
 
-    @app.get("/api/sessions/{sid}/export", summary="The whole session as JSON")
+    @app.get("/api/sessions/{sid}/export", summary="The whole session as JSON",
+             responses=NO_SESSION)
     async def export(sid: str) -> Any:
         hub = _hub(app)
         if sid in hub.sessions:
@@ -195,16 +213,22 @@ def _routes(app: FastAPI) -> None:  # noqa: C901 - one place that lists every ro
             raise HTTPException(404, detail=f"no session {sid!r}")
         return doc
 
-    @app.post("/api/sessions/replay", summary="Replay an export on a fresh session and compare")
+    @app.post("/api/sessions/replay", summary="Replay an export on a fresh session and compare",
+              responses={413: {"description": "the document is larger than the limit"},
+                         422: {"description": "not an export, or it does not fit its map"},
+                         429: {"description": "another replay is running"}})
     async def replay(doc: m.ExportBody) -> Any:
         hub = _hub(app)
         if doc.session.map not in hub.maps:
             raise HTTPException(422, detail=f"unknown map {doc.session.map!r}")
-        try:
-            return await asyncio.get_running_loop().run_in_executor(
-                None, _replay, hub, doc.model_dump())
-        except (KeyError, TypeError, ValueError) as err:
-            raise HTTPException(422, detail=str(err)) from None
+        if app.state.replaying.locked():
+            raise HTTPException(429, detail="another replay is running; try again when it ends")
+        async with app.state.replaying:
+            try:
+                return await asyncio.get_running_loop().run_in_executor(
+                    None, _replay, hub, doc.model_dump())
+            except (KeyError, TypeError, ValueError, OverflowError) as err:
+                raise HTTPException(422, detail=m.error_text(err)) from None
 
 
 async def _live(app: FastAPI, session: str | None) -> LiveSession:
@@ -232,7 +256,8 @@ def _replay(hub: Hub, doc: dict[str, Any]) -> dict[str, Any]:
             continue
         dq = _max_diff(mine["q"], agent["q"])
         db = _max_diff(mine["bias"], agent["bias"])
-        same = (mine["episodes"] == agent["episodes"] and dq <= 1e-9 and db <= 1e-9
+        same = (mine["episodes"] == agent["episodes"] and dq is not None and dq <= 1e-9
+                and db is not None and db <= 1e-9
                 and mine["counts"] == agent["counts"])
         matches = matches and same
         goals[goal] = {"episodes": {"replayed": mine["episodes"], "exported": agent["episodes"]},
@@ -247,8 +272,12 @@ def _replay(hub: Hub, doc: dict[str, Any]) -> dict[str, Any]:
     return result
 
 
-def _max_diff(a: list[list[float]], b: list[list[float]]) -> float:
+def _max_diff(a: list[list[float]], b: list[list[float]]) -> float | None:
+    """The largest difference of two tables; ``None`` if their shapes differ."""
     import numpy as np
 
     x, y = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
-    return float("inf") if x.shape != y.shape else float(np.abs(x - y).max(initial=0.0))
+    if x.shape != y.shape:
+        return None
+    diff = float(np.abs(x - y).max(initial=0.0))
+    return diff if np.isfinite(diff) else None
