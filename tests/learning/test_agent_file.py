@@ -98,7 +98,20 @@ def corrupt(path: Path, edit) -> None:
         (lambda d: d["q"].pop(), "field 'q': must be 9 x 9"),
         (lambda d: d["q"][0].__setitem__(0, "x"), "field 'q.0.0'"),
         (lambda d: d["settings"].update(alpha=3.0), "field 'settings': LearnSettings.alpha"),
-        (lambda d: d.update(rng_state={"bit_generator": "MT19937"}), "field 'rng_state'"),
+        (lambda d: d.update(rng_state={"bit_generator": "MT19937"}), "field 'rng_state\\."),
+        (lambda d: d.update(start=999), "field 'start': must be the index of a via point"),
+        (lambda d: d.update(goal=-5), "field 'goal'"),
+        (lambda d: d.update(episodes=1e30), "field 'episodes'"),
+        (lambda d: d.update(episodes=10**30), "field 'episodes'"),
+        (lambda d: d.update(seed=2**200), "field 'seed'"),
+        (lambda d: d["counts"][0].__setitem__(1, 1e30), "field 'counts.0.1'"),
+        (lambda d: d["counts"][0].__setitem__(1, 10**30), "field 'counts.0.1'"),
+        (lambda d: d["counts"][0].__setitem__(1, -1), "field 'counts.0.1'"),
+        (lambda d: d["rng_state"]["state"].update(state=2**200), "field 'rng_state.state.state'"),
+        (lambda d: d["bias"][0].__setitem__(1, 1e308), "field 'bias.0.1'"),
+        (lambda d: d["q"][0].__setitem__(1, -1e300), "field 'q.0.1'"),
+        (lambda d: d["command_log"].append({"episode": 10**30, "state": "x", "action": "y"}),
+         "field 'command_log.[0-9]+.episode'"),
         (lambda d: d["command_log"].append({"episode": 0, "state": "x", "action": "via-001"}),
          "field 'command_log.[0-9]+': unknown via point"),
         (lambda d: d.update(pickle="cos\nsystem"), "field 'pickle'"),
@@ -112,7 +125,8 @@ def test_bad_fields_are_named(tmp_path: Path, edit, message: str) -> None:
         load_agent(path, GRAPH)
 
 
-@pytest.mark.parametrize("text", ["", "{truncated", "[1, 2]", '{"q": NaN}', "\xff\xfe"])
+@pytest.mark.parametrize("text", ["", "{truncated", "[1, 2]", '{"q": NaN}', "\xff\xfe",
+                                  "[" * 100_000 + "]" * 100_000])
 def test_corrupt_or_foreign_files_give_a_clear_error(tmp_path: Path, text: str) -> None:
     path = tmp_path / "agent.json"
     path.write_text(text, encoding="latin-1")
@@ -129,14 +143,14 @@ def test_a_failed_save_overwrites_nothing(tmp_path: Path, monkeypatch) -> None:
     learner = trained()
     s, v = np.argwhere(GRAPH.admissible)[0]
     learner.q[s, v] = np.nan  # not JSON: the save fails before anything is written
-    with pytest.raises(ValueError):
+    with pytest.raises(AgentFileError, match="not finite; nothing was written"):
         save_agent(path, learner)
 
     def broken_replace(src, dst):
         raise OSError("disk full")
 
     monkeypatch.setattr(os, "replace", broken_replace)
-    with pytest.raises(OSError, match="disk full"):
+    with pytest.raises(AgentFileError, match="agent.json: cannot write the agent file: disk full"):
         save_agent(path, trained())
     assert path.read_bytes() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["agent.json"]  # no temp file left

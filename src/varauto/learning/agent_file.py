@@ -9,11 +9,9 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
@@ -21,6 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from varauto.learning.patterns import PatternLearner, PatternSettings
 from varauto.learning.qlearning import QLearner
 from varauto.learning.settings import LearnSettings
+from varauto.maps.writer import atomic_write_bytes
 from varauto.supervisor.graph import SMDPGraph
 
 FORMAT = "varauto-agent"
@@ -43,8 +42,19 @@ class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
+MAX_EPISODES = 10**12
+"""Most episodes an agent file may count (a learner at 1M episodes a second for 11 days)."""
+MAX_COUNT = 2**62
+MAX_VALUE = 1e15
+"""Largest magnitude of a Q-value or bias in a file (rewards are O(1): MODEL.md §2)."""
+MAX_SEED = 2**63 - 1
+Index = Annotated[int, Field(ge=0)]
+Value = Annotated[float, Field(ge=-MAX_VALUE, le=MAX_VALUE)]
+Count = Annotated[int, Field(ge=0, le=MAX_COUNT)]
+
+
 class _Command(_Strict):
-    episode: int = Field(ge=0)
+    episode: int = Field(ge=0, le=MAX_EPISODES)
     state: str
     action: str
 
@@ -53,13 +63,27 @@ class _PatternRow(_Strict):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False, populate_by_name=True)
     source: str = Field(alias="from")
     to: str
-    values: dict[str, float]
+    values: dict[str, Value]
+
+
+class _PCG64State(_Strict):
+    state: int = Field(ge=0, lt=2**128)
+    inc: int = Field(ge=0, lt=2**128)
+
+
+class _RNGState(_Strict):
+    """numpy's PCG64 ``bit_generator.state``."""
+
+    bit_generator: Literal["PCG64"]
+    state: _PCG64State
+    has_uint32: int = Field(ge=0, le=1)
+    uinteger: int = Field(ge=0, lt=2**32)
 
 
 class _Patterns(_Strict):
     settings: dict[str, Any]
-    seed: int
-    rng_state: dict[str, Any]
+    seed: int = Field(ge=0, le=MAX_SEED)
+    rng_state: _RNGState
     values: list[_PatternRow]
 
 
@@ -67,17 +91,17 @@ class _AgentFile(_Strict):
     format: Literal["varauto-agent"]
     version: Literal[1]
     names: list[str]
-    start: int
-    goal: int
+    start: Index
+    goal: Index
     graph_fingerprint: str
     admissible: list[list[bool]]
     settings: dict[str, Any]
-    seed: int
-    rng_state: dict[str, Any]
-    episodes: int = Field(ge=0)
-    q: list[list[float]]
-    bias: list[list[float]]
-    counts: list[list[int]]
+    seed: int = Field(ge=0, le=MAX_SEED)
+    rng_state: _RNGState
+    episodes: int = Field(ge=0, le=MAX_EPISODES)
+    q: list[list[Value]]
+    bias: list[list[Value]]
+    counts: list[list[Count]]
     command_log: list[_Command]
     patterns: _Patterns | None = None
 
@@ -113,21 +137,17 @@ def save_agent(path: str | Path, learner: QLearner, *,
         AgentFileError: naming ``path`` when its folder cannot be written.
     """
     data = agent_to_dict(learner, patterns)
-    text = json.dumps(data, allow_nan=False, indent=1)
     target = Path(path)
     try:
-        fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-    except OSError as err:
-        raise AgentFileError(f"{target}: cannot write the agent file: {err.strerror}") from None
+        text = json.dumps(data, allow_nan=False, indent=1)
+    except ValueError:
+        raise AgentFileError(f"{target}: the learner holds a value that is not finite; "
+                             "nothing was written") from None
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as out:
-            out.write(text)
-            out.flush()
-            os.fsync(out.fileno())
-        os.replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+        atomic_write_bytes(target, text.encode("utf-8"))
+    except OSError as err:
+        raise AgentFileError(f"{target}: cannot write the agent file: "
+                             f"{err.strerror or err}") from None
 
 
 def load_agent(path: str | Path, graph: SMDPGraph, *,
@@ -160,6 +180,10 @@ def agent_from_dict(data: Any, graph: SMDPGraph, *, source: str = "<agent>",
     if doc.graph_fingerprint != graph_fingerprint(graph) and not allow_graph_change:
         raise fail("graph_fingerprint", "the agent was trained on a different graph (run "
                                         "times, admissible actions or goal changed)")
+    for field in ("start", "goal"):
+        if getattr(doc, field) >= n:
+            raise fail(field, f"must be the index of a via point (0..{n - 1}), "
+                              f"got {getattr(doc, field)}")
     for field in ("admissible", "q", "bias", "counts"):
         rows = getattr(doc, field)
         if len(rows) != n or any(len(row) != n for row in rows):
@@ -172,13 +196,10 @@ def agent_from_dict(data: Any, graph: SMDPGraph, *, source: str = "<agent>",
     old = SMDPGraph(graph.names, old_adm, np.where(old_adm, 1.0, np.inf),
                     np.where(old_adm, 1.0, np.inf), doc.start, doc.goal)
     learner = QLearner(old, settings, doc.seed)
-    _set_rng(learner.rng, doc.rng_state, fail, "rng_state")
+    _set_rng(learner.rng, doc.rng_state.model_dump(), fail, "rng_state")
     learner.q = np.where(old_adm, np.array(doc.q, dtype=float), 0.0)
     learner.bias = np.array(doc.bias, dtype=float)
-    counts = np.array(doc.counts, dtype=np.int64)
-    if np.any(counts < 0):
-        raise fail("counts", "must be >= 0")
-    learner.counts = counts
+    learner.counts = np.array(doc.counts, dtype=np.int64)
     learner.episodes = doc.episodes
     index = {name: i for i, name in enumerate(doc.names)}
     for i, c in enumerate(doc.command_log):
@@ -205,7 +226,7 @@ def patterns_from_dict(data: Any, *, source: str = "<agent>") -> PatternLearner 
     except (TypeError, ValueError) as err:
         raise fail("patterns.settings", str(err)) from None
     learner = PatternLearner(settings, doc.patterns.seed)
-    _set_rng(learner.rng, doc.patterns.rng_state, fail, "patterns.rng_state")
+    _set_rng(learner.rng, doc.patterns.rng_state.model_dump(), fail, "patterns.rng_state")
     learner.values = {(row.source, row.to): dict(row.values) for row in doc.patterns.values}
     return learner
 
@@ -220,6 +241,8 @@ def _read_json(path: Path) -> Any:
 
     try:
         return json.loads(path.read_text(encoding="utf-8"), parse_constant=no_constants)
+    except RecursionError:
+        raise AgentFileError(f"{path}: not an agent file: nested too deeply") from None
     except OSError as err:
         raise AgentFileError(f"{path}: cannot read the agent file: {err.strerror}") from None
     except (UnicodeDecodeError, ValueError) as err:
@@ -247,5 +270,5 @@ def _set_rng(rng: np.random.Generator, state: dict[str, Any],
         raise fail(field, "must be a PCG64 state")
     try:
         rng.bit_generator.state = state
-    except (TypeError, ValueError, KeyError) as err:
+    except (TypeError, ValueError, KeyError, OverflowError) as err:
         raise fail(field, f"invalid generator state ({err})") from None

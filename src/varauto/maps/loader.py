@@ -88,13 +88,16 @@ def _construct_mapping(loader: _Loader, node: yaml.MappingNode) -> dict[Any, Any
 
 
 _Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
-# YAML 1.1 (PyYAML) reads an exponent without a dot (``5e-2``, ``1e3``) as a string; YAML 1.2
-# and every other reader take it as a number, and so does a map file. Quoted text stays text.
+# YAML 1.1 (PyYAML) reads an exponent without a sign or a dot (``1.0e1``, ``5e-2``, ``1e3``)
+# as a string; YAML 1.2 and every other reader take it as a number, and so does a map file.
+# Quoted text stays text.
 _Loader.add_implicit_resolver(
     "tag:yaml.org,2002:float",
-    re.compile(r"^[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+$"),
-    list("-+0123456789"),
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+    list("-+.0123456789"),
 )
+MAX_DEPTH = 32
+"""Deepest nesting a map file may have (a real one needs 5: forbidden[0].rect.xy[0][0])."""
 
 
 def _read_yaml(path: Path, problems: ProblemList) -> dict[str, Any]:
@@ -110,8 +113,14 @@ def _read_yaml(path: Path, problems: ProblemList) -> dict[str, Any]:
     except yaml.YAMLError as exc:
         problems.add(*_yaml_syntax(exc))
         raise MapError(problems.items) from None
+    except RecursionError:
+        problems.add("(yaml)", f"nested too deeply (a map file nests at most {MAX_DEPTH} levels)")
+        raise MapError(problems.items) from None
     finally:
         loader.dispose()
+    if _depth(doc) > MAX_DEPTH:
+        problems.add("(yaml)", f"nested too deeply (a map file nests at most {MAX_DEPTH} levels)")
+        raise MapError(problems.items)
     for key, line in loader.duplicates:
         problems.add(f"line {line}", f"duplicate key {key!r} (a later one would silently win)")
     if not isinstance(doc, dict):
@@ -119,6 +128,14 @@ def _read_yaml(path: Path, problems: ProblemList) -> dict[str, Any]:
         problems.add("(top level)", f"must be a mapping of keys (resolution, grid, ...); {got}")
         raise MapError(problems.items)
     return doc
+
+
+def _depth(value: Any, level: int = 0) -> int:
+    """How deeply ``value`` nests lists and mappings (stops counting past :data:`MAX_DEPTH`)."""
+    if level > MAX_DEPTH or not isinstance(value, dict | list):
+        return level
+    items = value.values() if isinstance(value, dict) else value
+    return max((_depth(v, level + 1) for v in items), default=level + 1)
 
 
 def _yaml_syntax(exc: yaml.YAMLError) -> tuple[str, str]:

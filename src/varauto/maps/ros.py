@@ -39,6 +39,11 @@ def read_pixels(path: Path) -> tuple[np.ndarray, bool]:
         with Image.open(path) as img:
             img.load()
             img = _to_8bit(img)
+    except Image.DecompressionBombError as exc:
+        raise ImageReadError(f"image {path.name!r} is too large to be a map: {exc}") from None
+    except ValueError as exc:  # a plain (P2) PGM with a token that is not a number
+        raise ImageReadError(f"cannot read image {path.name!r}: a pixel value is not a "
+                             f"number ({exc})") from None
     except (UnidentifiedImageError, OSError, SyntaxError) as exc:
         raise ImageReadError(f"cannot read image {path.name!r}: {exc}") from None
     pixels = np.asarray(img, dtype=np.uint8)

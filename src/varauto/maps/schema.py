@@ -22,6 +22,8 @@ CellPair = Annotated[list[int], Field(min_length=2, max_length=2)]
 Corners = Annotated[list[Pair], Field(min_length=2, max_length=2)]
 CellCorners = Annotated[list[CellPair], Field(min_length=2, max_length=2)]
 
+MIN_RESOLUTION, MAX_RESOLUTION = 1e-4, 1e3
+"""Metres per cell a map may have: 0.1 mm to 1 km (a smaller one overflows the geometry)."""
 IMAGE_KEYS = ("negate", "occupied_thresh", "free_thresh", "mode")
 """Keys that only mean something for the ROS image form."""
 
@@ -84,7 +86,7 @@ class MapSpec(_Strict):
     """The whole map document."""
 
     name: str | None = None
-    resolution: float = Field(gt=0.0)
+    resolution: float = Field(gt=0.0, le=MAX_RESOLUTION)
     grid: str | None = None
     image: str | None = None
     origin: Annotated[list[float], Field(min_length=3, max_length=3)] = [0.0, 0.0, 0.0]
@@ -97,6 +99,13 @@ class MapSpec(_Strict):
     goal: str | None = None
     robot: RobotSpec = RobotSpec()
     forbidden: list[ZoneSpec] = []
+
+    @field_validator("resolution")
+    @classmethod
+    def _resolution(cls, value: float) -> float:
+        if value < MIN_RESOLUTION:
+            raise ValueError(f"must be at least {MIN_RESOLUTION} m per cell, got {value}")
+        return value
 
     @field_validator("negate")
     @classmethod

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -73,8 +74,22 @@ def _zone_doc(zone: Zone) -> dict[str, Any]:
     return {"name": zone.name, "rect": {"cell": [[r0, c0], [r1, c1]]}, "active": bool(zone.active)}
 
 
+def file_mode() -> int:
+    """The mode a new file gets from ``open()``: ``0o666`` less the process's umask."""
+    with _UMASK_LOCK:  # reading the umask means setting it: keep other threads out
+        mask = os.umask(0o022)
+        os.umask(mask)
+    return 0o666 & ~mask
+
+
+_UMASK_LOCK = threading.Lock()
+
+
 def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Replace ``path`` by ``data`` in one step (temporary file in the same folder + rename)."""
+    """Replace ``path`` by ``data`` in one step (temporary file in the same folder + rename).
+
+    The file gets the mode of a plain ``open()`` (the user's umask), not ``mkstemp``'s 0600.
+    """
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
@@ -82,7 +97,7 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
             handle.write(data)
             handle.flush()
             os.fsync(handle.fileno())
-        os.chmod(tmp, 0o644)
+        os.chmod(tmp, file_mode())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

@@ -12,7 +12,12 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from varauto.interfaces.cli.common import check_output, fail_on_bad_input, write_json
+from varauto.interfaces.cli.common import (
+    check_output,
+    fail_on_bad_input,
+    output_problem,
+    write_json,
+)
 
 app = typer.Typer(help="Run the benchmarks and print their figures.", no_args_is_help=True)
 
@@ -200,8 +205,8 @@ def web(
     from varauto.benchmarks.web import WebBench, run
 
     with fail_on_bad_input():
-        if json_out is not None and not json_out.parent.is_dir():
-            raise ValueError(f"{json_out}: folder {json_out.parent} does not exist")
+        if json_out is not None and output_problem(json_out) is not None:
+            raise ValueError(f"{json_out}: {output_problem(json_out)}")
         counts = tuple(int(c) for c in clients.split(",") if c.strip())
         if not counts or min(counts) < 1 or max(counts) > 50:
             raise ValueError(f"--clients {clients!r}: give counts between 1 and 50")

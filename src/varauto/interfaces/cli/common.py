@@ -13,6 +13,8 @@ from typing import Any
 
 import typer
 
+from varauto.maps.writer import atomic_write_bytes
+
 BAD_INPUT = 2
 """Exit code for bad input (a file, a field, an option); 1 means "could not do it"."""
 
@@ -51,30 +53,41 @@ def progress_bar(label: str, total: int) -> Iterator[Callable[[], None]]:
         yield lambda: progress.advance(task)
 
 
+def output_problem(path: Path) -> str | None:
+    """Why ``path`` cannot be written as an output file, or ``None``: a folder, a missing
+    folder, or a folder this process cannot create a file in (read-only, ``/proc``, ...)."""
+    path = Path(path)
+    if path.is_dir():
+        return "is a folder; name a file"
+    if not path.parent.is_dir():
+        return f"folder {path.parent} does not exist"
+    try:
+        fd, probe = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".probe")
+    except OSError as err:
+        return f"cannot write in folder {path.parent} ({err.strerror or err})"
+    os.close(fd)
+    os.unlink(probe)
+    return None
+
+
 def check_output(*paths: Path | None) -> None:
-    """Exit 2 now, before any work, if an output path cannot be a file: a folder, or in a
-    missing one (``None`` entries, options not given, are skipped)."""
+    """Exit 2 now, before any work, if an output path cannot be written (see
+    :func:`output_problem`; ``None`` entries, options not given, are skipped)."""
     for path in map(Path, filter(None, paths)):
-        problem = None
-        if path.is_dir():
-            problem = "is a folder; name a file"
-        elif not path.parent.is_dir():
-            problem = f"folder {path.parent} does not exist"
+        problem = output_problem(path)
         if problem is not None:
             typer.echo(f"error: {path}: {problem}", err=True)
             raise typer.Exit(BAD_INPUT)
 
 
 def write_json(path: Path, data: Any) -> None:
-    """Write JSON atomically: a reader sees the old file or the new one, never half of one."""
+    """Write strictly valid JSON (no NaN or Infinity) atomically: a reader sees the old file
+    or the new one, never half of one; the file gets the user's umask."""
     check_output(path)
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            json.dump(data, fh, indent=2)
-            fh.write("\n")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+        text = json.dumps(data, indent=2, allow_nan=False) + "\n"
+    except ValueError:
+        typer.echo(f"error: {path}: a result is not finite (NaN or infinity); nothing was "
+                   "written", err=True)
+        raise typer.Exit(BAD_INPUT) from None
+    atomic_write_bytes(Path(path), text.encode("utf-8"))

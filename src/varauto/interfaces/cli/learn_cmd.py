@@ -21,6 +21,9 @@ from varauto.learning.qlearning import QLearner
 from varauto.learning.settings import LearnSettings
 from varauto.smdp.world import World, make_world
 
+MAX_EPISODES = 1_000_000
+"""Most episodes one ``varauto train`` learns (minutes on the built-in maps; resume for more)."""
+
 
 def _tables(world: World, learner: QLearner) -> dict[str, Any]:
     """Q, user reward and greedy policy by via-point name, as the train JSON reports them."""
@@ -38,7 +41,9 @@ def _tables(world: World, learner: QLearner) -> dict[str, Any]:
 def train(
     map_source: str = typer.Argument(..., metavar="MAP", help="Built-in map name or map file."),
     robot: str = typer.Option("wheeled", help="wheeled or legged."),
-    episodes: int = typer.Option(200, min=0, help="Episodes to learn."),
+    episodes: int = typer.Option(
+        200, min=0, max=MAX_EPISODES, help=f"Episodes to learn (at most {MAX_EPISODES:,})."
+    ),
     seed: int = typer.Option(0, min=0, help="One seed for everything (>= 0)."),
     user: list[str] = typer.Option([], "--user", help="Simulated user SPEC (repeatable)."),
     no_bounds: bool = typer.Option(False, "--no-bounds", help="Ablation: unbounded user reward."),

@@ -11,6 +11,7 @@ from typing import Annotated, Any
 
 import typer
 
+from varauto.interfaces.cli.common import output_problem
 from varauto.maps import GridMap, MapError, builtin_names, check_map, load_map, summarize
 from varauto.maps.builtin import describe
 
@@ -66,10 +67,9 @@ def render(
     from varauto.rendering.scene import map_scene
 
     grid = _load(source)
-    if not out.parent.is_dir():
-        raise _fail([f"{out}: --out: folder {out.parent} does not exist"])
-    if out.is_dir():
-        raise _fail([f"{out}: --out: is a folder; give a file name in it"])
+    problem = output_problem(out)
+    if problem is not None:
+        raise _fail([f"{out}: --out: {problem}"])
     extra: dict[str, Any] = {}
     if via is not None:
         extra = _controller_overlay(grid, via)

@@ -19,7 +19,12 @@ from varauto.control.harmonic import controller_fields
 from varauto.control.paths import Path, descend
 from varauto.control.patterns import Pattern, pattern_path
 from varauto.control.robots import for_robot, robot_named
-from varauto.interfaces.cli.common import BAD_INPUT, fail_on_bad_input, write_json
+from varauto.interfaces.cli.common import (
+    BAD_INPUT,
+    fail_on_bad_input,
+    output_problem,
+    write_json,
+)
 from varauto.maps import GridMap, load_map
 
 NOT_APPLICABLE = 1
@@ -44,11 +49,10 @@ def _not_applicable(src: str, dst: str, reason: str) -> typer.Exit:
 
 
 def _check_out(option: str, out: FilePath) -> None:
-    """An output file whose folder exists and which is not a folder itself."""
-    if not out.parent.is_dir():
-        raise _bad(f"{out}: folder {out.parent} does not exist")
-    if out.is_dir():
-        raise _bad(f"{out}: {option}: is a folder; give a file name in it")
+    """An output file this process can write (see ``common.output_problem``)."""
+    problem = output_problem(out)
+    if problem is not None:
+        raise _bad(f"{out}: {option}: {problem}")
 
 
 def _check_vias(grid: GridMap, src: str, dst: str) -> None:

@@ -1,0 +1,177 @@
+"""Hostile and careless inputs to the CLI: each exits 2 with one line naming the file and the
+field, never a traceback; output paths are refused before any work; outputs keep the umask."""
+
+from __future__ import annotations
+
+import json
+import os
+import stat
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from varauto.interfaces.cli.app import app
+
+runner = CliRunner()
+ROOM = """\
+resolution: {resolution}
+robot: {{radius: {radius}}}
+grid: |
+  ##########
+  #........#
+  #........#
+  #........#
+  #........#
+  ##########
+via_points:
+  a: {{cell: [2, 2]}}
+  b: {{cell: [3, 7]}}
+start: a
+goal: b
+"""
+IMAGE = """\
+image: {image}
+resolution: 0.25
+robot: {{radius: 0.1}}
+via_points:
+  a: {{cell: [1, 1]}}
+  b: {{cell: [1, 2]}}
+start: a
+goal: b
+"""
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """Hostile map and agent files, and a good agent file of the built-in ``loop`` map."""
+    d = tmp_path_factory.mktemp("hostile")
+    out: dict[str, Path] = {}
+
+    def put(name: str, text: str | bytes) -> None:
+        out[name] = d / name
+        (out[name].write_bytes if isinstance(text, bytes) else out[name].write_text)(text)
+
+    put("deep-list.yaml", "resolution: 0.25\ngrid: " + "[" * 5000 + "]" * 5000 + "\n")
+    put("deep-map.yaml", "resolution: 0.25\nx: " + "{a: " * 3000 + "1" + "}" * 3000 + "\n")
+    put("deep-but-parsed.yaml", "resolution: 0.25\nx: " + "[" * 100 + "]" * 100 + "\n")
+    put("tiny.yaml", ROOM.format(resolution="1.0e-320", radius=0.1))
+    put("huge.yaml", ROOM.format(resolution="1e300", radius=0.1))
+    put("yaml12.yaml", ROOM.format(resolution="2.5e-1", radius="1.0e-1"))
+    put("nosign.yaml", ROOM.format(resolution="0.25", radius="1.0e1"))
+    put("bomb.pgm", b"P5\n60000 60000\n255\n" + b"\0" * 64)
+    put("bomb.yaml", IMAGE.format(image="bomb.pgm"))
+    put("p2.pgm", "P2\n4 3\n255\n0 0 0 0\n0 254 x 0\n0 0 0 0\n")
+    put("p2.yaml", IMAGE.format(image="p2.pgm"))
+    agent = d / "agent.json"
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("VARAUTO_CACHE_DIR", str(d / "cache"))
+        result = runner.invoke(app, ["train", "loop", "--episodes", "5", "--save", str(agent)])
+    assert result.exit_code == 0, result.output
+    good = json.loads(agent.read_text())
+    out["agent"] = agent
+    edits = {
+        "start": lambda a: a.update(start=999),
+        "episodes": lambda a: a.update(episodes=1e30),
+        "counts": lambda a: a["counts"][0].__setitem__(1, 10**30),
+        "rng_state": lambda a: a["rng_state"]["state"].update(state=2**200),
+        "bias": lambda a: a["bias"][0].__setitem__(1, 1e308),
+    }
+    for field, edit in edits.items():
+        doc = json.loads(json.dumps(good))
+        edit(doc)
+        put(f"agent-{field}.json", json.dumps(doc))
+    put("agent-deep.json", "[" * 100_000 + "]" * 100_000)
+    return out
+
+
+@pytest.fixture(autouse=True)
+def _cache(files: dict[str, Path], monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("VARAUTO_CACHE_DIR", str(files["agent"].parent / "cache"))
+
+
+def one_line(args: list[str], *needles: str) -> str:
+    result = runner.invoke(app, args)
+    lines = [line for line in result.output.splitlines() if line.strip()]
+    assert result.exit_code == 2, result.output
+    assert result.exception is None or isinstance(result.exception, SystemExit), result.exception
+    assert len(lines) == 1 and "Traceback" not in result.output, result.output
+    for needle in needles:
+        assert needle in lines[0], lines[0]
+    return lines[0]
+
+
+@pytest.mark.parametrize("name, field, why", [
+    ("deep-list.yaml", "(yaml)", "nested too deeply"),
+    ("deep-map.yaml", "(yaml)", "nested too deeply"),
+    ("deep-but-parsed.yaml", "(yaml)", "nested too deeply"),
+    ("tiny.yaml", "resolution", "at least 0.0001"),
+    ("huge.yaml", "resolution", "less than or equal to 1000"),
+    ("bomb.yaml", "image", "too large"),
+    ("p2.yaml", "image", "not a number"),
+])
+@pytest.mark.parametrize("command", [["maps", "check"], ["train", "--episodes", "1"]])
+def test_a_hostile_map_file_is_one_line_and_exit_2(files, command, name, field, why) -> None:
+    path = str(files[name])
+    args = [*command[:1], *command[1:2], path, *command[2:]] if command[0] == "maps" else [
+        "train", path, *command[1:]]
+    one_line(args, path, f": {field}", why)
+
+
+def test_yaml_1_2_numbers_are_numbers(files) -> None:
+    result = runner.invoke(app, ["maps", "check", str(files["yaml12.yaml"])])
+    assert result.exit_code == 0, result.output
+    assert "0.25 m per cell" in result.output and "radius 0.1 m" in result.output
+    result = runner.invoke(app, ["maps", "check", str(files["nosign.yaml"])])  # 1.0e1 is 10
+    assert result.exit_code == 2 and "robot of radius 10.0 m" in result.output
+
+
+@pytest.mark.parametrize("field", ["start", "episodes", "counts", "rng_state", "bias", "deep"])
+def test_a_hostile_agent_file_is_one_line_and_exit_2(files, field: str) -> None:
+    path = str(files[f"agent-{field}.json"])
+    for command in (["train", "loop", "--episodes", "1", "--resume", path],
+                    ["run", "loop", "--agent", path]):
+        line = one_line(command, path)
+        assert field in line or "nested too deeply" in line
+
+
+def test_episodes_have_a_documented_upper_bound() -> None:
+    result = runner.invoke(app, ["train", "loop", "--episodes", str(2**70)])
+    assert result.exit_code == 2 and "--episodes" in result.output
+    assert "1,000,000" in runner.invoke(app, ["train", "--help"]).output.replace("\n", "")
+
+
+@pytest.mark.parametrize("where", ["/proc/out.json", "/sys/out.json"])
+def test_outputs_in_places_nobody_can_write_exit_2_before_any_work(files, where: str) -> None:
+    agent = str(files["agent"])
+    for args in (["train", "loop", "--episodes", "1", "--json", where],
+                 ["train", "loop", "--episodes", "1", "--save", where],
+                 ["run", "loop", "--agent", agent, "--json", where],
+                 ["run", "loop", "--agent", agent, "--png", where],
+                 ["maps", "render", "loop", "--out", where],
+                 ["plan", "loop", "--from", "west", "--to", "hall-w", "--json", where]):
+        assert "cannot write in folder" in one_line(args, where), args
+
+
+@pytest.mark.parametrize("mask", [0o022, 0o027, 0o077])
+def test_output_files_keep_the_users_umask(files, tmp_path: Path, mask: int) -> None:
+    old = os.umask(mask)
+    try:
+        outs = {name: tmp_path / name for name in ("t.json", "a.json", "r.png")}
+        assert runner.invoke(app, ["train", "loop", "--episodes", "1", "--json",
+                                   str(outs["t.json"]), "--save", str(outs["a.json"])]
+                             ).exit_code == 0
+        assert runner.invoke(app, ["maps", "render", "loop", "--out",
+                                   str(outs["r.png"])]).exit_code == 0
+    finally:
+        os.umask(old)
+    for path in outs.values():
+        assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~mask, path.name
+
+
+def test_every_json_written_is_strictly_valid(files, tmp_path: Path) -> None:
+    out = tmp_path / "t.json"
+    assert runner.invoke(app, ["train", "loop", "--episodes", "20", "--json", str(out),
+                               "--save", str(tmp_path / "a.json")]).exit_code == 0
+    for path in (out, tmp_path / "a.json"):
+        json.loads(path.read_text(), parse_constant=lambda c, p=path: pytest.fail(f"{c} in {p}"))
