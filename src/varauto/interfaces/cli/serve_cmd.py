@@ -58,6 +58,10 @@ def serve(
                      "when the host is not loopback)."),
     ] = None,
     speed: Annotated[float, typer.Option(help="Simulation speed of a new session.")] = 1.0,
+    keep_records: Annotated[
+        int, typer.Option(min=0, help="Journal records kept per session (older ones are folded "
+                          "into a base snapshot; 0 keeps everything).")
+    ] = 20_000,
     allow_host: Annotated[
         list[str] | None, typer.Option(
             "--allow-host", help="Another name the Host header may carry (repeatable): this "
@@ -83,7 +87,8 @@ def serve(
     access = token_for(host, token)
     config = ServerConfig(map=map_source, robot=robot, db=db, host=host,
                           port=port, token=access, speed=speed,
-                          allowed_hosts=tuple(allow_host or ()))
+                          allowed_hosts=tuple(allow_host or ()),
+                          keep_records=keep_records or None)
     shown = f"[{host}]" if ":" in host else host
     url = f"http://{shown}:{port}/" + (f"?token={access}" if access else "")
     typer.echo(f"varauto web app on {map_source} ({robot}): {url}")

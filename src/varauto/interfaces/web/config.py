@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from varauto.commands.autonomy import SessionSettings
+from varauto.interfaces.web.store import KEEP_RECORDS
 from varauto.learning.settings import LearnSettings
 from varauto.maps import builtin_names
 
@@ -38,6 +39,9 @@ class ServerConfig:
     """Seed of a new session's learner."""
     save_every_s: float = 2.0
     """How often a changed session is written to the store."""
+    keep_records: int | None = KEEP_RECORDS
+    """Journal records kept per session; older ones are folded into a base snapshot
+    (``None`` keeps everything). Bounds the file and what an export returns."""
     learn: LearnSettings = field(default_factory=LearnSettings)
     """Learning settings of a new session."""
     session: SessionSettings = field(default_factory=SessionSettings)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import json
 import logging
 from dataclasses import asdict
 from typing import Any
@@ -10,6 +11,7 @@ from typing import Any
 from varauto.commands import persistence
 from varauto.commands.autonomy import Autonomy, SessionSettings
 from varauto.commands.session import RobotSession
+from varauto.interfaces.web import messages as m
 from varauto.interfaces.web.config import ROBOTS, ServerConfig, map_key, session_id
 from varauto.interfaces.web.live import Client, LiveSession
 from varauto.interfaces.web.store import RESUME_EVENTS, Store
@@ -19,6 +21,8 @@ from varauto.maps import builtin_names
 from varauto.smdp.world import make_world
 
 log = logging.getLogger(__name__)
+RESTORE_TRIES = 3
+"""Snapshots tried, newest first, before a session that cannot be restored is kept aside."""
 
 
 class Hub:
@@ -83,22 +87,40 @@ class Hub:
     def _build(self, sid: str, map_name: str, robot: str) -> RobotSession:
         info = self.store.session(sid)
         if info is None:
-            settings = {"seed": self.config.seed, "learn": self.config.learn.to_dict(),
-                        "session": asdict(self.config.session)}
-            self.store.create(sid, map_name, robot, settings)
-            info = {"settings": settings}
-        session = new_session(self.maps[map_name], robot, info["settings"])
-        snapshot = self.store.latest_snapshot(sid)
-        if snapshot is None:
+            self.store.create(sid, map_name, robot, self._settings())
+            info = {"settings": self._settings()}
+        try:
+            session = new_session(self.maps[map_name], robot, info["settings"])
+        except (TypeError, ValueError) as err:  # stored settings this varauto cannot use
+            self.store.quarantine("sessions", sid, "settings", json.dumps(info["settings"]),
+                                  f"unusable settings: {err}")
+            info = {"settings": self._settings()}
+            session = new_session(self.maps[map_name], robot, info["settings"])
+        snapshots = self.store.snapshots(sid)
+        if not snapshots:
             session.speed = self.config.speed
             return session
-        try:
-            persistence.restore(session, snapshot, self.store.events(sid, last=RESUME_EVENTS))
-        except (KeyError, ValueError) as err:  # the map changed since: keep it, start anew
-            kept = self.store.archive(sid)
-            log.warning("session %s no longer fits its map (%s); kept as %s", sid, err, kept)
-            return self._build(sid, map_name, robot)
-        return session
+        events = self.store.events(sid, last=RESUME_EVENTS)
+        errors = []
+        for rid, records, snapshot in snapshots[:RESTORE_TRIES]:
+            try:
+                persistence.restore(session, snapshot, events)
+            except (KeyError, ValueError, TypeError, AttributeError, IndexError) as err:
+                errors.append(f"{type(err).__name__}: {m.error_text(err)}")
+                session = new_session(self.maps[map_name], robot, info["settings"])
+                continue
+            why = errors[0] if errors else "newer than the snapshot resumed from"
+            if self.store.roll_back(sid, rid, records, f"could not be restored: {why}"):
+                log.warning("session %s resumed from an older snapshot (%s)", sid, why)
+            return session
+        kept = self.store.archive(sid)  # the map changed since: keep it, start anew
+        log.warning("session %s no longer fits its map (%s); kept as %s", sid, errors[0], kept)
+        return self._build(sid, map_name, robot)
+
+    def _settings(self) -> dict[str, Any]:
+        """A new session's settings: the server's seed, learning and session settings."""
+        return {"seed": self.config.seed, "learn": self.config.learn.to_dict(),
+                "session": asdict(self.config.session)}
 
     async def close(self) -> None:
         for live in list(self.sessions.values()):

@@ -243,6 +243,13 @@ class ExportedSnapshot(_Loose):
     patterns: SnapshotPatterns | None = None
 
 
+class ExportedBase(_Loose):
+    """Where a compacted journal starts: the snapshot after its first ``records`` records."""
+
+    records: int = Field(ge=0)
+    snapshot: dict[str, Any]
+
+
 class ExportBody(_Loose):
     """``POST /api/sessions/replay``: a document from ``GET /api/sessions/{id}/export``."""
 
@@ -252,6 +259,7 @@ class ExportBody(_Loose):
     records: list[JournalRecord] = Field(max_length=MAX_REPLAY_RECORDS)
     events: list[dict[str, Any]] = Field(default_factory=list)
     snapshot: ExportedSnapshot | None = None
+    base: ExportedBase | None = None
 
     @model_validator(mode="after")
     def _few_zone_toggles(self) -> ExportBody:

@@ -23,8 +23,9 @@ from typing import Annotated, Any
 
 from fastapi import FastAPI, HTTPException, Query, WebSocket
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import FileResponse
+from fastapi.responses import FileResponse, StreamingResponse
 from fastapi.staticfiles import StaticFiles
+from starlette.concurrency import iterate_in_threadpool
 
 import varauto
 from varauto.commands import persistence, views
@@ -83,7 +84,7 @@ def create_app(config: ServerConfig | None = None) -> Any:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        store = Store(config.db)
+        store = Store(config.db, keep_records=config.keep_records)
         hub = Hub(config, store)
         app.state.store, app.state.hub = store, hub
         await hub.open(*_primary(hub))
@@ -208,10 +209,10 @@ def _routes(app: FastAPI) -> None:  # noqa: C901 - one place that lists every ro
         hub = _hub(app)
         if sid in hub.sessions:
             await asyncio.get_running_loop().run_in_executor(None, hub.sessions[sid].save)
-        doc = app.state.store.export(sid)
-        if doc is None:
+        chunks = app.state.store.export_chunks(sid)
+        if chunks is None:
             raise HTTPException(404, detail=f"no session {sid!r}")
-        return doc
+        return StreamingResponse(iterate_in_threadpool(chunks), media_type="application/json")
 
     @app.post("/api/sessions/replay", summary="Replay an export on a fresh session and compare",
               responses={413: {"description": "the document is larger than the limit"},
@@ -227,7 +228,7 @@ def _routes(app: FastAPI) -> None:  # noqa: C901 - one place that lists every ro
             try:
                 return await asyncio.get_running_loop().run_in_executor(
                     None, _replay, hub, doc.model_dump())
-            except (KeyError, TypeError, ValueError, OverflowError) as err:
+            except (KeyError, TypeError, ValueError, OverflowError, AttributeError) as err:
                 raise HTTPException(422, detail=m.error_text(err)) from None
 
 
@@ -242,6 +243,8 @@ def _replay(hub: Hub, doc: dict[str, Any]) -> dict[str, Any]:
     """Apply an export's journal to a fresh session; compare with the export's snapshot."""
     info = doc["session"]
     fresh = new_session(hub.maps[info["map"]], info["robot"], info.get("settings", {}))
+    if doc.get("base") is not None:  # the journal before it was compacted into this snapshot
+        persistence.restore(fresh, doc["base"]["snapshot"])
     applied = persistence.replay(fresh, doc.get("records", []))
     replayed = views.learning_state(fresh)
     snapshot = doc.get("snapshot")

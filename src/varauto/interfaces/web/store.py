@@ -1,13 +1,17 @@
 """Sessions persisted in SQLite (stdlib ``sqlite3``): stop the server, start it, resume.
 
-Four tables, one row per thing a user relies on:
+Four tables, one row per thing a user relies on (and two that keep them sound):
 
 * ``sessions``: id, map, robot and settings (learning settings, seed, session settings);
 * ``records``: the session's journal in order: commands, transitions, episodes, zone
   toggles, task changes, resets (:meth:`RobotSession.replay` re-applies them);
 * ``events``: the event log people read, with the supervisor's overrides and reasons;
 * ``snapshots``: the whole session (Q, bias, counts per goal in the agent-file format,
-  position, zones, speed); the newest is what a restart resumes from.
+  position, zones, speed); the newest is what a restart resumes from;
+* ``bases``: with a retention limit (``keep_records``), the snapshot the oldest kept
+  journal record follows: older records are compacted into it, so a replay starts there;
+* ``quarantine``: rows that could not be read (corrupt JSON, not an object), moved out of
+  their table and logged, so one bad row never stops the server from serving the rest.
 
 One connection, used from any thread under a lock; writes are short transactions.
 """
@@ -15,10 +19,11 @@ One connection, used from any thread under a lock; writes are short transactions
 from __future__ import annotations
 
 import json
+import logging
 import sqlite3
 import threading
 import time
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +33,11 @@ KEEP_SNAPSHOTS = 20
 """Snapshots kept per session (older ones are pruned)."""
 RESUME_EVENTS = 200
 """Events loaded back into a resumed session's log."""
+KEEP_RECORDS = 20_000
+"""Default retention: journal records (and events) kept per session; older are compacted."""
+BATCH = 2_000
+"""Rows read at a time while streaming an export."""
+log = logging.getLogger(__name__)
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS sessions (
@@ -43,14 +53,30 @@ CREATE TABLE IF NOT EXISTS snapshots (
     id INTEGER PRIMARY KEY AUTOINCREMENT, session TEXT NOT NULL, created REAL NOT NULL,
     records INTEGER NOT NULL, data TEXT NOT NULL);
 CREATE INDEX IF NOT EXISTS snapshots_by_session ON snapshots (session, id);
+CREATE TABLE IF NOT EXISTS bases (
+    session TEXT PRIMARY KEY, records INTEGER NOT NULL, data TEXT NOT NULL);
+CREATE TABLE IF NOT EXISTS quarantine (
+    id INTEGER PRIMARY KEY AUTOINCREMENT, source TEXT NOT NULL, session TEXT, key TEXT,
+    data, reason TEXT NOT NULL, created REAL NOT NULL);
 """
+
+
+def _parse(text: Any) -> dict[str, Any]:
+    """A stored JSON object; ``ValueError`` if the row does not hold one."""
+    try:
+        value = json.loads(text)
+    except (TypeError, ValueError, RecursionError) as err:
+        raise ValueError(f"not JSON ({type(err).__name__}: {str(err)[:80]})") from None
+    if not isinstance(value, dict):
+        raise ValueError(f"not a JSON object (a {type(value).__name__})")
+    return value
 
 
 class Store:
     """The SQLite file of the web app's sessions."""
 
-    def __init__(self, path: str | Path) -> None:
-        self.path = Path(path)
+    def __init__(self, path: str | Path, keep_records: int | None = KEEP_RECORDS) -> None:
+        self.path, self.keep_records = Path(path), keep_records
         if str(path) != ":memory:":
             self.path.parent.mkdir(parents=True, exist_ok=True)
         self._lock = threading.Lock()
@@ -83,8 +109,9 @@ class Store:
         """Append journal records and events, and store a snapshot, in one transaction."""
         with self._lock, self._db:
             self._db.execute("BEGIN")
-            (count,) = self._db.execute(
-                "SELECT COUNT(*) FROM records WHERE session = ?", (sid,)
+            (count,) = self._db.execute(  # numbering goes on past compacted records
+                "SELECT MAX(COALESCE((SELECT MAX(seq) FROM records WHERE session = ?), 0), "
+                "COALESCE((SELECT records FROM bases WHERE session = ?), 0))", (sid, sid)
             ).fetchone()
             rows = [(sid, count + i + 1, r["kind"], json.dumps(dict(r)))
                     for i, r in enumerate(records)]
@@ -103,7 +130,54 @@ class Store:
                     "snapshots WHERE session = ? ORDER BY id DESC LIMIT ?)",
                     (sid, sid, KEEP_SNAPSHOTS),
                 )
+            self._compact(sid, count + len(rows))
             self._db.execute("UPDATE sessions SET updated = ? WHERE id = ?", (time.time(), sid))
+
+    def _compact(self, sid: str, total: int) -> None:
+        """Keep at most ``keep_records`` records: fold older ones into the base snapshot."""
+        if self.keep_records is None:
+            return
+        row = self._db.execute("SELECT records FROM bases WHERE session = ?", (sid,)).fetchone()
+        if total - (row[0] if row else 0) <= self.keep_records:
+            return
+        cut = self._db.execute(
+            "SELECT records, data FROM snapshots WHERE session = ? AND records >= ? "
+            "ORDER BY records, id LIMIT 1", (sid, total - self.keep_records)).fetchone()
+        if cut is None or (row is not None and cut[0] <= row[0]):
+            return
+        self._db.execute("INSERT OR REPLACE INTO bases VALUES (?, ?, ?)", (sid, cut[0], cut[1]))
+        self._db.execute("DELETE FROM records WHERE session = ? AND seq <= ?", (sid, cut[0]))
+        self._db.execute(
+            "DELETE FROM events WHERE session = ? AND seq <= "
+            "(SELECT MAX(seq) FROM events WHERE session = ?) - ?", (sid, sid, self.keep_records))
+
+    def quarantine(self, source: str, sid: str | None, key: Any, data: Any, reason: str) -> None:
+        """Move an unreadable row out of the way (it is kept in ``quarantine``) and log it."""
+        log.warning("store %s: %s row of session %s (%s) quarantined: %s", self.path, source,
+                    sid, key, reason)
+        with self._lock, self._db:
+            self._db.execute("BEGIN")
+            self._db.execute(
+                "INSERT INTO quarantine (source, session, key, data, reason, created) "
+                "VALUES (?, ?, ?, ?, ?, ?)", (source, sid, str(key), data, reason, time.time()))
+            if source == "sessions":
+                self._db.execute("UPDATE sessions SET settings = '{}' WHERE id = ?", (sid,))
+            elif source == "snapshots":
+                self._db.execute("DELETE FROM snapshots WHERE id = ?", (key,))
+            elif source == "bases":
+                self._db.execute("DELETE FROM bases WHERE session = ?", (sid,))
+            else:
+                self._db.execute(f"DELETE FROM {source} WHERE session = ? AND seq = ?",
+                                 (sid, key))
+
+    def quarantined(self) -> list[dict[str, Any]]:
+        """What was put aside: ``{source, session, key, reason, created}`` per row."""
+        with self._lock:
+            rows = self._db.execute(
+                "SELECT source, session, key, reason, created FROM quarantine ORDER BY id"
+            ).fetchall()
+        return [dict(zip(("source", "session", "key", "reason", "created"), r, strict=True))
+                for r in rows]
 
     def archive(self, sid: str) -> str:
         """Move session ``sid`` (all its rows) to a new id ``sid@<time>``; returns that id.
@@ -115,13 +189,17 @@ class Store:
         with self._lock, self._db:
             self._db.execute("BEGIN")
             self._db.execute("UPDATE sessions SET id = ? WHERE id = ?", (new, sid))
-            for table in ("records", "events", "snapshots"):
+            for table in ("records", "events", "snapshots", "bases"):
                 self._db.execute(f"UPDATE {table} SET session = ? WHERE session = ?", (new, sid))
         return new
 
     # ------------------------------------------------------------------- reads
     def session(self, sid: str) -> dict[str, Any] | None:
-        """``{id, map, robot, settings, created, updated}``, or ``None``."""
+        """``{id, map, robot, settings, created, updated}``, or ``None``.
+
+        Unreadable settings are quarantined and read as ``{}`` (the server's defaults; a
+        snapshot's learners carry their own settings).
+        """
         with self._lock:
             row = self._db.execute(
                 "SELECT id, map, robot, settings, created, updated FROM sessions WHERE id = ?",
@@ -129,7 +207,12 @@ class Store:
             ).fetchone()
         if row is None:
             return None
-        return {"id": row[0], "map": row[1], "robot": row[2], "settings": json.loads(row[3]),
+        try:
+            settings = _parse(row[3])
+        except ValueError as err:
+            self.quarantine("sessions", sid, "settings", row[3], str(err))
+            settings = {}
+        return {"id": row[0], "map": row[1], "robot": row[2], "settings": settings,
                 "created": row[4], "updated": row[5]}
 
     def sessions(self) -> list[dict[str, Any]]:
@@ -144,44 +227,144 @@ class Store:
                  "records": r[5]} for r in rows]
 
     def latest_snapshot(self, sid: str) -> dict[str, Any] | None:
-        with self._lock:
-            row = self._db.execute(
-                "SELECT data FROM snapshots WHERE session = ? ORDER BY id DESC LIMIT 1", (sid,)
-            ).fetchone()
-        return None if row is None else json.loads(row[0])
+        """The newest readable snapshot (unreadable ones are quarantined), or ``None``."""
+        found = self.latest_snapshot_at(sid)
+        return None if found is None else found[1]
 
-    def records(self, sid: str) -> list[dict[str, Any]]:
+    def latest_snapshot_at(self, sid: str) -> tuple[int, dict[str, Any]] | None:
+        """The newest readable snapshot and the number of journal records it follows."""
+        while True:
+            with self._lock:
+                row = self._db.execute(
+                    "SELECT id, records, data FROM snapshots WHERE session = ? "
+                    "ORDER BY id DESC LIMIT 1", (sid,)).fetchone()
+            if row is None:
+                return None
+            try:
+                return int(row[1]), _parse(row[2])
+            except ValueError as err:
+                self.quarantine("snapshots", sid, row[0], row[2], str(err))
+
+    def snapshots(self, sid: str) -> list[tuple[int, int, dict[str, Any]]]:
+        """Every readable snapshot of ``sid`` as ``(id, records, data)``, newest first
+        (unreadable ones are quarantined)."""
         with self._lock:
             rows = self._db.execute(
-                "SELECT data FROM records WHERE session = ? ORDER BY seq", (sid,)
-            ).fetchall()
-        return [json.loads(r[0]) for r in rows]
+                "SELECT id, records, data FROM snapshots WHERE session = ? ORDER BY id DESC",
+                (sid,)).fetchall()
+        out = []
+        for rid, records, data in rows:
+            try:
+                out.append((int(rid), int(records), _parse(data)))
+            except ValueError as err:
+                self.quarantine("snapshots", sid, rid, data, str(err))
+        return out
+
+    def roll_back(self, sid: str, snapshot_id: int, records: int, reason: str) -> bool:
+        """Resume from snapshot ``snapshot_id``: quarantine any newer snapshots and journal
+        records after it (their learning is not in the restored state); ``True`` if any."""
+        with self._lock:
+            newer = self._db.execute(
+                "SELECT id, data FROM snapshots WHERE session = ? AND id > ?",
+                (sid, snapshot_id)).fetchall()
+            later = self._db.execute(
+                "SELECT seq, data FROM records WHERE session = ? AND seq > ?",
+                (sid, records)).fetchall()
+        for rid, data in newer:
+            self.quarantine("snapshots", sid, rid, data, reason)
+        for seq, data in later:
+            self.quarantine("records", sid, seq, data, "after the snapshot resumed from")
+        return bool(newer or later)
+
+    def base(self, sid: str) -> dict[str, Any] | None:
+        """``{records, snapshot}``: where the kept journal starts, or ``None`` (from the start)."""
+        with self._lock:
+            row = self._db.execute(
+                "SELECT records, data FROM bases WHERE session = ?", (sid,)).fetchone()
+        if row is None:
+            return None
+        try:
+            return {"records": int(row[0]), "snapshot": _parse(row[1])}
+        except ValueError as err:
+            self.quarantine("bases", sid, row[0], row[1], str(err))
+            return None
+
+    def records(self, sid: str, after: int = 0, upto: int | None = None) -> list[dict[str, Any]]:
+        """The journal records ``after < seq <= upto`` in order."""
+        return list(self.iter_rows("records", sid, after, upto))
 
     def events(self, sid: str, last: int | None = None) -> list[dict[str, Any]]:
         """The session's events in order (only the ``last`` ones if given)."""
-        with self._lock:
-            if last is None:
-                rows = self._db.execute(
-                    "SELECT data FROM events WHERE session = ? ORDER BY seq", (sid,)
-                ).fetchall()
-            else:
-                rows = self._db.execute(
-                    "SELECT data FROM (SELECT seq, data FROM events WHERE session = ? "
-                    "ORDER BY seq DESC LIMIT ?) ORDER BY seq",
-                    (sid, last),
-                ).fetchall()
-        return [json.loads(r[0]) for r in rows]
+        after = 0
+        if last is not None:
+            with self._lock:
+                (top,) = self._db.execute(
+                    "SELECT COALESCE(MAX(seq), 0) FROM events WHERE session = ?", (sid,)
+                ).fetchone()
+            after = max(0, top - last)
+        return list(self.iter_rows("events", sid, after))
 
-    def export(self, sid: str) -> dict[str, Any] | None:
-        """The whole session as one JSON-able document (``None`` if unknown)."""
+    def iter_rows(self, table: str, sid: str, after: int = 0,
+                  upto: int | None = None) -> Iterator[dict[str, Any]]:
+        """Rows of ``records`` or ``events`` in order, read :data:`BATCH` at a time;
+        unreadable ones are quarantined and skipped."""
+        if table not in ("records", "events"):
+            raise ValueError(f"no table {table!r}")
+        last = upto if upto is not None else 2**63 - 1
+        while True:
+            with self._lock:
+                rows = self._db.execute(
+                    f"SELECT seq, data FROM {table} WHERE session = ? AND seq > ? AND seq <= ? "
+                    "ORDER BY seq LIMIT ?", (sid, after, last, BATCH)).fetchall()
+            for seq, data in rows:
+                try:
+                    yield _parse(data)
+                except ValueError as err:
+                    self.quarantine(table, sid, seq, data, str(err))
+            if len(rows) < BATCH:
+                return
+            after = rows[-1][0]
+
+    def export_parts(self, sid: str) -> dict[str, Any] | None:
+        """The head of an export (``session``, ``base``, ``snapshot``) and the record range
+        the snapshot follows (``after``, ``upto``), or ``None`` if ``sid`` is unknown."""
         info = self.session(sid)
         if info is None:
             return None
-        return {
-            "format": EXPORT_FORMAT,
-            "version": EXPORT_VERSION,
-            "session": info,
-            "records": self.records(sid),
-            "events": self.events(sid),
-            "snapshot": self.latest_snapshot(sid),
-        }
+        found, base = self.latest_snapshot_at(sid), self.base(sid)
+        return {"session": info, "base": base,
+                "snapshot": None if found is None else found[1],
+                "after": 0 if base is None else base["records"],
+                "upto": None if found is None else found[0]}
+
+    def export_chunks(self, sid: str) -> Iterator[str] | None:
+        """The export of :meth:`export` as JSON text in pieces (memory stays bounded)."""
+        parts = self.export_parts(sid)
+        if parts is None:
+            return None
+
+        def dump(value: Any) -> str:
+            return json.dumps(value, allow_nan=False, ensure_ascii=True)
+
+        def chunks() -> Iterator[str]:
+            yield (f'{{"format": {dump(EXPORT_FORMAT)}, "version": {EXPORT_VERSION}, '
+                   f'"session": {dump(parts["session"])}, "base": {dump(parts["base"])}, '
+                   f'"snapshot": {dump(parts["snapshot"])}, "records": [')
+            for i, rec in enumerate(self.iter_rows("records", sid, parts["after"],
+                                                   parts["upto"])):
+                yield ("," if i else "") + dump(rec)
+            yield '], "events": ['
+            for i, event in enumerate(self.iter_rows("events", sid)):
+                yield ("," if i else "") + dump(event)
+            yield "]}"
+
+        return chunks()
+
+    def export(self, sid: str) -> dict[str, Any] | None:
+        """The whole session as one JSON-able document (``None`` if unknown).
+
+        ``records`` are the journal since ``base`` (``None``: since the start) up to the
+        snapshot: a fresh session restored to the base and replaying them reaches it.
+        """
+        chunks = self.export_chunks(sid)
+        return None if chunks is None else json.loads("".join(chunks))
