@@ -114,6 +114,8 @@ class LiveSession:
         self.lock = threading.RLock()
         self.clients: set[Client] = set()
         self.job: dict[str, Any] | None = None
+        self._interrupt = threading.Event()
+        self._job_task: asyncio.Task[None] | None = None
         self.scene = map_scene(session.world.grid)
         self.frames = 0
         self._saved_seq = session.event_seq
@@ -153,6 +155,9 @@ class LiveSession:
         self._task = asyncio.create_task(self._run(), name=f"varauto-loop-{self.sid}")
 
     async def stop(self) -> None:
+        self._interrupt.set()
+        if self._job_task is not None:
+            await asyncio.gather(self._job_task, return_exceptions=True)
         if self._task is not None:
             self._task.cancel()
             try:
@@ -237,6 +242,8 @@ class LiveSession:
 
     async def _dispatch(self, client: Client, msg: Any, hub: Hub) -> LiveSession:
         s = self.session
+        if isinstance(msg, INTERRUPTS) and self.job is not None and self.job["kind"] == "train":
+            self._interrupt.set()  # the user takes over: the training stops at its next slice
         if isinstance(msg, m.Subgoal | m.Action):
             cmd = SubgoalCommand(msg.via) if isinstance(msg, m.Subgoal) else ActionCommand(msg.via)
             with self.lock:
@@ -268,12 +275,12 @@ class LiveSession:
         elif isinstance(msg, m.FieldRequest):
             client.post(self._field(msg.via))
         elif isinstance(msg, m.Step):
-            await self.run_job("step", 1, lambda progress: self._locked(s.step))
+            self.run_job("step", 1, lambda progress: self._locked(s.step), client)
         elif isinstance(msg, m.Train):
-            await self.run_job("train", msg.episodes, lambda p: self._train(msg.episodes, p))
+            self.run_job("train", msg.episodes, lambda p: self._train(msg.episodes, p), client)
         elif isinstance(msg, m.SetZone):
-            await self.run_job("zone", 1, lambda p: self._zone(msg.name, msg.active))
-            self.broadcast({"type": "scene", "scene": self.scene})
+            self.run_job("zone", 1, lambda p: self._zone(msg.name, msg.active), client,
+                         then=lambda: self.broadcast({"type": "scene", "scene": self.scene}))
         elif isinstance(msg, m.Choose):
             target = await hub.open(msg.map or self.map_name, msg.robot or self.robot,
                                     notify=client)
@@ -308,7 +315,7 @@ class LiveSession:
 
     def _train(self, episodes: int, progress: Callable[[int], None]) -> None:
         done = reached = 0
-        while done < episodes:
+        while done < episodes and not self._interrupt.is_set():
             with self.lock:
                 t0 = time.perf_counter()
                 while done < episodes and time.perf_counter() - t0 < TRAIN_SLICE_S:
@@ -318,26 +325,51 @@ class LiveSession:
             time.sleep(0)  # let the loop take the lock
         with self.lock:
             s = self.session
-            s.note("train", f"trained {episodes} episodes fast, {reached} reached {s.goal}; "
+            how = "fast" if done == episodes else f"of {episodes} (interrupted: you took over)"
+            s.note("train", f"trained {done} episodes {how}, {reached} reached {s.goal}; "
                             f"{s.learner.episodes} episodes in all")
 
-    async def run_job(self, kind: str, total: int,
-                      work: Callable[[Callable[[int], None]], Any]) -> None:
-        """Run ``work`` in a worker thread, with progress in every frame; one job at a time."""
+    def run_job(self, kind: str, total: int, work: Callable[[Callable[[int], None]], Any],
+                client: Client | None = None, then: Callable[[], None] | None = None) -> None:
+        """Start ``work`` in a worker thread, with progress in every frame; one job at a time.
+
+        The job runs as a task, so the socket that started it goes on reading: a pause or a
+        steering command interrupts a training job (:data:`INTERRUPTS`). An error of the
+        job is sent to ``client``; ``then`` runs when the job has succeeded.
+        """
         if self.job is not None:
             raise ValueError(f"busy: {self.job['kind']} is running; try again when it ends")
-        job = {"kind": kind, "done": 0, "total": total}
+        job: dict[str, Any] = {"kind": kind, "done": 0, "total": total}
         self.job = job
+        self._interrupt.clear()
 
         def progress(done: int) -> None:
             job["done"] = done
 
         self.broadcast({"type": "progress", **job, "finished": False})
+        self._job_task = asyncio.create_task(self._run_job(job, work, progress, client, then))
+
+    async def _run_job(self, job: dict[str, Any], work: Callable[..., Any],
+                       progress: Callable[[int], None], client: Client | None,
+                       then: Callable[[], None] | None) -> None:
         try:
             await asyncio.get_running_loop().run_in_executor(None, work, progress)
+            if then is not None:
+                then()
+        except (ValueError, KeyError) as err:
+            if client is not None:
+                client.post(m.error_reply(m.error_text(err), error="rejected"))
+        except Exception as err:  # noqa: BLE001 - a failed job must not end the session
+            log.exception("job %s failed", job["kind"])
+            if client is not None:
+                client.post(m.error_reply(f"{type(err).__name__}: {err}", error="internal"))
         finally:
-            job["done"] = total
+            interrupted = job["done"] < job["total"] and self._interrupt.is_set()
+            job["done"] = job["done"] if interrupted else job["total"]
             self.job = None
-            self.broadcast({"type": "progress", **job, "finished": True})
+            self.broadcast({"type": "progress", **job, "finished": True,
+                            "interrupted": interrupted})
 
 
+INTERRUPTS = (m.Pause, m.Joystick, m.Subgoal, m.Action, m.Reset)
+"""Messages that stop a running training job: the user takes over."""
