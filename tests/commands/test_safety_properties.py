@@ -1,5 +1,6 @@
 """Safety as a property (MODEL.md §5): no executed step, autonomous, commanded or steered,
-enters an inflated obstacle or an active forbidden zone, whatever the user sends."""
+enters an inflated obstacle or an active forbidden zone, and no reset or episode end puts
+the robot in one, whatever the user sends and whatever zones are toggled."""
 
 from __future__ import annotations
 
@@ -12,12 +13,15 @@ from varauto.commands.autonomy import Autonomy
 from varauto.commands.joystick import JoystickCommand
 from varauto.commands.session import RobotSession
 from varauto.commands.types import ActionCommand, SubgoalCommand
+from varauto.control.robots import robot_named
 from varauto.learning.qlearning import QLearner
 from varauto.maps.grid import GridMap, ViaPoint, Zone
 from varauto.smdp.world import make_world
 from varauto.supervisor.safety import first_unsafe_cell
 
 SIZE = 22
+RADIUS = robot_named("wheeled").radius
+"""The map is inflated for the wheeled robot, so via points are picked free at its radius."""
 
 
 @st.composite
@@ -28,11 +32,11 @@ def random_maps(draw: st.DrawFn) -> GridMap:
     for _ in range(draw(st.integers(0, 3))):
         r, c = draw(st.integers(2, SIZE - 6)), draw(st.integers(2, SIZE - 6))
         occ[r : r + draw(st.integers(1, 4)), c : c + draw(st.integers(1, 4))] = True
-    probe = GridMap("probe", occ, 0.25, robot_radius=0.2)
+    probe = GridMap("probe", occ, 0.25, robot_radius=RADIUS)
     free = np.argwhere(~probe.blocked)
     if len(free) < 5:
         occ[1:-1, 1:-1] = False
-        free = np.argwhere(~GridMap("probe", occ, 0.25, robot_radius=0.2).blocked)
+        free = np.argwhere(~GridMap("probe", occ, 0.25, robot_radius=RADIUS).blocked)
     picks = draw(st.lists(st.integers(0, len(free) - 1), min_size=3, max_size=5, unique=True))
     vias = {
         f"v{i}": ViaPoint(f"v{i}", (int(free[k][0]), int(free[k][1]))) for i, k in enumerate(picks)
@@ -47,7 +51,7 @@ def random_maps(draw: st.DrawFn) -> GridMap:
         via_points=vias,
         start=names[0],
         goal=names[-1],
-        robot_radius=0.2,
+        robot_radius=RADIUS,
         zones=(zone,),
     )
 
@@ -61,6 +65,7 @@ def commands(names: list[str]) -> st.SearchStrategy:
         st.tuples(st.just("stick"), st.tuples(stick, st.integers(1, 40))),
         st.tuples(st.just("zone"), st.booleans()),
         st.tuples(st.just("autonomy"), st.sampled_from(list(Autonomy))),
+        st.tuples(st.just("reset"), st.booleans()),
         st.tuples(st.just("wait"), st.integers(1, 60)),
     )
 
@@ -73,17 +78,31 @@ class Clock:
         return self.now
 
 
+def _free(grid: GridMap, xy: np.ndarray) -> bool:
+    return first_unsafe_cell(grid, np.atleast_2d(xy)) is None
+
+
+def _check_placed(session: RobotSession, why: str) -> None:
+    """Wherever the robot is put (a reset, a new episode), it is in a free cell."""
+    here = np.array([session.pose.x, session.pose.y])
+    assert _free(session.world.grid, here), (
+        f"{why} put the robot at {here.tolist()}, in a blocked cell; "
+        f"events: {[e.text for e in session.events][-4:]}"
+    )
+
+
 def _tick(session: RobotSession, clock: Clock, steps: int) -> None:
     for _ in range(steps):
-        before = session.world.grid
-        was_free = first_unsafe_cell(before, np.array([[session.pose.x, session.pose.y]])) is None
+        was_free = _free(session.world.grid, np.array([session.pose.x, session.pose.y]))
         start = np.array([session.pose.x, session.pose.y])
         episode = session.learner.episodes
         session.tick(0.1)
         clock.now += 0.1
+        if session.learner.episodes != episode:  # the episode ended: the robot is put back
+            _check_placed(session, "the end of an episode")
+            continue
         step = np.array([start, [session.pose.x, session.pose.y]])
-        if was_free and session.learner.episodes == episode:  # a new episode starts anew
-
+        if was_free:
             assert first_unsafe_cell(session.world.grid, step) is None, (
                 f"executed step {step.tolist()} enters a blocked cell; "
                 f"events: {[e.text for e in session.events][-4:]}"
@@ -95,10 +114,12 @@ def _tick(session: RobotSession, clock: Clock, steps: int) -> None:
 def test_no_executed_step_enters_an_obstacle_or_active_zone(
     data: st.DataObject, grid: GridMap
 ) -> None:
+    """Commands, steering, zone toggles, resets and episode ends in any order: every
+    executed step and every placement of the robot stays clear of obstacles and zones."""
     world = make_world(grid, "wheeled", cache=False)
     clock = Clock()
     session = RobotSession(world, QLearner(world.graph, seed=0), clock=clock)
-    stream = data.draw(st.lists(commands(list(grid.via_points)), min_size=1, max_size=12))
+    stream = data.draw(st.lists(commands(list(grid.via_points)), min_size=1, max_size=14))
     for kind, arg in stream:
         if kind in ("action", "subgoal"):
             session.command(arg)
@@ -109,12 +130,34 @@ def test_no_executed_step_enters_an_obstacle_or_active_zone(
                 _tick(session, clock, 1)
             clock.now += 1.0  # release: the dead-man timeout ends the stream
         elif kind == "zone":
-            here = world.grid.world_to_cell(session.pose.x, session.pose.y)
-            if arg and world.grid.zones[0].contains(*here):
-                with pytest.raises(ValueError, match="inside zone"):  # never around the robot
-                    session.set_zone("zone", arg)
-            else:
-                session.set_zone("zone", arg)
+            _toggle(session, arg)
+        elif kind == "reset":
+            _reset(session, arg)
         elif kind == "autonomy":
             session.set_autonomy(arg)
         _tick(session, clock, arg if kind == "wait" else 5)
+    assert _free(world.grid, np.array([session.pose.x, session.pose.y]))
+
+
+def _toggle(session: RobotSession, active: bool) -> None:
+    grid = session.world.grid
+    here = grid.world_to_cell(session.pose.x, session.pose.y)
+    if active and grid.zones[0].contains(*here):
+        with pytest.raises(ValueError, match="inside zone"):  # never around the robot
+            session.set_zone("zone", active)
+        return
+    before = grid.zones[0].active
+    try:
+        session.set_zone("zone", active)
+    except ValueError:  # a rule of the session refused it: then nothing changed
+        assert session.world.grid.zones[0].active == before
+        return
+    assert session.world.grid.zones[0].active == active
+
+
+def _reset(session: RobotSession, learning: bool) -> None:
+    try:
+        session.reset(learning=learning)
+    except ValueError:  # refused (e.g. the start is unusable): the robot stays where it is
+        return
+    _check_placed(session, "a reset")
