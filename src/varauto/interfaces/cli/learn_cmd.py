@@ -34,6 +34,8 @@ def _refuse_impossible(world: World, start: str | None, goal: str | None) -> Non
     if problem is not None:
         typer.echo(f"error: {problem}", err=True)
         raise typer.Exit(CANNOT)
+MAX_EPISODES = 1_000_000
+"""Most episodes one ``varauto train`` learns (minutes on the built-in maps; resume for more)."""
 
 
 def _tables(world: World, learner: QLearner) -> dict[str, Any]:
@@ -52,7 +54,9 @@ def _tables(world: World, learner: QLearner) -> dict[str, Any]:
 def train(
     map_source: str = typer.Argument(..., metavar="MAP", help="Built-in map name or map file."),
     robot: str = typer.Option("wheeled", help="wheeled or legged."),
-    episodes: int = typer.Option(200, min=0, help="Episodes to learn."),
+    episodes: int = typer.Option(
+        200, min=0, max=MAX_EPISODES, help=f"Episodes to learn (at most {MAX_EPISODES:,})."
+    ),
     seed: int = typer.Option(0, min=0, help="One seed for everything (>= 0)."),
     user: list[str] = typer.Option([], "--user", help="Simulated user SPEC (repeatable)."),
     no_bounds: bool = typer.Option(False, "--no-bounds", help="Ablation: unbounded user reward."),

@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from varauto.commands.autonomy import SessionSettings
+from varauto.interfaces.web.store import KEEP_RECORDS
 from varauto.learning.settings import LearnSettings
 from varauto.maps import builtin_names
 
@@ -26,6 +27,10 @@ class ServerConfig:
     port: int = 8000
     token: str | None = None
     """Required on every request when set (it is whenever the host is not loopback)."""
+    allowed_hosts: tuple[str, ...] = ()
+    """More names a request's ``Host`` may carry, beside loopback and ``host`` (gate.py)."""
+    max_replay_bytes: int = 8 * 1024 * 1024
+    """Largest replay document ``POST /api/sessions/replay`` takes (bytes; others: 64 KiB)."""
     fps: float = 32.0
     """State frames per second sent to every viewer."""
     speed: float = 1.0
@@ -34,6 +39,9 @@ class ServerConfig:
     """Seed of a new session's learner."""
     save_every_s: float = 2.0
     """How often a changed session is written to the store."""
+    keep_records: int | None = KEEP_RECORDS
+    """Journal records kept per session; older ones are folded into a base snapshot
+    (``None`` keeps everything). Bounds the file and what an export returns."""
     learn: LearnSettings = field(default_factory=LearnSettings)
     """Learning settings of a new session."""
     session: SessionSettings = field(default_factory=SessionSettings)
