@@ -1,10 +1,10 @@
 """Read-only views of a live session: what viewers draw and what a higher-level agent asks.
 
 Each view is a function of a :class:`~varauto.commands.session.RobotSession` that returns
-plain JSON-able data and changes nothing: :func:`frame` (what the web page draws
-every frame), :func:`action_panel` (Q-values and bounded user rewards of one via point's
-actions, MODEL.md §3), :func:`status`, :func:`policy`, :func:`learning_state` and
-:func:`pattern_values`.
+plain JSON-able data and changes nothing: :func:`frame` (what the web page draws every
+frame; the events go separately, each once: :func:`events_after`), :func:`action_panel`
+(Q-values and bounded user rewards of one via point's actions, MODEL.md §3),
+:func:`status`, :func:`policy`, :func:`learning_state` and :func:`pattern_values`.
 """
 
 from __future__ import annotations
@@ -17,10 +17,17 @@ import numpy as np
 from varauto.commands.session import RobotSession
 from varauto.learning.user_reward import bounded_user_reward
 
+FRAME_EVENTS = 30
+"""Events a viewer shows: a new viewer gets this many, then each new event once."""
+
 
 def frame(session: RobotSession) -> dict[str, Any]:
-    """The state viewers draw every frame (32 a second in the web app): JSON-able and small."""
-    s, leg, lrn = session, session.leg, session.learner
+    """The state viewers draw every frame (32 a second in the web app): JSON-able and small.
+
+    The event log is not repeated in every frame: ``event_seq`` is the newest event's
+    number, and a viewer gets the events themselves once each (:func:`events_after`).
+    """
+    s, leg, lrn, names = session, session.leg, session.learner, session.names
     here = s.decision_point()
     return {
         "t": round(s.time, 3),
@@ -30,20 +37,32 @@ def frame(session: RobotSession) -> dict[str, Any]:
         "pattern": leg.motion.pattern.value if leg else None,
         "path": leg.motion.path.points.round(3).tolist() if leg else [],
         "epsilon": round(lrn.epsilon, 4),
-        "policy": [{"from": s.names[a], "to": s.names[b]}
-                   for a, b in lrn.greedy_policy().items()],
+        "policy": [{"from": names[a], "to": names[b]} for a, b in lrn.greedy_policy().items()],
         "decision_at": here,
         "actions": action_panel(s, here) if here else [],
         "zones": [{"name": z.name, "active": z.active} for z in s.world.grid.zones],
         "episode_durations": s.episode_durations[-200:],
-        "events": [asdict(e) for e in list(s.events)[-30:]],
+        "event_seq": s.event_seq,
     }
+
+
+def events_after(session: RobotSession, seq: int, limit: int = FRAME_EVENTS) -> list[dict]:
+    """The session's events numbered above ``seq``, oldest first, at most the last ``limit``.
+
+    Walks the log from its newest end, so a frame with nothing new costs one comparison.
+    """
+    new = []
+    for event in reversed(session.events):
+        if event.seq <= seq or len(new) == limit:
+            break
+        new.append(asdict(event))
+    return new[::-1]
 
 
 def action_panel(session: RobotSession, here: str) -> list[dict[str, Any]]:
     """Q-values, user rewards and their bounds for the actions of via point ``here``."""
     s, lrn, t = session.world.graph.index(here), session.learner, session.learner.tables
-    rows = []
+    names, rows = session.names, []
     for a in t.actions[s]:
         a = int(a)
         raw = lrn.user_reward(s, a)
@@ -52,7 +71,7 @@ def action_panel(session: RobotSession, here: str) -> list[dict[str, Any]]:
             float(t.discount[s, a]), a == t.goal, lrn.settings, lrn.value(a),
         )
         rows.append({
-            "action": session.names[a],
+            "action": names[a],
             "q": round(float(lrn.q[s, a]), 3),
             "bias": float(lrn.bias[s, a]),
             "r_user_raw": round(float(raw), 3),
@@ -60,7 +79,7 @@ def action_panel(session: RobotSession, here: str) -> list[dict[str, Any]]:
             "lower": round(float(lo), 3),
             "upper": None if not np.isfinite(hi) else round(float(hi), 3),
             "greedy": a == lrn.greedy(s),
-            "pattern": _greedy_pattern(session, here, session.names[a]),
+            "pattern": _greedy_pattern(session, here, names[a]),
         })
     return rows
 
@@ -98,6 +117,8 @@ def status(session: RobotSession) -> dict[str, Any]:
         "pose": {"x": s.pose.x, "y": s.pose.y, "theta": s.pose.theta},
         **_situation(s),
         "episodes_by_goal": {g: lrn.episodes for g, lrn in s.learners.items()},
+        # Why the task cannot be done (the goal cut off: walls, margin, zone), else None.
+        "task_problem": s.world.task_problem(s.start, s.goal),
     }
 
 

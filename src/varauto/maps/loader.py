@@ -88,13 +88,16 @@ def _construct_mapping(loader: _Loader, node: yaml.MappingNode) -> dict[Any, Any
 
 
 _Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
-# YAML 1.1 (PyYAML) reads an exponent without a dot (``5e-2``, ``1e3``) as a string; YAML 1.2
-# and every other reader take it as a number, and so does a map file. Quoted text stays text.
+# YAML 1.1 (PyYAML) reads an exponent without a sign or a dot (``1.0e1``, ``5e-2``, ``1e3``)
+# as a string; YAML 1.2 and every other reader take it as a number, and so does a map file.
+# Quoted text stays text.
 _Loader.add_implicit_resolver(
     "tag:yaml.org,2002:float",
-    re.compile(r"^[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+$"),
-    list("-+0123456789"),
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+    list("-+.0123456789"),
 )
+MAX_DEPTH = 32
+"""Deepest nesting a map file may have (a real one needs 5: forbidden[0].rect.xy[0][0])."""
 
 
 def _read_yaml(path: Path, problems: ProblemList) -> dict[str, Any]:
@@ -110,8 +113,14 @@ def _read_yaml(path: Path, problems: ProblemList) -> dict[str, Any]:
     except yaml.YAMLError as exc:
         problems.add(*_yaml_syntax(exc))
         raise MapError(problems.items) from None
+    except RecursionError:
+        problems.add("(yaml)", f"nested too deeply (a map file nests at most {MAX_DEPTH} levels)")
+        raise MapError(problems.items) from None
     finally:
         loader.dispose()
+    if _depth(doc) > MAX_DEPTH:
+        problems.add("(yaml)", f"nested too deeply (a map file nests at most {MAX_DEPTH} levels)")
+        raise MapError(problems.items)
     for key, line in loader.duplicates:
         problems.add(f"line {line}", f"duplicate key {key!r} (a later one would silently win)")
     if not isinstance(doc, dict):
@@ -119,6 +128,14 @@ def _read_yaml(path: Path, problems: ProblemList) -> dict[str, Any]:
         problems.add("(top level)", f"must be a mapping of keys (resolution, grid, ...); {got}")
         raise MapError(problems.items)
     return doc
+
+
+def _depth(value: Any, level: int = 0) -> int:
+    """How deeply ``value`` nests lists and mappings (stops counting past :data:`MAX_DEPTH`)."""
+    if level > MAX_DEPTH or not isinstance(value, dict | list):
+        return level
+    items = value.values() if isinstance(value, dict) else value
+    return max((_depth(v, level + 1) for v in items), default=level + 1)
 
 
 def _yaml_syntax(exc: yaml.YAMLError) -> tuple[str, str]:
@@ -161,8 +178,6 @@ def _salvage(doc: dict[str, Any], problems: ProblemList) -> None:
 
 # -------------------------------------------------------------------------- the grid
 def _occupancy(spec: MapSpec, path: Path, problems: ProblemList) -> np.ndarray | None:
-    if spec.origin[2] != 0.0:
-        problems.add("origin", f"yaw (third value) must be 0, got {spec.origin[2]}")
     if spec.grid is not None:
         return _ascii_grid(spec.grid, problems)
     return _image_grid(spec, path, problems) if spec.image is not None else None
@@ -214,7 +229,8 @@ def _image_grid(spec: MapSpec, path: Path, problems: ProblemList) -> np.ndarray 
 
 # ------------------------------------------------------------------ points and zones
 def _build(spec: MapSpec, occupied: np.ndarray, path: Path, problems: ProblemList) -> GridMap:
-    frame = GridMap("frame", occupied, spec.resolution, (spec.origin[0], spec.origin[1]))
+    origin, yaw = (spec.origin[0], spec.origin[1]), spec.origin[2]
+    frame = GridMap("frame", occupied, spec.resolution, origin, yaw=yaw)
     vias = {name: ViaPoint(name, _cell(frame, p)) for name, p in spec.via_points.items()}
     zones = [_zone(frame, z, f"forbidden[{i}]", problems) for i, z in enumerate(spec.forbidden)]
     if spec.name is not None and not spec.name.strip():
@@ -224,6 +240,7 @@ def _build(spec: MapSpec, occupied: np.ndarray, path: Path, problems: ProblemLis
         occupied=occupied,
         resolution=spec.resolution,
         origin=frame.origin,
+        yaw=yaw,
         via_points=vias,
         start=spec.start,
         goal=spec.goal,
@@ -252,9 +269,9 @@ def _zone(frame: GridMap, spec: ZoneSpec, field: str, problems: ProblemList) -> 
         (ra, ca), (rb, cb) = corners
         return Zone(spec.name, (min(ra, rb), min(ca, cb), max(ra, rb), max(ca, cb)), spec.active)
     xy = cast(list[list[float]], cast(RectSpec, spec.rect).xy)  # ZoneSpec: exactly one form
-    (xa, ya), (xb, yb) = xy
-    cols = _span(xa, xb, frame.origin[0], frame.resolution)
-    ups = _span(ya, yb, frame.origin[1], frame.resolution)
+    (ua, va), (ub, vb) = frame.to_map_frame(np.array(xy, dtype=float)).tolist()
+    cols = _span(ua, ub, 0.0, frame.resolution)
+    ups = _span(va, vb, 0.0, frame.resolution)
     if cols is None or ups is None:
         problems.add(f"{field}.rect", f"zone {spec.name!r} has no area: {xy}")
         return None

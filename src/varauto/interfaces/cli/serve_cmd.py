@@ -38,6 +38,18 @@ def check_db(path: Path) -> Path:
     return path
 
 
+def _refuse_impossible_task(grid) -> None:
+    """Exit 1 when the map's own task cannot be done: its goal is cut off from its start."""
+    from varauto.maps.reach import task_reason
+
+    names = list(grid.via_points)
+    start, goal = grid.start or names[0], grid.goal or names[-1]
+    problem = task_reason(grid, start, goal) if start != goal else None
+    if problem is not None:
+        typer.echo(f"error: {grid.source}: {problem}", err=True)
+        raise typer.Exit(1)
+
+
 def serve(
     map_source: Annotated[
         str, typer.Argument(metavar="MAP", help="A built-in map name or a map file.")
@@ -58,6 +70,15 @@ def serve(
                      "when the host is not loopback)."),
     ] = None,
     speed: Annotated[float, typer.Option(help="Simulation speed of a new session.")] = 1.0,
+    keep_records: Annotated[
+        int, typer.Option(min=0, help="Journal records kept per session (older ones are folded "
+                          "into a base snapshot; 0 keeps everything).")
+    ] = 20_000,
+    allow_host: Annotated[
+        list[str] | None, typer.Option(
+            "--allow-host", help="Another name the Host header may carry (repeatable): this "
+            "machine's name, a proxy's. Loopback names and --host are always allowed.")
+    ] = None,
 ) -> None:
     """Start the web app: watch the robot learn on MAP and command it from the browser."""
     import uvicorn
@@ -65,6 +86,7 @@ def serve(
     from varauto.interfaces.web.config import ROBOTS, ServerConfig
     from varauto.interfaces.web.server import create_app, is_loopback, token_for
     from varauto.maps import load_map
+    from varauto.maps.budget import check_budget
 
     with fail_on_bad_input():
         if robot not in ROBOTS:
@@ -73,11 +95,15 @@ def serve(
             raise ValueError(f"--speed {speed}: must be in (0, 100]")
         if not (1 <= port <= 65535):
             raise ValueError(f"--port {port}: must be in 1..65535")
-        load_map(map_source)
+        grid = load_map(map_source)
+        check_budget(grid)  # the page's sessions solve it; $VARAUTO_MEMORY_BUDGET_GB goes ahead
         db = check_db(db or default_db())
+    _refuse_impossible_task(grid)
     access = token_for(host, token)
     config = ServerConfig(map=map_source, robot=robot, db=db, host=host,
-                          port=port, token=access, speed=speed)
+                          port=port, token=access, speed=speed,
+                          allowed_hosts=tuple(allow_host or ()),
+                          keep_records=keep_records or None)
     shown = f"[{host}]" if ":" in host else host
     url = f"http://{shown}:{port}/" + (f"?token={access}" if access else "")
     typer.echo(f"varauto web app on {map_source} ({robot}): {url}")
