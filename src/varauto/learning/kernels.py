@@ -35,12 +35,22 @@ def value(q: np.ndarray, adm: np.ndarray, s: int, goal: int) -> float:
     return best if found else 0.0
 
 
+F_KINDS = ("linear", "normalised", "share")
+"""``LearnSettings.user_reward`` by the index the kernels take."""
+
+
 @njit(**_NJIT)
 def raw_user_reward(bias: float, n_actions: int, n_commands: float, kappa: float,
-                    linear: bool) -> float:
-    """:func:`~varauto.learning.user_reward.raw_user_reward` of one transition."""
-    if linear:
+                    r_goal: float, kind: int) -> float:
+    """:func:`~varauto.learning.user_reward.raw_user_reward` of one transition.
+
+    ``kind`` is the index of the f in ``F_KINDS``.
+    """
+    if kind == 0:
         return kappa * bias
+    if kind == 2:
+        scale = kappa * r_goal
+        return scale * bias / n_commands if n_commands > 0.0 else 0.0
     denom = (float(n_actions) - 1.0) * n_commands
     return kappa * bias / denom if denom > 0.0 else 0.0
 
@@ -160,12 +170,14 @@ def learn(q: np.ndarray, s: int, a: int, raw: float, extra: float, adm: np.ndarr
 def batch_update(q: np.ndarray, bias: np.ndarray, n_commands: np.ndarray, s: np.ndarray,
                  a: np.ndarray, adm: np.ndarray, n_actions: np.ndarray,
                  task_reward: np.ndarray, discount: np.ndarray, goal: int, alpha: float,
-                 margin: float, bounds: bool, kappa: float, linear: bool) -> np.ndarray:
+                 margin: float, bounds: bool, kappa: float, r_goal: float,
+                 kind: int) -> np.ndarray:
     """``BatchQLearner.update``: agent ``i`` learns ``s[i] -> a[i]``; returns the TD errors."""
     td = np.empty(len(s))
     for i in range(len(s)):
         si, ai = s[i], a[i]
-        raw = raw_user_reward(bias[i, si, ai], n_actions[si], n_commands[i, si], kappa, linear)
+        raw = raw_user_reward(bias[i, si, ai], n_actions[si], n_commands[i, si], kappa, r_goal,
+                              kind)
         td[i] = learn(q[i], si, ai, raw, 0.0, adm, n_actions, task_reward, discount, goal,
                       alpha, margin, bounds)[3]
     return td
