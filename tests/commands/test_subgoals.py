@@ -1,0 +1,73 @@
+"""Subgoals the learned task can keep, and the note for a dead end (commands/subgoals.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from varauto.commands.autonomy import Autonomy
+from varauto.commands.episodes import check_command
+from varauto.commands.session import RobotSession
+from varauto.commands.subgoals import dead_end_note, simple_route_through, subgoal_route
+from varauto.commands.types import SubgoalCommand
+from varauto.learning.qlearning import QLearner
+from varauto.learning.synthetic import random_graph
+from varauto.maps.grid import GridMap, ViaPoint
+from varauto.smdp.world import make_world
+from varauto.supervisor.graph import SMDPGraph
+
+CHAIN = SMDPGraph.from_edges(  # start - door - goal, and a desk behind the door
+    ["start", "door", "desk", "goal"],
+    {(0, 1): 1.0, (1, 0): 1.0, (1, 2): 1.0, (2, 1): 1.0, (1, 3): 1.0, (3, 1): 1.0},
+    start=0, goal=3)
+
+
+def test_a_dead_end_is_named_with_the_via_point_passed_twice() -> None:
+    assert simple_route_through(CHAIN, 0, 2) is None
+    assert dead_end_note(CHAIN, 0, 2) == ("a route through desk must come back through door; "
+                                          "the learned task cannot keep it without a loop")
+    assert dead_end_note(CHAIN, 0, 1) is None and simple_route_through(CHAIN, 0, 1) == [0, 1, 3]
+
+
+@settings(max_examples=40, deadline=None)
+@given(n=st.integers(3, 10), seed=st.integers(0, 2**32 - 1), pick=st.integers(0, 100))
+def test_routes_through_a_subgoal_repeat_no_via_point(n, seed, pick) -> None:
+    graph = random_graph(n, seed)
+    via = pick % n
+    route = simple_route_through(graph, graph.start, via)
+    if route is not None:
+        assert route[0] == graph.start and route[-1] == graph.goal and via in route
+        assert len(set(route)) == len(route)
+        assert all(graph.admissible[u, v] for u, v in zip(route, route[1:], strict=False))
+        assert dead_end_note(graph, graph.start, via) is None
+    lead = subgoal_route(graph, graph.start, via)
+    assert lead is not None and lead[0] == graph.start and lead[-1] == via
+    if route is not None and via != graph.goal:
+        # the robot is led where it can go on to the goal without coming back
+        rest = check_command(graph, graph.start, SubgoalCommand(graph.names[via])).route
+        assert rest == tuple(lead[1:])
+
+
+def ward() -> GridMap:
+    """A corridor a - b - c (0.5 m cells) and a pocket above b whose only way out is b."""
+    occ = np.zeros((16, 24), dtype=bool)
+    occ[[0, -1], :] = occ[:, [0, -1]] = True
+    occ[1:7, :10] = occ[1:7, 13:] = True
+    vias = {k: ViaPoint(k, cell) for k, cell in
+            {"a": (8, 3), "b": (8, 11), "c": (8, 20), "d": (3, 11)}.items()}
+    return GridMap("pocket", occ, 0.5, via_points=vias, start="a", goal="c", robot_radius=0.2)
+
+
+def test_the_session_says_when_a_subgoal_cannot_stick() -> None:
+    world = make_world(ward(), "wheeled", cache=False)
+    graph = world.task()
+    assert not graph.admissible[graph.index("a"), graph.index("d")]
+    session = RobotSession(world, QLearner(graph, seed=3))
+    session.set_autonomy(Autonomy.SHARED)
+    assert session.command(SubgoalCommand("d")).accepted
+    texts = [e.text for e in session.events]
+    assert ("a route through d must come back through b; the learned task cannot keep it "
+            "without a loop") in texts
+    assert session.command(SubgoalCommand("b")).accepted
+    assert sum("cannot keep it" in e.text for e in session.events) == 1
