@@ -227,15 +227,25 @@ class GridMap:
         """Exact distance in metres from each world point to the nearest occupied cell square.
 
         ``xy`` is ``(N, 2)``; the result is ``(N,)``. Points inside an occupied cell give 0.
+        The ``k`` nearest square centres are searched; a square whose centre is ``c`` away
+        is at least ``c - resolution / sqrt 2`` away, so where the ``k``-th centre is not
+        that far beyond the best square found, ``k`` doubles until it is (exact, not a bound).
         """
         tree, centres = self._obstacle_tree
         xy = self.to_map_frame(xy)
-        k = min(8, len(centres))
-        _, idx = tree.query(xy, k=k)
-        idx = np.asarray(idx).reshape(len(xy), k)
-        offset = np.abs(xy[:, None, :] - centres[idx]) - 0.5 * self.resolution
-        dist = np.linalg.norm(np.maximum(offset, 0.0), axis=2)
-        return dist.min(axis=1)
+        out = np.empty(len(xy))
+        todo = np.arange(len(xy))
+        k = 8
+        while len(todo):
+            k = min(k, len(centres))
+            far, idx = tree.query(xy[todo], k=k)
+            far, idx = np.asarray(far).reshape(len(todo), k), np.asarray(idx).reshape(len(todo), k)
+            offset = np.abs(xy[todo, None, :] - centres[idx]) - 0.5 * self.resolution
+            best = np.linalg.norm(np.maximum(offset, 0.0), axis=2).min(axis=1)
+            sure = (k == len(centres)) | (far[:, -1] - self.resolution / np.sqrt(2.0) >= best)
+            out[todo[sure]] = best[sure]
+            todo, k = todo[~sure], 2 * k
+        return out
 
     # ----------------------------------------------------------------- identity
     def with_zone(self, name: str, active: bool) -> GridMap:
