@@ -177,3 +177,14 @@ def test_the_widest_radius_connects_and_nothing_wider_does(grid, picks):
     wider = clear[clear > widest]
     if len(wider) and connected(~grid.occupied, a, b):
         assert not connected(clear >= wider.min(), a, b)
+
+
+def test_the_body_overlaps_a_zone_when_the_distance_is_below_the_radius():
+    occ = np.zeros((10, 10), dtype=bool)
+    grid = GridMap("room", occ, 0.2, robot_radius=0.2, zones=(Zone("pit", (4, 4, 5, 5)),))
+    # The zone covers x 0.8..1.2 m, y 0.8..1.2 m (rows 4-5 of 10 from the top).
+    points = np.array([[1.0, 1.0], [1.3, 1.0], [1.39, 1.0], [1.4, 1.0], [1.5, 1.5]])
+    assert grid.zone_overlap(points).tolist() == [True, True, True, False, False]
+    assert not grid.with_zone("pit", False).zone_overlap(points).any()
+    # Every free cell of the inflated zone keeps the radius: cell (4, 7) is 0.2 m away.
+    assert grid.zone_blocked[4, 6] and not grid.zone_blocked[4, 7]
