@@ -40,6 +40,11 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
         "reproduce",
         "Reproduce the paper's experiments, measured against baselines, with figures and a report.",
     ),
+    "sweep": (
+        "sweep_cmd",
+        "sweep",
+        "Run one training run per cell of a sweep file; resumes where a stopped sweep left off.",
+    ),
 }
 """``name -> (module in varauto.interfaces.cli, attribute, one-line help)``: a Typer app
 (a command group) or a command function. The help line is what ``--help`` lists; a test
