@@ -229,7 +229,8 @@ def summarize(grid: GridMap) -> str:
     )
     return (
         f"{grid.name} ({grid.source}): {rows} x {cols} cells ({w:g} m x {h:g} m) at "
-        f"{grid.resolution:g} m per cell, origin ({grid.origin[0]:g}, {grid.origin[1]:g}); "
+        f"{grid.resolution:g} m per cell, origin ({grid.origin[0]:g}, {grid.origin[1]:g})"
+        f"{f', yaw {grid.yaw:g} rad' if grid.yaw else ''}; "
         f"{free:.0f}% free, {usable:.0f}% free after inflating by the robot radius "
         f"{grid.radius:g} m{radius_from}. {len(grid.via_points)} via points: "
         f"{_listing(list(grid.via_points), limit=3 * _MAX_LISTED)}; {task}. "
