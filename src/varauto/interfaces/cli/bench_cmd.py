@@ -32,7 +32,11 @@ def harmonic_rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
     rows = []
     for s in report["small"]:
         rows.append(
-            (f"{s['map']}: {s['via_points']} controllers", _ms(s["via_fields_s"]), "<= 10 ms")
+            (
+                f"{s['map']}: {s['via_points']} controllers",
+                _ms(s["via_fields_s"]),
+                met(s["via_fields_s"] <= 0.01, "<= 10 ms"),
+            )
         )
         rows.append(
             (
@@ -63,7 +67,7 @@ def harmonic_rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
             (
                 f"  goal {tuple(c['goal'])}: descent reaches goal (all cells / sample)",
                 f"{c['discrete_reach_fraction']:.2%} / {c['descent_reach_fraction']:.2%}",
-                "100%",
+                met(c["discrete_reach_fraction"] == c["descent_reach_fraction"] == 1.0, "100%"),
             )
         )
         rows.append(
