@@ -1,6 +1,6 @@
 # varauto: `make run` starts the app, `make test` runs lint and the whole test suite.
-# Both install everything first (the virtual environment, the package, CHOLMOD when it builds,
-# and Debian's chromium).
+# Both install everything first (the virtual environment, the package with its dev and ray
+# extras, CHOLMOD when it builds, and Debian's chromium).
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
@@ -13,7 +13,7 @@ install: $(STAMP) cholmod
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	$(BIN)/python -m pip install --quiet -e '.[dev,ray]'
 	touch $(STAMP)
 
 # The CHOLMOD backend of the harmonic fields (optional, GPL: see the README's licence section):
@@ -25,7 +25,7 @@ cholmod: $(STAMP)
 	  SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
 	  { dpkg -s $(CHOLMOD_DEBS) >/dev/null 2>&1 || { $$SUDO apt-get update -qq && \
 	    DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq $(CHOLMOD_DEBS); }; } && \
-	  $(BIN)/python -m pip install --quiet -e '.[dev,cholmod]' && \
+	  $(BIN)/python -m pip install --quiet -e '.[dev,ray,cholmod]' && \
 	  $(BIN)/python -c 'import sksparse.cholmod'; } || \
 	  echo "CHOLMOD is not installed: the harmonic fields use SuperLU (slower, same fields)."
 
