@@ -24,7 +24,7 @@ SETTINGS = st.builds(
     LearnSettings,
     margin=st.sampled_from([0.0, 0.001, 0.1]),
     bounds=st.booleans(),
-    user_reward=st.sampled_from(["linear", "normalised"]),
+    user_reward=st.sampled_from(["linear", "normalised", "share"]),
     alpha=st.sampled_from([0.1, 0.5, 1.0]),
 )
 
@@ -89,7 +89,8 @@ def test_batch_update_kernel_equals_the_numpy_update(case, agents, steps):
         td_numpy = numpy_batch_update(expected, bias, n_commands, s, a, t, lset)
         td_kernel = kernels.batch_update(
             got, bias, n_commands, s, a, t.admissible, t.n_actions, t.task_reward, t.discount,
-            t.goal, lset.alpha, lset.margin, lset.bounds, lset.kappa, lset.user_reward == "linear")
+            t.goal, lset.alpha, lset.margin, lset.bounds, lset.kappa, lset.r_goal,
+            kernels.user_reward_mode(lset))
         np.testing.assert_array_equal(td_kernel, td_numpy)
         np.testing.assert_array_equal(got, expected)
 

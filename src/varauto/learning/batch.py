@@ -63,8 +63,8 @@ class BatchQLearner:
         return kernels.batch_update(
             self.q, self.bias, self.n_commands, np.asarray(s, dtype=np.int64),
             np.asarray(a, dtype=np.int64), t.admissible, t.n_actions, t.task_reward,
-            t.discount, t.goal, st.alpha, st.margin, st.bounds, st.kappa,
-            st.user_reward == "linear")
+            t.discount, t.goal, st.alpha, st.margin, st.bounds, st.kappa, st.r_goal,
+            kernels.user_reward_mode(st))
 
     def step(self) -> None:
         """One decision of every agent: explore, act, learn; finished episodes restart."""

@@ -18,7 +18,14 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from varauto.learning.settings import USER_REWARDS, LearnSettings
+
 _NJIT = {"cache": True, "nogil": True}
+
+
+def user_reward_mode(settings: LearnSettings) -> int:
+    """The ``mode`` argument of :func:`raw_user_reward` for ``settings.user_reward``."""
+    return USER_REWARDS.index(settings.user_reward)
 
 
 @njit(**_NJIT)
@@ -37,11 +44,14 @@ def value(q: np.ndarray, adm: np.ndarray, s: int, goal: int) -> float:
 
 @njit(**_NJIT)
 def raw_user_reward(bias: float, n_actions: int, n_commands: float, kappa: float,
-                    linear: bool) -> float:
-    """:func:`~varauto.learning.user_reward.raw_user_reward` of one transition."""
-    if linear:
+                    r_goal: float, mode: int) -> float:
+    """:func:`~varauto.learning.user_reward.raw_user_reward` of one transition; ``mode`` is
+    the index of ``settings.user_reward`` in ``USER_REWARDS`` (:func:`user_reward_mode`)."""
+    if mode == 0:  # linear
         return kappa * bias
-    denom = (float(n_actions) - 1.0) * n_commands
+    if mode == 2:  # share
+        return kappa * r_goal * bias / n_commands if n_commands > 0.0 else 0.0
+    denom = (float(n_actions) - 1.0) * n_commands  # normalised
     return kappa * bias / denom if denom > 0.0 else 0.0
 
 
@@ -160,12 +170,14 @@ def learn(q: np.ndarray, s: int, a: int, raw: float, extra: float, adm: np.ndarr
 def batch_update(q: np.ndarray, bias: np.ndarray, n_commands: np.ndarray, s: np.ndarray,
                  a: np.ndarray, adm: np.ndarray, n_actions: np.ndarray,
                  task_reward: np.ndarray, discount: np.ndarray, goal: int, alpha: float,
-                 margin: float, bounds: bool, kappa: float, linear: bool) -> np.ndarray:
+                 margin: float, bounds: bool, kappa: float, r_goal: float,
+                 mode: int) -> np.ndarray:
     """``BatchQLearner.update``: agent ``i`` learns ``s[i] -> a[i]``; returns the TD errors."""
     td = np.empty(len(s))
     for i in range(len(s)):
         si, ai = s[i], a[i]
-        raw = raw_user_reward(bias[i, si, ai], n_actions[si], n_commands[i, si], kappa, linear)
+        raw = raw_user_reward(bias[i, si, ai], n_actions[si], n_commands[i, si], kappa, r_goal,
+                              mode)
         td[i] = learn(q[i], si, ai, raw, 0.0, adm, n_actions, task_reward, discount, goal,
                       alpha, margin, bounds)[3]
     return td
