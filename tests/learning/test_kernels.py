@@ -26,6 +26,7 @@ SETTINGS = st.builds(
     bounds=st.booleans(),
     user_reward=st.sampled_from(["linear", "normalised", "share"]),
     alpha=st.sampled_from([0.1, 0.5, 1.0]),
+    mode=st.sampled_from(["full", "training"]),
 )
 
 
@@ -110,6 +111,10 @@ def test_one_learner_records_what_the_numpy_formulas_give(case, steps):
         if record is None:
             continue
         raw = record.r_user_raw
+        if lset.mode == "full":
+            expected_raw = raw_user_reward(learner.bias[s, a], t.n_actions[s],
+                                           learner.counts[s].sum(), lset)
+            assert raw == float(expected_raw)
         terminal = a == t.goal
         v_next = 0.0 if terminal else learner_value(q, t, a)
         r_u, lower, upper = bounded_user_reward(raw, q[s, a], learner_value(q, t, s),

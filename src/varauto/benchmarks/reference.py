@@ -125,6 +125,7 @@ def reference_rates(graph: SMDPGraph, seconds: float = 1.0, agents: int = 4096,
     picks = _transitions(graph, 2000)
     python = _rate(PlainLearner(graph).update, picks, seconds)
     learner = QLearner(graph)
+    learner.update(*picks[0])  # compiles the kernels (cached on disk) outside the timing
     qlearner = _rate(lambda s, a: learner.update(s, a), picks, seconds)
     batch = BatchQLearner(graph, agents=agents, random_starts=True)
     batch.run(2)

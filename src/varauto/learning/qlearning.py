@@ -12,7 +12,7 @@ from varauto.learning.invariant import enforce_order, keep_factor
 from varauto.learning.policy import action_probabilities, sample_actions
 from varauto.learning.settings import LearnSettings
 from varauto.learning.tables import TransitionTables
-from varauto.learning.user_reward import add_command, raw_user_reward
+from varauto.learning.user_reward import add_command
 from varauto.supervisor.graph import SMDPGraph
 
 
@@ -109,9 +109,12 @@ class QLearner:
         return float(self.q[s, acts].max())
 
     def user_reward(self, s: int, a: int) -> float:
-        """Raw ``r_u(s,a) = f(bias(s,a))`` before the bounds (MODEL.md §4)."""
-        return float(raw_user_reward(self.bias[s, a], self.tables.n_actions[s],
-                                     self.counts[s].sum(), self.settings))
+        """Raw ``r_u(s,a) = f(bias(s,a))`` before the bounds (MODEL.md §4): ``raw_user_reward``,
+        compiled and bit-equal (learning/kernels.py)."""
+        st = self.settings
+        return kernels.raw_user_reward(float(self.bias[s, a]), int(self.tables.n_actions[s]),
+                                       float(self.counts[s].sum()), st.kappa, st.r_goal,
+                                       kernels.user_reward_mode(st))
 
     def choose(self, s: int) -> int:
         """An action of s under the exploration rule (ties broken at random)."""
