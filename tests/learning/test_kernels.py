@@ -159,3 +159,14 @@ def test_epsilon_greedy_choice_kernel_equals_numpy(case, epsilon, draws):
         p = action_probabilities(q[s][None], t.admissible[s][None], epsilon, lset)
         expected = int(sample_actions(p, u)[0])
         assert kernels.choose_epsilon(q[s], t.admissible[s], epsilon, u[0]) == expected
+
+
+@given(st.floats(-50, 50), st.floats(-10, 110), st.floats(0, 110), st.floats(-5, 100),
+       st.floats(0.5, 1.0), st.booleans(), st.floats(0, 110), SETTINGS)
+@settings(max_examples=200, deadline=None)
+def test_bounded_user_reward_kernel_equals_numpy(raw, q_sa, v_s, r_task, g, terminal, v_next,
+                                                 lset):
+    expected = bounded_user_reward(raw, q_sa, v_s, r_task, g, terminal, lset, v_next)
+    got = kernels.bounded_user_reward(raw, q_sa, v_s, r_task, g, terminal, lset.margin,
+                                      lset.bounds, v_next)
+    assert got == tuple(float(x) for x in expected)

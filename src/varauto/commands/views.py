@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from varauto.commands.session import RobotSession
-from varauto.learning.user_reward import bounded_user_reward
+from varauto.learning import kernels
 
 FRAME_EVENTS = 30
 """Events a viewer shows: a new viewer gets this many, then each new event once."""
@@ -62,13 +62,14 @@ def events_after(session: RobotSession, seq: int, limit: int = FRAME_EVENTS) -> 
 def action_panel(session: RobotSession, here: str) -> list[dict[str, Any]]:
     """Q-values, user rewards and their bounds for the actions of via point ``here``."""
     s, lrn, t = session.world.graph.index(here), session.learner, session.learner.tables
-    names, rows = session.names, []
+    names, rows, v_s, greedy = session.names, [], lrn.value(s), lrn.greedy(s)
     for a in t.actions[s]:
         a = int(a)
         raw = lrn.user_reward(s, a)
-        r_u, lo, hi = bounded_user_reward(
-            raw, float(lrn.q[s, a]), lrn.value(s), float(t.task_reward[s, a]),
-            float(t.discount[s, a]), a == t.goal, lrn.settings, lrn.value(a),
+        # bounded_user_reward, compiled and bit-equal (learning/kernels.py)
+        r_u, lo, hi = kernels.bounded_user_reward(
+            raw, float(lrn.q[s, a]), v_s, float(t.task_reward[s, a]), float(t.discount[s, a]),
+            a == t.goal, lrn.settings.margin, lrn.settings.bounds, lrn.value(a),
         )
         rows.append({
             "action": names[a],
@@ -78,7 +79,7 @@ def action_panel(session: RobotSession, here: str) -> list[dict[str, Any]]:
             "r_user": round(float(r_u), 3),
             "lower": round(float(lo), 3),
             "upper": None if not np.isfinite(hi) else round(float(hi), 3),
-            "greedy": a == lrn.greedy(s),
+            "greedy": a == greedy,
             "pattern": _greedy_pattern(session, here, names[a]),
         })
     return rows

@@ -233,12 +233,13 @@ def web_rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
     for r in report["results"]:
         n = r["clients"]
         rows.append((f"{n} client(s): frames/s per client (min, mean)",
-                     f"{r['fps_min']:.1f}, {r['fps_mean']:.1f}", f">= {fps:.0f}"))
+                     f"{r['fps_min']:.1f}, {r['fps_mean']:.1f}",
+                     met(r["fps_min"] >= fps, f">= {fps:.0f}")))
         for kind in ("joystick", "subgoal"):
             lat = r[f"{kind}_latency"]
             rows.append((f"{n} client(s): {kind} command to frame, p50 / p95 (n={lat['n']})",
                          f"{lat.get('p50_ms', 0):.1f} / {lat.get('p95_ms', 0):.1f} ms",
-                         f"p95 <= {p95:.0f} ms"))
+                         met(lat.get("p95_ms", 0) <= p95, f"p95 <= {p95:.0f} ms")))
     c = report["frame_cost"]
     fast = c["targets"]["speedup"]
     rows.append((f"frame, each event once vs last 30 in every frame ({c['map']})",
