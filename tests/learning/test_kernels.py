@@ -170,3 +170,19 @@ def test_bounded_user_reward_kernel_equals_numpy(raw, q_sa, v_s, r_task, g, term
     got = kernels.bounded_user_reward(raw, q_sa, v_s, r_task, g, terminal, lset.margin,
                                       lset.bounds, v_next)
     assert got == tuple(float(x) for x in expected)
+
+
+@given(cases(), st.integers(1, 64))
+@settings(max_examples=40, deadline=None)
+def test_the_batch_choice_kernel_equals_numpy(case, agents):
+    from varauto.learning.policy import action_probabilities, sample_actions
+
+    graph, lset, rng = case
+    t = TransitionTables.from_graph(graph, lset)
+    q = np.where(t.admissible[None], rng.integers(0, 4, (agents, *t.admissible.shape)) * 10.0,
+                 0.0)
+    s = rng.choice(np.flatnonzero(t.n_actions > 0), size=agents)
+    eps, u = rng.random(agents), rng.random(agents)
+    p = action_probabilities(q[np.arange(agents), s], t.admissible[s], eps, lset)
+    expected = sample_actions(p, u)
+    np.testing.assert_array_equal(kernels.batch_choose(q, s, t.admissible, eps, u), expected)

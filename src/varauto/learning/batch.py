@@ -71,8 +71,12 @@ class BatchQLearner:
         t, s = self.tables, self.state
         eps = np.maximum(self.settings.epsilon_min,
                          self.settings.epsilon * self.settings.epsilon_decay**self.episodes)
-        p = action_probabilities(self.q[self._agents, s], t.admissible[s], eps, self.settings)
-        a = sample_actions(p, self.rng.random(self.agents))
+        u = self.rng.random(self.agents)
+        if self.settings.exploration == "epsilon":  # compiled, bit-equal (learning/kernels.py)
+            a = kernels.batch_choose(self.q, s, t.admissible, eps, u)
+        else:
+            p = action_probabilities(self.q[self._agents, s], t.admissible[s], eps, self.settings)
+            a = sample_actions(p, u)
         self.update(s, a)
         self.decisions += 1
         limit = self.settings.decisions_limit(self.graph.n_states)
