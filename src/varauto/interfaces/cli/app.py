@@ -19,11 +19,7 @@ import varauto
 COMMANDS: dict[str, tuple[str, str, str]] = {
     "maps": ("maps_cmd", "app", "List, check and render maps."),
     "bench": ("bench_cmd", "app", "Run the benchmarks and print their figures."),
-    "plan": (
-        "plan_cmd",
-        "plan",
-        "Plan and simulate one controller (with --route: the whole route) between via points.",
-    ),
+    "plan": ("plan_cmd", "plan", "Plan and simulate the controller from one via point to another."),
     "train": (
         "learn_cmd",
         "train",
