@@ -64,15 +64,19 @@ class BatchQLearner:
             self.q, self.bias, self.n_commands, np.asarray(s, dtype=np.int64),
             np.asarray(a, dtype=np.int64), t.admissible, t.n_actions, t.task_reward,
             t.discount, t.goal, st.alpha, st.margin, st.bounds, st.kappa, st.r_goal,
-            kernels.F_KINDS.index(st.user_reward))
+            kernels.user_reward_mode(st))
 
     def step(self) -> None:
         """One decision of every agent: explore, act, learn; finished episodes restart."""
         t, s = self.tables, self.state
         eps = np.maximum(self.settings.epsilon_min,
                          self.settings.epsilon * self.settings.epsilon_decay**self.episodes)
-        p = action_probabilities(self.q[self._agents, s], t.admissible[s], eps, self.settings)
-        a = sample_actions(p, self.rng.random(self.agents))
+        u = self.rng.random(self.agents)
+        if self.settings.exploration == "epsilon":  # compiled, bit-equal (learning/kernels.py)
+            a = kernels.batch_choose(self.q, s, t.admissible, eps, u)
+        else:
+            p = action_probabilities(self.q[self._agents, s], t.admissible[s], eps, self.settings)
+            a = sample_actions(p, u)
         self.update(s, a)
         self.decisions += 1
         limit = self.settings.decisions_limit(self.graph.n_states)
