@@ -11,7 +11,9 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
+from varauto.commands.subgoals import subgoal_route
 from varauto.commands.types import Command, SubgoalCommand
 from varauto.commands.users import Decision, User
 from varauto.learning.qlearning import QLearner, UpdateRecord
@@ -38,12 +40,19 @@ class CheckResult:
 
 
 def check_command(graph: SMDPGraph, state: int, command: Command) -> CheckResult:
-    """Check a command over the graph with the supervisor's rules (``check_on_graph``)."""
+    """Check a command over the graph with the supervisor's rules (``check_on_graph``).
+
+    An accepted subgoal is led along ``subgoals.subgoal_route``: the supervisor's shortest
+    route, unless the robot could then only go on to the goal by coming back through it.
+    """
     subgoal = isinstance(command, SubgoalCommand)
     verdict = check_on_graph(graph, graph.names[state], command.target, subgoal=subgoal)
     if not verdict.accepted:
         return CheckResult(verdict.reason.value if verdict.reason else "unknown")
-    return CheckResult("ok", tuple(graph.index(name) for name in verdict.route[1:]))
+    route = [graph.index(name) for name in verdict.route]
+    if subgoal:
+        route = subgoal_route(graph, state, route[-1]) or route
+    return CheckResult("ok", tuple(route[1:]))
 
 
 @dataclass(frozen=True)
@@ -191,3 +200,48 @@ def train(
         if progress is not None:
             progress(i + 1, episodes)
     return log
+
+
+def has_revisit(route: Sequence[int]) -> bool:
+    """The route visits some state twice (a greedy route that does so has a loop)."""
+    return len(set(route)) < len(route)
+
+
+def episode_history(log: TrainLog, greedy_routes: Sequence[Sequence[int]],
+                    graph: SMDPGraph) -> list[dict[str, Any]]:
+    """One entry per episode for ``varauto train --json`` (docs/learning.md).
+
+    ``greedy_routes[i]`` is the greedy route from the start after episode i. An episode
+    boundary has a greedy loop iff that route revisits a state.
+    """
+    if len(greedy_routes) != len(log.episodes):
+        raise ValueError("episode_history: one greedy route per episode is needed")
+    names = graph.names
+    return [{
+        "episode": ep.episode,
+        "route": [names[s] for s in ep.states],
+        "greedy_route": [names[s] for s in route],
+        "greedy_loop_free": not has_revisit(route),
+        "reached_goal": ep.reached_goal,
+        "commands": len(ep.commands),
+    } for ep, route in zip(log.episodes, greedy_routes, strict=True)]
+
+
+def history_summary(history: Sequence[dict[str, Any]], goal: str) -> dict[str, Any]:
+    """What ``train`` prints: when the final greedy route was first reached, greedy loops.
+
+    Args:
+        history: ``episode_history`` entries.
+        goal: The goal's name.
+    """
+    loops = [not h["greedy_loop_free"] for h in history]
+    reached = [i for i, h in enumerate(history)
+               if h["greedy_loop_free"] and h["greedy_route"][-1] == goal]
+    final = history[-1]["greedy_route"] if history else None
+    return {
+        "final_route_first_at": next((h["episode"] for h in history
+                                      if h["greedy_route"] == final), None),
+        "greedy_route_first_reached_goal_at": history[reached[0]]["episode"] if reached else None,
+        "episodes_with_a_greedy_loop": sum(loops),
+        "greedy_loops_after_first_reaching_goal": sum(loops[reached[0]:]) if reached else 0,
+    }

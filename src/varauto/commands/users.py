@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from varauto.commands.subgoals import dead_end_note
 from varauto.commands.types import ActionCommand, Command, SubgoalCommand
 from varauto.supervisor.graph import SMDPGraph
 from varauto.supervisor.plans import cost_to_go, optimal_actions
@@ -322,3 +323,16 @@ _BUDGETED: dict[str, type[_Budgeted]] = {
 }
 KINDS = ("oracle", "random", "adversary", "loop", "subgoal", "avoid", "script")
 """The kinds of simulated user ``parse_user`` knows."""
+
+
+def subgoal_warnings(graph: SMDPGraph, specs: list[str] | tuple[str, ...]) -> list[str]:
+    """``dead_end_note`` for every ``subgoal:V@E`` spec (given at the start, as it is run)."""
+    notes = []
+    for spec in specs:
+        kind, _, rest = spec.partition(":")
+        name = rest.partition("@")[0]
+        if kind == "subgoal" and name in graph.names:
+            note = dead_end_note(graph, graph.start, graph.index(name))
+            if note is not None:
+                notes.append(f"--user {spec}: {note}")
+    return notes

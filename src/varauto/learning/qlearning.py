@@ -7,10 +7,12 @@ from typing import Any
 
 import numpy as np
 
+from varauto.learning import kernels
+from varauto.learning.invariant import enforce_order, keep_factor
 from varauto.learning.policy import action_probabilities, sample_actions
 from varauto.learning.settings import LearnSettings
 from varauto.learning.tables import TransitionTables
-from varauto.learning.user_reward import add_command, bounded_user_reward, raw_user_reward
+from varauto.learning.user_reward import add_command, raw_user_reward
 from varauto.supervisor.graph import SMDPGraph
 
 
@@ -61,6 +63,8 @@ class UpdateRecord:
     """``Q(s,a)`` after the update."""
     commanded: bool
     """The transition was commanded by the user."""
+    clipped: int = 0
+    """Q entries the order invariant clipped after this update (docs/model.md §4.3)."""
 
 
 class QLearner:
@@ -75,12 +79,13 @@ class QLearner:
         self.seed = int(seed)
         self.rng = np.random.default_rng(np.random.SeedSequence(self.seed))
         n = graph.n_states
-        self.q = np.where(graph.admissible, self.settings.q_init_abs, 0.0)
         self.bias = np.zeros((n, n))
         self.counts = np.zeros((n, n), dtype=np.int64)
         self.episodes = 0
         self.command_log: list[tuple[int, int, int]] = []
         self._set_tables(graph)
+        self.q = np.where(graph.admissible, self.settings.q_init_abs, 0.0)
+        self._enforce_order()
 
     def _set_tables(self, graph: SMDPGraph) -> None:
         self.graph = graph
@@ -111,6 +116,9 @@ class QLearner:
     def choose(self, s: int) -> int:
         """An action of s under the exploration rule (ties broken at random)."""
         self._actions(s)
+        if self.settings.exploration == "epsilon":  # compiled, bit-equal (learning/kernels.py)
+            u = self.rng.random(1)[0]
+            return kernels.choose_epsilon(self.q[s], self.tables.admissible[s], self.epsilon, u)
         p = action_probabilities(self.q[s][None], self.tables.admissible[s][None],
                                  self.epsilon, self.settings)
         return int(sample_actions(p, self.rng.random(1))[0])
@@ -147,15 +155,22 @@ class QLearner:
 
         ``extra`` is 0 for this learner; the reward-shaping baseline passes its ``F(s, s')``.
         """
-        t, q_sa = self.tables, float(self.q[s, a])
-        r_task, g, terminal = float(t.task_reward[s, a]), float(t.discount[s, a]), a == t.goal
-        r_u, lower, upper = bounded_user_reward(raw, q_sa, self.value(s), r_task, g, terminal,
-                                                self.settings)
-        v_next = 0.0 if terminal else self.value(a)
-        q_new, td = smdp_update(q_sa, r_task + r_u + extra, g, v_next, self.settings.alpha)
-        self.q[s, a] = q_new
-        return UpdateRecord(s, a, float(self.graph.tau[s, a]), r_task, raw, float(r_u),
-                            float(lower), float(upper), float(td), q_sa, float(q_new), commanded)
+        t, st = self.tables, self.settings
+        q = self.q
+        if not (q.dtype == np.float64 and q.flags.c_contiguous and q.flags.writeable):
+            self.q = q = np.ascontiguousarray(q, dtype=np.float64)  # e.g. set from a file
+        # smdp_update with bounded_user_reward, then the order invariant restored
+        # (restore_after_update): compiled, bit-equal (learning/kernels.py).
+        r_u, lower, upper, td, q_sa, q_new, clipped = kernels.learn(
+            q, s, a, raw, extra, t.admissible, t.n_actions, t.task_reward, t.discount, t.goal,
+            st.alpha, st.margin, st.bounds)
+        return UpdateRecord(s, a, float(self.graph.tau[s, a]), float(t.task_reward[s, a]), raw,
+                            r_u, lower, upper, td, q_sa, q_new, commanded, clipped)
+
+    def _enforce_order(self) -> None:
+        """Clip Q to the order invariant (docs/model.md §4.3) unless the bounds are off."""
+        if self.settings.bounds:
+            enforce_order(self.q, self.tables, keep_factor(self.settings))
 
     def end_episode(self) -> None:
         """Count a finished episode (epsilon decays per episode)."""
@@ -214,6 +229,7 @@ class QLearner:
             acts = self.tables.actions[s]
             if len(acts):
                 self.bias[s, acts] -= self.bias[s, acts].mean()
+        self._enforce_order()
 
     def _actions(self, s: int) -> np.ndarray:
         acts = self.tables.actions[s]
