@@ -104,10 +104,10 @@ def test_the_journal_is_compacted_into_a_base_snapshot_and_still_replays(make_co
             until(ws, lambda m: m["type"] == "progress" and m["finished"])
         doc = replay_matches(c)
         assert doc["base"] is not None and doc["base"]["records"] > 0
-        assert 0 < len(doc["records"]) <= 60 + 200  # the kept tail (plus one save's worth)
+        assert 0 < len(doc["records"]) <= 60  # the kept tail
     (kept,) = sql(config.db, "SELECT COUNT(*) FROM records WHERE session = ?", SID)[0]
     (top,) = sql(config.db, "SELECT MAX(seq) FROM records WHERE session = ?", SID)[0]
-    assert kept < top and kept <= 60 + 200
+    assert kept < top and kept <= 60
     seqs = [s for (s,) in sql(config.db, "SELECT seq FROM records WHERE session = ? "
                               "ORDER BY seq", SID)]
     assert seqs == list(range(top - len(seqs) + 1, top + 1))  # no gaps, no reuse
@@ -127,4 +127,5 @@ def test_an_export_is_streamed_in_batches(make_config, monkeypatch) -> None:
         store.close()
     (stored,) = sql(config.db, "SELECT COUNT(*) FROM records WHERE session = ?", SID)[0]
     assert whole["base"] is None and len(whole["records"]) == stored > 7
-    assert len(chunks) == len(whole["records"]) + len(whole["events"]) + 3
+    pieces = -(-len(whole["records"]) // 7) + -(-len(whole["events"]) // 7)  # ceil
+    assert len(chunks) == pieces + 3  # the head, the two lists 7 rows a piece, the tail

@@ -187,7 +187,7 @@ class CommandBody(_Message):
     via: str = Field(min_length=1, max_length=200, examples=["cubicle"])
 
 
-MAX_REPLAY_RECORDS = 50_000
+MAX_REPLAY_RECORDS = 20_000
 """Most journal records one replay may apply (docs/web.md, "Limits")."""
 MAX_REPLAY_ZONE_TOGGLES = 200
 """Most zone toggles one replay may apply (each rebuilds the supervisor's fields)."""

@@ -346,16 +346,25 @@ class Store:
         def dump(value: Any) -> str:
             return json.dumps(value, allow_nan=False, ensure_ascii=True)
 
+        def listed(rows: Iterator[dict[str, Any]]) -> Iterator[str]:
+            """``rows`` as the items of a JSON list, :data:`BATCH` to a piece."""
+            batch: list[str] = []
+            first = True
+            for row in rows:
+                batch.append(dump(row))
+                if len(batch) == BATCH:
+                    yield ("" if first else ",") + ",".join(batch)
+                    batch, first = [], False
+            if batch:
+                yield ("" if first else ",") + ",".join(batch)
+
         def chunks() -> Iterator[str]:
             yield (f'{{"format": {dump(EXPORT_FORMAT)}, "version": {EXPORT_VERSION}, '
                    f'"session": {dump(parts["session"])}, "base": {dump(parts["base"])}, '
                    f'"snapshot": {dump(parts["snapshot"])}, "records": [')
-            for i, rec in enumerate(self.iter_rows("records", sid, parts["after"],
-                                                   parts["upto"])):
-                yield ("," if i else "") + dump(rec)
+            yield from listed(self.iter_rows("records", sid, parts["after"], parts["upto"]))
             yield '], "events": ['
-            for i, event in enumerate(self.iter_rows("events", sid)):
-                yield ("," if i else "") + dump(event)
+            yield from listed(self.iter_rows("events", sid))
             yield "]}"
 
         return chunks()
