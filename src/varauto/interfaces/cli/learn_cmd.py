@@ -22,6 +22,8 @@ from varauto.learning.qlearning import QLearner
 from varauto.learning.settings import LearnSettings
 from varauto.smdp.world import World, make_world
 
+MAX_EPISODES = 1_000_000
+"""Most episodes one ``varauto train`` learns (minutes on the built-in maps; resume for more)."""
 CANNOT = 1
 """Exit code of a task that cannot be done (its goal is cut off from its start)."""
 RADIUS = typer.Option(None, min=0.0, help="Footprint radius, m (default: the map's robot.radius).")
@@ -34,8 +36,6 @@ def _refuse_impossible(world: World, start: str | None, goal: str | None) -> Non
     if problem is not None:
         typer.echo(f"error: {problem}", err=True)
         raise typer.Exit(CANNOT)
-MAX_EPISODES = 1_000_000
-"""Most episodes one ``varauto train`` learns (minutes on the built-in maps; resume for more)."""
 
 
 def _tables(world: World, learner: QLearner) -> dict[str, Any]:
