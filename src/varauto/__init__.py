@@ -15,7 +15,11 @@ def _register_envs() -> None:
     import gymnasium
 
     if "varauto/Navigation-v0" not in gymnasium.registry:
-        gymnasium.register(id="varauto/Navigation-v0", entry_point="varauto.smdp.env:NavigationEnv")
+        gymnasium.register(
+            id="varauto/Navigation-v0",
+            entry_point="varauto.smdp.env:NavigationEnv",
+            max_episode_steps=100,  # varauto.smdp.env.MAX_DECISIONS: decisions per episode
+        )
 
 
 _register_envs()

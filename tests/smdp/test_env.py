@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import warnings
+
 import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
 import varauto  # noqa: F401  (registers the environment)
+from varauto.smdp.env_render import NoWindowWarning
 from varauto.supervisor.plans import shortest_route
 
 
@@ -16,8 +19,13 @@ def env() -> gym.Env:
     return gym.make("varauto/Navigation-v0", map="office", robot="wheeled")
 
 
-def test_passes_gymnasium_env_checker(env: gym.Env) -> None:
-    check_env(env.unwrapped, skip_render_check=True)
+def test_passes_the_full_gymnasium_env_checker_with_rendering() -> None:
+    # No skips: check_env also builds the env in every declared render mode (human included,
+    # which warns on a machine without a display) and calls render().
+    env = gym.make("varauto/Navigation-v0", map="loop", render_mode="rgb_array")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", NoWindowWarning)
+        check_env(env.unwrapped)
 
 
 def test_spaces_and_mask_describe_the_admissible_set(env: gym.Env) -> None:
@@ -50,7 +58,8 @@ def test_inadmissible_action_is_refused_and_not_executed(env: gym.Env) -> None:
     obs2, reward, terminated, _, info = env.step(bad)
     assert obs2 == obs and reward == 0.0 and not terminated
     assert info["smdp"]["overridden"] and info["smdp"]["reason"] in {"not-applicable"}
-    assert info["smdp"]["tau"] == 0.0 and info["smdp"]["executed"] is None
+    assert info["smdp"]["tau"] == 0.0 and info["smdp"]["executed"] == ""
+    assert info["smdp"]["detail"]
 
 
 def test_user_commander_overrides_the_agent_and_is_reported() -> None:

@@ -46,12 +46,26 @@ def figure_size(scene: Mapping[str, Any], width_in: float = WIDTH_IN) -> tuple[f
     return (width_in, round(axes_w * aspect / (_AXES["top"] - _AXES["bottom"]), 2))
 
 
-def render_png(scene: Mapping[str, Any], out: str | Path, *, dpi: int = 100) -> Path:
-    """Draw ``scene`` into the PNG file ``out`` (replaced atomically) and return its path."""
+def _figure(scene: Mapping[str, Any], dpi: int) -> Figure:
+    """A figure on its own Agg canvas with ``scene`` drawn on it."""
     fig = Figure(figsize=figure_size(scene), dpi=dpi)
     FigureCanvasAgg(fig)
     fig.subplots_adjust(**_AXES)
     draw_scene(fig.add_subplot(), scene)
+    return fig
+
+
+def render_rgb(scene: Mapping[str, Any], *, dpi: int = 100) -> np.ndarray:
+    """Draw ``scene`` into an ``(H, W, 3)`` ``uint8`` RGB image (Gymnasium's ``rgb_array``)."""
+    fig = _figure(scene, dpi)
+    canvas = fig.canvas
+    canvas.draw()
+    return np.asarray(canvas.buffer_rgba())[..., :3].copy()
+
+
+def render_png(scene: Mapping[str, Any], out: str | Path, *, dpi: int = 100) -> Path:
+    """Draw ``scene`` into the PNG file ``out`` (replaced atomically) and return its path."""
+    fig = _figure(scene, dpi)
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=dpi)
     out = Path(out)

@@ -1,15 +1,23 @@
 """The Gymnasium environment ``varauto/Navigation-v0``: the SMDP over safe controllers.
 
 Observations are via-point indices, actions the via point whose controller to run
-(``Discrete(S)`` both). ``info["action_mask"]`` marks the admissible set of the current via
-point; an inadmissible action is refused by the supervisor and not executed (the robot stays,
-``tau = 0``, ``info["smdp"]["overridden"]`` is true with the reason). The reward is the task
-reward of MODEL.md §2: ``R_goal`` on the transition into the goal, minus ``time_cost * tau``.
-Each step's duration is ``info["smdp"]["tau"]``, for SMDP discounting ``gamma ** tau``.
+(``Discrete(S)`` both). ``info["action_mask"]`` and :meth:`NavigationEnv.action_masks` (the
+sb3-contrib ``MaskablePPO`` convention) mark the admissible set of the current via point; an
+inadmissible action is refused by the supervisor and not executed (the robot stays,
+``tau = 0``, ``info["smdp"]["overridden"]`` is true with the reason, the reward is
+``-refused_penalty``). The reward is the task reward of docs/model.md §2: ``r_goal`` on the
+transition into the goal, minus ``time_cost * tau``. Each step's duration is
+``info["smdp"]["tau"]`` seconds, for SMDP discounting ``gamma ** tau``.
+
+``reset()`` and ``step()`` give infos with the same keys and value types (strings are ``""``
+where there is nothing to name), so recorders such as Minari's ``DataCollector`` can store
+them.
 """
 
 from __future__ import annotations
 
+import sys
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -19,16 +27,46 @@ import numpy as np
 
 from varauto.control.robots import Robot
 from varauto.maps.grid import GridMap
-from varauto.smdp.world import make_world
+from varauto.smdp.env_render import HumanWindow, frame_scene
+from varauto.smdp.world import World, make_world
 
 Commander = Callable[[str, list[str]], str | None]
 """Optional user: given the current via point and its admissible targets, a target or None."""
+Progress = Callable[[str], None]
+"""Called with one line of text per building stage (start and end, with the time taken)."""
+
+MAX_DECISIONS = 100
+"""Decisions per episode that ``gym.make`` allows (``max_episode_steps`` of the registration)."""
+_SLOW_BUILD_WORK = 2_000_000
+"""Cells x via points above which building the controllers takes seconds: say so on stderr."""
 
 
 class NavigationEnv(gym.Env[np.int64, np.int64]):
-    """Navigation between via points with harmonic controllers as temporally extended actions."""
+    """Navigation between via points with harmonic controllers as temporally extended actions.
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
+    Args:
+        map: A built-in map name, a map file or a :class:`GridMap`.
+        robot: ``"wheeled"``, ``"legged"`` or a :class:`Robot`.
+        start: Start via point (default: the map's).
+        goal: Goal via point (default: the map's).
+        r_goal: Reward on the transition into the goal, > 0.
+        time_cost: Reward per second of controller run time charged on every executed
+            transition (``-time_cost * tau``), >= 0. With 0 (default) only ``gamma ** tau``
+            discounting makes quick routes better; with > 0 an agent that ignores ``tau``
+            also learns them.
+        refused_penalty: Reward ``-refused_penalty`` for a refused (inadmissible) action,
+            >= 0. An agent without masks otherwise sees 0 for a refusal, as for any move
+            that is not the last.
+        max_decisions: Truncate after this many decisions; ``None`` (default) leaves it to
+            ``gym.make``'s ``max_episode_steps`` (100, registered).
+        commander: An optional user that may override the agent at every decision.
+        render_mode: ``"rgb_array"`` (an ``(H, W, 3)`` image) or ``"human"`` (a matplotlib
+            window; where none can open, a ``NoWindowWarning`` says why and nothing is drawn).
+        progress: ``None`` reports building a big map on stderr, ``False`` is silent, a
+            callable gets the lines instead.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 4}
 
     def __init__(
         self,
@@ -38,27 +76,36 @@ class NavigationEnv(gym.Env[np.int64, np.int64]):
         goal: str | None = None,
         r_goal: float = 100.0,
         time_cost: float = 0.0,
-        max_decisions: int = 100,
+        refused_penalty: float = 0.0,
+        max_decisions: int | None = None,
         commander: Commander | None = None,
         render_mode: str | None = None,
+        progress: Progress | bool | None = None,
     ) -> None:
-        self.world = make_world(map, robot)
+        _check_settings(r_goal, time_cost, refused_penalty, max_decisions, render_mode)
+        self._window = HumanWindow.open() if render_mode == "human" else None
+        self.world = _build_world(map, robot, progress)
         self.graph = self.world.task(start, goal)
-        self.r_goal, self.time_cost, self.max_decisions = r_goal, time_cost, max_decisions
+        self.r_goal, self.time_cost = float(r_goal), float(time_cost)
+        self.refused_penalty, self.max_decisions = float(refused_penalty), max_decisions
         self.commander, self.render_mode = commander, render_mode
         n = self.graph.n_states
         self.observation_space = gym.spaces.Discrete(n)
         self.action_space = gym.spaces.Discrete(n)
         self._state, self._decisions = self.graph.start, 0
+        self._trail: list[int] = [self._state]
 
-    def _info(self, smdp: dict[str, Any] | None = None) -> dict[str, Any]:
-        info: dict[str, Any] = {
-            "action_mask": self.graph.admissible[self._state].astype(np.int8),
+    # ------------------------------------------------------------------ the MDP
+    def action_masks(self) -> np.ndarray:
+        """The admissible actions of the current via point, equal to ``info["action_mask"]``."""
+        return self.graph.admissible[self._state].astype(np.int8)
+
+    def _info(self, smdp: dict[str, Any]) -> dict[str, Any]:
+        return {
+            "action_mask": self.action_masks(),
             "via_point": self.graph.names[self._state],
+            "smdp": smdp,
         }
-        if smdp is not None:
-            info["smdp"] = smdp
-        return info
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -66,8 +113,9 @@ class NavigationEnv(gym.Env[np.int64, np.int64]):
         super().reset(seed=seed)
         start = (options or {}).get("start")
         self._state = self.graph.index(start) if start else self.graph.start
-        self._decisions = 0
-        return np.int64(self._state), self._info()
+        self._decisions, self._trail = 0, [self._state]
+        self._draw_window()
+        return np.int64(self._state), self._info(_smdp_info())
 
     def step(self, action: Any) -> tuple[np.int64, float, bool, bool, dict[str, Any]]:
         index = int(action)
@@ -83,30 +131,115 @@ class NavigationEnv(gym.Env[np.int64, np.int64]):
                 target, commanded_by = wish, "user"
         verdict = self.world.supervisor.check_action(here, target)
         self._decisions += 1
-        truncated = self._decisions >= self.max_decisions
-        smdp: dict[str, Any] = {
-            "commanded": target,
-            "commanded_by": commanded_by,
-            "overridden": not verdict.accepted,
-            "reason": verdict.reason.value if verdict.reason else None,
-            "detail": verdict.detail,
-        }
+        truncated = self.max_decisions is not None and self._decisions >= self.max_decisions
         if not verdict.accepted:
-            smdp.update(executed=None, tau=0.0, r_task=0.0, r_user=0.0)
-            return np.int64(self._state), 0.0, False, truncated, self._info(smdp)
+            reward = -self.refused_penalty
+            smdp = _smdp_info(target, commanded_by, reason=str(verdict.reason or ""),
+                              detail=verdict.detail, r_task=reward)  # fmt: skip
+            self._draw_window()
+            return np.int64(self._state), reward, False, truncated, self._info(smdp)
         tau = self.world.supervisor.motion(here, target).tau
         self._state = self.graph.index(target)
+        self._trail.append(self._state)
         terminated = self._state == self.graph.goal
         reward = (self.r_goal if terminated else 0.0) - self.time_cost * tau
-        smdp.update(executed=target, tau=tau, r_task=reward, r_user=0.0)
+        smdp = _smdp_info(target, commanded_by, executed=target, tau=tau, r_task=reward)
+        self._draw_window()
         return np.int64(self._state), float(reward), terminated, truncated, self._info(smdp)
 
+    # ------------------------------------------------------------------ drawing
     def render(self) -> np.ndarray | None:
-        if self.render_mode != "rgb_array":
-            return None
-        from varauto.rendering.png import render_rgb  # drawing stays outside step()
-        from varauto.rendering.scene import map_scene
+        """``rgb_array``: the map with the robot and its route this episode, ``(H, W, 3)``
+        ``uint8``; ``human``: the same in a window (drawn at every step); else ``None``."""
+        if self.render_mode == "rgb_array":
+            from varauto.rendering.png import render_rgb  # drawing stays outside step()
 
-        grid = self.world.grid
-        x, y = grid.via_xy(self.graph.names[self._state])
-        return render_rgb(map_scene(grid, robot={"x": x, "y": y, "theta": 0.0}))
+            return render_rgb(self._scene())
+        self._draw_window()
+        return None
+
+    def _scene(self) -> dict[str, Any]:
+        names, motion = self.graph.names, self.world.supervisor.motion
+        legs = zip(self._trail, self._trail[1:], strict=False)
+        driven = [motion(names[a], names[b]).path for a, b in legs]
+        return frame_scene(self.world.grid, names[self._state], driven)
+
+    def _draw_window(self) -> None:
+        if self._window is not None:
+            self._window.draw(self._scene(), self.metadata["render_fps"])
+
+    def close(self) -> None:
+        if self._window is not None:
+            self._window.close()
+            self._window = None
+        super().close()
+
+
+def _smdp_info(
+    commanded: str = "",
+    commanded_by: str = "",
+    *,
+    executed: str = "",
+    reason: str = "",
+    detail: str = "",
+    tau: float = 0.0,
+    r_task: float = 0.0,
+) -> dict[str, Any]:
+    """The ``info["smdp"]`` record: the same keys and types at reset and at every step."""
+    return {
+        "commanded": commanded,
+        "commanded_by": commanded_by,
+        "executed": executed,
+        "overridden": bool(commanded) and not executed,
+        "reason": reason,
+        "detail": detail,
+        "tau": float(tau),
+        "r_task": float(r_task),
+        "r_user": 0.0,
+    }
+
+
+def _check_settings(
+    r_goal: float, time_cost: float, refused: float, max_decisions: int | None, mode: str | None
+) -> None:
+    """Raise ``ValueError`` naming the first bad keyword."""
+    problems = {
+        "r_goal": None if np.isfinite(r_goal) and r_goal > 0 else "must be a number > 0",
+        "time_cost": None if np.isfinite(time_cost) and time_cost >= 0 else "must be >= 0",
+        "refused_penalty": None if np.isfinite(refused) and refused >= 0 else "must be >= 0",
+        "max_decisions": None if max_decisions is None or max_decisions >= 1 else "must be >= 1",
+        "render_mode": None if mode in (None, *NavigationEnv.metadata["render_modes"])
+        else f"{mode!r}: choose human, rgb_array or None",
+    }
+    for name, problem in problems.items():
+        if problem is not None:
+            raise ValueError(f"NavigationEnv: {name}: {problem}")
+
+
+def _build_world(source: str | Path | GridMap, robot: str | Robot, progress: Any) -> World:
+    """Build the supervisor, saying so on stderr when the map is big (see ``progress``)."""
+    from varauto.maps import load_map
+
+    grid = source if isinstance(source, GridMap) else load_map(source)
+    say = _reporter(grid, progress)
+    if say is None:
+        return make_world(grid, robot)
+    rows, cols = grid.shape
+    say(f"varauto: building the controllers of {grid.name!r} ({len(grid.via_points)} via "
+        f"points, {rows} x {cols} cells; the field cache makes later starts quick) ...")
+    began = time.perf_counter()
+    world = make_world(grid, robot)
+    graph = world.graph
+    say(f"varauto: {grid.name!r} ready in {time.perf_counter() - began:.1f} s: "
+        f"{int(graph.admissible.sum())} admissible controllers")  # fmt: skip
+    return world
+
+
+def _reporter(grid: GridMap, progress: Any) -> Progress | None:
+    if progress is False:
+        return None
+    if callable(progress):
+        return progress
+    if progress is None and grid.blocked.size * len(grid.via_points) < _SLOW_BUILD_WORK:
+        return None
+    return lambda line: print(line, file=sys.stderr, flush=True)
