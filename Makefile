@@ -2,18 +2,28 @@
 # Both install everything first (the virtual environment, the package and Debian's chromium).
 PYTHON ?= python3
 VENV   ?= .venv
+PORT   ?= 8000
+HOST   ?= 127.0.0.1
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install run test lint bench browser clean
+.PHONY: install run test lint bench browser clean constraints
 
 install: $(STAMP)
 
-$(STAMP): pyproject.toml
+# constraints.txt pins every dependency to the versions the tests last passed with, so a
+# new release (a drifted Starlette, say) cannot break a fresh install unseen.
+$(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[dev]'
 	touch $(STAMP)
+
+# Re-pin after changing dependencies and seeing `make test` pass (review the diff).
+constraints: install
+	{ sed -n '1,2p' constraints.txt; $(BIN)/python -m pip freeze --exclude-editable \
+	  | grep -v '^pip==' | sed 's/+cpu$$//'; } > constraints.txt.new
+	mv constraints.txt.new constraints.txt
 
 # Debian's chromium for the browser tests; Playwright drives it (no browser download).
 browser:
@@ -22,7 +32,7 @@ browser:
 	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq chromium; }
 
 run: install
-	$(BIN)/varauto serve
+	$(BIN)/varauto serve --host $(HOST) --port $(PORT)
 
 lint: install
 	$(BIN)/ruff check src tests

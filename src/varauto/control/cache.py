@@ -23,9 +23,14 @@ FORMAT = "varauto-fields-v1"
 
 
 def cache_dir() -> Path:
-    """The cache directory: ``$VARAUTO_CACHE_DIR`` or ``~/.cache/varauto``."""
+    """The cache directory: ``$VARAUTO_CACHE_DIR``, else the user's cache folder from
+    platformdirs (on Linux ``$XDG_CACHE_HOME/varauto``, default ``~/.cache/varauto``)."""
     env = os.environ.get("VARAUTO_CACHE_DIR")
-    return Path(env).expanduser() if env else Path.home() / ".cache" / "varauto"
+    if env:
+        return Path(env).expanduser()
+    import platformdirs
+
+    return platformdirs.user_cache_path("varauto")
 
 
 def fields_key(grid: GridMap, names: list[str], cells: list[tuple[int, int]]) -> str:

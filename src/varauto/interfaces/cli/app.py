@@ -49,4 +49,6 @@ app.command("reproduce")(reproduce_cmd.reproduce)
 
 
 def main() -> None:
-    app()
+    from varauto.interfaces.cli.common import run_app  # one error style (docs: README)
+
+    run_app(app)

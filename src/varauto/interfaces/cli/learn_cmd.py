@@ -11,6 +11,8 @@ import typer
 from varauto.commands.episodes import train as train_episodes
 from varauto.commands.users import parse_users
 from varauto.interfaces.cli.common import (
+    CommandMode,
+    RobotKind,
     check_output,
     fail_on_bad_input,
     progress_bar,
@@ -37,13 +39,13 @@ def _tables(world: World, learner: QLearner) -> dict[str, Any]:
 
 def train(
     map_source: str = typer.Argument(..., metavar="MAP", help="Built-in map name or map file."),
-    robot: str = typer.Option("wheeled", help="wheeled or legged."),
+    robot: RobotKind = typer.Option(RobotKind.WHEELED, help="Which robot moves."),
     episodes: int = typer.Option(200, min=0, help="Episodes to learn."),
     seed: int = typer.Option(0, min=0, help="One seed for everything (>= 0)."),
     user: list[str] = typer.Option([], "--user", help="Simulated user SPEC (repeatable)."),
     no_bounds: bool = typer.Option(False, "--no-bounds", help="Ablation: unbounded user reward."),
-    mode: str = typer.Option(
-        None, help="guidance | training | full (default): how commands are used."
+    mode: CommandMode = typer.Option(
+        None, help="How commands are used (default: full, as guidance and training)."
     ),
     start: str = typer.Option(None, help="Start via point (default: the map's)."),
     goal: str = typer.Option(None, help="Goal via point (default: the map's)."),
@@ -55,7 +57,7 @@ def train(
 ) -> None:
     """Learn the map's navigation task by SMDP Q-learning, with optional simulated users.
 
-    With ``--resume`` the agent goes on exactly where it was saved: learning a episodes, saving
+    With --resume the agent goes on exactly where it was saved: learning a episodes, saving
     and resuming for b more equals learning a + b at once.
     """
     check_output(save, json_out)
@@ -127,8 +129,8 @@ def _execute(world: World, learner: QLearner) -> dict[str, Any]:
 
 def run(
     map_source: str = typer.Argument(..., metavar="MAP", help="Built-in map name or map file."),
-    agent: Path = typer.Option(..., help="Agent file written by `varauto train --save`."),
-    robot: str = typer.Option("wheeled", help="wheeled or legged, as it was trained."),
+    agent: Path = typer.Option(..., help="Agent file written by 'varauto train --save'."),
+    robot: RobotKind = typer.Option(RobotKind.WHEELED, help="The robot, as it was trained."),
     start: str = typer.Option(None, help="Start via point, as it was trained."),
     goal: str = typer.Option(None, help="Goal via point, as it was trained."),
     json_out: Path = typer.Option(None, "--json", help="Write the result JSON here."),

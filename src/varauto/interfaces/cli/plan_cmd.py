@@ -7,7 +7,6 @@ or option), one line per problem and never a traceback.
 
 from __future__ import annotations
 
-from enum import StrEnum
 from pathlib import Path as FilePath
 from typing import Annotated, Any
 
@@ -19,18 +18,11 @@ from varauto.control.harmonic import controller_fields
 from varauto.control.paths import Path, descend
 from varauto.control.patterns import Pattern, pattern_path
 from varauto.control.robots import for_robot, robot_named
-from varauto.interfaces.cli.common import BAD_INPUT, fail_on_bad_input, write_json
+from varauto.interfaces.cli.common import BAD_INPUT, RobotKind, fail_on_bad_input, write_json
 from varauto.maps import GridMap, load_map
 
 NOT_APPLICABLE = 1
 """Exit code when the controller cannot run (the input itself is fine)."""
-
-
-class RobotKind(StrEnum):
-    """The robots of the paper: the wheeled Pioneer 2 and the walking Astro."""
-
-    WHEELED = "wheeled"
-    LEGGED = "legged"
 
 
 def _bad(message: str) -> typer.Exit:

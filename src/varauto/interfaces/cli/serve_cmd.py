@@ -1,55 +1,106 @@
 """``varauto serve [MAP]``: the interactive web app (docs/web.md).
 
-Starts the server, prints the URL (with the access token when the host is not loopback)
-and runs until Ctrl-C; sessions are kept in a SQLite file and resume on the next start.
+Checks everything first (map, robot, speed, the sessions file, and that the address can be
+bound: the port is free and the host is an address of this machine), then prints the URL
+(with the access token when the host is not loopback) and runs until Ctrl-C on the socket it
+already holds. Bad input is one ``error:`` line and exit code 2, before anything is printed.
 """
 
 from __future__ import annotations
 
-import os
+import errno
+import socket
 import sqlite3
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
-from varauto.interfaces.cli.common import fail_on_bad_input
+from varauto.interfaces.cli.common import RobotKind, bad_input, fail_on_bad_input
 
 
 def default_db() -> Path:
-    """``$XDG_DATA_HOME/varauto/sessions.sqlite`` (default ``~/.local/share/varauto/...``)."""
-    base = os.environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
-    return Path(base) / "varauto" / "sessions.sqlite"
+    """The sessions file in the user's data folder (platformdirs; on Linux
+    ``$XDG_DATA_HOME/varauto/sessions.sqlite``, default ``~/.local/share/varauto/...``)."""
+    import platformdirs
+
+    return platformdirs.user_data_path("varauto") / "sessions.sqlite"
 
 
-def check_db(path: Path) -> Path:
-    """Open (creating if needed) the sessions file now, so a bad ``--db`` fails before serving.
+def check_db(path: Path, *, given: bool = True) -> Path:
+    """Open (creating the file if needed) the sessions file now, so a bad ``--db`` fails
+    before serving. A ``--db`` given in a missing folder is refused: only the default
+    folder is created.
 
     Raises:
-        ValueError: naming the file and why it cannot be used.
+        typer.Exit: code 2 after one line naming the file and why it cannot be used.
     """
     from varauto.interfaces.web.store import Store
 
+    if given and not path.parent.is_dir():
+        missing = "is not a folder" if path.parent.exists() else "does not exist"
+        raise bad_input(str(path), f"folder {path.parent} {missing}", "--db")
     try:
         Store(path).close()
     except (OSError, sqlite3.Error) as exc:
         reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
-        raise ValueError(f"--db {path}: cannot open the sessions file ({reason})") from None
+        raise bad_input(str(path), f"cannot open the sessions file ({reason})", "--db") from None
     return path
+
+
+def listen_socket(host: str, port: int) -> socket.socket:
+    """Bind ``host:port`` now and return the socket the server will serve on.
+
+    Raises:
+        typer.Exit: code 2 after one line: the port is in use (suggesting ``--port``), the
+            host is no address of this machine, or binding is not allowed.
+    """
+    try:
+        if not host.strip():
+            raise socket.gaierror("empty")
+        family, kind, proto, _, address = socket.getaddrinfo(
+            host, port, type=socket.SOCK_STREAM, flags=socket.AI_PASSIVE
+        )[0]
+    except (socket.gaierror, UnicodeError) as exc:
+        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+        raise bad_input(host or "''", f"not a host name or address ({reason})", "--host") from None
+    sock = socket.socket(family, kind, proto)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as uvicorn; a busy port fails
+    try:
+        sock.bind(address)
+    except OSError as exc:
+        sock.close()
+        raise _bind_error(host, port, exc) from None
+    return sock
+
+
+def _bind_error(host: str, port: int, exc: OSError) -> typer.Exit:
+    where = f"{host}:{port}"
+    if exc.errno == errno.EADDRINUSE:
+        other = port + 1 if port < 65535 else 8000
+        reason = f"port {port} is in use by another program; choose a free one with --port"
+        return bad_input(where, f"{reason} (e.g. --port {other})", "--port")
+    if exc.errno == errno.EADDRNOTAVAIL:
+        return bad_input(where, "not an address of this machine", "--host")
+    if exc.errno == errno.EACCES:
+        return bad_input(where, f"not allowed to listen on port {port} (ports below 1024 "
+                         "need privileges); choose another with --port", "--port")  # fmt: skip
+    return bad_input(where, f"cannot listen there ({exc.strerror or exc})", "--host")
 
 
 def serve(
     map_source: Annotated[
         str, typer.Argument(metavar="MAP", help="A built-in map name or a map file.")
     ] = "office",
-    robot: Annotated[str, typer.Option(help="wheeled or legged.")] = "wheeled",
+    robot: Annotated[RobotKind, typer.Option(help="Which robot moves.")] = RobotKind.WHEELED,
     host: Annotated[
         str, typer.Option(help="Address to bind; off loopback an access token is required.")
     ] = "127.0.0.1",
-    port: Annotated[int, typer.Option(help="Port to listen on.")] = 8000,
+    port: Annotated[int, typer.Option(min=1, max=65535, help="Port to listen on.")] = 8000,
     db: Annotated[
         Path | None, typer.Option(
-            help="SQLite file of the sessions (default: ~/.local/share/varauto/sessions.sqlite)."
+            help="SQLite file of the sessions, in an existing folder (default: "
+                 "~/.local/share/varauto/sessions.sqlite on Linux)."
         )
     ] = None,
     token: Annotated[
@@ -57,31 +108,41 @@ def serve(
         typer.Option(envvar="VARAUTO_TOKEN", help="Access token to require (default: a new one "
                      "when the host is not loopback)."),
     ] = None,
-    speed: Annotated[float, typer.Option(help="Simulation speed of a new session.")] = 1.0,
+    speed: Annotated[
+        float, typer.Option(help="Simulation speed of a new session (simulated s per s), "
+                            "in (0, 100].")
+    ] = 1.0,
 ) -> None:
     """Start the web app: watch the robot learn on MAP and command it from the browser."""
     import uvicorn
 
-    from varauto.interfaces.web.config import ROBOTS, ServerConfig
+    from varauto.interfaces.web.config import ServerConfig
     from varauto.interfaces.web.server import create_app, is_loopback, token_for
     from varauto.maps import load_map
 
+    if not 0 < speed <= 100:
+        raise bad_input("--speed", f"{speed:g}: must be > 0 and <= 100")
     with fail_on_bad_input():
-        if robot not in ROBOTS:
-            raise ValueError(f"--robot {robot!r}: choose one of {', '.join(ROBOTS)}")
-        if not (0 < speed <= 100):
-            raise ValueError(f"--speed {speed}: must be in (0, 100]")
-        if not (1 <= port <= 65535):
-            raise ValueError(f"--port {port}: must be in 1..65535")
         load_map(map_source)
-        db = check_db(db or default_db())
+    db = check_db(db, given=True) if db is not None else check_db(_default_folder(), given=False)
+    sock = listen_socket(host, port)
     access = token_for(host, token)
-    config = ServerConfig(map=map_source, robot=robot, db=db, host=host,
-                          port=port, token=access, speed=speed)
+    config = ServerConfig(map=map_source, robot=str(robot), db=db, host=host,
+                          port=port, token=access, speed=speed)  # fmt: skip
     shown = f"[{host}]" if ":" in host else host
     url = f"http://{shown}:{port}/" + (f"?token={access}" if access else "")
     typer.echo(f"varauto web app on {map_source} ({robot}): {url}")
     typer.echo(f"sessions: {config.db}")
     if not is_loopback(host):
         typer.echo("access token required (not a loopback address): keep the URL private")
-    uvicorn.run(create_app(config), host=host, port=port, log_level="warning")
+    server = uvicorn.Server(uvicorn.Config(create_app(config), log_level="warning"))
+    try:
+        server.run(sockets=[sock])
+    finally:
+        sock.close()
+
+
+def _default_folder() -> Path:
+    path = default_db()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return path
