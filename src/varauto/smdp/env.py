@@ -115,7 +115,7 @@ class NavigationEnv(gym.Env[np.int64, np.int64]):
         self._state = self.graph.index(start) if start else self.graph.start
         self._decisions, self._trail = 0, [self._state]
         self._draw_window()
-        return np.int64(self._state), self._info(_smdp_info())
+        return np.int64(self._state), self._info(smdp_info())
 
     def step(self, action: Any) -> tuple[np.int64, float, bool, bool, dict[str, Any]]:
         index = int(action)
@@ -134,7 +134,7 @@ class NavigationEnv(gym.Env[np.int64, np.int64]):
         truncated = self.max_decisions is not None and self._decisions >= self.max_decisions
         if not verdict.accepted:
             reward = -self.refused_penalty
-            smdp = _smdp_info(target, commanded_by, reason=str(verdict.reason or ""),
+            smdp = smdp_info(target, commanded_by, reason=str(verdict.reason or ""),
                               detail=verdict.detail, r_task=reward)  # fmt: skip
             self._draw_window()
             return np.int64(self._state), reward, False, truncated, self._info(smdp)
@@ -143,7 +143,7 @@ class NavigationEnv(gym.Env[np.int64, np.int64]):
         self._trail.append(self._state)
         terminated = self._state == self.graph.goal
         reward = (self.r_goal if terminated else 0.0) - self.time_cost * tau
-        smdp = _smdp_info(target, commanded_by, executed=target, tau=tau, r_task=reward)
+        smdp = smdp_info(target, commanded_by, executed=target, tau=tau, r_task=reward)
         self._draw_window()
         return np.int64(self._state), float(reward), terminated, truncated, self._info(smdp)
 
@@ -175,7 +175,7 @@ class NavigationEnv(gym.Env[np.int64, np.int64]):
         super().close()
 
 
-def _smdp_info(
+def smdp_info(
     commanded: str = "",
     commanded_by: str = "",
     *,

@@ -47,6 +47,10 @@ from varauto.interfaces.cli import reproduce_cmd  # noqa: E402
 
 app.command("reproduce")(reproduce_cmd.reproduce)
 
+from varauto.interfaces.cli import export_cmd  # noqa: E402
+
+app.add_typer(export_cmd.app, name="export")
+
 
 def main() -> None:
     from varauto.interfaces.cli.common import run_app  # one error style (docs: README)

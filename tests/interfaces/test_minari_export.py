@@ -1,0 +1,158 @@
+"""``varauto export minari``: agent files and web sessions as Minari datasets, loaded back."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+minari = pytest.importorskip("minari")
+
+from varauto.commands import views  # noqa: E402
+from varauto.commands.types import ActionCommand  # noqa: E402
+from varauto.interfaces.cli.app import app  # noqa: E402
+from varauto.interfaces.minari_export import journal_episodes  # noqa: E402
+from varauto.interfaces.web.hub import new_session  # noqa: E402
+from varauto.interfaces.web.store import Store  # noqa: E402
+from varauto.learning.agent_file import save_agent  # noqa: E402
+from varauto.learning.qlearning import QLearner  # noqa: E402
+from varauto.smdp.world import make_world  # noqa: E402
+
+SETTINGS = {"seed": 4}
+
+
+def _load(out: Path, dataset_id: str, monkeypatch):
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(out))
+    return minari.load_dataset(dataset_id)
+
+
+def _text(values) -> list[str]:
+    return [v.decode() if isinstance(v, bytes) else str(v) for v in values]
+
+
+def _check_layout(dataset) -> None:
+    for ep in dataset.iterate_episodes():
+        n = len(ep.actions)
+        assert len(ep.observations) == n + 1 == len(ep.infos["via_point"])
+        assert ep.infos["action_mask"].shape == (n + 1, dataset.action_space.n)
+        assert ep.terminations[-1] != ep.truncations[-1]  # it ends one way
+        assert not ep.terminations[:-1].any() and not ep.truncations[:-1].any()
+        executed = _text(ep.infos["smdp"]["executed"])
+        assert executed[0] == "" and all(executed[1:])
+
+
+@pytest.fixture()
+def session_db(tmp_path: Path):
+    """A web session on loop: user commands, live steps, a training job and a reset."""
+    s = new_session("loop", "wheeled", SETTINGS)
+    here = s.at
+    target = s.world.supervisor.admissible(here)[0]
+    assert s.command(ActionCommand(target)).accepted
+    s.step()
+    s.step()
+    s.train(6)
+    s.reset()
+    s.step()
+    db = tmp_path / "sessions.sqlite"
+    store = Store(db)
+    store.create("loop-wheeled", "loop", "wheeled", SETTINGS)
+    store.save("loop-wheeled", s.take_journal(), [], None)
+    store.close()
+    return db, s
+
+
+def test_a_session_becomes_a_dataset_with_every_transition(session_db, tmp_path, monkeypatch):
+    db, live = session_db
+    records = Store(db).records("loop-wheeled")
+    out = tmp_path / "datasets"
+    out.mkdir()
+    result = CliRunner().invoke(app, ["export", "minari", "loop-wheeled", "--db", str(db),
+                                      "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    data = _load(out, "varauto/loop/session-loop-wheeled-v0", monkeypatch)
+    transitions = [r for r in records if r["kind"] == "transition"]
+    assert data.total_steps == len(transitions)
+    _check_layout(data)
+    steps = [(int(o), int(a)) for ep in data.iterate_episodes()
+             for o, a in zip(ep.observations[:-1], ep.actions, strict=True)]
+    names = live.world.graph.names
+    assert [(names[s], names[a]) for s, a in steps] == [(r["s"], r["a"]) for r in transitions]
+    by = [b for ep in data.iterate_episodes() for b in _text(ep.infos["smdp"]["commanded_by"])[1:]]
+    assert by == ["user" if r["commanded"] else "agent" for r in transitions]
+    goal = live.learner.graph.goal
+    for ep in data.iterate_episodes():
+        arrived = ep.actions == goal
+        assert np.array_equal(ep.rewards == 100.0, arrived)
+        assert ep.terminations[-1] == (ep.observations[-1] == goal)
+    assert data.total_episodes >= 7  # six trained episodes, the live start, after the reset
+    env = data.recover_environment()
+    assert env.unwrapped.graph.names == names
+
+
+def test_replaying_the_journal_learns_what_the_session_learned(session_db) -> None:
+    db, live = session_db
+    fresh = new_session("loop", "wheeled", SETTINGS)
+    journal_episodes(fresh, Store(db).records("loop-wheeled"))
+    assert views.learning_state(fresh) == views.learning_state(live)
+
+
+def test_an_agent_file_is_rolled_out_and_replays_in_the_recovered_env(tmp_path, monkeypatch):
+    world = make_world("loop")
+    learner = QLearner(world.task(), seed=1)
+    from varauto.commands.episodes import train
+
+    train(learner, 40, [])
+    agent = tmp_path / "agent.json"
+    save_agent(agent, learner)
+    out = tmp_path / "datasets"
+    out.mkdir()
+    args = ["export", "minari", str(agent), "--out", str(out), "--episodes", "5"]
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 0, result.output
+    assert "5 episodes" in result.output
+    data = _load(out, "varauto/loop/agent-explore-v0", monkeypatch)
+    assert data.total_episodes == 5
+    _check_layout(data)
+    env = data.recover_environment()
+    for k, ep in enumerate(data.iterate_episodes()):
+        obs, _ = env.reset(seed=0 if k == 0 else None)
+        assert obs == ep.observations[0]
+        for t, action in enumerate(ep.actions):
+            obs, reward, terminated, truncated, _ = env.step(int(action))
+            assert (obs, reward, terminated) == (
+                ep.observations[t + 1], ep.rewards[t], ep.terminations[t])
+    again = CliRunner().invoke(app, args)
+    assert again.exit_code == 2 and "exists" in again.output
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [(["nobody", "--db", "{db}"], "no session of that id"),
+     (["nobody", "--db", "{tmp}/none.sqlite"], "--db: no file"),
+     (["loop-wheeled", "--db", "{db}", "--out", "{tmp}/missing"], "--out: is not an existing"),
+     (["{tmp}/bad.json", "--map", "loop"], "not a varauto agent file")],
+)
+def test_bad_sources_exit_2_with_one_line(session_db, tmp_path, args, message) -> None:
+    db, _ = session_db
+    (tmp_path / "bad.json").write_text('{"format": "other"}')
+    filled = [a.format(db=db, tmp=tmp_path) for a in args]
+    if "--out" not in filled:
+        filled += ["--out", str(tmp_path)]
+    result = CliRunner().invoke(app, ["export", "minari", *filled])
+    assert result.exit_code == 2 and message in result.output
+    assert len(result.output.strip().splitlines()) == 1
+
+
+def test_the_env_infos_pass_minaris_own_consistency_check() -> None:
+    import gymnasium as gym
+    from minari.data_collector.data_collector import _check_infos_same_shape
+
+    env = gym.make("varauto/Navigation-v0", map="loop")
+    _, first = env.reset(seed=0)
+    for action in range(env.action_space.n):
+        _, _, terminated, _, info = env.step(action)
+        assert _check_infos_same_shape(first, info)
+        if terminated:
+            env.reset()
