@@ -95,3 +95,13 @@ def test_serve_listens_on_the_socket_it_checked(tmp_path) -> None:
         server.wait(timeout=30)
         server.stdout.close()
         server.stderr.close()
+
+
+def test_the_field_cache_lives_in_the_users_cache_folder(monkeypatch, tmp_path) -> None:
+    from varauto.control import cache
+
+    monkeypatch.delenv("VARAUTO_CACHE_DIR", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    assert cache.cache_dir() == tmp_path / "varauto"
+    monkeypatch.setenv("VARAUTO_CACHE_DIR", str(tmp_path / "mine"))
+    assert cache.cache_dir() == tmp_path / "mine"
