@@ -1,8 +1,9 @@
 """varauto: variable autonomy by reinforcement learning with user commands.
 
 Layers, each a subpackage, imports pointing down the list only (MODEL.md §1):
-``maps`` -> ``control`` -> ``supervisor`` -> ``smdp`` -> ``learning`` -> ``commands``
--> ``experiments`` -> ``interfaces``.
+``maps`` -> ``rendering`` -> ``control`` -> ``supervisor`` -> ``smdp`` -> ``learning``
+-> ``commands`` -> ``experiments`` -> ``benchmarks`` -> ``interfaces``; the one exception,
+``benchmarks.web`` importing ``interfaces.web``, is checked by ``tests/test_layers.py``.
 """
 
 from __future__ import annotations
