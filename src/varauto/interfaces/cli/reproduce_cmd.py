@@ -67,7 +67,9 @@ def reproduce(
     experiment: str = typer.Argument("all", metavar="EXPERIMENT", help=f"One of: {CHOICES}."),
     out: Path = typer.Option(..., "--out", help="Folder for report.md, results.json, PNGs."),
     seeds: int = typer.Option(20, "--seeds", help="Seeds of speedup and robustness (>= 1)."),
-    quick: bool = typer.Option(False, "--quick", help="Small budgets (under a minute)."),
+    quick: bool = typer.Option(
+        False, "--quick", help="Small episode budgets, same code paths: a quick look, not the "
+        "paper-scale numbers (19 s on the idle 2-core machine of docs/benchmarks.md)."),
 ) -> None:
     """Reproduce the paper's experiments, measured against baselines, with figures and a report."""
     with fail_on_bad_input():
@@ -75,6 +77,8 @@ def reproduce(
         if seeds < 1:
             raise ValueError(f"--seeds {seeds}: must be at least 1")
         prepare_output(out)
+    if quick:
+        typer.echo("--quick: small episode budgets; the numbers are not a full run's", err=True)
     t0 = time.perf_counter()
     with _progress() as factory:
         data = run_all(experiment, out, seeds=seeds, quick=quick, progress=factory,
