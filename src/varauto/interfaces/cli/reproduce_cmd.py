@@ -6,6 +6,7 @@ import sys
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
@@ -16,6 +17,8 @@ from varauto.experiments.runner import reproduce as run_all
 from varauto.interfaces.cli.common import fail_on_bad_input
 
 CHOICES = ", ".join(["all", *EXPERIMENTS])
+Experiment = StrEnum("Experiment", {name: name for name in ["all", *EXPERIMENTS]})
+"""The choices of EXPERIMENT, so that --help lists them."""
 
 
 @contextmanager
@@ -64,7 +67,9 @@ def _summary(data: dict[str, Any]) -> list[str]:
 
 
 def reproduce(
-    experiment: str = typer.Argument("all", metavar="EXPERIMENT", help=f"One of: {CHOICES}."),
+    experiment: Experiment = typer.Argument(
+        "all", metavar="EXPERIMENT", help="Which experiment, or all.", show_choices=True
+    ),
     out: Path = typer.Option(..., "--out", help="Folder for report.md, results.json, PNGs."),
     seeds: int = typer.Option(20, "--seeds", help="Seeds of speedup and robustness (>= 1)."),
     quick: bool = typer.Option(
@@ -73,6 +78,7 @@ def reproduce(
 ) -> None:
     """Reproduce the paper's experiments, measured against baselines, with figures and a report."""
     with fail_on_bad_input():
+        experiment = str(experiment)
         selected(experiment)
         if seeds < 1:
             raise ValueError(f"--seeds {seeds}: must be at least 1")
