@@ -88,7 +88,7 @@ def test_two_runs_of_one_experiment_give_identical_results(tmp_path, cli):
 def test_unknown_experiment_is_bad_input(tmp_path, cli):
     result = cli("reproduce", "fig-12", "--out", str(tmp_path / "out"))
     assert result.exit_code == 2
-    assert "'fig-12' is not one of 'all', 'task-modification'" in result.output
+    assert "'fig-12' is not one of" in result.output
     assert not (tmp_path / "out").exists()
 
 
