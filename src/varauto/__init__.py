@@ -14,12 +14,16 @@ __version__ = "0.1.0"
 def _register_envs() -> None:
     """Register ``varauto/Navigation-v0`` with Gymnasium (the entry point is imported lazily)."""
     import gymnasium
+    from gymnasium.envs.registration import WrapperSpec
 
     if "varauto/Navigation-v0" not in gymnasium.registry:
         gymnasium.register(
             id="varauto/Navigation-v0",
             entry_point="varauto.smdp.env:NavigationEnv",
             max_episode_steps=100,  # varauto.smdp.env.MAX_DECISIONS: decisions per episode
+            additional_wrappers=(
+                WrapperSpec("ActionMasks", "varauto.smdp.env:ActionMasks", {}),
+            ),
         )
 
 

@@ -37,8 +37,9 @@ def test_masks_and_infos_hold_along_any_action_stream(office: gym.Env, actions) 
     obs, info = office.reset(seed=0)
     reference = _shape(info)
     for action in actions:
-        mask = env.action_masks()
+        mask = office.action_masks()  # on what gym.make returns, as on the env itself
         assert np.array_equal(mask, info["action_mask"]) and mask.dtype == np.int8
+        assert np.array_equal(env.action_masks(), mask)
         obs2, _, terminated, _, info = office.step(action)
         assert _shape(info) == reference  # reset() and step() infos: same keys and types
         if mask[action]:

@@ -32,7 +32,7 @@ def test_the_readme_maskable_ppo_example_runs_and_only_picks_admissible_actions(
     assert printed.startswith("room-nw -> ") and printed.endswith(" s")
     obs, _ = env.reset(seed=1)
     for _ in range(20):
-        mask = env.unwrapped.action_masks()
+        mask = env.action_masks()
         action, _ = scope["model"].predict(obs, action_masks=mask)
         assert mask[int(action)] == 1
         obs, _, terminated, truncated, _ = env.step(action)

@@ -175,6 +175,22 @@ class NavigationEnv(gym.Env[np.int64, np.int64]):
         super().close()
 
 
+class ActionMasks(gym.Wrapper, gym.utils.RecordConstructorArgs):
+    """The outermost wrapper of ``gym.make``: ``env.action_masks()`` on the made env.
+
+    Gymnasium's wrappers do not forward methods, so without it only ``env.unwrapped`` has
+    :meth:`NavigationEnv.action_masks`; sb3-contrib finds it either way.
+    """
+
+    def __init__(self, env: gym.Env) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self)
+        gym.Wrapper.__init__(self, env)
+
+    def action_masks(self) -> np.ndarray:
+        """The admissible actions now, equal to ``info["action_mask"]``."""
+        return self.env.get_wrapper_attr("action_masks")()
+
+
 def smdp_info(
     commanded: str = "",
     commanded_by: str = "",
