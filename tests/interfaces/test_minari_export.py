@@ -156,3 +156,12 @@ def test_the_env_infos_pass_minaris_own_consistency_check() -> None:
         assert _check_infos_same_shape(first, info)
         if terminated:
             env.reset()
+
+
+def test_without_minari_the_command_says_how_to_install_it(monkeypatch, tmp_path) -> None:
+    import sys
+
+    monkeypatch.setitem(sys.modules, "minari", None)  # import minari now fails
+    result = CliRunner().invoke(app, ["export", "minari", "x", "--out", str(tmp_path)])
+    assert result.exit_code == 1
+    assert "error: minari: not installed; pip install 'varauto[minari]'" in result.output

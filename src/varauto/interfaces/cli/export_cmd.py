@@ -15,7 +15,7 @@ from typing import Annotated, Any
 
 import typer
 
-from varauto.interfaces.cli.common import RobotKind, bad_input, fail_on_bad_input
+from varauto.interfaces.cli.common import RobotKind, bad_input, error_line, fail_on_bad_input
 
 app = typer.Typer(help="Export runs in other tools' formats.", no_args_is_help=True)
 
@@ -53,8 +53,9 @@ def minari_cmd(
     """
     try:
         import minari  # noqa: F401
-    except ImportError:
-        raise bad_input("minari", "not installed; pip install 'varauto[minari]'") from None
+    except ImportError:  # could not do it (1), the input is fine
+        typer.echo(error_line("minari", "not installed; pip install 'varauto[minari]'"), err=True)
+        raise typer.Exit(1) from None
     if not out.is_dir():
         raise bad_input(str(out), "is not an existing folder", "--out")
     with fail_on_bad_input():
