@@ -1,5 +1,6 @@
 # varauto: `make run` starts the app, `make test` runs lint and the whole test suite.
-# Both install everything first (the virtual environment, the package and Debian's chromium).
+# Both install everything first (the virtual environment, the package, CHOLMOD when it builds,
+# and Debian's chromium).
 PYTHON ?= python3
 VENV   ?= .venv
 PORT   ?= 8000
@@ -7,9 +8,9 @@ HOST   ?= 127.0.0.1
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install run test lint bench browser clean constraints
+.PHONY: install cholmod run test lint bench browser clean constraints
 
-install: $(STAMP)
+install: $(STAMP) cholmod
 
 # constraints.txt pins every dependency to the versions the tests last passed with, so a
 # new release (a drifted Starlette, say) cannot break a fresh install unseen.
@@ -24,6 +25,19 @@ constraints: install
 	{ sed -n '1,2p' constraints.txt; $(BIN)/python -m pip freeze --exclude-editable \
 	  | grep -v '^pip==' | sed 's/+cpu$$//'; } > constraints.txt.new
 	mv constraints.txt.new constraints.txt
+
+# The CHOLMOD backend of the harmonic fields (optional, GPL: see the README's licence section):
+# Debian's SuiteSparse and OpenBLAS, then scikit-sparse built against them. When any step
+# fails (no apt, no sudo, no compiler) the install still succeeds and the fields use SuperLU.
+CHOLMOD_DEBS := libsuitesparse-dev libopenblas0-pthread
+cholmod: $(STAMP)
+	@$(BIN)/python -c 'import sksparse.cholmod' 2>/dev/null || { \
+	  SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
+	  { dpkg -s $(CHOLMOD_DEBS) >/dev/null 2>&1 || { $$SUDO apt-get update -qq && \
+	    DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq $(CHOLMOD_DEBS); }; } && \
+	  $(BIN)/python -m pip install --quiet -c constraints.txt -e '.[dev,cholmod]' && \
+	  $(BIN)/python -c 'import sksparse.cholmod'; } || \
+	  echo "CHOLMOD is not installed: the harmonic fields use SuperLU (slower, same fields)."
 
 # Debian's chromium for the browser tests; Playwright drives it (no browser download).
 browser:

@@ -24,7 +24,8 @@ def test_every_declared_dependency_is_pinned_to_one_version() -> None:
             name, _, version = line.partition("==")
             assert version and re.fullmatch(r"[0-9][0-9a-z.]*", version), line
             pins[_name(name)] = version
-    assert {_name(r) for r in declared} - set(pins) == set()
+    pinned_here = {_name(r) for r in declared if "==" in r}  # e.g. the cholmod extra
+    assert {_name(r) for r in declared} - set(pins) - pinned_here == set()
     assert {"starlette", "uvicorn", "fastapi", "h5py"} <= set(pins)  # transitive ones too
 
 

@@ -136,12 +136,17 @@ def test_human_mode_draws_in_a_window_when_one_can_open(monkeypatch) -> None:
     assert env.unwrapped._window is None and not plt.fignum_exists(window.figure.number)
 
 
-def test_building_reports_progress_to_a_callback() -> None:
-    lines: list[str] = []
-    gym.make("varauto/Navigation-v0", map="loop", progress=lines.append)
+def test_a_big_build_off_a_terminal_is_said_in_two_lines(monkeypatch, capsys) -> None:
+    from varauto.smdp import env as env_module
+
+    monkeypatch.setattr(env_module, "_SLOW_BUILD_WORK", 0)  # loop counts as big here
+    gym.make("varauto/Navigation-v0", map="loop")
+    lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 2
     assert "building the controllers of 'loop'" in lines[0] and "via points" in lines[0]
     assert "ready in" in lines[1] and "admissible controllers" in lines[1]
+    gym.make("varauto/Navigation-v0", map="loop", progress=False)
+    assert capsys.readouterr().err == ""
 
 
 def test_a_small_map_builds_silently_by_default(capsys) -> None:

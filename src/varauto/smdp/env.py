@@ -33,12 +33,25 @@ from varauto.smdp.world import World, make_world
 Commander = Callable[[str, list[str]], str | None]
 """Optional user: given the current via point and its admissible targets, a target or None."""
 Progress = Callable[[str], None]
-"""Called with one line of text per building stage (start and end, with the time taken)."""
+"""Called with one line of text per step of the build (fields, paths, each motion)."""
 
 MAX_DECISIONS = 100
 """Decisions per episode that ``gym.make`` allows (``max_episode_steps`` of the registration)."""
 _SLOW_BUILD_WORK = 2_000_000
 """Cells x via points above which building the controllers takes seconds: say so on stderr."""
+
+
+def _terminal_progress() -> Callable[[str], None] | None:
+    """Building a large map's controllers takes a while the first time: say each step on a
+    terminal's stderr (one overwritten line), nothing when stderr is not a terminal."""
+    if not sys.stderr.isatty():
+        return None
+
+    def say(line: str) -> None:
+        sys.stderr.write(f"\r\033[Kvarauto: {line}")
+        sys.stderr.flush()
+
+    return say
 
 
 class NavigationEnv(gym.Env[np.int64, np.int64]):
@@ -62,8 +75,9 @@ class NavigationEnv(gym.Env[np.int64, np.int64]):
         commander: An optional user that may override the agent at every decision.
         render_mode: ``"rgb_array"`` (an ``(H, W, 3)`` image) or ``"human"`` (a matplotlib
             window; where none can open, a ``NoWindowWarning`` says why and nothing is drawn).
-        progress: ``None`` reports building a big map on stderr, ``False`` is silent, a
-            callable gets the lines instead.
+        progress: ``None`` (default) tells each step of the build on a terminal's stderr
+            (one overwritten line) and, elsewhere, a big map's build in two lines;
+            ``False`` is silent; a callable gets every step's line instead.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 4}
@@ -233,29 +247,35 @@ def _check_settings(
 
 
 def _build_world(source: str | Path | GridMap, robot: str | Robot, progress: Any) -> World:
-    """Build the supervisor, saying so on stderr when the map is big (see ``progress``)."""
+    """Build the supervisor, telling its progress (see ``NavigationEnv``'s ``progress``)."""
+    if progress is False:
+        return make_world(source, robot)
+    if callable(progress):
+        return make_world(source, robot, progress=progress)
+    terminal = _terminal_progress()
+    if terminal is not None:
+        world = make_world(source, robot, progress=terminal)
+        sys.stderr.write("\r\033[K")  # the build is done: clear its line
+        return world
+    return _build_logged(source, robot)
+
+
+def _build_logged(source: str | Path | GridMap, robot: str | Robot) -> World:
+    """Not on a terminal (a notebook, a log): two lines on stderr around a big map's build."""
     from varauto.maps import load_map
 
     grid = source if isinstance(source, GridMap) else load_map(source)
-    say = _reporter(grid, progress)
-    if say is None:
+    if grid.blocked.size * len(grid.via_points) < _SLOW_BUILD_WORK:
         return make_world(grid, robot)
     rows, cols = grid.shape
-    say(f"varauto: building the controllers of {grid.name!r} ({len(grid.via_points)} via "
-        f"points, {rows} x {cols} cells; the field cache makes later starts quick) ...")
+    _say(f"varauto: building the controllers of {grid.name!r} ({len(grid.via_points)} via "
+         f"points, {rows} x {cols} cells; the field cache makes later starts quick) ...")
     began = time.perf_counter()
     world = make_world(grid, robot)
-    graph = world.graph
-    say(f"varauto: {grid.name!r} ready in {time.perf_counter() - began:.1f} s: "
-        f"{int(graph.admissible.sum())} admissible controllers")  # fmt: skip
+    _say(f"varauto: {grid.name!r} ready in {time.perf_counter() - began:.1f} s: "
+         f"{int(world.graph.admissible.sum())} admissible controllers")  # fmt: skip
     return world
 
 
-def _reporter(grid: GridMap, progress: Any) -> Progress | None:
-    if progress is False:
-        return None
-    if callable(progress):
-        return progress
-    if progress is None and grid.blocked.size * len(grid.via_points) < _SLOW_BUILD_WORK:
-        return None
-    return lambda line: print(line, file=sys.stderr, flush=True)
+def _say(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)

@@ -55,12 +55,11 @@ def test_the_choice_types_are_the_models_choices() -> None:
 
 
 def _commands() -> list[list[str]]:
-    import typer.main
+    from varauto.interfaces.cli.app import COMMANDS, load_command
 
-    root = typer.main.get_command(app)
     paths = []
-    for name, command in root.commands.items():
-        subs = getattr(command, "commands", None)
+    for name in COMMANDS:
+        subs = getattr(load_command(name), "commands", None)
         paths += [[name, sub] for sub in subs] if subs else [[name]]
     return paths
 

@@ -8,8 +8,9 @@ from typing import Any
 import numpy as np
 import typer
 
+from varauto.commands.episodes import episode_history, history_summary
 from varauto.commands.episodes import train as train_episodes
-from varauto.commands.users import parse_users
+from varauto.commands.users import parse_users, subgoal_warnings
 from varauto.interfaces.cli.common import (
     CommandMode,
     RobotKind,
@@ -22,6 +23,19 @@ from varauto.learning.agent_file import load_agent, save_agent
 from varauto.learning.qlearning import QLearner
 from varauto.learning.settings import LearnSettings
 from varauto.smdp.world import World, make_world
+
+CANNOT = 1
+"""Exit code of a task that cannot be done (its goal is cut off from its start)."""
+RADIUS = typer.Option(None, min=0.0, help="Footprint radius, m (default: the map's robot.radius).")
+BIG = typer.Option(False, "--allow-big-map", help="Solve even a map beyond the memory budget.")
+
+
+def _refuse_impossible(world: World, start: str | None, goal: str | None) -> None:
+    """Exit 1 naming the goal and what cuts it off, before any learning (docs/maps.md)."""
+    problem = world.task_problem(start, goal)
+    if problem is not None:
+        typer.echo(f"error: {problem}", err=True)
+        raise typer.Exit(CANNOT)
 
 
 def _tables(world: World, learner: QLearner) -> dict[str, Any]:
@@ -54,6 +68,8 @@ def train(
         None, help="Go on learning from this agent file (its settings and generator state)."
     ),
     json_out: Path = typer.Option(None, "--json", help="Write the result JSON here."),
+    radius: float = RADIUS,
+    big: bool = BIG,
 ) -> None:
     """Learn the map's navigation task by SMDP Q-learning, with optional simulated users.
 
@@ -62,11 +78,14 @@ def train(
     """
     check_output(save, json_out)
     with fail_on_bad_input():
-        world = make_world(map_source, robot)
+        world = make_world(map_source, robot, radius=radius, big=big)
         graph = world.task(start, goal)
         if graph.start == graph.goal:
             raise ValueError(f"start {graph.names[graph.start]} is the goal: nothing to learn")
+    _refuse_impossible(world, start, goal)
+    with fail_on_bad_input():
         users = parse_users(tuple(user), graph, seed=seed)
+        warnings = subgoal_warnings(graph, user)
         if resume is None:
             learner = QLearner(
                 graph, LearnSettings(bounds=not no_bounds, mode=mode or "full"), seed=seed
@@ -77,26 +96,55 @@ def train(
             )
         else:
             learner = load_agent(resume, graph)
+    greedy_routes: list[list[int]] = []
+
+    def after_episode(done: int, total: int) -> None:
+        greedy_routes.append(learner.greedy_route(graph.start))
+        advance()
+
     with progress_bar("learning", episodes) as advance:
-        log = train_episodes(learner, episodes, users, progress=lambda done, total: advance())
+        log = train_episodes(learner, episodes, users, progress=after_episode)
     route = learner.greedy_route(graph.start)
+    history = episode_history(log, greedy_routes, graph)
+    summary = history_summary(history, graph.names[graph.goal])
     result = {
         "route": [graph.names[s] for s in route],
         "reached_goal": route[-1] == graph.goal,
         "loop_free": learner.loop_free(),
         **_tables(world, learner),
         "episodes": learner.episodes,
+        "commands": log.commands,
         "overrides": log.overrides,
+        "summary": summary,
+        "warnings": warnings,
+        "history": history,
     }
     if save is not None:
         with fail_on_bad_input():
             save_agent(save, learner)
     if json_out is not None:
         write_json(json_out, result)
-    typer.echo(
-        f"route: {' -> '.join(result['route'])}  (reached goal: {result['reached_goal']}, "
-        f"loop-free: {result['loop_free']}, overrides: {log.overrides})"
-    )
+    for warning in warnings:
+        typer.echo(f"note: {warning}")
+    typer.echo(_summary_line(result, graph.names[graph.goal]))
+
+
+def _summary_line(result: dict[str, Any], goal: str) -> str:
+    """``route: ...`` and, from the history, what the commands did to the greedy policy."""
+    route, s = result["route"], result["summary"]
+    if len(route) == 1:
+        state = "the greedy route does not leave the start"
+    elif result["reached_goal"]:
+        state = f"reaches {goal}, loop-free"
+    else:
+        state = f"does not reach {goal}" + (" (greedy loop)" if len(set(route)) < len(route)
+                                             else "")
+    first = s["final_route_first_at"]
+    since = "" if first is None else f", first at episode {first}"
+    return (f"route: {' -> '.join(route)}  ({state}{since}; commands: {result['commands']}, "
+            f"overrides: {result['overrides']}, episodes with a greedy loop: "
+            f"{s['episodes_with_a_greedy_loop']}, after the route first reached the goal: "
+            f"{s['greedy_loops_after_first_reaching_goal']})")
 
 
 def _execute(world: World, learner: QLearner) -> dict[str, Any]:
@@ -115,9 +163,7 @@ def _execute(world: World, learner: QLearner) -> dict[str, Any]:
         if a in route[:-1]:
             break
     xy = np.concatenate(poses)[:, :2]
-    cells = world.grid.world_to_cells(xy)
-    zones = world.grid.zone_mask()
-    entries = int(np.count_nonzero(zones[cells[:, 0], cells[:, 1]]))
+    entries = int(np.count_nonzero(world.grid.zone_overlap(xy)))  # the body overlaps a zone
     return {
         "route": [graph.names[s] for s in route],
         "reached_goal": route[-1] == graph.goal,
@@ -135,11 +181,15 @@ def run(
     goal: str = typer.Option(None, help="Goal via point, as it was trained."),
     json_out: Path = typer.Option(None, "--json", help="Write the result JSON here."),
     png: Path = typer.Option(None, help="Draw the executed trajectory here."),
+    radius: float = RADIUS,
+    big: bool = BIG,
 ) -> None:
     """Execute a learned agent's greedy policy on the map in continuous simulation."""
     check_output(json_out, png)
     with fail_on_bad_input():
-        world = make_world(map_source, robot)
+        world = make_world(map_source, robot, radius=radius, big=big)
+    _refuse_impossible(world, start, goal)
+    with fail_on_bad_input():
         learner = load_agent(agent, world.task(start, goal))
     result = _execute(world, learner)
     if json_out is not None:

@@ -88,6 +88,18 @@ def _bind_error(host: str, port: int, exc: OSError) -> typer.Exit:
     return bad_input(where, f"cannot listen there ({exc.strerror or exc})", "--host")
 
 
+def _refuse_impossible_task(grid) -> None:
+    """Exit 1 when the map's own task cannot be done: its goal is cut off from its start."""
+    from varauto.maps.reach import task_reason
+
+    names = list(grid.via_points)
+    start, goal = grid.start or names[0], grid.goal or names[-1]
+    problem = task_reason(grid, start, goal) if start != goal else None
+    if problem is not None:
+        typer.echo(f"error: {grid.source}: {problem}", err=True)
+        raise typer.Exit(1)
+
+
 def serve(
     map_source: Annotated[
         str, typer.Argument(metavar="MAP", help="A built-in map name or a map file.")
@@ -123,7 +135,8 @@ def serve(
     if not 0 < speed <= 100:
         raise bad_input("--speed", f"{speed:g}: must be > 0 and <= 100")
     with fail_on_bad_input():
-        load_map(map_source)
+        grid = load_map(map_source)
+    _refuse_impossible_task(grid)
     db = check_db(db, given=True) if db is not None else check_db(_default_folder(), given=False)
     sock = listen_socket(host, port)
     access = token_for(host, token)
