@@ -31,5 +31,5 @@ def test_every_declared_dependency_is_pinned_to_one_version() -> None:
 
 def test_make_install_installs_with_the_constraints() -> None:
     makefile = (ROOT / "Makefile").read_text()
-    assert "pip install --quiet -c constraints.txt -e '.[dev]'" in makefile
+    assert "pip install --quiet -c constraints.txt -e '.[dev,ray]'" in makefile
     assert re.search(r"^\$\(STAMP\): pyproject.toml constraints.txt", makefile, re.M)

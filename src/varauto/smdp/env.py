@@ -75,6 +75,7 @@ class NavigationEnv(gym.Env[np.int64, np.int64]):
         commander: An optional user that may override the agent at every decision.
         render_mode: ``"rgb_array"`` (an ``(H, W, 3)`` image) or ``"human"`` (a matplotlib
             window; where none can open, a ``NoWindowWarning`` says why and nothing is drawn).
+        radius: The robot's footprint radius in metres (default: the map's, docs/maps.md).
         progress: ``None`` (default) tells each step of the build on a terminal's stderr
             (one overwritten line) and, elsewhere, a big map's build in two lines;
             ``False`` is silent; a callable gets every step's line instead.
@@ -95,10 +96,11 @@ class NavigationEnv(gym.Env[np.int64, np.int64]):
         commander: Commander | None = None,
         render_mode: str | None = None,
         progress: Progress | bool | None = None,
+        radius: float | None = None,
     ) -> None:
         _check_settings(r_goal, time_cost, refused_penalty, max_decisions, render_mode)
         self._window = HumanWindow.open() if render_mode == "human" else None
-        self.world = _build_world(map, robot, progress)
+        self.world = _build_world(map, robot, progress, radius)  # radius: the map's by default
         self.graph = self.world.task(start, goal)
         self.r_goal, self.time_cost = float(r_goal), float(time_cost)
         self.refused_penalty, self.max_decisions = float(refused_penalty), max_decisions
@@ -246,32 +248,34 @@ def _check_settings(
             raise ValueError(f"NavigationEnv: {name}: {problem}")
 
 
-def _build_world(source: str | Path | GridMap, robot: str | Robot, progress: Any) -> World:
+def _build_world(source: str | Path | GridMap, robot: str | Robot, progress: Any,
+                 radius: float | None) -> World:  # fmt: skip
     """Build the supervisor, telling its progress (see ``NavigationEnv``'s ``progress``)."""
     if progress is False:
-        return make_world(source, robot)
+        return make_world(source, robot, radius=radius)
     if callable(progress):
-        return make_world(source, robot, progress=progress)
+        return make_world(source, robot, progress=progress, radius=radius)
     terminal = _terminal_progress()
     if terminal is not None:
-        world = make_world(source, robot, progress=terminal)
+        world = make_world(source, robot, progress=terminal, radius=radius)
         sys.stderr.write("\r\033[K")  # the build is done: clear its line
         return world
-    return _build_logged(source, robot)
+    return _build_logged(source, robot, radius)
 
 
-def _build_logged(source: str | Path | GridMap, robot: str | Robot) -> World:
+def _build_logged(source: str | Path | GridMap, robot: str | Robot,
+                  radius: float | None) -> World:  # fmt: skip
     """Not on a terminal (a notebook, a log): two lines on stderr around a big map's build."""
     from varauto.maps import load_map
 
     grid = source if isinstance(source, GridMap) else load_map(source)
     if grid.blocked.size * len(grid.via_points) < _SLOW_BUILD_WORK:
-        return make_world(grid, robot)
+        return make_world(grid, robot, radius=radius)
     rows, cols = grid.shape
     _say(f"varauto: building the controllers of {grid.name!r} ({len(grid.via_points)} via "
          f"points, {rows} x {cols} cells; the field cache makes later starts quick) ...")
     began = time.perf_counter()
-    world = make_world(grid, robot)
+    world = make_world(grid, robot, radius=radius)
     _say(f"varauto: {grid.name!r} ready in {time.perf_counter() - began:.1f} s: "
          f"{int(world.graph.admissible.sum())} admissible controllers")  # fmt: skip
     return world

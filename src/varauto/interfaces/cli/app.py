@@ -22,7 +22,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "plan": (
         "plan_cmd",
         "plan",
-        "Plan and simulate one controller (with --route: the whole route) between via points.",
+        "Plan and simulate the controller from one via point to another.",
     ),
     "train": (
         "learn_cmd",
@@ -43,6 +43,11 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
         "reproduce_cmd",
         "reproduce",
         "Reproduce the paper's experiments, measured against baselines, with figures and a report.",
+    ),
+    "sweep": (
+        "sweep_cmd",
+        "sweep",
+        "Run one training run per cell of a sweep file; resumes where a stopped sweep left off.",
     ),
     "export": ("export_cmd", "app", "Export runs in other tools' formats."),
 }

@@ -15,6 +15,7 @@ import typer
 from varauto.experiments.runner import EXPERIMENTS, prepare_output, selected
 from varauto.experiments.runner import reproduce as run_all
 from varauto.interfaces.cli.common import fail_on_bad_input
+from varauto.interfaces.cli.sweep_cmd import ADDRESS, BACKEND, WORKERS, BackendKind, backend_options
 
 CHOICES = ", ".join(["all", *EXPERIMENTS])
 Experiment = StrEnum("Experiment", {name: name for name in ["all", *EXPERIMENTS]})
@@ -75,6 +76,9 @@ def reproduce(
     quick: bool = typer.Option(
         False, "--quick", help="Small episode budgets, same code paths: a quick look, not the "
         "paper-scale numbers (19 s on the idle 2-core machine of docs/benchmarks.md)."),
+    backend: BackendKind = BACKEND,
+    workers: int = WORKERS,
+    address: str = ADDRESS,
 ) -> None:
     """Reproduce the paper's experiments, measured against baselines, with figures and a report."""
     with fail_on_bad_input():
@@ -83,12 +87,14 @@ def reproduce(
         if seeds < 1:
             raise ValueError(f"--seeds {seeds}: must be at least 1")
         prepare_output(out)
+        settings = backend_options(backend, workers, address)
     if quick:
         typer.echo("--quick: small episode budgets; the numbers are not a full run's", err=True)
     t0 = time.perf_counter()
     with _progress() as factory:
         data = run_all(experiment, out, seeds=seeds, quick=quick, progress=factory,
-                       log=None if factory else lambda line: typer.echo(line, err=True))
+                       log=None if factory else lambda line: typer.echo(line, err=True),
+                       backend=settings)
     for line in _summary(data):
         typer.echo(line)
     typer.echo(f"wrote {out / 'report.md'} and {out / 'results.json'} "

@@ -131,11 +131,13 @@ def serve(
     from varauto.interfaces.web.config import ServerConfig
     from varauto.interfaces.web.server import create_app, is_loopback, token_for
     from varauto.maps import load_map
+    from varauto.maps.budget import check_budget
 
     if not 0 < speed <= 100:
         raise bad_input("--speed", f"{speed:g}: must be > 0 and <= 100")
     with fail_on_bad_input():
         grid = load_map(map_source)
+        check_budget(grid)  # the page's sessions solve it; $VARAUTO_MEMORY_BUDGET_GB goes ahead
     _refuse_impossible_task(grid)
     db = check_db(db, given=True) if db is not None else check_db(_default_folder(), given=False)
     sock = listen_socket(host, port)
