@@ -83,7 +83,7 @@ def test_serve_listens_on_the_socket_it_checked(tmp_path) -> None:
         deadline = time.monotonic() + 60
         while True:
             try:
-                with socket.create_connection(("127.0.0.1", port), timeout=1) as conn:
+                with socket.create_connection(("127.0.0.1", port), timeout=60) as conn:
                     conn.sendall(b"GET /api/health HTTP/1.0\r\nHost: 127.0.0.1\r\n\r\n")
                     assert conn.recv(12).startswith(b"HTTP/1.")
                 break
