@@ -63,6 +63,7 @@ def session_db(tmp_path: Path):
     return db, s
 
 
+@pytest.mark.slow
 def test_a_session_becomes_a_dataset_with_every_transition(session_db, tmp_path, monkeypatch):
     db, live = session_db
     records = Store(db).records("loop-wheeled")
@@ -98,6 +99,7 @@ def test_replaying_the_journal_learns_what_the_session_learned(session_db) -> No
     assert views.learning_state(fresh) == views.learning_state(live)
 
 
+@pytest.mark.slow
 def test_an_agent_file_is_rolled_out_and_replays_in_the_recovered_env(tmp_path, monkeypatch):
     world = make_world("loop")
     learner = QLearner(world.task(), seed=1)

@@ -74,6 +74,7 @@ def test_help_shows_choices_and_no_raw_markup(command, capsys) -> None:
         assert "<guidance|training|full>" in out
 
 
+@pytest.mark.slow
 def test_the_installed_command_uses_the_same_style() -> None:
     done = subprocess.run([sys.executable, "-m", "varauto", "train", "office", "--rbot", "x"],
                           capture_output=True, text=True, timeout=120)  # fmt: skip

@@ -21,6 +21,7 @@ def _busy_port() -> tuple[socket.socket, int]:
     return holder, holder.getsockname()[1]
 
 
+@pytest.mark.slow
 def test_a_busy_port_exits_2_with_one_line_naming_it_and_no_url(tmp_path) -> None:
     holder, port = _busy_port()
     try:
@@ -68,6 +69,7 @@ def test_the_default_database_folder_is_created(monkeypatch, tmp_path) -> None:
     assert path == tmp_path / "data" / "varauto" / "sessions.sqlite" and path.parent.is_dir()
 
 
+@pytest.mark.slow
 def test_serve_listens_on_the_socket_it_checked(tmp_path) -> None:
     probe = socket.socket()
     probe.bind(("127.0.0.1", 0))
