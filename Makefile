@@ -3,18 +3,28 @@
 # extras, CHOLMOD when it builds, and Debian's chromium).
 PYTHON ?= python3
 VENV   ?= .venv
+PORT   ?= 8000
+HOST   ?= 127.0.0.1
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install cholmod run test lint bench browser clean
+.PHONY: install cholmod run test lint bench browser clean constraints
 
 install: $(STAMP) cholmod
 
-$(STAMP): pyproject.toml
+# constraints.txt pins every dependency to the versions the tests last passed with, so a
+# new release (a drifted Starlette, say) cannot break a fresh install unseen.
+$(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[dev,ray]'
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[dev,ray]'
 	touch $(STAMP)
+
+# Re-pin after changing dependencies and seeing `make test` pass (review the diff).
+constraints: install
+	{ sed -n '1,2p' constraints.txt; $(BIN)/python -m pip freeze --exclude-editable \
+	  | grep -v '^pip==' | sed 's/+cpu$$//'; } > constraints.txt.new
+	mv constraints.txt.new constraints.txt
 
 # The CHOLMOD backend of the harmonic fields (optional, GPL: see the README's licence section):
 # Debian's SuiteSparse and OpenBLAS, then scikit-sparse built against them. When any step
@@ -25,7 +35,7 @@ cholmod: $(STAMP)
 	  SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
 	  { dpkg -s $(CHOLMOD_DEBS) >/dev/null 2>&1 || { $$SUDO apt-get update -qq && \
 	    DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq $(CHOLMOD_DEBS); }; } && \
-	  $(BIN)/python -m pip install --quiet -e '.[dev,ray,cholmod]' && \
+	  $(BIN)/python -m pip install --quiet -c constraints.txt -e '.[dev,ray,cholmod]' && \
 	  $(BIN)/python -c 'import sksparse.cholmod'; } || \
 	  echo "CHOLMOD is not installed: the harmonic fields use SuperLU (slower, same fields)."
 
@@ -36,7 +46,7 @@ browser:
 	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq chromium; }
 
 run: install
-	$(BIN)/varauto serve
+	$(BIN)/varauto serve --host $(HOST) --port $(PORT)
 
 lint: install
 	$(BIN)/ruff check src tests

@@ -313,7 +313,7 @@ def startup(
     json_out: Annotated[Path | None, typer.Option("--json", help="Write the report here.")] = None,
     repeats: Annotated[int, typer.Option(min=1, max=50, help="Runs of each command.")] = 7,
 ) -> None:
-    """Time `varauto --help` against `python -c "import typer, rich, numpy"`."""
+    """Time 'varauto --help' against 'python -c "import typer, rich, numpy"'."""
     from varauto.benchmarks.startup import run
 
     check_output(json_out)

@@ -10,7 +10,6 @@ via point or option), one line per problem and never a traceback.
 
 from __future__ import annotations
 
-from enum import StrEnum
 from pathlib import Path as FilePath
 from typing import Annotated, Any
 
@@ -25,6 +24,7 @@ from varauto.control.patterns import Pattern, pattern_path
 from varauto.control.robots import Robot, fit_robot, robot_named
 from varauto.interfaces.cli.common import (
     BAD_INPUT,
+    RobotKind,
     fail_on_bad_input,
     output_problem,
     write_json,
@@ -36,13 +36,6 @@ from varauto.supervisor.deds import Supervisor
 
 NOT_APPLICABLE = 1
 """Exit code when the controller cannot run (the input itself is fine)."""
-
-
-class RobotKind(StrEnum):
-    """The robots of the paper: the wheeled Pioneer 2 and the walking Astro."""
-
-    WHEELED = "wheeled"
-    LEGGED = "legged"
 
 
 def _bad(message: str) -> typer.Exit:
