@@ -1,11 +1,15 @@
-"""The joystick: a stream of velocity commands, filtered by the supervisor (MODEL.md §3)."""
+"""The joystick: a stream of velocity commands, filtered by the supervisor (docs/model.md §3)."""
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from varauto.control.robots import Pose, Robot, Velocity, step, wrap_angle
+from varauto.supervisor.deds import Supervisor
+from varauto.supervisor.verdicts import Verdict
 
 
 @dataclass(frozen=True)
@@ -44,3 +48,35 @@ def joystick_velocity(robot: Robot, pose: Pose, cmd: JoystickCommand) -> Velocit
 def steer(robot: Robot, pose: Pose, cmd: JoystickCommand, dt: float) -> Pose:
     """The pose after ``dt`` seconds of the stick held at ``cmd`` (not yet checked for safety)."""
     return step(robot, pose, joystick_velocity(robot, pose, cmd), dt)
+
+
+@dataclass(frozen=True)
+class SafeStep:
+    """What the supervisor let a joystick step do."""
+
+    pose: Pose
+    """Where the robot stands after the step."""
+    outcome: str
+    """``moved`` (as steered), ``slid`` (along one map axis only: the steered step would
+    have entered an obstacle's margin or a zone) or ``stopped`` (turned on the spot only)."""
+    verdict: Verdict
+    """The supervisor's verdict on the steered step."""
+
+
+def safe_step(supervisor: Supervisor, pose: Pose, new: Pose) -> SafeStep:
+    """The joystick step ``pose -> new`` as far as the supervisor allows (MODEL.md §3).
+
+    The steered segment is checked first. When it is refused, the robot slides: the step's
+    x-only and y-only parts are checked, and the longer safe one is executed. When neither
+    is safe the robot only turns. Every executed segment has passed ``check_motion``.
+    """
+    here = np.array([pose.x, pose.y])
+    verdict = supervisor.check_motion(np.array([here, [new.x, new.y]]))
+    if verdict.accepted:
+        return SafeStep(new, "moved", verdict)
+    parts = sorted(((abs(new.x - pose.x), (new.x, pose.y)), (abs(new.y - pose.y), (pose.x, new.y))),
+                   reverse=True)
+    for size, (x, y) in parts:
+        if size > 1e-9 and supervisor.check_motion(np.array([here, [x, y]])).accepted:
+            return SafeStep(Pose(x, y, new.theta), "slid", verdict)
+    return SafeStep(Pose(pose.x, pose.y, new.theta), "stopped", verdict)

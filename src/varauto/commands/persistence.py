@@ -20,6 +20,7 @@ from varauto.commands.session import Event, RobotSession
 from varauto.control.robots import Pose
 from varauto.learning.agent_file import agent_from_dict, agent_to_dict, patterns_from_dict
 from varauto.learning.patterns import PatternLearner
+from varauto.learning.timing import timed_update
 
 SNAPSHOT_FORMAT = "varauto-session"
 SNAPSHOT_VERSION = 1
@@ -137,9 +138,9 @@ def _apply(session: RobotSession, rec: Mapping[str, Any]) -> None:
     kind = rec.get("kind")
     if kind == "transition":
         index = session.world.graph.index
-        session.learner.update(
-            index(rec["s"]), index(rec["a"]), commanded=bool(rec["commanded"])
-        )
+        s, a = index(rec["s"]), index(rec["a"])
+        tau = float(rec["tau"]) if "tau" in rec else float(session.learner.graph.tau[s, a])
+        timed_update(session.learner, s, a, tau, commanded=bool(rec["commanded"]))
     elif kind == "episode":
         session.learner.end_episode()
         session.episode_durations.append(float(rec.get("duration", 0.0)))

@@ -18,21 +18,20 @@ import math
 import time as wallclock
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from varauto.commands.autonomy import Autonomy, SessionSettings
-from varauto.commands.joystick import JoystickCommand, steer
-from varauto.commands.planning import NoResume, captured_via, resume_motion
+from varauto.commands.joystick import JoystickCommand
+from varauto.commands.steering import Leg, Steer, SteeringMixin
 from varauto.commands.types import ActionCommand, SubgoalCommand
-from varauto.control.patterns import Pattern
 from varauto.control.robots import LeggedRobot, Pose
 from varauto.learning.patterns import PatternLearner
 from varauto.learning.qlearning import QLearner
 from varauto.smdp.world import World
-from varauto.supervisor.deds import Motion, Supervisor
+from varauto.supervisor.deds import Supervisor
 from varauto.supervisor.verdicts import Reason, Verdict
 
 MAX_SPEED = 100.0
@@ -59,31 +58,7 @@ class Event:
     """Position in the session's whole log (1, 2, ...), for viewers and the store."""
 
 
-@dataclass
-class _Leg:
-    """The motion being executed now, and who asked for it."""
-
-    motion: Motion
-    commanded: bool
-    t: float = 0.0
-
-    def pose(self) -> Pose:
-        poses = self.motion.trajectory.poses
-        k = min(len(poses) - 1, int(round(self.t / max(self.motion.tau, 1e-9) * (len(poses) - 1))))
-        return Pose(*map(float, poses[k]))
-
-
-@dataclass
-class _Steer:
-    """A joystick segment: where it started and the path the user has steered so far."""
-
-    source: str | None
-    t0: float
-    points: list[tuple[float, float]] = field(default_factory=list)
-    refused: bool = False
-
-
-class RobotSession:
+class RobotSession(SteeringMixin):
     """A robot on a map, learning its task while a person watches and commands it.
 
     Args:
@@ -113,10 +88,10 @@ class RobotSession:
         self.paused = False
         self.at: str | None = self.start
         self.pose = Pose(*world.grid.via_xy(self.at), 0.0)
-        self.leg: _Leg | None = None
+        self.leg: Leg | None = None
         self.route: list[str] = []
         self.waited = 0.0
-        self.steering: _Steer | None = None
+        self.steering: Steer | None = None
         self._stick: tuple[JoystickCommand, float] | None = None
         self.trail: deque[tuple[float, float]] = deque(maxlen=self.settings.trail_points)
         self.events: deque[Event] = deque(maxlen=self.settings.event_log)
@@ -243,9 +218,8 @@ class RobotSession:
         self.adopt_graph()
         self._drop_route(f"zone {name} changed")
         if self.leg is not None and not self._leg_still_safe(self.leg):
-            self._resume(
-                self.leg.motion.source, reason="the zone change stopped the current motion"
-            )
+            self._resume(self.leg.motion.source, spent=self.leg.spent + self.leg.t,
+                         reason="the zone change stopped the current motion")
         self._record("zone", name=name, active=bool(active))
         self._log("zone", f"zone {name} {'on' if active else 'off'}")
 
@@ -256,7 +230,7 @@ class RobotSession:
             self._log("override", f"go via {target} dropped: {why}", commanded=target)
         self.route.clear()
 
-    def _leg_still_safe(self, leg: _Leg) -> bool:
+    def _leg_still_safe(self, leg: Leg) -> bool:
         """Is the rest of the leg's trajectory safe on the map as it is now?"""
         poses = leg.motion.trajectory.poses
         k = min(len(poses) - 1, int(leg.t / max(leg.motion.tau, 1e-9) * (len(poses) - 1)))
@@ -399,33 +373,10 @@ class RobotSession:
             self.route.clear()
             return
         self.waited = 0.0
-        self.leg = _Leg(
+        self.leg = Leg(
             self.world.supervisor.motion(here, target, self._pattern(here, target)), commanded
         )
         self.at = None
-
-    def _pattern(self, src: str, dst: str) -> Pattern:
-        """The walking robot's pattern for this leg (learned); the harmonic path on wheels."""
-        if self.patterns is None:
-            return Pattern.HARMONIC
-        available = list(self.world.supervisor.motions[(src, dst)])
-        return Pattern(self.patterns.choose((src, dst), available))
-
-    def planned_paths(self, src: str, dst: str) -> dict[Pattern, np.ndarray]:
-        """The planned path of each movement pattern from ``src`` to ``dst``."""
-        return {p: m.path.points for p, m in self.world.supervisor.motions[(src, dst)].items()}
-
-    def _learn_pattern(self, src: str, dst: str, points: list[tuple[float, float]]) -> None:
-        """Reward each pattern of a steered segment by how close it runs to the steering."""
-        if self.patterns is None or len(points) < 2:
-            return
-        executed = np.asarray(points, dtype=float)
-        planned = self.planned_paths(src, dst)
-        rewards = self.patterns.learn_from_steering((src, dst), planned, executed)
-        self._record("steered", s=src, a=dst, points=executed.tolist())
-        best = max(rewards, key=lambda p: rewards[p])
-        self._log("pattern", f"steered {src} -> {dst}: closest pattern {best} "
-                             f"({-rewards[best]:.2f} m from your path)")
 
     def _arrive(self) -> None:
         leg, self.leg = self.leg, None
@@ -435,18 +386,9 @@ class RobotSession:
         self.at, self.pose = dst, leg.pose()
         self.arrivals += 1
         if self.learner.tables.admissible[self._index(src), self._index(dst)]:
-            self._learn(src, dst, leg.commanded)
+            self._learn(src, dst, leg.commanded, tau=leg.elapsed)
         else:
             self._log("arrival", f"back at {dst}", executed=dst)
-
-    def _learn(self, src: str, dst: str, commanded: bool) -> None:
-        rec = self.learner.update(self._index(src), self._index(dst), commanded=commanded)
-        self._record("transition", s=src, a=dst, commanded=commanded)
-        who = "user" if commanded else "robot"
-        text = f"{src} -> {dst} ({who})"
-        if rec is not None:
-            text += f", Q {rec.q_before:.1f} -> {rec.q_after:.1f}"
-        self._log("arrival", text, executed=dst)
 
     def _end_episode(self) -> None:
         self.learner.end_episode()
@@ -466,77 +408,6 @@ class RobotSession:
                 self.route = list(verdict.route[1:])
                 self._log("command", f"go via {pending}: planned again from {self.at}",
                           commanded=pending)
-
-    # ---------------------------------------------------------------- joystick
-    def _steer_step(self, cmd: JoystickCommand, dt: float) -> None:
-        if self.steering is None:
-            source = self.leg.motion.source if self.leg else self.at
-            self.steering = _Steer(source, self.time, [(self.pose.x, self.pose.y)])
-            self.leg, self.route = None, []
-        new = steer(self.world.robot, self.pose, cmd, dt)
-        verdict = self.world.supervisor.check_motion(
-            np.array([[self.pose.x, self.pose.y], [new.x, new.y]])
-        )
-        if not verdict.accepted:
-            if not self.steering.refused:
-                self._log(
-                    "override",
-                    f"joystick stopped: {verdict.detail}",
-                    reason=verdict.reason.value if verdict.reason else None,
-                )
-            self.steering.refused = True
-            self.pose = Pose(self.pose.x, self.pose.y, new.theta)
-            return
-        self.steering.refused = False
-        moved = (new.x, new.y) != (self.pose.x, self.pose.y)
-        self.pose = new
-        if moved:
-            self.steering.points.append((new.x, new.y))
-            self.at = None
-            self._capture()
-
-    def _capture(self) -> None:
-        """A steered robot near a via point has arrived there: credit the segment."""
-        seg = self.steering
-        if seg is None:
-            return
-        name = captured_via(
-            self.world.grid, self.names, self.pose, seg.source, self.settings.capture_radius_m
-        )
-        if name is None:
-            return
-        self.at = name
-        self.arrivals += 1
-        if seg.source is not None and (seg.source, name) in self.world.supervisor.motions:
-            self._learn(seg.source, name, commanded=True)
-            self._learn_pattern(seg.source, name, seg.points)
-        else:
-            self._log(
-                "arrival", f"steered to {name} (no controller from {seg.source})", executed=name
-            )
-        self.steering = _Steer(name, self.time, [(self.pose.x, self.pose.y)])
-
-    def _release(self) -> None:
-        """The stream ended: resume autonomously from wherever the robot is."""
-        seg, self.steering, self._stick = self.steering, None, None
-        if self.at is None and seg is not None:
-            self._resume(seg.source, reason="joystick released")
-
-    def _resume(self, source: str | None, reason: str) -> None:
-        """Drive to the via point whose controller field is strongest here, then decide.
-
-        The motion (:func:`~varauto.commands.planning.resume_motion`) is checked by the
-        supervisor like any other; if it is not safe the robot stays where it is and the
-        override is logged.
-        """
-        plan = resume_motion(self.world, self.pose, source)
-        self.leg = None
-        if isinstance(plan, NoResume):
-            where = "from here" if plan.target is None else f"safely to {plan.target}"
-            self._log("override", f"cannot resume {where} ({reason})", reason=plan.reason.value)
-            return
-        self.leg = _Leg(plan, commanded=False)
-        self._log("command", f"resuming: {reason}; heading to {plan.target}")
 
     # ---------------------------------------------------------------- training
     def train(self, episodes: int) -> int:
