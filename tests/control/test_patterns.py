@@ -38,6 +38,9 @@ def test_two_segment_path_is_shortest_over_cell_corners(office):
 
 def test_two_segment_path_none_when_two_segments_cannot_make_it(office):
     assert two_segment_path(office, office.via_xy("via-a"), office.via_xy("via-g")) is None
+    d, e = office.via_xy("via-d"), office.via_xy("via-e")
+    assert straight_path(office, d, e) is not None
+    assert two_segment_path(office, d, e) is None  # no corner to go round: that is straight
     a, b = office.via_xy("via-c"), office.via_xy("via-f")
     assert two_segment_path(office, a, b, max_length_m=1.0) is None
 
@@ -66,4 +69,5 @@ def test_patterns_are_collision_free_or_none(grid):
                     np.testing.assert_allclose(path.points[-1], grid.via_xy(v))
             connected = fields[v][grid.via_points[u].cell] > 0
             if pattern_path(grid, fields, Pattern.STRAIGHT, u, v) is not None:
-                assert connected and pattern_path(grid, fields, Pattern.TWO_SEGMENT, u, v)
+                assert connected  # a free line is never also a "two-segment" path
+                assert pattern_path(grid, fields, Pattern.TWO_SEGMENT, u, v) is None

@@ -20,7 +20,6 @@ FAR = ["office", "--from", "room-nw", "--to", "room-se"]  # across the map
         ("wheeled", "harmonic"),
         ("legged", "harmonic"),
         ("legged", "straight"),
-        ("legged", "two-segment"),
     ],
 )
 def test_plan_writes_the_path_when_the_controller_applies(tmp_path, robot, pattern):
@@ -51,6 +50,12 @@ def test_plan_exits_1_when_the_straight_line_is_blocked():
     blocked = runner.invoke(app, [*args, "--pattern", "straight"])
     assert blocked.exit_code == 1
     assert "applicable from hall-mid: straight line blocked" in blocked.output
+
+
+def test_plan_exits_1_for_a_two_segment_path_where_the_line_is_free():
+    result = runner.invoke(app, ["plan", *NEAR, "--robot", "legged", "--pattern", "two-segment"])
+    assert result.exit_code == 1
+    assert "straight line free" in result.output
 
 
 def test_max_path_option_widens_the_domain():

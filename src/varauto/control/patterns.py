@@ -1,7 +1,8 @@
 """Movement patterns of the walking robot between two via points (paper, "Multi-Level User Input").
 
-Astro can walk straight, follow the harmonic path, or take a two-segment path around a
-corner. Each pattern yields a :class:`~varauto.control.paths.Path` when it is safe (every
+Astro can walk straight (where the line is free), follow the harmonic path, or take a
+two-segment path around a corner (where the line is blocked), so no two patterns plan the
+same path. Each pattern yields a :class:`~varauto.control.paths.Path` when it is safe (every
 segment free of ``grid.blocked``) and ``None`` when it is not.
 """
 
@@ -49,16 +50,19 @@ def two_segment_path(
     *,
     max_length_m: float | None = None,
 ) -> Path | None:
-    """The shortest safe ``a -> c -> b`` over corners ``c`` at free cell centres.
+    """The shortest safe ``a -> c -> b`` around a corner ``c`` at a free cell centre.
 
-    Candidates are sorted by ``|a c| + |c b|`` and tested in vectorised batches: a sampled
-    (necessary) test discards most, and the exact supercover test confirms the first
-    survivor, which is then the shortest. When the straight line is free the best corner
-    lies on it and the path is straight in effect. ``None`` when no corner works (or none
-    within ``max_length_m``).
+    A two-segment path is the way round a corner where the straight line is blocked: when
+    the line ``a -> b`` is free, ``None`` (the best corner would lie on the line, and the
+    pattern would be :func:`straight_path` by another name). Candidates are sorted by
+    ``|a c| + |c b|`` and tested in vectorised batches: a sampled (necessary) test discards
+    most, and the exact supercover test confirms the first survivor, which is then the
+    shortest. ``None`` when no corner works (or none within ``max_length_m``).
     """
     a = np.array(world_to_ij(grid, *a_xy))
     b = np.array(world_to_ij(grid, *b_xy))
+    if segment_free_ij(grid.blocked, a[0], a[1], b[0], b[1]):
+        return None
     corners = np.argwhere(~grid.blocked).astype(float)
     dist_a = np.linalg.norm(corners - a, axis=1)
     dist_b = np.linalg.norm(corners - b, axis=1)

@@ -17,7 +17,7 @@ from varauto.control.domains import DomainSettings, controller_paths
 from varauto.control.follow import Trajectory, follow_path
 from varauto.control.harmonic import controller_fields
 from varauto.control.paths import Path, descend
-from varauto.control.patterns import Pattern, pattern_path
+from varauto.control.patterns import Pattern, pattern_path, straight_path
 from varauto.control.robots import for_robot, robot_named
 from varauto.interfaces.cli.common import BAD_INPUT, fail_on_bad_input, write_json
 from varauto.maps import GridMap, load_map
@@ -78,9 +78,11 @@ def _why_not(grid: GridMap, fields: dict, src: str, dst: str, settings: DomainSe
     return "no line of sight"
 
 
-def _pattern_failure(pattern: Pattern) -> str:
+def _pattern_failure(grid: GridMap, pattern: Pattern, src: str, dst: str) -> str:
     if pattern is Pattern.STRAIGHT:
         return "straight line blocked"
+    if straight_path(grid, grid.via_xy(src), grid.via_xy(dst)) is not None:
+        return "straight line free (two-segment is the way round a corner; use straight)"
     return "no collision-free two-segment path around a corner"
 
 
@@ -127,7 +129,7 @@ def plan(
     path = paths[(src, dst)] if pattern is Pattern.HARMONIC else None
     path = path or pattern_path(grid, fields, pattern, src, dst)
     if path is None:
-        raise _not_applicable(src, dst, _pattern_failure(pattern))
+        raise _not_applicable(src, dst, _pattern_failure(grid, pattern, src, dst))
     traj = follow_path(body, grid, path)
     meta = {"from": src, "to": dst, "robot": robot.value, "pattern": pattern.value}
     result = result_json(grid, path, traj, **meta)
