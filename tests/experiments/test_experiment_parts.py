@@ -19,12 +19,10 @@ from varauto.experiments.common import (
     ratio_interval,
     wilson,
 )
-from varauto.experiments.multi_level import steer
 from varauto.experiments.speedup import first_optimal, make_learner
 from varauto.learning.qlearning import QLearner
 from varauto.learning.settings import LearnSettings
 from varauto.learning.synthetic import grid_graph
-from varauto.smdp.world import make_world
 
 
 @pytest.fixture
@@ -84,20 +82,6 @@ def test_converged_learner_is_optimal_and_loop_free(graph):
     converge(learner)
     assert is_optimal(learner, optimal_duration(graph))
     assert learner.loop_free()
-
-
-def test_joystick_steering_walks_checked_steps_to_the_via_point():
-    world = make_world("mavhome-lab", "legged")
-    path = steer(world, "start", "via-001")
-    assert path is not None
-    points = path["points"]
-    assert np.allclose(points[0], world.grid.via_xy("start"))
-    assert np.allclose(points[-1], world.grid.via_xy("via-001"))
-    steps = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    assert steps.max() <= world.robot.joystick_step_m + 1e-9
-    for a, b in zip(points, points[1:], strict=False):
-        assert world.supervisor.check_motion(np.array([a, b])).accepted
-    assert path["time_s"] >= float(steps.sum()) / world.robot.speed
 
 
 def test_first_optimal_counts_from_one_and_caps_never():

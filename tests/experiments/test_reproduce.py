@@ -27,13 +27,16 @@ def test_commanded_loop_is_executed_then_filtered_unless_unbounded(quick_run):
 
 def test_multi_level_avoids_the_discouraged_point_and_gets_faster(quick_run):
     ml = quick_run["results"]["multi_level"]
-    assert ml["discouraged"] in ml["before"]["route"]
-    assert ml["avoids_discouraged_after"] is True
-    assert ml["reached_goal_after"] is True
-    durations = ml["durations_s"]
-    assert durations[-1] < durations[1]
-    assert any(p != "harmonic" for p in ml["after"]["patterns"].values())
-    assert all(leg["refused_steps"] >= 0 for leg in ml["steered_legs"])
+    assert ml["discouraged"] in ml["example"]["before"]["route"]
+    assert ml["discouraged"] not in ml["example"]["after"]["route"]
+    assert set(ml["maps"]) == {"mavhome-lab", "ring-0", "rooms-0", "rooms-1"}
+    assert ml["unsafe_steps"] == 0
+    for stats in ml["maps"].values():
+        assert stats["seeds"] == ml["seeds"]
+        assert stats["after_s"] < stats["before_s"]
+        assert stats["fall_ci95"][0] <= stats["fall_s"] <= stats["fall_ci95"][1]
+    assert ml["maps"]["mavhome-lab"]["avoids_discouraged_after"] == 1.0
+    assert ml["maps"]["rooms-0"]["legs_with_two_segment"] > 0
 
 
 def test_commands_speed_up_learning(quick_run):

@@ -1,21 +1,24 @@
-"""Multi-level input (paper Figs. 8 and 9; MODEL.md §6.3): a walking robot in the MavHome lab.
+"""Multi-level input (paper Figs. 8 and 9; docs/experiments.md): the walking robot's patterns.
 
-Astro (the legged robot) has learned to walk from ``start`` to ``via-005``. Then it repeats
-the task with a scripted user beside it, who works at two levels:
+The walking robot has learned a task over the harmonic controllers. Then it repeats the task
+greedily with a user beside it who works at two levels:
 
-* **subgoals**: whenever the robot is about to choose via-003 (too close to the wall), the
-  user commands the best other via point instead: a command at that state, so the bias
-  favours the alternative and counts against via-003;
-* **joystick**: on one leg per repetition whose chosen movement pattern is a curved harmonic
-  motion, the user takes the stick and walks the robot towards the next via point in steps
-  of ``LeggedRobot.joystick_step_m``, each step checked by ``Supervisor.check_motion``. The
-  steered path is compared with every pattern's planned path and the pattern learner rewards
-  the closest (``PatternLearner.learn_from_steering``); arriving at the via point counts as a
-  user command for that controller (MODEL.md §3).
+* **subgoals** (on ``mavhome-lab``, as in the paper): whenever the robot is about to choose
+  via-003 (too close to the wall) the user commands the best other via point;
+* **joystick**: the user knows a faster way on some legs: a leg walked with its fastest safe
+  pattern (straight where the line is free, two-segment round a corner, never harmonic).
+  Once per repetition, where the user's fastest way from here (on the times the user knows)
+  differs from what the robot is about to do, the user takes the stick and walks the robot
+  along that way: steps of ``LeggedRobot.joystick_step_m`` towards a point ahead on the
+  user's path with Gaussian heading noise, each step checked by ``Supervisor.check_motion``
+  (a refused step is turned by 15, 30, ... degrees). The route learner is credited with the
+  steered time (:func:`~varauto.learning.timing.timed_update`) and the pattern learner
+  rewards each planned pattern by minus its distance to the steered path.
 
-A repetition executes the learned policy greedily (no exploration: it is the task being
-done, not explored) and keeps learning from every transition. Its duration is the sum of
-the chosen patterns' motion times ``Supervisor.motion(src, dst, pattern).tau``.
+After each repetition the route learner's tables are refreshed from the pattern learner
+(:func:`pattern_graph`): a leg's tau is the motion time of its learned pattern, so a faster
+pattern can change the route. The duration reported after a repetition is what the robot
+would now do alone: its greedy route, walked with its greedy patterns.
 """
 
 from __future__ import annotations
@@ -27,19 +30,29 @@ from typing import Any
 import numpy as np
 
 from varauto.commands.episodes import check_command
-from varauto.commands.types import ActionCommand, Command
-from varauto.commands.users import AvoidUser, Decision, User
+from varauto.commands.users import AvoidUser, Decision
 from varauto.control.patterns import Pattern
-from varauto.control.robots import LeggedRobot, Pose, joystick_step, joystick_step_time
-from varauto.experiments import plots
-from varauto.experiments.common import BASE_SETTINGS, Context, ExperimentResult, learn_task, names
-from varauto.experiments.report_text import multi_level_text
-from varauto.learning.patterns import PatternLearner, PatternSettings
+from varauto.control.robots import LeggedRobot, Pose, joystick_step, wrap_angle
+from varauto.experiments import multi_level_text, walk_maps
+from varauto.experiments.common import (
+    BASE_SETTINGS,
+    Context,
+    ExperimentResult,
+    learn_task,
+    user_seed,
+)
+from varauto.experiments.common import names as route_names
+from varauto.learning.patterns import PatternLearner, PatternSettings, resample
 from varauto.learning.qlearning import QLearner
-from varauto.rendering.scene import map_scene
+from varauto.learning.timing import timed_update, with_tau
 from varauto.smdp.world import World, make_world
+from varauto.supervisor.graph import SMDPGraph
+from varauto.supervisor.plans import shortest_route
+from varauto.supervisor.safety import first_unsafe_cell
 
 NAME = "multi-level"
+SUBGOAL_PHASE = 5
+"""Most repetitions with subgoal commands only, before the joystick repetitions."""
 TURNS = (0.0, 1, -1, 2, -2, 3, -3, 4, -4)
 """Direction offsets the user tries, in multiples of 15 degrees, when a step is refused."""
 
@@ -48,58 +61,29 @@ TURNS = (0.0, 1, -1, 2, -2, 3, -3, 4, -4)
 class MultiLevel:
     """The experiment's parameters."""
 
-    map_name: str = "mavhome-lab"
-    """Built-in map: start, via-001 .. via-005, goal via-005."""
+    maps: tuple[str, ...] = ("mavhome-lab", "ring-0", "rooms-0", "rooms-1")
+    """Built-in maps and generated ones (``ring-<seed>``, ``rooms-<seed>``: walk_maps)."""
     avoid: str = "via-003"
-    """The via point the user discourages (near the wall)."""
-    repetitions: int = 6
+    """The via point the user discourages, on maps that have it (mavhome-lab)."""
+    repetitions: int = 8
     """Repetitions of the task with the user."""
     learn_episodes: int = 200
     """Autonomous episodes, from random via points, before the repetitions."""
-    curved: float = 0.005
-    """A harmonic leg is "curved" when its path is this much longer than the straight line."""
+    knows: float = 0.5
+    """Probability that the user knows the faster pattern of a leg that has one."""
+    noise_rad: float = 0.25
+    """Standard deviation of the user's stick direction, radians."""
+    lookahead_m: float = 0.5
+    """How far ahead on the path the user aims the stick."""
 
 
-class DiscourageUser:
-    """Commands the best other action whenever the robot's greedy choice here is ``avoid``."""
-
-    def __init__(self, world: World, avoid: str):
-        graph = world.graph
-        self.spec, self.v = f"discourage:{avoid}", graph.index(avoid)
-        self._alternative = AvoidUser(self.spec, graph, self.v)
-        self.commands = 0
-
-    def command(self, decision: Decision) -> Command | None:
-        if decision.learner.greedy(decision.state) != self.v:
-            return None
-        cmd = self._alternative.command(decision)
-        self.commands += cmd is not None
-        return cmd
-
-
-class SteerUser:
-    """Takes the joystick on the first curved harmonic leg of a repetition (once per repetition)."""
-
-    def __init__(self, world: World, patterns: PatternLearner, curved: float):
-        self.spec, self.world, self.patterns, self.curved = "joystick", world, patterns, curved
-        self.budget, self.steered = 0, []
-
-    def command(self, decision: Decision) -> Command | None:
-        if self.budget <= 0:
-            return None
-        names_ = self.world.graph.names
-        pair = (names_[decision.state], names_[decision.learner.greedy(decision.state)])
-        if choose_pattern(self.world, self.patterns, pair) != Pattern.HARMONIC.value:
-            return None
-        sup = self.world.supervisor
-        harmonic = sup.motion(*pair).path.length_m
-        line = float(np.hypot(*np.subtract(self.world.grid.via_xy(pair[1]),
-                                           self.world.grid.via_xy(pair[0]))))
-        if harmonic <= line * (1.0 + self.curved):
-            return None
-        self.budget -= 1
-        self.steered.append(pair)
-        return ActionCommand(pair[1])
+def load_world(name: str) -> World:
+    """The walking robot's world on a built-in map or a generated ``ring-N`` / ``rooms-N``."""
+    kind, _, seed = name.partition("-")
+    makers = {"ring": walk_maps.ring_map, "rooms": walk_maps.rooms_map}
+    if kind in makers and seed.isdigit():
+        return make_world(makers[kind](int(seed)), "legged")
+    return make_world(name, "legged")
 
 
 def choose_pattern(world: World, patterns: PatternLearner, pair: tuple[str, str]) -> str:
@@ -107,28 +91,87 @@ def choose_pattern(world: World, patterns: PatternLearner, pair: tuple[str, str]
     return patterns.greedy(pair, list(world.supervisor.motions[pair]))
 
 
-def steer(world: World, src: str, dst: str, max_steps: int = 400) -> dict[str, Any] | None:
-    """Walk from ``src`` to ``dst`` by joystick steps towards ``dst``, each checked first.
+def pattern_graph(world: World, patterns: PatternLearner) -> SMDPGraph:
+    """The world's graph with each leg's tau = the motion time of its learned pattern.
 
-    When the supervisor refuses a step, the user turns the stick by 15, 30, ... degrees;
-    ``None`` when no direction works (the robot then finishes the leg on its own).
+    This is what the route learner is refreshed with (``QLearner.set_graph``): the time a
+    leg takes is the time of the pattern the robot will walk it with (docs/model.md §3).
+    """
+    graph, sup = world.graph, world.supervisor
+    taus = {(graph.index(a), graph.index(b)): sup.motion(a, b, Pattern(choose_pattern(
+        world, patterns, (a, b)))).tau for a, b in sup.motions}
+    return with_tau(graph, taus)
+
+
+class WalkingUser:
+    """Knows the fastest pattern of some legs, and steers the robot along it (noisily)."""
+
+    def __init__(self, world: World, rng: np.random.Generator, cfg: MultiLevel):
+        self.world, self.rng, self.cfg = world, rng, cfg
+        graph, motions = world.graph, world.supervisor.motions
+        self.known: dict[tuple[str, str], Pattern] = {}
+        for pair, by in motions.items():
+            fastest = min(by, key=lambda p: by[p].tau)
+            if fastest is not Pattern.HARMONIC and rng.random() < cfg.knows:
+                self.known[pair] = fastest
+        taus = {(graph.index(a), graph.index(b)): motions[(a, b)][p].tau
+                for (a, b), p in self.known.items()}
+        known = with_tau(graph, taus)
+        adm = known.admissible.copy()
+        if cfg.avoid in graph.names:  # the same user does not want to pass there
+            adm[:, graph.index(cfg.avoid)] = False
+        self.graph = SMDPGraph(graph.names, adm, known.tau, known.length, graph.start,
+                               graph.goal)
+        """The legs and durations as the user knows them."""
+
+    def advice(self, s: int, a: int, pattern: str) -> tuple[int, Pattern] | None:
+        """The user's way from ``s`` when it is faster than ``(a, pattern)``, else ``None``."""
+        route = shortest_route(self.graph, s, self.graph.goal)
+        if route is None or len(route) < 2:
+            return None
+        names = self.graph.names
+        hop = route[1]
+        way = self.known.get((names[s], names[hop]))
+        if way is None or (hop, way.value) == (a, pattern):
+            return None
+        return hop, way
+
+    def best_duration(self) -> float:
+        """The task's duration along the user's fastest way (the user's known times)."""
+        route = shortest_route(self.graph, self.graph.start, self.graph.goal)
+        return float(sum(self.graph.tau[x, y] for x, y in zip(route, route[1:], strict=False)))
+
+
+def steer_along(world: World, path: np.ndarray, rng: np.random.Generator, noise_rad: float,
+                lookahead_m: float, max_steps: int = 400) -> dict[str, Any] | None:
+    """Walk the robot along ``path`` by joystick steps, each checked by the supervisor first.
+
+    The user aims at the path's point ``lookahead_m`` ahead, with Gaussian noise of
+    ``noise_rad``; a refused step is turned by 15, 30, ... 60 degrees; the last step lands
+    on the path's end. ``None`` when no direction works (the user gives up).
     """
     robot, sup = world.robot, world.supervisor
     if not isinstance(robot, LeggedRobot):
         raise ValueError("joystick steps are defined for the legged robot")
-    goal = np.asarray(world.grid.via_xy(dst), dtype=float)
-    x, y = world.grid.via_xy(src)
-    pose, points, refused, time_s = Pose(x, y, 0.0), [(x, y)], 0, 0.0
+    pts = np.asarray(path, dtype=float)
+    length = float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
+    samples = resample(pts, max(2, int(math.ceil(length / 0.05)) + 1))
+    goal, k = samples[-1], 0
+    first = samples[min(1, len(samples) - 1)] - samples[0]
+    pose = Pose(float(pts[0, 0]), float(pts[0, 1]), math.atan2(first[1], first[0]))
+    points, refused, time_s = [(pose.x, pose.y)], 0, 0.0
     for _ in range(max_steps):
         gap = goal - (pose.x, pose.y)
         if float(np.hypot(*gap)) <= robot.joystick_step_m:
-            last = np.array([[pose.x, pose.y], goal])
-            if not sup.check_motion(last).accepted:
+            if not sup.check_motion(np.array([[pose.x, pose.y], goal])).accepted:
                 return None
-            time_s += float(np.hypot(*gap)) / robot.speed
+            time_s += _step_time(robot, pose, math.atan2(gap[1], gap[0]), float(np.hypot(*gap)))
             points.append((float(goal[0]), float(goal[1])))
             return {"points": np.asarray(points), "refused": refused, "time_s": time_s}
-        heading = math.atan2(gap[1], gap[0])
+        while k < len(samples) - 1 and np.hypot(*(samples[k] - (pose.x, pose.y))) < lookahead_m:
+            k += 1
+        aim = samples[k] - (pose.x, pose.y)
+        heading = math.atan2(aim[1], aim[0]) + float(rng.normal(0.0, noise_rad))
         for turn in TURNS:
             new = joystick_step(robot, pose, heading + turn * math.pi / 12)
             if sup.check_motion(np.array([[pose.x, pose.y], [new.x, new.y]])).accepted:
@@ -136,139 +179,148 @@ def steer(world: World, src: str, dst: str, max_steps: int = 400) -> dict[str, A
             refused += 1
         else:
             return None
-        time_s += joystick_step_time(robot, pose, new.theta)
+        time_s += _step_time(robot, pose, new.theta, robot.joystick_step_m)
         pose = new
         points.append((pose.x, pose.y))
     return None
 
 
-def repetition(world: World, learner: QLearner, patterns: PatternLearner,
-               users: list[User]) -> dict[str, Any]:
-    """The task done once, greedily, with the users; learns from every transition."""
-    graph = learner.graph
-    s, states, legs = graph.start, [graph.start], []
-    for d in range(learner.settings.decisions_limit(graph.n_states)):
-        if s == graph.goal:
-            break
-        a, commanded = learner.greedy(s), False
-        for user in users:
-            cmd = user.command(Decision(learner, s, learner.episodes, d))
-            if cmd is not None:
-                verdict = check_command(graph, s, cmd)
-                if verdict.accepted:
-                    a, commanded = verdict.route[0], True
-                break
-        legs.append(_leg(world, patterns, s, a))
-        learner.update(s, a, commanded=commanded)
-        s = a
-        states.append(s)
-    learner.end_episode()
-    return {"states": states, "legs": legs, "duration_s": sum(leg["tau_s"] for leg in legs)}
+def _step_time(robot: LeggedRobot, pose: Pose, direction: float, distance: float) -> float:
+    return abs(wrap_angle(direction - pose.theta)) * robot.turn_cost_s_per_rad + \
+        distance / robot.speed
 
 
-def run(ctx: Context, cfg: MultiLevel | None = None) -> ExperimentResult:
-    """Learn the lab task, then repeat it with the scripted user; routes, patterns, durations."""
-    cfg = cfg or MultiLevel()
-    if ctx.quick:
-        cfg = replace(cfg, learn_episodes=150, repetitions=6)
-    world = make_world(cfg.map_name, "legged")
-    graph = world.graph
-    learner = QLearner(graph, BASE_SETTINGS, seed=ctx.seed)
-    learn_task(learner, cfg.learn_episodes)
-    patterns = PatternLearner(PatternSettings(epsilon=0.0), seed=ctx.seed)
-    before = _plan(world, learner, patterns)
-    discourage = DiscourageUser(world, cfg.avoid)
-    joystick = SteerUser(world, patterns, cfg.curved)
-    reps, steered = [], []
-    for r in range(cfg.repetitions):
-        joystick.budget, joystick.steered, given = 1, [], discourage.commands
-        rep = repetition(world, learner, patterns, [discourage, joystick])
-        for pair in joystick.steered:
-            path = steer(world, *pair)
-            if path is not None:
-                planned = {p: m.path.points for p, m in world.supervisor.motions[pair].items()}
-                rewards = patterns.learn_from_steering(pair, planned, path["points"])
-                steered.append({"repetition": r + 1, "leg": list(pair), "path": path,
-                                "rewards": rewards})
-        rep |= {"repetition": r + 1, "discouraged": discourage.commands - given,
-                "steered": [list(p) for p in joystick.steered]}
-        reps.append(rep)
-        ctx.advance(r + 1, cfg.repetitions)
-    after = _plan(world, learner, patterns)
-    durations = [before["duration_s"]] + [rep["duration_s"] for rep in reps]
-    results = {
-        "map": cfg.map_name, "robot": "legged", "discouraged": cfg.avoid,
-        "learn_episodes": cfg.learn_episodes,
-        "before": _public(graph, before), "after": _public(graph, after),
-        "durations_s": durations,
-        "duration_fell": durations[-1] < durations[1],
-        "avoids_discouraged_after": graph.index(cfg.avoid) not in after["states"],
-        "reached_goal_after": after["states"][-1] == graph.goal,
-        "repetitions": [{"repetition": rep["repetition"], "route": names(graph, rep["states"]),
-                         "duration_s": rep["duration_s"], "discourage_commands": rep["discouraged"],
-                         "joystick_legs": rep["steered"]} for rep in reps],
-        "steered_legs": [{"repetition": s["repetition"], "leg": s["leg"],
-                          "joystick_time_s": s["path"]["time_s"],
-                          "refused_steps": s["path"]["refused"],
-                          "pattern_rewards": s["rewards"]} for s in steered],
-    }
-    figures = _figures(ctx, world, cfg, before, after, steered, durations, reps)
-    return ExperimentResult(NAME, "Multi-level input (Figs. 8, 9)", results, figures,
-                            multi_level_text(results))
-
-
-def _plan(world: World, learner: QLearner, patterns: PatternLearner) -> dict[str, Any]:
-    """The greedy route from the start and the greedy pattern of each of its legs."""
+def plan(world: World, learner: QLearner, patterns: PatternLearner) -> dict[str, Any]:
+    """What the robot would do alone now: its greedy route and each leg's greedy pattern."""
     states = learner.greedy_route(world.graph.start)
     legs = [_leg(world, patterns, s, a) for s, a in zip(states, states[1:], strict=False)]
-    return {"states": states, "legs": legs, "duration_s": sum(leg["tau_s"] for leg in legs)}
+    reached = states[-1] == world.graph.goal
+    duration = sum(leg["tau_s"] for leg in legs) if reached else float("inf")
+    return {"states": states, "legs": legs, "duration_s": duration}
 
 
 def _leg(world: World, patterns: PatternLearner, s: int, a: int) -> dict[str, Any]:
-    """The leg s -> a with the robot's pattern on it and that pattern's motion time."""
     pair = (world.graph.names[s], world.graph.names[a])
     pattern = choose_pattern(world, patterns, pair)
     return {"leg": list(pair), "pattern": pattern,
             "tau_s": world.supervisor.motion(*pair, Pattern(pattern)).tau}
 
 
-def _public(graph: Any, plan: dict[str, Any]) -> dict[str, Any]:
-    return {"route": names(graph, plan["states"]), "duration_s": plan["duration_s"],
-            "patterns": {f"{a} -> {b}": leg["pattern"] for leg in plan["legs"]
-                         for a, b in [leg["leg"]]}}
+@dataclass
+class Run:
+    """One seed on one map: the learners, the user and what happened."""
+
+    world: World
+    learner: QLearner
+    patterns: PatternLearner
+    user: WalkingUser
+    avoid: AvoidUser | None
+    plans: list[dict[str, Any]]
+    steered: list[dict[str, Any]]
+    discouraged: int = 0
 
 
-def _figures(ctx: Context, world: World, cfg: MultiLevel, before: dict[str, Any],
-             after: dict[str, Any], steered: list[dict[str, Any]], durations: list[float],
-             reps: list[dict[str, Any]]) -> list[tuple[str, str]]:
-    sup = world.supervisor
+def run_seed(world: World, cfg: MultiLevel, seed: int) -> Run:
+    """Learn the task, then repeat it with the user: with subgoal commands only until a
+    repetition needs none (at most ``SUBGOAL_PHASE``), then ``repetitions`` times with the
+    joystick too. ``plans[0]`` is before the user, ``plans[1]`` after the subgoal phase,
+    ``plans[1 + r]`` after joystick repetition r."""
+    graph = world.graph
+    learner = QLearner(graph, BASE_SETTINGS, seed=seed)
+    learn_task(learner, cfg.learn_episodes)
+    patterns = PatternLearner(PatternSettings(epsilon=0.0), seed=seed)
+    user = WalkingUser(world, np.random.default_rng(user_seed(seed, 5)), cfg)
+    avoid = (AvoidUser(f"discourage:{cfg.avoid}", graph, graph.index(cfg.avoid))
+             if cfg.avoid in graph.names else None)
+    run = Run(world, learner, patterns, user, avoid, [plan(world, learner, patterns)], [])
+    for _ in range(SUBGOAL_PHASE):  # until the robot's own route needs no more commands
+        given = run.discouraged
+        repetition(run, 0)
+        if run.discouraged == given:
+            break
+    run.plans.append(plan(world, learner, patterns))
+    for r in range(1, cfg.repetitions + 1):
+        repetition(run, r)
+        learner.set_graph(pattern_graph(world, patterns))
+        run.plans.append(plan(world, learner, patterns))
+    return run
 
-    def scene(plan: dict[str, Any], title: str, extra: list[dict[str, Any]]) -> dict[str, Any]:
-        paths = [{"points": sup.motion(*leg["leg"], Pattern(leg["pattern"])).path.points,
-                  "style": "path" if leg["pattern"] != "harmonic" else "planned"}
-                 for leg in plan["legs"]]
-        return map_scene(world.grid, paths=paths + extra, highlight=[cfg.avoid], title=title)
 
-    user_paths = [{"points": s["path"]["points"], "style": "user"} for s in steered]
-    plots.map_panels([scene(before, "before: learned route, harmonic motions (dashed)", []),
-                      scene(after, "after: route and patterns (solid), joystick paths (purple)",
-                            user_paths)], ctx.out / "fig9_lab.png")
-    fig = plots.figure(8.0, 4.0)
-    fig.subplots_adjust(left=0.1, right=0.98, top=0.9, bottom=0.14)
-    ax = fig.add_subplot()
-    x = np.arange(len(durations))
-    ax.bar(x, durations, color=["#8c8c8c"] + ["#1f77b4"] * len(reps))
-    for i, rep in enumerate(reps, start=1):
-        notes = (["discouraged"] if rep["discouraged"] else []) + \
-                [f"joystick {a}->{b}" for a, b in rep["steered"]]
-        ax.annotate("\n".join(notes), (i, durations[i]), xytext=(0, 3),
-                    textcoords="offset points", ha="center", fontsize=6)
-    ax.set_xticks(x, ["before"] + [str(i) for i in range(1, len(reps) + 1)])
-    ax.set_ylim(min(durations) * 0.95, max(durations) * 1.04)
-    ax.set_xlabel("repetition")
-    ax.set_ylabel("task duration [s]")
-    ax.set_title("duration of the task per repetition (chosen patterns' motion times)")
-    plots.save(fig, ctx.out / "fig9_duration.png")
-    return [("fig9_lab.png", "Fig. 9: the lab with via points; route and movement patterns "
-                             "before (left) and after (right)"),
-            ("fig9_duration.png", "Task duration per repetition")]
+def repetition(run: Run, number: int) -> None:
+    """The task done once, greedily, with the user; learns from every transition.
+
+    Repetition 0 (the subgoal phase) has subgoal commands only: the user first sets the
+    route. From repetition 1 on, the user also takes the joystick wherever the user's way
+    differs from the robot's.
+    """
+    world, learner, graph = run.world, run.learner, run.world.graph
+    s, budget = graph.start, (10**9 if number > 0 else 0)
+    for d in range(learner.settings.decisions_limit(graph.n_states)):
+        if s == graph.goal:
+            break
+        a, commanded = learner.greedy(s), False
+        if run.avoid is not None and a == run.avoid.v:
+            cmd = run.avoid.command(Decision(learner, s, learner.episodes, d))
+            verdict = check_command(graph, s, cmd) if cmd is not None else None
+            if verdict is not None and verdict.accepted:
+                a, commanded, run.discouraged = verdict.route[0], True, run.discouraged + 1
+        pair = (graph.names[s], graph.names[a])
+        tau = world.supervisor.motion(*pair, Pattern(choose_pattern(world, run.patterns,
+                                                                    pair))).tau
+        advice = run.user.advice(s, a, choose_pattern(world, run.patterns, pair)) \
+            if budget else None
+        if advice is not None:
+            walked = _steer(run, s, *advice, number)
+            if walked is not None:
+                a, tau, commanded, budget = advice[0], walked, True, 0
+        timed_update(learner, s, a, tau, commanded=commanded)
+        s = a
+    learner.end_episode()
+
+
+def _steer(run: Run, s: int, target: int, way: Pattern, number: int) -> float | None:
+    """The user walks the leg ``s -> target`` along ``way``; the steered time, or ``None``."""
+    world, names = run.world, run.world.graph.names
+    pair = (names[s], names[target])
+    motions = world.supervisor.motions[pair]
+    walk = steer_along(world, motions[way].path.points, run.user.rng, run.user.cfg.noise_rad,
+                       run.user.cfg.lookahead_m)
+    if walk is None:
+        run.steered.append({"repetition": number, "leg": list(pair), "way": way.value,
+                            "reached": False})
+        return None
+    planned = {p: m.path.points for p, m in motions.items()}
+    rewards = run.patterns.learn_from_steering(pair, planned, walk["points"])
+    unsafe = first_unsafe_cell(world.grid, walk["points"]) is not None
+    run.steered.append({"repetition": number, "leg": list(pair), "way": way.value,
+                        "reached": True, "time_s": walk["time_s"],
+                        "pattern_time_s": motions[way].tau, "refused_steps": walk["refused"],
+                        "unsafe": unsafe, "closest": max(rewards, key=lambda p: rewards[p]),
+                        "points": walk["points"]})
+    return float(walk["time_s"])
+
+
+def run(ctx: Context, cfg: MultiLevel | None = None) -> ExperimentResult:
+    """Every map x seed, with and without the joystick; durations with CIs, route changes."""
+    cfg = cfg or MultiLevel()
+    if ctx.quick:
+        cfg = replace(cfg, learn_episodes=150, repetitions=5)
+    per_map, first, total = {}, None, len(cfg.maps) * ctx.seeds
+    for m, name in enumerate(cfg.maps):
+        world = load_world(name)
+        joystick, subgoals = [], []
+        for seed in range(ctx.seeds):
+            joystick.append(run_seed(world, cfg, seed))
+            subgoals.append(run_seed(world, replace(cfg, knows=0.0), seed))
+            ctx.advance(m * ctx.seeds + seed + 1, total)
+        per_map[name] = multi_level_text.summarise(joystick, subgoals)
+        first = first or joystick[0]
+    results = {"maps": per_map, "seeds": ctx.seeds, "repetitions": cfg.repetitions,
+               "learn_episodes": cfg.learn_episodes, "knows": cfg.knows,
+               "noise_rad": cfg.noise_rad, "discouraged": cfg.avoid,
+               "duration_fell_on_every_map": all(v["fall_ci95"][0] > 0 for v in per_map.values()),
+               "unsafe_steps": sum(v["unsafe_steered_legs"] for v in per_map.values()),
+               "example": multi_level_text.example(first, route_names)}
+    figures = multi_level_text.figures(ctx.out, per_map, first)
+    return ExperimentResult(NAME, "Multi-level input (Figs. 8, 9)", results, figures,
+                            multi_level_text.markdown(results))

@@ -50,8 +50,9 @@ def _summary(data: dict[str, Any]) -> list[str]:
         lines.append(f"loop-filtering: loop-free after: {t['loop_free_after']} "
                      f"(unbounded: {t['loop_free_after_unbounded']})")
     if "multi_level" in data:
-        d = data["multi_level"]["durations_s"]
-        lines.append(f"multi-level: duration {d[1]:.1f} s -> {d[-1]:.1f} s over repetitions")
+        lines.append("multi-level: duration " + ", ".join(
+            f"{name} {m['before_s']:.1f} -> {m['after_s']:.1f} s"
+            for name, m in data["multi_level"]["maps"].items()))
     if "speedup" in data:
         t = data["speedup"]
         lines.append(f"speedup: autonomous / full = {t['ratio_autonomous_over_full']:.2f}x "
