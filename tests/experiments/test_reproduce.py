@@ -39,6 +39,15 @@ def test_multi_level_avoids_the_discouraged_point_and_gets_faster(quick_run):
     assert ml["maps"]["rooms-0"]["legs_with_two_segment"] > 0
 
 
+def test_joystick_teaching_is_safe_and_measured_against_autonomous_learning(quick_run):
+    jt = quick_run["results"]["joystick_teaching"]
+    assert jt["collisions"] == 0
+    assert jt["steered_legs"] > 0 and jt["moved_steps"] > 0
+    assert len(jt["autonomous"]) == len(jt["joystick"]) == jt["seeds"]
+    assert jt["ratio_ci95"][0] <= jt["ratio_autonomous_over_joystick"] <= jt["ratio_ci95"][1]
+    assert "joystick_teaching.png" in (quick_run["out"] / "report.md").read_text()
+
+
 def test_commands_speed_up_learning(quick_run):
     sp = quick_run["results"]["speedup"]
     assert sp["ratio_autonomous_over_full"] > 1.0

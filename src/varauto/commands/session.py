@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 import time as wallclock
-from collections import deque
+from collections import Counter, deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -93,6 +93,8 @@ class RobotSession(SteeringMixin):
         self.waited = 0.0
         self.steering: Steer | None = None
         self._stick: tuple[JoystickCommand, float] | None = None
+        self.joystick_outcomes: Counter[str] = Counter()
+        """Stick samples the supervisor executed as ``moved``, ``slid`` or ``stopped``."""
         self.trail: deque[tuple[float, float]] = deque(maxlen=self.settings.trail_points)
         self.events: deque[Event] = deque(maxlen=self.settings.event_log)
         self.event_seq = 0

@@ -70,6 +70,7 @@ class SteeringMixin:
     leg: Leg | None
     route: list[str]
     steering: Steer | None
+    joystick_outcomes: Any
     time: float
     arrivals: int
     names: tuple[str, ...]
@@ -120,6 +121,7 @@ class SteeringMixin:
             self.leg, self.route = None, []
         step = safe_step(self.world.supervisor, self.pose,
                          steer(self.world.robot, self.pose, cmd, dt))
+        self.joystick_outcomes[step.outcome] += 1
         if step.outcome != "moved":
             if not self.steering.refused:
                 verb = "slides" if step.outcome == "slid" else "stopped"

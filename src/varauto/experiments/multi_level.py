@@ -110,7 +110,9 @@ class WalkingUser:
         self.world, self.rng, self.cfg = world, rng, cfg
         graph, motions = world.graph, world.supervisor.motions
         self.known: dict[tuple[str, str], Pattern] = {}
-        for pair, by in motions.items():
+        # In the graph's order: the supervisor's dict order depends on string hashing.
+        for pair in sorted(motions, key=lambda ab: (graph.index(ab[0]), graph.index(ab[1]))):
+            by = motions[pair]
             fastest = min(by, key=lambda p: by[p].tau)
             if fastest is not Pattern.HARMONIC and rng.random() < cfg.knows:
                 self.known[pair] = fastest

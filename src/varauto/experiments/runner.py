@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from varauto.experiments import (
+    joystick_teaching,
     loop_filtering,
     multi_level,
     robustness,
@@ -34,6 +35,7 @@ EXPERIMENTS: dict[str, Callable[[Context], ExperimentResult]] = {
     multi_level.NAME: multi_level.run,
     speedup.NAME: speedup.run,
     robustness.NAME: robustness.run,
+    joystick_teaching.NAME: joystick_teaching.run,
 }
 """The experiments by CLI name, in the order ``all`` runs them."""
 RESULTS_VERSION = 1

@@ -53,6 +53,11 @@ def _summary(data: dict[str, Any]) -> list[str]:
         lines.append("multi-level: duration " + ", ".join(
             f"{name} {m['before_s']:.1f} -> {m['after_s']:.1f} s"
             for name, m in data["multi_level"]["maps"].items()))
+    if "joystick_teaching" in data:
+        t = data["joystick_teaching"]
+        lines.append(f"joystick-teaching: autonomous / joystick = "
+                     f"{t['ratio_autonomous_over_joystick']:.2f}x (95% CI {t['ratio_ci95'][0]:.2f}"
+                     f"-{t['ratio_ci95'][1]:.2f}), collisions {t['collisions']}")
     if "speedup" in data:
         t = data["speedup"]
         lines.append(f"speedup: autonomous / full = {t['ratio_autonomous_over_full']:.2f}x "

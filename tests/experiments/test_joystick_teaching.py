@@ -1,0 +1,66 @@
+"""Joystick-only teaching of the wheeled robot: the simulated person, the runs, the result."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from varauto.experiments.common import Context
+from varauto.experiments.joystick_teaching import (
+    JoystickTeaching,
+    StickUser,
+    TeachingResult,
+    run,
+    teach,
+)
+from varauto.smdp.world import make_world
+from varauto.supervisor.plans import optimal_actions
+
+
+@pytest.fixture(scope="module")
+def office():
+    return make_world("office", "wheeled")
+
+
+def tally() -> dict:
+    return {"moved": 0, "slid": 0, "stopped": 0, "unsafe": 0, "legs": 0, "released": 0,
+            "ratios": []}
+
+
+def test_the_person_drives_along_the_fastest_route_at_the_given_rate(office) -> None:
+    user = StickUser(office, np.random.default_rng(0), JoystickTeaching(rate=0.3))
+    graph = office.task()
+    best = optimal_actions(graph, graph.goal)
+    here = graph.names[graph.start]
+    picks = [user.target(here) for _ in range(2000)]
+    driven = [p for p in picks if p is not None]
+    assert 0.25 < len(driven) / len(picks) < 0.35
+    assert {graph.index(p) for p in driven} <= best[graph.start]
+    assert user.target(graph.names[graph.goal]) is None
+
+
+def test_steered_legs_are_credited_and_no_executed_step_enters_a_blocked_cell(office) -> None:
+    cfg = JoystickTeaching(episodes=12, rate=0.5, noise_rad=0.8)
+    counts = tally()
+    optimal = teach(office, cfg, seed=1, rate=cfg.rate, tally=counts)
+    assert len(optimal) == cfg.episodes
+    assert counts["legs"] > 5 and counts["unsafe"] == 0
+    assert counts["moved"] > 0
+    assert all(ratio > 0.5 for ratio in counts["ratios"])
+    none = tally()
+    teach(office, cfg, seed=1, rate=0.0, tally=none)
+    assert none["legs"] == 0 and none["moved"] == 0
+
+
+def test_the_result_has_cis_that_contain_the_means_and_a_figure(tmp_path, office) -> None:
+    ctx = Context(out=tmp_path, seeds=2)
+    result = run(ctx, JoystickTeaching(episodes=8, rate=0.3))
+    r = result.results
+    assert len(r["autonomous"]) == len(r["joystick"]) == 2
+    assert all(1 <= e <= 9 for e in r["autonomous"] + r["joystick"])
+    for key in ("autonomous", "joystick"):
+        lo, hi = r[f"{key}_ci95"]
+        assert lo <= r[f"{key}_mean"] <= hi
+    assert r["collisions"] == 0 and (tmp_path / "joystick_teaching.png").stat().st_size > 0
+    assert "episodes to optimal" in result.markdown
+    assert set(TeachingResult.__dataclass_fields__) <= set(r)
