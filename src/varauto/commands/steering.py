@@ -84,7 +84,7 @@ class SteeringMixin:
                            commanded=commanded)
         self._record("transition", s=src, a=dst, commanded=commanded, tau=float(tau))
         who = "user" if commanded else "robot"
-        text = f"{src} -> {dst} ({who}, {tau:.1f} s)"
+        text = f"{src} -> {dst} ({who}) in {tau:.1f} s"
         if rec is not None:
             text += f", Q {rec.q_before:.1f} -> {rec.q_after:.1f}"
         self._log("arrival", text, executed=dst)
