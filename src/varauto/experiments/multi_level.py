@@ -256,7 +256,7 @@ def repetition(run: Run, number: int) -> None:
     differs from the robot's.
     """
     world, learner, graph = run.world, run.learner, run.world.graph
-    s, budget = graph.start, (10**9 if number > 0 else 0)
+    s, joystick = graph.start, number > 0
     for d in range(learner.settings.decisions_limit(graph.n_states)):
         if s == graph.goal:
             break
@@ -267,14 +267,13 @@ def repetition(run: Run, number: int) -> None:
             if verdict is not None and verdict.accepted:
                 a, commanded, run.discouraged = verdict.route[0], True, run.discouraged + 1
         pair = (graph.names[s], graph.names[a])
-        tau = world.supervisor.motion(*pair, Pattern(choose_pattern(world, run.patterns,
-                                                                    pair))).tau
-        advice = run.user.advice(s, a, choose_pattern(world, run.patterns, pair)) \
-            if budget else None
+        pattern = choose_pattern(world, run.patterns, pair)
+        tau = world.supervisor.motion(*pair, Pattern(pattern)).tau
+        advice = run.user.advice(s, a, pattern) if joystick else None
         if advice is not None:
             walked = _steer(run, s, *advice, number)
             if walked is not None:
-                a, tau, commanded, budget = advice[0], walked, True, 0
+                a, tau, commanded = advice[0], walked, True
         timed_update(learner, s, a, tau, commanded=commanded)
         s = a
     learner.end_episode()
