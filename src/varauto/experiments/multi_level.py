@@ -7,9 +7,9 @@ greedily with a user beside it who works at two levels:
   via-003 (too close to the wall) the user commands the best other via point;
 * **joystick**: the user knows a faster way on some legs: a leg walked with its fastest safe
   pattern (straight where the line is free, two-segment round a corner, never harmonic).
-  Once per repetition, where the user's fastest way from here (on the times the user knows)
-  differs from what the robot is about to do, the user takes the stick and walks the robot
-  along that way: steps of ``LeggedRobot.joystick_step_m`` towards a point ahead on the
+  Once per repetition, at the first decision where the user's fastest way from here (on
+  the times the user knows) differs from what the robot is about to do, the user takes the
+  stick and walks the robot along that way: steps of ``LeggedRobot.joystick_step_m`` towards a point ahead on the
   user's path with Gaussian heading noise, each step checked by ``Supervisor.check_motion``
   (a refused step is turned by 15, 30, ... degrees). The route learner is credited with the
   steered time (:func:`~varauto.learning.timing.timed_update`) and the pattern learner
@@ -252,11 +252,12 @@ def repetition(run: Run, number: int) -> None:
     """The task done once, greedily, with the user; learns from every transition.
 
     Repetition 0 (the subgoal phase) has subgoal commands only: the user first sets the
-    route. From repetition 1 on, the user also takes the joystick wherever the user's way
-    differs from the robot's.
+    route. From repetition 1 on, the user also takes the joystick on the first leg where
+    the user's way differs from the robot's (one steered leg per repetition; a leg the user
+    gives up on does not count).
     """
     world, learner, graph = run.world, run.learner, run.world.graph
-    s, joystick = graph.start, number > 0
+    s, joystick = graph.start, number > 0  # at most one steered leg per repetition
     for d in range(learner.settings.decisions_limit(graph.n_states)):
         if s == graph.goal:
             break
@@ -273,7 +274,7 @@ def repetition(run: Run, number: int) -> None:
         if advice is not None:
             walked = _steer(run, s, *advice, number)
             if walked is not None:
-                a, tau, commanded = advice[0], walked, True
+                a, tau, commanded, joystick = advice[0], walked, True, False
         timed_update(learner, s, a, tau, commanded=commanded)
         s = a
     learner.end_episode()

@@ -178,9 +178,10 @@ greedily: with subgoal commands only until a repetition needs none (on `mavhome-
 user discourages `{r['discouraged']}`; elsewhere one repetition without commands), then
 {r['repetitions']} times with the joystick too. The simulated user knows the fastest
 pattern of each leg that has a faster one than harmonic with probability {r['knows']};
-where the user's fastest way from here differs from what the robot is about to do, the
-user walks the robot along it: 0.25 m steps aimed 0.5 m ahead on the path with
-{r['noise_rad']} rad of heading noise, each step checked by the supervisor. The steered
+at the first decision of a repetition where the user's fastest way from here differs from
+what the robot is about to do, the user walks the robot along that leg: 0.25 m steps
+aimed 0.5 m ahead on the path with {r['noise_rad']} rad of heading noise, each step
+checked by the supervisor. The steered
 leg is credited with its steered time; after each repetition the route learner's tau of
 every leg becomes its learned pattern's motion time. Durations are what the robot then
 does alone (greedy route, greedy patterns). The same seeds without the joystick (subgoals
