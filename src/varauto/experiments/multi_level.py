@@ -9,11 +9,12 @@ greedily with a user beside it who works at two levels:
   pattern (straight where the line is free, two-segment round a corner, never harmonic).
   Once per repetition, at the first decision where the user's fastest way from here (on
   the times the user knows) differs from what the robot is about to do, the user takes the
-  stick and walks the robot along that way: steps of ``LeggedRobot.joystick_step_m`` towards a point ahead on the
-  user's path with Gaussian heading noise, each step checked by ``Supervisor.check_motion``
-  (a refused step is turned by 15, 30, ... degrees). The route learner is credited with the
-  steered time (:func:`~varauto.learning.timing.timed_update`) and the pattern learner
-  rewards each planned pattern by minus its distance to the steered path.
+  stick and walks the robot along that way: steps of ``LeggedRobot.joystick_step_m``
+  towards a point ahead on the user's path with Gaussian heading noise, each step checked
+  by ``Supervisor.check_motion`` (a refused step is turned by 15, 30, ... degrees). The
+  route learner is credited with the steered time
+  (:func:`~varauto.learning.timing.timed_update`) and the pattern learner rewards each
+  planned pattern by minus its distance to the steered path.
 
 After each repetition the route learner's tables are refreshed from the pattern learner
 (:func:`pattern_graph`): a leg's tau is the motion time of its learned pattern, so a faster
