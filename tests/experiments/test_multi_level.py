@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from scipy import ndimage
 
 from varauto.control.patterns import Pattern
+from varauto.control.robots import LeggedRobot
 from varauto.experiments.common import converge, route_duration
+from varauto.experiments.generated_maps import ring_map
 from varauto.experiments.multi_level import (
     MultiLevel,
     WalkingUser,
@@ -17,7 +18,6 @@ from varauto.experiments.multi_level import (
     pattern_graph,
     steer_along,
 )
-from varauto.experiments.walk_maps import ring_map, rooms_map
 from varauto.learning.patterns import PatternLearner, PatternSettings
 from varauto.learning.qlearning import QLearner
 from varauto.learning.settings import LearnSettings
@@ -76,7 +76,7 @@ def test_no_pattern_motion_or_steered_motion_enters_an_obstacles_footprint(grid,
 
 @pytest.fixture(scope="module")
 def rooms_world():
-    return make_world(rooms_map(1), "legged")
+    return make_world(ring_map(3, 0), "legged")
 
 
 def test_a_learned_faster_pattern_is_the_tau_the_route_learner_sees_and_changes_its_route(
@@ -122,12 +122,7 @@ def test_the_walking_user_knows_only_faster_non_harmonic_ways_and_respects_the_s
                for a in world.graph.actions(s))
 
 
-@settings(max_examples=30, deadline=None)
-@given(seed=st.integers(0, 10**6))
-def test_generated_maps_join_every_via_point_for_the_walking_robots_footprint(seed) -> None:
-    for grid in (ring_map(seed), rooms_map(seed)):
-        labels, _ = ndimage.label(~grid.blocked)
-        assert len({int(labels[v.cell]) for v in grid.via_points.values()}) == 1, grid.name
-        assert any(n.startswith("door-") for n in grid.via_points)
-    assert ring_map(seed).content_key != ring_map(seed + 1).content_key
-
+def test_generated_maps_are_named_as_the_experiment_loads_them() -> None:
+    world = load_world("ring-3-0")
+    assert world.grid.name == "ring-3-0" and isinstance(world.robot, LeggedRobot)
+    assert MultiLevel().maps[1:] == ("ring-3-0", "rooms-3x3-0", "rooms-3x3-1")

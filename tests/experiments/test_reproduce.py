@@ -29,14 +29,14 @@ def test_multi_level_avoids_the_discouraged_point_and_gets_faster(quick_run):
     ml = quick_run["results"]["multi_level"]
     assert ml["discouraged"] in ml["example"]["before"]["route"]
     assert ml["discouraged"] not in ml["example"]["after"]["route"]
-    assert set(ml["maps"]) == {"mavhome-lab", "ring-0", "rooms-0", "rooms-1"}
+    assert set(ml["maps"]) == {"mavhome-lab", "ring-3-0", "rooms-3x3-0", "rooms-3x3-1"}
     assert ml["unsafe_steps"] == 0
     for stats in ml["maps"].values():
         assert stats["seeds"] == ml["seeds"]
         assert stats["after_s"] < stats["before_s"]
         assert stats["fall_ci95"][0] <= stats["fall_s"] <= stats["fall_ci95"][1]
     assert ml["maps"]["mavhome-lab"]["avoids_discouraged_after"] == 1.0
-    assert ml["maps"]["rooms-0"]["legs_with_two_segment"] > 0
+    assert ml["maps"]["rooms-3x3-0"]["legs_with_two_segment"] > 0
 
 
 def test_joystick_teaching_is_safe_and_measured_against_autonomous_learning(quick_run):

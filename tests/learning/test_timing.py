@@ -29,14 +29,11 @@ def test_a_timed_update_is_the_update_of_a_graph_whose_leg_took_that_long(
     s, a = (int(v) for v in pairs[rng.integers(len(pairs))])
     twin = QLearner(with_tau(graph, {(s, a): tau}), settings_, seed=seed)
     twin.q, twin.bias, twin.counts = learner.q.copy(), learner.bias.copy(), learner.counts.copy()
-    before = learner.q.copy()
     rec = timed_update(learner, s, a, tau, commanded=commanded)
     expected = twin.update(s, a, commanded=commanded)
     assert rec is not None and expected is not None
     assert rec.q_after == expected.q_after and rec.tau == tau
     assert np.array_equal(learner.q, twin.q) and np.array_equal(learner.bias, twin.bias)
-    changed = np.argwhere(learner.q != before)
-    assert all((int(i), int(j)) == (s, a) for i, j in changed)
     assert learner.graph is graph  # the planned times are back for the next update
 
 

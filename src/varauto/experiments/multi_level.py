@@ -25,6 +25,7 @@ would now do alone: its greedy route, walked with its greedy patterns.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -34,7 +35,7 @@ from varauto.commands.episodes import check_command
 from varauto.commands.users import AvoidUser, Decision
 from varauto.control.patterns import Pattern
 from varauto.control.robots import LeggedRobot, Pose, joystick_step, wrap_angle
-from varauto.experiments import multi_level_text, walk_maps
+from varauto.experiments import multi_level_text
 from varauto.experiments.common import (
     BASE_SETTINGS,
     Context,
@@ -43,6 +44,7 @@ from varauto.experiments.common import (
     user_seed,
 )
 from varauto.experiments.common import names as route_names
+from varauto.experiments.generated_maps import generated_maps, random_rooms_map, ring_map
 from varauto.learning.patterns import PatternLearner, PatternSettings, resample
 from varauto.learning.qlearning import QLearner
 from varauto.learning.timing import timed_update, with_tau
@@ -62,8 +64,9 @@ TURNS = (0.0, 1, -1, 2, -2, 3, -3, 4, -4)
 class MultiLevel:
     """The experiment's parameters."""
 
-    maps: tuple[str, ...] = ("mavhome-lab", "ring-0", "rooms-0", "rooms-1")
-    """Built-in maps and generated ones (``ring-<seed>``, ``rooms-<seed>``: walk_maps)."""
+    maps: tuple[str, ...] = ("mavhome-lab", *generated_maps(0))
+    """Built-in maps and generated ones (``ring-K-SEED``, ``rooms-RxC-SEED``: the maps of
+    :mod:`~varauto.experiments.generated_maps`)."""
     avoid: str = "via-003"
     """The via point the user discourages, on maps that have it (mavhome-lab)."""
     repetitions: int = 8
@@ -79,11 +82,13 @@ class MultiLevel:
 
 
 def load_world(name: str) -> World:
-    """The walking robot's world on a built-in map or a generated ``ring-N`` / ``rooms-N``."""
-    kind, _, seed = name.partition("-")
-    makers = {"ring": walk_maps.ring_map, "rooms": walk_maps.rooms_map}
-    if kind in makers and seed.isdigit():
-        return make_world(makers[kind](int(seed)), "legged")
+    """The walking robot's world on a built-in map, a generated ``ring-K-SEED`` (a ring of
+    rooms, K per side) or ``rooms-RxC-SEED`` (R x C random rooms and doors)."""
+    if ring := re.fullmatch(r"ring-(\d+)-(\d+)", name):
+        return make_world(ring_map(int(ring[1]), int(ring[2])), "legged")
+    if rooms := re.fullmatch(r"rooms-(\d+)x(\d+)-(\d+)", name):
+        return make_world(random_rooms_map(int(rooms[1]), int(rooms[2]), int(rooms[3])),
+                          "legged")
     return make_world(name, "legged")
 
 
