@@ -60,7 +60,9 @@ def test_commands_speed_up_learning(quick_run):
 
 def test_adversary_never_makes_a_loop_and_the_goal_is_reached(quick_run):
     rb = quick_run["results"]["robustness"]
-    assert rb["adversary_never_loops"] is True
+    assert rb["adversary_never_loops"] is True  # the default settings' case
+    assert rb["cases"]["adversary_default"]["settings"] == {}
+    assert rb["random_default_never_loops"] is True
     assert rb["adversary_goal_always_reached_after"] is True
     assert rb["cases"]["adversary_unbounded"]["loop_free_at_end"] < 1.0
 

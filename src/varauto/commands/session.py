@@ -27,8 +27,8 @@ from varauto.commands import zones
 from varauto.commands.autonomy import Autonomy, SessionSettings
 from varauto.commands.joystick import JoystickCommand
 from varauto.commands.steering import Leg, Steer, SteeringMixin
+from varauto.commands.subgoals import dead_end_note
 from varauto.commands.types import ActionCommand, SubgoalCommand
-from varauto.commands.users import dead_end_note
 from varauto.control.robots import LeggedRobot, Pose
 from varauto.learning.patterns import PatternLearner
 from varauto.learning.qlearning import QLearner

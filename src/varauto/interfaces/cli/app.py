@@ -19,11 +19,7 @@ import varauto
 COMMANDS: dict[str, tuple[str, str, str]] = {
     "maps": ("maps_cmd", "app", "List, check and render maps."),
     "bench": ("bench_cmd", "app", "Run the benchmarks and print their figures."),
-    "plan": (
-        "plan_cmd",
-        "plan",
-        "Plan and simulate one controller (with --route: the whole route) between via points.",
-    ),
+    "plan": ("plan_cmd", "plan", "Plan and simulate the controller from one via point to another."),
     "train": (
         "learn_cmd",
         "train",
@@ -43,6 +39,11 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
         "reproduce_cmd",
         "reproduce",
         "Reproduce the paper's experiments, measured against baselines, with figures and a report.",
+    ),
+    "sweep": (
+        "sweep_cmd",
+        "sweep",
+        "Run one training run per cell of a sweep file; resumes where a stopped sweep left off.",
     ),
 }
 """``name -> (module in varauto.interfaces.cli, attribute, one-line help)``: a Typer app

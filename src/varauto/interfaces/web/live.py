@@ -45,12 +45,18 @@ TRAIN_SLICE_S = 0.01
 
 
 class Client:
-    """One browser tab: its own outbox, and the newest frame waiting to be sent."""
+    """One browser tab: its own outbox, and the newest frame waiting to be sent.
+
+    Frames may be replaced before they are sent, events never: the events of replaced
+    frames wait in ``events`` and go out, each once, in the next frame sent
+    (docs/web.md, "frame").
+    """
 
     def __init__(self, send: Callable[[str], Any]) -> None:
         self._send = send
         self.outbox: deque[str] = deque(maxlen=256)
         self.frame: str | None = None
+        self.events: deque[dict[str, Any]] = deque(maxlen=views.FRAME_EVENTS)
         self.wake = asyncio.Event()
         self.frames_sent = 0
 
@@ -59,10 +65,17 @@ class Client:
         self.outbox.append(json.dumps(message))
         self.wake.set()
 
-    def offer_frame(self, text: str) -> None:
-        """Replace the waiting frame with a newer one."""
+    def offer_frame(self, text: str, events: list[dict[str, Any]] = ()) -> None:
+        """Replace the waiting frame with a newer one; ``events`` are new since the last."""
         self.frame = text
+        self.events.extend(events)
         self.wake.set()
+
+    def take_frame(self) -> str:
+        """The waiting frame's JSON with the events not yet sent (``"events": [...]``)."""
+        text, self.frame = self.frame, None
+        events, self.events = list(self.events), deque(maxlen=views.FRAME_EVENTS)
+        return f'{text[:-1]}, "events": {json.dumps(events)}}}'  # text is a JSON object
 
     async def pump(self) -> None:
         """Send queued messages, then the newest frame, until the connection fails."""
@@ -73,8 +86,7 @@ class Client:
                 while self.outbox:
                     await self._send(self.outbox.popleft())
                 if self.frame is not None:
-                    text, self.frame = self.frame, None
-                    await self._send(text)
+                    await self._send(self.take_frame())
                     self.frames_sent += 1
         except Exception:  # noqa: BLE001 - a closed socket ends this client only
             return
@@ -114,9 +126,12 @@ class LiveSession:
         self.lock = threading.RLock()
         self.clients: set[Client] = set()
         self.job: dict[str, Any] | None = None
+        self._interrupt = threading.Event()
+        self._job_task: asyncio.Task[None] | None = None
         self.scene = map_scene(session.world.grid)
         self.frames = 0
         self._saved_seq = session.event_seq
+        self._sent_seq = session.event_seq  # events up to here are in the viewers' queues
         self._task: asyncio.Task[None] | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
         self._saving = False
@@ -132,6 +147,10 @@ class LiveSession:
         }
 
     def attach(self, client: Client, maps: list[str]) -> LiveSession:
+        with self.lock:
+            client.events.clear()  # a new viewer starts with the recent log
+            recent = views.events_after(self.session, 0)
+            client.events.extend(e for e in recent if e["seq"] <= self._sent_seq)
         self.clients.add(client)
         client.post(self.hello(maps))
         return self
@@ -153,6 +172,9 @@ class LiveSession:
         self._task = asyncio.create_task(self._run(), name=f"varauto-loop-{self.sid}")
 
     async def stop(self) -> None:
+        self._interrupt.set()
+        if self._job_task is not None:
+            await asyncio.gather(self._job_task, return_exceptions=True)
         if self._task is not None:
             self._task.cancel()
             try:
@@ -191,12 +213,14 @@ class LiveSession:
         with self.lock:
             self.session.advance(wall_dt)
             frame = views.frame(self.session)
+            events = views.events_after(self.session, self._sent_seq)
+            self._sent_seq = self.session.event_seq
         frame["type"], frame["session"], frame["job"] = "frame", self.sid, self.job
         self.frames += 1
         frame["frame"] = self.frames
         text = json.dumps(frame)
         for client in list(self.clients):
-            client.offer_frame(text)
+            client.offer_frame(text, events)
 
     def save(self) -> None:
         """Write what changed since the last save (journal, events, a snapshot)."""
@@ -237,6 +261,8 @@ class LiveSession:
 
     async def _dispatch(self, client: Client, msg: Any, hub: Hub) -> LiveSession:
         s = self.session
+        if isinstance(msg, INTERRUPTS) and self.job is not None and self.job["kind"] == "train":
+            self._interrupt.set()  # the user takes over: the training stops at its next slice
         if isinstance(msg, m.Subgoal | m.Action):
             cmd = SubgoalCommand(msg.via) if isinstance(msg, m.Subgoal) else ActionCommand(msg.via)
             with self.lock:
@@ -268,12 +294,12 @@ class LiveSession:
         elif isinstance(msg, m.FieldRequest):
             client.post(self._field(msg.via))
         elif isinstance(msg, m.Step):
-            await self.run_job("step", 1, lambda progress: self._locked(s.step))
+            self.run_job("step", 1, lambda progress: self._locked(s.step), client)
         elif isinstance(msg, m.Train):
-            await self.run_job("train", msg.episodes, lambda p: self._train(msg.episodes, p))
+            self.run_job("train", msg.episodes, lambda p: self._train(msg.episodes, p), client)
         elif isinstance(msg, m.SetZone):
-            await self.run_job("zone", 1, lambda p: self._zone(msg.name, msg.active))
-            self.broadcast({"type": "scene", "scene": self.scene})
+            self.run_job("zone", 1, lambda p: self._zone(msg.name, msg.active), client,
+                         then=lambda: self.broadcast({"type": "scene", "scene": self.scene}))
         elif isinstance(msg, m.Choose):
             target = await hub.open(msg.map or self.map_name, msg.robot or self.robot,
                                     notify=client)
@@ -308,7 +334,7 @@ class LiveSession:
 
     def _train(self, episodes: int, progress: Callable[[int], None]) -> None:
         done = reached = 0
-        while done < episodes:
+        while done < episodes and not self._interrupt.is_set():
             with self.lock:
                 t0 = time.perf_counter()
                 while done < episodes and time.perf_counter() - t0 < TRAIN_SLICE_S:
@@ -318,26 +344,51 @@ class LiveSession:
             time.sleep(0)  # let the loop take the lock
         with self.lock:
             s = self.session
-            s.note("train", f"trained {episodes} episodes fast, {reached} reached {s.goal}; "
+            how = "fast" if done == episodes else f"of {episodes} (interrupted: you took over)"
+            s.note("train", f"trained {done} episodes {how}, {reached} reached {s.goal}; "
                             f"{s.learner.episodes} episodes in all")
 
-    async def run_job(self, kind: str, total: int,
-                      work: Callable[[Callable[[int], None]], Any]) -> None:
-        """Run ``work`` in a worker thread, with progress in every frame; one job at a time."""
+    def run_job(self, kind: str, total: int, work: Callable[[Callable[[int], None]], Any],
+                client: Client | None = None, then: Callable[[], None] | None = None) -> None:
+        """Start ``work`` in a worker thread, with progress in every frame; one job at a time.
+
+        The job runs as a task, so the socket that started it goes on reading: a pause or a
+        steering command interrupts a training job (:data:`INTERRUPTS`). An error of the
+        job is sent to ``client``; ``then`` runs when the job has succeeded.
+        """
         if self.job is not None:
             raise ValueError(f"busy: {self.job['kind']} is running; try again when it ends")
-        job = {"kind": kind, "done": 0, "total": total}
+        job: dict[str, Any] = {"kind": kind, "done": 0, "total": total}
         self.job = job
+        self._interrupt.clear()
 
         def progress(done: int) -> None:
             job["done"] = done
 
         self.broadcast({"type": "progress", **job, "finished": False})
+        self._job_task = asyncio.create_task(self._run_job(job, work, progress, client, then))
+
+    async def _run_job(self, job: dict[str, Any], work: Callable[..., Any],
+                       progress: Callable[[int], None], client: Client | None,
+                       then: Callable[[], None] | None) -> None:
         try:
             await asyncio.get_running_loop().run_in_executor(None, work, progress)
+            if then is not None:
+                then()
+        except (ValueError, KeyError) as err:
+            if client is not None:
+                client.post(m.error_reply(m.error_text(err), error="rejected"))
+        except Exception as err:  # noqa: BLE001 - a failed job must not end the session
+            log.exception("job %s failed", job["kind"])
+            if client is not None:
+                client.post(m.error_reply(f"{type(err).__name__}: {err}", error="internal"))
         finally:
-            job["done"] = total
+            interrupted = job["done"] < job["total"] and self._interrupt.is_set()
+            job["done"] = job["done"] if interrupted else job["total"]
             self.job = None
-            self.broadcast({"type": "progress", **job, "finished": True})
+            self.broadcast({"type": "progress", **job, "finished": True,
+                            "interrupted": interrupted})
 
 
+INTERRUPTS = (m.Pause, m.Joystick, m.Subgoal, m.Action, m.Reset)
+"""Messages that stop a running training job: the user takes over."""
