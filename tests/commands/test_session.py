@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from varauto.commands import persistence, views
 from varauto.commands.autonomy import Autonomy
-from varauto.commands.joystick import JoystickCommand
+from varauto.commands.joystick import STOP_NOTICE_M, STOP_NOTICE_S, JoystickCommand, StopNotice
 from varauto.commands.planning import NoResume, captured_via, resume_motion
 from varauto.commands.session import RobotSession
 from varauto.commands.types import ActionCommand, SubgoalCommand
@@ -294,3 +298,46 @@ def test_a_zone_is_not_switched_on_around_the_robot(grid: GridMap) -> None:
     run_until(s, lambda: s.at == "a")
     s.set_zone("hazard", True)
     assert s.world.grid.zones[0].active
+
+
+WORLD = make_world(room(), "wheeled", cache=False)
+"""Shared by the examples of the wall test (built once; its sessions toggle no zone)."""
+
+
+def test_a_subgoal_to_where_the_robot_is_driving_is_accepted_not_already_there() -> None:
+    s = new_session(room())  # a fresh world: this one is not shared
+    run_until(s, lambda: s.leg is not None)
+    target = s.leg.motion.target
+    verdict = s.command(SubgoalCommand(target))
+    assert verdict.accepted and verdict.reason is None, verdict
+    assert "driving to" in verdict.detail and s.route == []
+    run_until(s, lambda: s.at is not None)
+    assert s.at == target
+    refused = s.command(SubgoalCommand(target))  # now it is there
+    assert not refused.accepted and refused.reason == "already-there"
+
+
+@given(dts=st.lists(st.floats(0.005, 0.06), min_size=10, max_size=40),
+       angle=st.sampled_from([180.0, 170.0, 190.0]))
+@settings(max_examples=30, deadline=None)
+def test_pushing_into_a_wall_logs_one_stop_however_the_ticks_fall(dts, angle) -> None:
+    clock = Clock()
+    s = RobotSession(WORLD, QLearner(WORLD.task(), seed=3), clock=clock)
+    stick = JoystickCommand(math.cos(math.radians(angle)), math.sin(math.radians(angle)))
+    k = 0
+    while s.time < 4.0:  # from a, 0.9 m from the wall, in uneven ticks like the web loop's
+        s.command(stick)
+        clock.now += dts[k % len(dts)]
+        s.tick(dts[k % len(dts)])
+        k += 1
+    stops = [e for e in s.events if e.kind == "override" and e.reason == "collision-imminent"]
+    assert 1 <= len(stops) <= 1 + int(s.time // STOP_NOTICE_S), [(e.t, e.text) for e in stops]
+
+
+@given(t=st.floats(0, 100), dt=st.floats(0, 10), dx=st.floats(-1, 1),
+       reason=st.sampled_from(["collision-imminent", "forbidden-zone"]))
+def test_a_stop_repeats_only_for_the_same_reason_soon_and_near(t, dt, dx, reason) -> None:
+    last = StopNotice(t, 1.0, 1.0, "collision-imminent")
+    again = last.repeats(t + dt, Pose(1.0 + dx, 1.0, 0.0), reason)
+    expected = reason == "collision-imminent" and dt < STOP_NOTICE_S and abs(dx) < STOP_NOTICE_M
+    assert again == expected

@@ -7,6 +7,11 @@ from dataclasses import dataclass
 
 from varauto.control.robots import Pose, Robot, Velocity, step, wrap_angle
 
+STOP_NOTICE_S = 3.0
+"""A joystick stop like the last one logged is logged again only after this many seconds."""
+STOP_NOTICE_M = 0.3
+"""... or once the robot stands this many metres from where that one was logged."""
+
 
 @dataclass(frozen=True)
 class JoystickCommand:
@@ -44,3 +49,23 @@ def joystick_velocity(robot: Robot, pose: Pose, cmd: JoystickCommand) -> Velocit
 def steer(robot: Robot, pose: Pose, cmd: JoystickCommand, dt: float) -> Pose:
     """The pose after ``dt`` seconds of the stick held at ``cmd`` (not yet checked for safety)."""
     return step(robot, pose, joystick_velocity(robot, pose, cmd), dt)
+
+
+@dataclass(frozen=True)
+class StopNotice:
+    """The last "joystick stopped" line of the log: when, where and why.
+
+    A robot pushed against a wall creeps in by ever smaller steps, each one accepted and the
+    next refused; one line per refusal would flood the log (3 a second), so a stop that
+    :meth:`repeats` this one gets none.
+    """
+
+    t: float
+    x: float
+    y: float
+    reason: str | None
+
+    def repeats(self, t: float, pose: Pose, reason: str | None) -> bool:
+        """Is a stop at time ``t`` and ``pose`` for ``reason`` this one again?"""
+        return (reason == self.reason and t - self.t < STOP_NOTICE_S
+                and math.hypot(pose.x - self.x, pose.y - self.y) < STOP_NOTICE_M)

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from varauto.commands.autonomy import Autonomy, SessionSettings
-from varauto.commands.joystick import JoystickCommand, steer
+from varauto.commands.joystick import JoystickCommand, StopNotice, steer
 from varauto.commands.planning import NoResume, captured_via, resume_motion
 from varauto.commands.types import ActionCommand, SubgoalCommand
 from varauto.control.patterns import Pattern
@@ -118,6 +118,7 @@ class RobotSession:
         self.waited = 0.0
         self.steering: _Steer | None = None
         self._stick: tuple[JoystickCommand, float] | None = None
+        self._stop_notice: StopNotice | None = None
         self.trail: deque[tuple[float, float]] = deque(maxlen=self.settings.trail_points)
         self.events: deque[Event] = deque(maxlen=self.settings.event_log)
         self.event_seq = 0
@@ -193,6 +194,9 @@ class RobotSession:
             return Verdict.ok()
         elif isinstance(cmd, ActionCommand):
             verdict = self.world.supervisor.check_action(self.decision_point(), cmd.target)
+        elif self.leg is not None and cmd.target == self.leg.motion.target:
+            verdict = Verdict(True, None, f"the robot is driving to {cmd.target} already",
+                              (cmd.target,))  # not "at it already": it is not there yet
         else:
             verdict = self.world.supervisor.check_subgoal(self.decision_point(), cmd.target)
         target = getattr(cmd, "target", None)
@@ -478,12 +482,12 @@ class RobotSession:
             np.array([[self.pose.x, self.pose.y], [new.x, new.y]])
         )
         if not verdict.accepted:
-            if not self.steering.refused:
-                self._log(
-                    "override",
-                    f"joystick stopped: {verdict.detail}",
-                    reason=verdict.reason.value if verdict.reason else None,
-                )
+            reason = verdict.reason.value if verdict.reason else None
+            last = self._stop_notice
+            repeated = last is not None and last.repeats(self.time, self.pose, reason)
+            if not self.steering.refused and not repeated:
+                self._log("override", f"joystick stopped: {verdict.detail}", reason=reason)
+                self._stop_notice = StopNotice(self.time, self.pose.x, self.pose.y, reason)
             self.steering.refused = True
             self.pose = Pose(self.pose.x, self.pose.y, new.theta)
             return
