@@ -341,3 +341,14 @@ def test_a_stop_repeats_only_for_the_same_reason_soon_and_near(t, dt, dx, reason
     again = last.repeats(t + dt, Pose(1.0 + dx, 1.0, 0.0), reason)
     expected = reason == "collision-imminent" and dt < STOP_NOTICE_S and abs(dx) < STOP_NOTICE_M
     assert again == expected
+
+
+@given(durations=st.lists(st.floats(0.0, 1e4), max_size=2000), points=st.integers(1, 300))
+def test_the_learning_curve_covers_every_episode_in_at_most_points_bins(durations, points):
+    curve = views.learning_curve(durations, points)
+    k, values = curve["stride"], curve["durations"]
+    assert curve["episodes"] == len(durations) and len(values) <= points
+    assert len(values) == -(-len(durations) // k)  # every episode is in a bin
+    for i, v in enumerate(values):
+        part = durations[i * k:(i + 1) * k]
+        assert v == pytest.approx(sum(part) / len(part), abs=1e-3)

@@ -2,8 +2,9 @@
 
 Each view is a function of a :class:`~varauto.commands.session.RobotSession` that returns
 plain JSON-able data and changes nothing: :func:`frame` (what the web page draws
-every frame), :func:`action_panel` (Q-values and bounded user rewards of one via point's
-actions, MODEL.md §3), :func:`status`, :func:`policy`, :func:`learning_state` and
+every frame), :func:`learning_curve` (all episodes' durations, binned),
+:func:`action_panel` (Q-values and bounded user rewards of one via point's actions,
+MODEL.md §3), :func:`status`, :func:`policy`, :func:`learning_state` and
 :func:`pattern_values`.
 """
 
@@ -16,6 +17,9 @@ import numpy as np
 
 from varauto.commands.session import RobotSession
 from varauto.learning.user_reward import bounded_user_reward
+
+CURVE_POINTS = 200
+"""The learning curve a frame carries has at most this many points (all episodes, binned)."""
 
 
 def frame(session: RobotSession) -> dict[str, Any]:
@@ -35,9 +39,27 @@ def frame(session: RobotSession) -> dict[str, Any]:
         "decision_at": here,
         "actions": action_panel(s, here) if here else [],
         "zones": [{"name": z.name, "active": z.active} for z in s.world.grid.zones],
-        "episode_durations": s.episode_durations[-200:],
+        "curve": learning_curve(s.episode_durations),
         "events": [asdict(e) for e in list(s.events)[-30:]],
     }
+
+
+def learning_curve(durations: list[float], points: int = CURVE_POINTS) -> dict[str, Any]:
+    """Every episode's duration, downsampled to at most ``points`` values for the page.
+
+    Point ``i`` is the mean duration of episodes ``i * stride + 1 ..`` ``(i + 1) * stride``
+    (the last one may hold fewer), so the curve spans all ``episodes`` of the session, not
+    only the last few hundred.
+    """
+    n = len(durations)
+    stride = max(1, -(-n // points))
+    if stride == 1:
+        return {"episodes": n, "stride": 1, "durations": list(durations)}
+    means = []
+    for i in range(0, n, stride):  # plain slices and sums: ~0.6 ms for 100,000 episodes
+        part = durations[i:i + stride]
+        means.append(round(sum(part) / len(part), 3))
+    return {"episodes": n, "stride": stride, "durations": means}
 
 
 def action_panel(session: RobotSession, here: str) -> list[dict[str, Any]]:

@@ -137,7 +137,9 @@ def test_training_runs_in_the_background_with_progress(client) -> None:
         done = until(ws, lambda m: m["type"] == "progress" and m["finished"])
         assert done["done"] == 300
         f = frame(ws)
-        assert f["episode"] >= 300 and len(f["episode_durations"]) == 200
+        curve = f["curve"]  # every episode, in bins of 2
+        assert f["episode"] >= 300 and curve["episodes"] >= 300 and curve["stride"] == 2
+        assert len(curve["durations"]) == -(-curve["episodes"] // 2)
 
 
 def test_step_pause_speed_and_reset(client) -> None:

@@ -1,6 +1,7 @@
 // The page: one WebSocket to the server, state frames in, commands out (docs/web.md).
 import { MapView } from "./mapview.js";
 import { drawCurve } from "./curve.js";
+import { resetEvents, updateActions, updateEvents, updateZones } from "./panel.js";
 
 const $ = (id) => document.getElementById(id);
 const view = new MapView($("map"));
@@ -47,7 +48,9 @@ const handlers = {
     view.setField(null);
     fillSelect($("field-select"), ["", ...msg.scene.via_points.map((v) => v.name)], "",
       (v) => v || "(none)");
-    lastEpisode = null; lastEventSeq = -1; lastActions = ""; lastCurve = -1; lastZones = "";
+    lastCurve = "";
+    resetEvents($("events"));
+    $("field-scale").classList.add("hidden");
   },
   frame(msg) {
     const f = state.frame;
@@ -75,8 +78,13 @@ const handlers = {
     if (msg.kind === "open") state.opening = msg.finished ? null : msg;
     showJob(msg.finished ? null : msg);
   },
-  field(msg) { view.setField(msg.field); },
-  scene(msg) { view.setScene(msg.scene); },
+  field(msg) { view.setField(msg.field); showFieldScale(msg.via, msg.field); },
+  scene(msg) {
+    view.setScene(msg.scene);
+    // A zone toggle changes every controller's field: the overlay is stale, ask again.
+    const via = $("field-select").value;
+    if (via) { view.setField(null); showFieldScale(null, null); send({ type: "field", via }); }
+  },
   trail(msg) { view.trail = msg.trail.slice(); },
 };
 
@@ -93,7 +101,7 @@ function scheduleDraw() {
   requestAnimationFrame(() => { drawPending = false; view.draw(); });
 }
 
-let lastEpisode = null, lastEventSeq = -1, lastActions = "", lastCurve = -1, lastZones = "";
+let lastCurve = "";
 function updatePanel() {
   const f = state.frame;
   if (!f) return;
@@ -112,71 +120,33 @@ function updatePanel() {
   if (document.activeElement !== $("speed")) $("speed").value = Math.log2(f.speed);
   for (const r of document.querySelectorAll("input[name=autonomy]")) r.checked = r.value === f.autonomy;
   showJob(f.job || state.opening);
-  updateActions(f);
-  updateZones(f);
-  if (f.episode_durations.length !== lastCurve || f.episode !== lastEpisode) {
-    lastCurve = f.episode_durations.length;
-    lastEpisode = f.episode;
-    drawCurve($("curve"), f.episode_durations);
-  }
-  updateEvents(f.events);
-}
-
-function updateActions(f) {
-  const key = JSON.stringify([f.decision_at, f.actions, f.autonomy]);
-  if (key === lastActions) return;
-  lastActions = key;
   $("actions-at").textContent = f.decision_at || "–";
-  const body = $("actions").querySelector("tbody");
-  body.replaceChildren(...f.actions.map((a) => {
-    const tr = document.createElement("tr");
-    if (a.greedy) tr.className = "greedy";
-    const upper = a.upper === null ? "∞" : a.upper.toFixed(1);
-    const ru = a.r_user_raw === a.r_user ? a.r_user.toFixed(2)
-      : `${a.r_user_raw.toFixed(2)} → ${a.r_user.toFixed(2)}`;
-    const style = a.pattern ? ` <span class="muted" title="the pattern the robot prefers on this leg">${esc(a.pattern)}</span>` : "";
-    tr.innerHTML = `<td>${esc(a.action)}${style}</td><td>${a.q.toFixed(2)}</td><td>${a.bias.toFixed(0)}</td>`
-      + `<td>${ru}</td><td>[${a.lower.toFixed(1)}, ${upper}]</td><td></td>`;
-    const go = document.createElement("button");
-    go.textContent = "go";
-    go.title = `From ${f.decision_at}, run the controller to ${a.action}`;
-    go.dataset.action = a.action;
-    go.onclick = () => send({ type: "action", via: a.action });
-    tr.lastChild.append(go);
-    return tr;
-  }));
+  updateActions($("actions").tBodies[0], f, send);
+  updateZones($("zones"), f.zones, !!(f.job && f.job.kind === "zone"), send);
+  const curveKey = `${f.session} ${f.curve.episodes} ${$("curve").clientWidth}`;
+  if (curveKey !== lastCurve) { lastCurve = curveKey; drawCurve($("curve"), f.curve); }
+  showHint(f);
+  updateEvents($("events"), f.events);
 }
 
-function updateZones(f) {
-  const key = JSON.stringify(f.zones);
-  if (key === lastZones) return;
-  lastZones = key;
-  $("zones").replaceChildren(...(f.zones.length ? f.zones.map((z) => {
-    const label = document.createElement("label");
-    label.className = z.active ? "zone-on" : "";
-    const box = document.createElement("input");
-    box.type = "checkbox";
-    box.checked = z.active;
-    box.dataset.zone = z.name;
-    box.onchange = () => send({ type: "zone", name: z.name, active: box.checked });
-    label.append(box, ` ${z.name}`);
-    return label;
-  }) : [document.createTextNode("none on this map")]));
+// Before the first episode ends the curve is empty for a minute or more at ×1 (Q starts
+// optimistic, so the robot tries every controller first): say so, and offer Train.
+function showHint(f) {
+  const hint = $("learn-hint");
+  const show = f.curve.episodes === 0 && !f.job && !state.opening;
+  hint.classList.toggle("hidden", !show);
 }
 
-function updateEvents(events) {
-  const seq = events.length ? events[events.length - 1].seq : 0;
-  if (seq === lastEventSeq) return;
-  lastEventSeq = seq;
-  const list = $("events");
-  list.replaceChildren(...events.slice().reverse().map((e) => {
-    const li = document.createElement("li");
-    li.className = e.kind;
-    li.innerHTML = `<span class="t">${e.t.toFixed(1)}</span>${esc(e.text)}`
-      + (e.reason ? ` <b>[${esc(e.reason)}]</b>` : "");
-    return li;
-  }));
+// The colour scale of the field overlay: the ramp of mapview.js, its ends in field units.
+function showFieldScale(via, field) {
+  const box = $("field-scale");
+  if (!field || field.min_positive === null) { box.classList.add("hidden"); return; }
+  $("field-scale-via").textContent = via;
+  $("field-scale-lo").textContent = fmtPower(field.min_positive);
+  $("field-scale-hi").textContent = fmtPower(field.max);
+  box.classList.remove("hidden");
 }
+
 
 function showJob(job) {
   const bar = $("job-progress"), text = $("job-text");
@@ -212,14 +182,25 @@ $("forget").onclick = () => {
   if (confirm("Forget everything the robot has learned in this session?")) send({ type: "reset", learning: true });
 };
 $("speed").oninput = () => send({ type: "speed", speed: 2 ** Number($("speed").value) });
-$("train").onclick = () => {
-  const n = Math.round(Number($("train-n").value));
-  send({ type: "train", episodes: n });
-};
+// The number is checked here, so a person reads what to type, not the schema's wording.
+const MAX_TRAIN = Number($("train-n").max);
+function train() {
+  const raw = $("train-n").value.trim(), n = Number(raw);
+  if (raw === "" || !Number.isInteger(n) || n < 1) toast("Train at least 1 episode (a whole number).", "refused");
+  else if (n > MAX_TRAIN) toast(`Train at most ${MAX_TRAIN} episodes at once.`, "refused");
+  else send({ type: "train", episodes: n });
+}
+$("train").onclick = train;
+$("hint-train").onclick = train;
+$("train-n").addEventListener("keydown", (ev) => { if (ev.key === "Enter") train(); });
 for (const r of document.querySelectorAll("input[name=autonomy]")) {
   r.onchange = () => send({ type: "autonomy", level: r.value });
 }
-$("field-select").onchange = () => send({ type: "field", via: $("field-select").value || null });
+$("field-select").onchange = () => {
+  const via = $("field-select").value || null;
+  if (!via) { view.setField(null); showFieldScale(null, null); }
+  send({ type: "field", via });
+};
 $("show-policy").onchange = () => { view.showPolicy = $("show-policy").checked; scheduleDraw(); };
 $("map-select").onchange = () => send({ type: "choose", map: $("map-select").value });
 $("robot-select").onchange = () => send({ type: "choose", robot: $("robot-select").value });
@@ -247,7 +228,10 @@ window.addEventListener("keydown", (ev) => {
   else if (ev.key === ".") send({ type: "step" });
   else if (ev.key === "+" || ev.key === "=") send({ type: "speed", speed: Math.min(64, speedNow() * 2) });
   else if (ev.key === "-") send({ type: "speed", speed: Math.max(0.25, speedNow() / 2) });
-  else if (ev.key === "Escape") { $("field-select").value = ""; send({ type: "field", via: null }); }
+  else if (ev.key === "Escape") {
+    $("field-select").value = ""; view.setField(null); showFieldScale(null, null);
+    send({ type: "field", via: null });
+  }
 }, true);
 window.addEventListener("keyup", (ev) => {
   if (KEYS[ev.code]) { held.delete(ev.code); ev.preventDefault(); }
@@ -294,7 +278,7 @@ function fillSelect(select, values, current, label = (v) => v) {
 function speedNow() { return state.frame ? state.frame.speed : 1; }
 function fmtSpeed(s) { return s >= 10 ? s.toFixed(0) : s >= 1 ? s.toFixed(1).replace(/\.0$/, "") : s.toFixed(2); }
 function clamp(v) { return Math.max(-1, Math.min(1, v)); }
-function esc(s) { return String(s).replace(/[&<>"]/g, (c) => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;" })[c]); }
+function fmtPower(v) { return v >= 0.01 && v < 1000 ? v.toPrecision(2) : v.toExponential(1); }
 
 window.varauto = { state, view, send }; // for tests and the curious
 connect();

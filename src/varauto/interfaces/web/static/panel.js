@@ -1,0 +1,89 @@
+// The side panel's lists, updated in place: a row, a checkbox or a button the user is about
+// to click stays the same element from frame to frame (only its text and state change).
+
+const esc = (s) => String(s).replace(/[&<>"]/g,
+  (c) => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;" })[c]);
+
+function setText(el, text) { if (el.textContent !== text) el.textContent = text; }
+
+// ---------------------------------------------------------------- actions table
+// One <tr> per admissible action of the decision point; rows are reused by position.
+export function updateActions(body, f, send) {
+  const rows = body.rows;
+  while (rows.length > f.actions.length) body.deleteRow(-1);
+  while (rows.length < f.actions.length) body.append(actionRow(send));
+  f.actions.forEach((a, i) => fillActionRow(rows[i], a, f.decision_at));
+}
+
+function actionRow(send) {
+  const tr = document.createElement("tr");
+  tr.innerHTML = "<td><span class=name></span> <span class=muted "
+    + "title='the pattern the robot prefers on this leg'></span></td>"
+    + "<td></td><td></td><td></td><td></td><td><button>go</button></td>";
+  const go = tr.querySelector("button");
+  go.onclick = () => send({ type: "action", via: go.dataset.action });
+  return tr;
+}
+
+function fillActionRow(tr, a, from) {
+  const c = tr.cells;
+  tr.classList.toggle("greedy", a.greedy);
+  setText(c[0].firstChild, a.action);
+  setText(c[0].lastChild, a.pattern || "");
+  setText(c[1], a.q.toFixed(2));
+  setText(c[2], a.bias.toFixed(0));
+  setText(c[3], a.r_user_raw === a.r_user ? a.r_user.toFixed(2)
+    : `${a.r_user_raw.toFixed(2)} → ${a.r_user.toFixed(2)}`);
+  setText(c[4], `[${a.lower.toFixed(1)}, ${a.upper === null ? "∞" : a.upper.toFixed(1)}]`);
+  const go = c[5].firstChild;
+  go.dataset.action = a.action;
+  go.title = `From ${from}, run the controller to ${a.action}`;
+}
+
+// ---------------------------------------------------------------- zone checkboxes
+// One <label> per zone, made once per map; `busy` (a zone job runs) holds every box still,
+// so the frames that still show the old state do not undo the click being carried out.
+export function updateZones(box, zones, busy, send) {
+  if (box.dataset.zones !== zones.map((z) => z.name).join("\n")) {
+    box.dataset.zones = zones.map((z) => z.name).join("\n");
+    box.replaceChildren(...(zones.length ? zones.map((z) => zoneLabel(z.name, send))
+      : [document.createTextNode("none on this map")]));
+  }
+  zones.forEach((z, i) => {
+    const label = box.children[i], input = label.firstChild;
+    input.disabled = busy;
+    if (!busy && input.checked !== z.active) input.checked = z.active;
+    label.classList.toggle("zone-on", z.active);
+  });
+}
+
+function zoneLabel(name, send) {
+  const label = document.createElement("label");
+  const input = document.createElement("input");
+  input.type = "checkbox";
+  input.dataset.zone = name;
+  input.title = `Forbid zone ${name} (or allow it again)`;
+  input.onchange = () => send({ type: "zone", name, active: input.checked });
+  label.append(input, ` ${name}`);
+  return label;
+}
+
+// ---------------------------------------------------------------- event log
+// Newest first; only events not shown yet are added (by their sequence number).
+export function updateEvents(list, events, keep = 200) {
+  const shown = Number(list.dataset.seq || 0);
+  const fresh = events.filter((e) => e.seq > shown);
+  if (!fresh.length) return;
+  if (events.length && events[0].seq > shown + 1 && shown) list.replaceChildren();
+  for (const e of fresh) {
+    const li = document.createElement("li");
+    li.className = e.kind;
+    li.innerHTML = `<span class="t">${e.t.toFixed(1)}</span>${esc(e.text)}`
+      + (e.reason ? ` <b>[${esc(e.reason)}]</b>` : "");
+    list.prepend(li);
+  }
+  while (list.children.length > keep) list.lastChild.remove();
+  list.dataset.seq = String(fresh[fresh.length - 1].seq);
+}
+
+export function resetEvents(list) { list.replaceChildren(); list.dataset.seq = "0"; }
