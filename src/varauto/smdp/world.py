@@ -13,7 +13,7 @@ from varauto.control.domains import DomainSettings
 from varauto.control.robots import Robot, robot_named
 from varauto.maps import load_map
 from varauto.maps.grid import GridMap
-from varauto.supervisor.deds import Supervisor
+from varauto.supervisor.deds import BuildProgress, Supervisor
 from varauto.supervisor.graph import SMDPGraph
 
 
@@ -49,8 +49,12 @@ def make_world(
     domain: DomainSettings | None = None,
     *,
     cache: bool = True,
+    progress: BuildProgress | None = None,
 ) -> World:
-    """Load a map (built-in name, file or :class:`GridMap`) and build its supervisor."""
+    """Load a map (built-in name, file or :class:`GridMap`) and build its supervisor.
+
+    ``progress(done, total, text)``, if given, is told how far the build is.
+    """
     grid = source if isinstance(source, GridMap) else load_map(source)
     bot = robot_named(robot) if isinstance(robot, str) else robot
-    return World(Supervisor(grid, bot, domain, cache=cache))
+    return World(Supervisor(grid, bot, domain, cache=cache, progress=progress))

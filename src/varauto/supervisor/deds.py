@@ -11,6 +11,7 @@ before anything moves; toggling a zone rebuilds the admissible sets.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -26,6 +27,9 @@ from varauto.supervisor.checks import check_on_graph
 from varauto.supervisor.graph import SMDPGraph
 from varauto.supervisor.safety import first_unsafe_cell
 from varauto.supervisor.verdicts import Reason, Verdict
+
+BuildProgress = Callable[[int, int, str], None]
+"""``progress(done, total, text)``: how far a supervisor's build is (it can take a minute)."""
 
 
 @dataclass(frozen=True)
@@ -54,21 +58,26 @@ class Supervisor:
         domain: DomainSettings | None = None,
         *,
         cache: bool = True,
+        progress: BuildProgress | None = None,
     ) -> None:
         self.robot = robot
         self.domain = domain or DomainSettings()
         self._cache = cache
-        self._rebuild(for_robot(grid, robot))
+        self._rebuild(for_robot(grid, robot), progress)
 
     # ------------------------------------------------------------------ building
-    def _rebuild(self, grid: GridMap) -> None:
+    def _rebuild(self, grid: GridMap, progress: BuildProgress | None = None) -> None:
+        report = progress or (lambda done, total, text: None)
         self.grid = grid
         self.names: tuple[str, ...] = tuple(grid.via_points)
         self.usable = {n for n in self.names if not grid.blocked[grid.via_points[n].cell]}
         reachable_grid = replace(grid, via_points={n: grid.via_points[n] for n in self.usable})
+        report(0, 1, f"the harmonic fields of {len(self.usable)} via points")
         self.fields = controller_fields(reachable_grid, cache=self._cache) if self.usable else {}
         self.motions: dict[tuple[str, str], dict[Pattern, Motion]] = {}
-        for (src, dst), path in controller_paths(reachable_grid, self.fields, self.domain).items():
+        paths = controller_paths(reachable_grid, self.fields, self.domain)
+        for k, ((src, dst), path) in enumerate(paths.items()):
+            report(1 + k, 1 + len(paths), f"controller {k + 1} of {len(paths)}: {src} -> {dst}")
             harmonic = self._motion(src, dst, Pattern.HARMONIC, path)
             if harmonic is None:
                 continue
@@ -116,7 +125,9 @@ class Supervisor:
         """Switch a forbidden zone on or off and recompute every admissible set."""
         self._rebuild(self.grid.with_zone(name, active))
 
-    def with_zone(self, name: str, active: bool) -> Supervisor:
+    def with_zone(
+        self, name: str, active: bool, progress: BuildProgress | None = None
+    ) -> Supervisor:
         """A new supervisor for this map with zone ``name`` switched; ``self`` is untouched.
 
         The rebuild is the slow part of a zone toggle, so a caller may run it aside (e.g. in
@@ -126,7 +137,7 @@ class Supervisor:
             ValueError: naming the unknown zone and listing the map's zones.
         """
         return Supervisor(self.grid.with_zone(name, bool(active)), self.robot, self.domain,
-                          cache=self._cache)
+                          cache=self._cache, progress=progress)
 
     # ------------------------------------------------------------------- queries
     def motion(self, src: str, dst: str, pattern: Pattern = Pattern.HARMONIC) -> Motion:

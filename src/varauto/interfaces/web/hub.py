@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import time
+from collections.abc import Callable
 from dataclasses import asdict
 from typing import Any
 
@@ -11,14 +13,19 @@ from varauto.commands import persistence
 from varauto.commands.autonomy import Autonomy, SessionSettings
 from varauto.commands.session import RobotSession
 from varauto.interfaces.web.config import ROBOTS, ServerConfig, map_key, session_id
-from varauto.interfaces.web.live import Client, LiveSession
+from varauto.interfaces.web.live import LiveSession
 from varauto.interfaces.web.store import RESUME_EVENTS, Store
 from varauto.learning.qlearning import QLearner
 from varauto.learning.settings import LearnSettings
 from varauto.maps import builtin_names
 from varauto.smdp.world import make_world
+from varauto.supervisor.deds import BuildProgress
 
 log = logging.getLogger(__name__)
+PROGRESS_EVERY_S = 0.1
+"""Opening a session tells its progress at most this often."""
+Notify = Callable[[dict[str, Any]], None]
+"""Where the progress of opening a session goes (a tab's ``Client.post``, say)."""
 
 
 class Hub:
@@ -35,8 +42,11 @@ class Hub:
     def map_names(self) -> list[str]:
         return sorted(self.maps)
 
-    async def open(self, map_name: str, robot: str, notify: Client | None = None) -> LiveSession:
-        """The live session of ``map_name`` and ``robot``: running, resumed, or new."""
+    async def open(self, map_name: str, robot: str, notify: Notify | None = None) -> LiveSession:
+        """The live session of ``map_name`` and ``robot``: running, resumed, or new.
+
+        ``notify`` gets ``progress`` messages (``kind: "open"``) while a session is built.
+        """
         if map_name not in self.maps:
             raise ValueError(f"unknown map {map_name!r} (maps: {', '.join(self.map_names())})")
         if robot not in ROBOTS:
@@ -49,12 +59,14 @@ class Hub:
         loop = asyncio.get_running_loop()
         future: asyncio.Future[LiveSession] = loop.create_future()
         self._opening[sid] = future
-        if notify is not None:
-            text = f"opening map {map_name} for the {robot} robot"
-            notify.post({"type": "progress", "kind": "open", "done": 0, "total": 1,
-                         "finished": False, "text": text})
+        text = f"opening map {map_name} for the {robot} robot"
+        tell = notify or (lambda message: None)
+        tell({"type": "progress", "kind": "open", "done": 0, "total": 1, "finished": False,
+              "text": text})
+        progress = _progress_to(loop, tell, text)
         try:
-            session = await loop.run_in_executor(None, self._build, sid, map_name, robot)
+            session = await loop.run_in_executor(None, self._build, sid, map_name, robot,
+                                                 progress)
             live = LiveSession(sid, map_name, robot, session, self.store, self.config)
             live.start()
             self.sessions[sid] = live
@@ -66,9 +78,7 @@ class Hub:
             raise
         finally:
             del self._opening[sid]
-            if notify is not None:
-                notify.post({"type": "progress", "kind": "open", "done": 1, "total": 1,
-                             "finished": True})
+            tell({"type": "progress", "kind": "open", "done": 1, "total": 1, "finished": True})
 
     async def session_by_id(self, sid: str | None) -> LiveSession:
         """A stored or running session by id (the primary one for ``None``)."""
@@ -80,14 +90,15 @@ class Hub:
             raise KeyError(f"no session {sid!r}")
         return await self.open(info["map"], info["robot"])
 
-    def _build(self, sid: str, map_name: str, robot: str) -> RobotSession:
+    def _build(self, sid: str, map_name: str, robot: str,
+               progress: BuildProgress | None = None) -> RobotSession:
         info = self.store.session(sid)
         if info is None:
             settings = {"seed": self.config.seed, "learn": self.config.learn.to_dict(),
                         "session": asdict(self.config.session)}
             self.store.create(sid, map_name, robot, settings)
             info = {"settings": settings}
-        session = new_session(self.maps[map_name], robot, info["settings"])
+        session = new_session(self.maps[map_name], robot, info["settings"], progress)
         snapshot = self.store.latest_snapshot(sid)
         if snapshot is None:
             session.speed = self.config.speed
@@ -97,7 +108,7 @@ class Hub:
         except (KeyError, ValueError) as err:  # the map changed since: keep it, start anew
             kept = self.store.archive(sid)
             log.warning("session %s no longer fits its map (%s); kept as %s", sid, err, kept)
-            return self._build(sid, map_name, robot)
+            return self._build(sid, map_name, robot, progress)
         return session
 
     async def close(self) -> None:
@@ -106,12 +117,30 @@ class Hub:
         self.sessions.clear()
 
 
-def new_session(source: str, robot: str, settings: dict[str, Any]) -> RobotSession:
+def new_session(source: str, robot: str, settings: dict[str, Any],
+                progress: BuildProgress | None = None) -> RobotSession:
     """A fresh robot session of a map and robot with stored settings (for new and replay)."""
-    world = make_world(source, robot)
+    world = make_world(source, robot, progress=progress)
     learn = LearnSettings.from_dict(settings.get("learn", {}))
     raw = dict(settings.get("session", {}))
     if "autonomy" in raw:
         raw["autonomy"] = Autonomy(raw["autonomy"])
     learner = QLearner(world.task(), learn, int(settings.get("seed", 0)))
     return RobotSession(world, learner, SessionSettings(**raw))
+
+
+def _progress_to(loop: asyncio.AbstractEventLoop, tell: Notify, text: str) -> BuildProgress:
+    """A build's progress callback (called in a worker thread) that tells ``tell`` on
+    ``loop``, at most every :data:`PROGRESS_EVERY_S` seconds."""
+    last = [0.0]
+
+    def progress(done: int, total: int, stage: str) -> None:
+        now = time.monotonic()
+        if now - last[0] < PROGRESS_EVERY_S:
+            return
+        last[0] = now
+        loop.call_soon_threadsafe(tell, {"type": "progress", "kind": "open", "done": done,
+                                         "total": total, "finished": False,
+                                         "text": f"{text}: {stage}"})
+
+    return progress

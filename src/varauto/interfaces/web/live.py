@@ -53,6 +53,11 @@ class Client:
         self.frame: str | None = None
         self.wake = asyncio.Event()
         self.frames_sent = 0
+        self.watching: LiveSession | None = None
+        """The session whose frames this tab gets (and which its commands go to)."""
+        self.choice = 0
+        """Counts the tab's ``choose`` messages: only the newest one switches it."""
+        self.choosing: asyncio.Task[None] | None = None
 
     def post(self, message: dict[str, Any]) -> None:
         """Queue a message for this client (never dropped in favour of frames)."""
@@ -133,11 +138,14 @@ class LiveSession:
 
     def attach(self, client: Client, maps: list[str]) -> LiveSession:
         self.clients.add(client)
+        client.watching = self
         client.post(self.hello(maps))
         return self
 
     def detach(self, client: Client) -> None:
         self.clients.discard(client)
+        if client.watching is self:
+            client.watching = None
 
     def broadcast(self, message: dict[str, Any]) -> None:
         for client in list(self.clients):
@@ -275,12 +283,36 @@ class LiveSession:
             await self.run_job("zone", 1, lambda p: self._zone(msg.name, msg.active))
             self.broadcast({"type": "scene", "scene": self.scene})
         elif isinstance(msg, m.Choose):
-            target = await hub.open(msg.map or self.map_name, msg.robot or self.robot,
-                                    notify=client)
-            if target is not self:
-                self.detach(client)
-                return target.attach(client, hub.map_names())
+            client.choice += 1
+            client.choosing = asyncio.create_task(self._choose(client, msg, hub, client.choice))
         return self
+
+    async def _choose(self, client: Client, msg: m.Choose, hub: Hub, choice: int) -> None:
+        """Switch ``client`` to the chosen session once it is open, unless it chose again.
+
+        Opening runs aside (a big map takes a while), so the tab keeps watching and
+        commanding this session meanwhile, and a later choice (going back, say) wins: the
+        tab then hears nothing more of this one.
+        """
+        def tell(message: dict[str, Any]) -> None:
+            if client.choice == choice:
+                client.post(message)
+
+        try:
+            target = await hub.open(msg.map or self.map_name, msg.robot or self.robot,
+                                    notify=tell)
+        except (ValueError, KeyError) as err:
+            tell(m.error_reply(m.error_text(err), error="rejected"))
+            return
+        except Exception as err:  # noqa: BLE001 - a failed build must not go unseen
+            log.exception("opening %s/%s failed", msg.map, msg.robot)
+            tell(m.error_reply(f"{type(err).__name__}: {err}", error="internal"))
+            return
+        if client.choice != choice or client.watching is None:
+            return  # chosen again meanwhile, or the tab has gone
+        tell({"type": "progress", "kind": "open", "done": 1, "total": 1, "finished": True})
+        client.watching.detach(client)
+        target.attach(client, hub.map_names())  # hello again, even to the same session
 
     def _locked(self, fn: Callable[[], Any]) -> Any:
         with self.lock:

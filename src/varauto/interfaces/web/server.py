@@ -194,7 +194,7 @@ def _routes(app: FastAPI) -> None:  # noqa: C901 - one place that lists every ro
         except (KeyError, ValueError) as err:
             client.post(m.error_reply(m.error_text(err), error="unknown-session"))
             live = await hub.session_by_id(None)
-        live = live.attach(client, hub.map_names())
+        live.attach(client, hub.map_names())
         try:
             while True:
                 message = await websocket.receive()
@@ -202,9 +202,10 @@ def _routes(app: FastAPI) -> None:  # noqa: C901 - one place that lists every ro
                     break
                 text = message.get("text")
                 data = text if text is not None else message.get("bytes") or b""
-                live = await live.handle(client, data, hub)
+                live = client.watching or live  # a `choose` may have switched it
+                await live.handle(client, data, hub)
         finally:
-            live.detach(client)
+            (client.watching or live).detach(client)
             pump.cancel()
 
     @app.get("/api/maps", summary="Maps and robots the server offers")

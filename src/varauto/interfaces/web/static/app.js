@@ -1,7 +1,7 @@
 // The page: one WebSocket to the server, state frames in, commands out (docs/web.md).
 import { MapView } from "./mapview.js";
 import { drawCurve } from "./curve.js";
-import { resetEvents, updateActions, updateEvents, updateZones } from "./panel.js";
+import { resetEvents, resyncZones, updateActions, updateEvents, updateZones } from "./panel.js";
 
 const $ = (id) => document.getElementById(id);
 const view = new MapView($("map"));
@@ -71,6 +71,7 @@ const handlers = {
   },
   error(msg) {
     state.lastError = msg;
+    resyncZones($("zones")); // a refused toggle leaves its box as the server has it
     toast(`Error: ${msg.detail}`, "refused");
   },
   progress(msg) {

@@ -41,8 +41,9 @@ function fillActionRow(tr, a, from) {
 }
 
 // ---------------------------------------------------------------- zone checkboxes
-// One <label> per zone, made once per map; `busy` (a zone job runs) holds every box still,
-// so the frames that still show the old state do not undo the click being carried out.
+// One <label> per zone, made once per map. A box follows the server only when the server's
+// state changes (`data-server`), so a click stays checked until its toggle is done (or is
+// refused: then `resyncZones`); `busy` (a zone job runs) disables every box meanwhile.
 export function updateZones(box, zones, busy, send) {
   if (box.dataset.zones !== zones.map((z) => z.name).join("\n")) {
     box.dataset.zones = zones.map((z) => z.name).join("\n");
@@ -52,9 +53,18 @@ export function updateZones(box, zones, busy, send) {
   zones.forEach((z, i) => {
     const label = box.children[i], input = label.firstChild;
     input.disabled = busy;
-    if (!busy && input.checked !== z.active) input.checked = z.active;
+    if (input.dataset.server !== String(z.active)) {
+      input.dataset.server = String(z.active);
+      input.checked = z.active;
+    }
     label.classList.toggle("zone-on", z.active);
   });
+}
+
+export function resyncZones(box) {
+  for (const input of box.querySelectorAll("input[data-zone]")) {
+    input.checked = input.dataset.server === "true";
+  }
 }
 
 function zoneLabel(name, send) {
