@@ -181,3 +181,120 @@ def test_a_restarted_server_resumes_the_session_in_the_page(tmp_path, open_page)
         page.wait_for_timeout(1500)
         shot(page, "web")
         assert re.match(r"\d+", page.inner_text("#status-episode"))
+
+
+# ----------------------------------------------------------- the page for a newcomer
+def test_a_fresh_session_says_it_is_exploring_and_train_fills_the_curve(
+    make_config, open_page
+) -> None:
+    with BackgroundServer(make_config(port=free_port(), speed=0.25)) as server:
+        page = open_page(server.url)
+        hint = page.wait_for_selector("#learn-hint:visible")
+        assert "exploring" in hint.inner_text() and frame(page)["curve"]["episodes"] == 0
+        shot(page, "web-hint")
+        page.fill("#train-n", "60")
+        page.click("#hint-train")
+        page.wait_for_function("window.varauto.state.frame.curve.episodes >= 60", timeout=20000)
+        page.wait_for_selector("#learn-hint", state="hidden")
+
+
+def test_the_learning_curve_covers_every_episode_downsampled(make_config, open_page) -> None:
+    with BackgroundServer(make_config(port=free_port(), speed=0.25)) as server:
+        page = open_page(server.url)
+        page.fill("#train-n", "1000")
+        page.click("#train")
+        page.wait_for_function("window.varauto.state.frame.curve.episodes >= 1000", timeout=30000)
+        curve = frame(page)["curve"]
+        assert curve["stride"] == 5 and len(curve["durations"]) == 200
+        assert curve["episodes"] == frame(page)["episode"]
+        shot(page, "web-curve")
+
+
+OPEN_WATCH = """() => {
+  window.opens = [];
+  const ws = window.varauto.state;
+  setInterval(() => { if (ws.opening) window.opens.push([ws.opening.done, ws.opening.total,
+    ws.opening.text]); }, 20);
+}"""
+
+
+def test_opening_a_map_shows_its_progress_and_choosing_again_cancels_it(
+    make_config, open_page
+) -> None:
+    with BackgroundServer(make_config(port=free_port(), speed=1.0)) as server:
+        page = open_page(server.url)
+        page.evaluate(OPEN_WATCH)
+        page.select_option("#map-select", "office")  # tens of controllers to check
+        page.wait_for_function(
+            "window.opens.some(([d, t, text]) => d > 1 && text.includes('controller'))",
+            timeout=60000)
+        assert page.is_disabled("#train")
+        page.select_option("#map-select", "room")  # changed my mind: back to this one
+        page.wait_for_function("window.varauto.state.opening === null", timeout=5000)
+        assert page.is_enabled("#train") and page.inner_text("#job-text") == ""
+        page.wait_for_function("""async () => (await (await fetch('/api/maps')).json())
+            .running.includes('office-wheeled')""", polling=200, timeout=60000)
+        page.wait_for_timeout(300)
+        assert frame(page)["session"] == "room-wheeled"
+        assert page.input_value("#map-select") == "room"
+        assert page.evaluate("window.varauto.state.opening") is None
+
+
+def test_the_field_overlay_follows_a_zone_toggle(make_config, open_page) -> None:
+    in_zone = "window.varauto.view.field && window.varauto.view.field.values[3][19]"
+    with BackgroundServer(make_config(port=free_port(), speed=0.25)) as server:
+        page = open_page(server.url)
+        page.select_option("#field-select", "c")
+        page.wait_for_function(f"{in_zone} > 0")
+        page.check("input[data-zone=hazard]")
+        page.wait_for_function(f"{in_zone} === 0", timeout=20000)  # the zone cuts a hole
+        page.uncheck("input[data-zone=hazard]")
+        page.wait_for_function(f"{in_zone} > 0", timeout=20000)  # and the hole goes again
+        assert page.is_visible("#field-scale")
+
+
+def test_rows_and_boxes_are_updated_in_place(make_config, open_page) -> None:
+    with BackgroundServer(make_config(port=free_port(), speed=16.0)) as server:
+        page = open_page(server.url)
+        page.wait_for_function("window.varauto.state.frame.actions.length > 0")
+        go = page.query_selector("#actions tbody button")
+        box = page.query_selector("input[data-zone=hazard]")
+        seen = {frame(page)["decision_at"]}
+        while len(seen) < 3:  # the robot drives on: the table shows other via points
+            page.wait_for_timeout(100)
+            seen.add(frame(page)["decision_at"])
+        assert go.evaluate("el => el.isConnected") and box.evaluate("el => el.isConnected")
+        box.check()
+        page.wait_for_function("window.varauto.state.frame.zones[0].active", timeout=20000)
+        assert box.evaluate("el => el.isConnected && el.checked")
+
+
+def test_steering_into_a_wall_logs_one_stop(make_config, open_page) -> None:
+    with BackgroundServer(make_config(map="office", port=free_port(), speed=1.0)) as server:
+        page = open_page(server.url)
+        page.keyboard.down("ArrowLeft")  # it turns as it drives south: it hits the wall askew
+        page.wait_for_selector("#events li:has-text('collision-imminent')", timeout=10000)
+        page.wait_for_timeout(2500)
+        page.keyboard.up("ArrowLeft")
+        lines = page.locator("#events li", has_text="collision-imminent").count()
+        assert lines == 1, page.inner_text("#events")
+
+
+def test_messages_a_newcomer_reads(make_config, open_page) -> None:
+    with BackgroundServer(make_config(port=free_port(), speed=0.5)) as server:
+        page = open_page(server.url)
+        page.fill("#train-n", "0")
+        page.click("#train")
+        assert "Train at least 1 episode" in page.wait_for_selector("#toast.refused").inner_text()
+        assert page.evaluate("window.varauto.state.lastError") is None  # nothing was sent
+        page.wait_for_function("window.varauto.state.frame.heading_to !== null", timeout=20000)
+        target = frame(page)["heading_to"]
+        click_via(page, target)  # where it is driving, not yet there
+        toast = page.wait_for_selector(f"#toast.accepted:has-text('go via {target}')")
+        assert "already" not in toast.inner_text()
+        page.select_option("#field-select", "c")
+        scale = page.wait_for_selector("#field-scale:visible")
+        assert "near the via point" in scale.inner_text() and "log scale" in scale.inner_text()
+        shot(page, "web-messages")
+        page.keyboard.press("Escape")
+        page.wait_for_selector("#field-scale", state="hidden")
