@@ -226,7 +226,7 @@ def test_opening_a_map_shows_its_progress_and_choosing_again_cancels_it(
         page.evaluate(OPEN_WATCH)
         page.select_option("#map-select", "office")  # tens of controllers to check
         page.wait_for_function(
-            "window.opens.some(([d, t, text]) => d > 1 && text.includes('controller'))",
+            "window.opens.some(([d, t, text]) => 1 < d && d < t && text.includes(d + ' of ' + t))",
             timeout=60000)
         assert page.is_disabled("#train")
         page.select_option("#map-select", "room")  # changed my mind: back to this one

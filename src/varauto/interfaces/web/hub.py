@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import re
 import time
 from collections.abc import Callable
 from dataclasses import asdict
@@ -19,13 +20,15 @@ from varauto.learning.qlearning import QLearner
 from varauto.learning.settings import LearnSettings
 from varauto.maps import builtin_names
 from varauto.smdp.world import make_world
-from varauto.supervisor.deds import BuildProgress
 
 log = logging.getLogger(__name__)
 PROGRESS_EVERY_S = 0.1
 """Opening a session tells its progress at most this often."""
 Notify = Callable[[dict[str, Any]], None]
 """Where the progress of opening a session goes (a tab's ``Client.post``, say)."""
+BuildProgress = Callable[[str], None]
+"""``make_world``'s progress: one line per step of the build."""
+_COUNT = re.compile(r"(\d[\d,]*) of (\d[\d,]*)")
 
 
 class Hub:
@@ -131,16 +134,27 @@ def new_session(source: str, robot: str, settings: dict[str, Any],
 
 def _progress_to(loop: asyncio.AbstractEventLoop, tell: Notify, text: str) -> BuildProgress:
     """A build's progress callback (called in a worker thread) that tells ``tell`` on
-    ``loop``, at most every :data:`PROGRESS_EVERY_S` seconds."""
-    last = [0.0]
+    ``loop``: each new step, and how far a counted step is at most every
+    :data:`PROGRESS_EVERY_S` seconds."""
+    last_t, last_step = 0.0, ""
 
-    def progress(done: int, total: int, stage: str) -> None:
-        now = time.monotonic()
-        if now - last[0] < PROGRESS_EVERY_S:
+    def progress(stage: str) -> None:
+        nonlocal last_t, last_step
+        now, step = time.monotonic(), re.sub(r"[\d,]+", "#", stage)  # a new step: tell at once
+        if now - last_t < PROGRESS_EVERY_S and step == last_step:
             return
-        last[0] = now
-        loop.call_soon_threadsafe(tell, {"type": "progress", "kind": "open", "done": done,
-                                         "total": total, "finished": False,
+        last_t, last_step = now, step
+        loop.call_soon_threadsafe(tell, {"type": "progress", "kind": "open",
+                                         **step_count(stage), "finished": False,
                                          "text": f"{text}: {stage}"})
 
     return progress
+
+
+def step_count(stage: str) -> dict[str, int]:
+    """``done`` and ``total`` of a build step saying "k of n" (0 of 0 when it says none)."""
+    found = _COUNT.search(stage)
+    if found is None:
+        return {"done": 0, "total": 0}
+    done, total = (int(g.replace(",", "")) for g in found.groups())
+    return {"done": done, "total": total}

@@ -153,7 +153,8 @@ function showJob(job) {
   const bar = $("job-progress"), text = $("job-text");
   if (!job) { bar.classList.add("hidden"); text.textContent = ""; $("train").disabled = false; return; }
   bar.classList.remove("hidden");
-  bar.max = job.total; bar.value = job.done;
+  if (job.total > 0) { bar.max = job.total; bar.value = job.done; }
+  else bar.removeAttribute("value"); // a step that cannot count: the bar just moves
   text.textContent = job.text || `${job.kind} ${job.done}/${job.total}`;
   $("train").disabled = true;
 }
