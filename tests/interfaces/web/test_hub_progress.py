@@ -1,0 +1,40 @@
+"""Opening a session tells the page how far the build is: each step, counted where it can."""
+
+from __future__ import annotations
+
+import asyncio
+
+from hypothesis import given
+from hypothesis import strategies as st
+
+from varauto.interfaces.web.hub import _progress_to, step_count
+
+
+@given(done=st.integers(0, 10**7), total=st.integers(1, 10**7))
+def test_a_counted_step_gives_its_count(done, total) -> None:
+    assert step_count(f"simulating motion {done} of {total}") == {"done": done, "total": total}
+    assert step_count(f"harmonic fields: solving {done:,} of {total:,}") == {
+        "done": done, "total": total}
+
+
+def test_a_step_without_a_count_is_zero_of_zero() -> None:
+    assert step_count("harmonic fields: factorising 1,234 free cells") == {"done": 0, "total": 0}
+
+
+def test_every_new_step_is_told_and_a_fast_count_is_thinned() -> None:
+    told: list[dict] = []
+
+    async def run() -> None:
+        progress = _progress_to(asyncio.get_running_loop(), told.append, "opening map m")
+        progress("harmonic fields: factorising 10 free cells")
+        for k in range(1, 501):  # much faster than 10 a second
+            progress(f"simulating motion {k} of 500")
+        progress("controller paths between 3 via points")
+        await asyncio.sleep(0)
+
+    asyncio.run(run())
+    texts = [m["text"] for m in told]
+    assert texts[0] == "opening map m: harmonic fields: factorising 10 free cells"
+    assert texts[1] == "opening map m: simulating motion 1 of 500"
+    assert texts[-1] == "opening map m: controller paths between 3 via points"
+    assert len(told) < 10 and all(m["type"] == "progress" and m["kind"] == "open" for m in told)
