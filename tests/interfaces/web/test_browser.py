@@ -138,7 +138,8 @@ def test_choosing_another_robot_or_map_shows_its_progress_then_its_session(
         page.wait_for_function("window.varauto.state.hello.map === 'office'", timeout=120000)
         seen = page.evaluate("window.jobText")
         texts = [text for _, text in seen["changes"]]
-        assert texts[0] == "opening map office for the legged robot" and texts[-1] == "", seen
+        assert texts[0].startswith("opening map office for the legged robot"), seen
+        assert texts[-1] == "", seen
         cleared = next(t for t, text in seen["changes"] if text == "")
         assert seen["hello"] - cleared < 150, f"the progress went before the session came: {seen}"
 

@@ -76,8 +76,11 @@ const handlers = {
   },
   progress(msg) {
     // Opening another session is not a job of the session whose frames still arrive.
-    if (msg.kind === "open") state.opening = msg.finished ? null : msg;
-    showJob(msg.finished ? null : msg);
+    if (msg.kind === "open") {
+      state.opening = msg.finished ? null
+        : { ...msg, since: state.opening ? state.opening.since : performance.now() };
+    }
+    showJob(msg.finished ? null : msg.kind === "open" ? state.opening : msg);
   },
   field(msg) { view.setField(msg.field); showFieldScale(msg.via, msg.field); },
   scene(msg) {
@@ -155,7 +158,9 @@ function showJob(job) {
   bar.classList.remove("hidden");
   if (job.total > 0) { bar.max = job.total; bar.value = job.done; }
   else bar.removeAttribute("value"); // a step that cannot count: the bar just moves
-  text.textContent = job.text || `${job.kind} ${job.done}/${job.total}`;
+  const took = job.since === undefined ? ""
+    : ` (${((performance.now() - job.since) / 1000).toFixed(0)} s)`; // a long step still moves
+  text.textContent = (job.text || `${job.kind} ${job.done}/${job.total}`) + took;
   $("train").disabled = true;
 }
 
