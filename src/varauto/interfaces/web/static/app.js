@@ -139,6 +139,7 @@ function showHint(f) {
   const hint = $("learn-hint");
   const show = f.curve.episodes === 0 && !f.job && !state.opening;
   hint.classList.toggle("hidden", !show);
+  if (show) $("hint-train").textContent = `Train ${$("train-n").value} episodes`;
 }
 
 // The colour scale of the field overlay: the ramp of mapview.js, its ends in field units.
