@@ -299,3 +299,17 @@ def test_messages_a_newcomer_reads(make_config, open_page) -> None:
         shot(page, "web-messages")
         page.keyboard.press("Escape")
         page.wait_for_selector("#field-scale", state="hidden")
+
+
+def test_a_task_that_cannot_be_done_is_said_in_a_banner(
+    make_config, open_page, room_text, tmp_path
+) -> None:
+    walled = [r[:17] + "#" + r[18:] if r.startswith("  #.") else r for r in room_text.split("\n")]
+    path = tmp_path / "cut.yaml"  # a wall from top to bottom: c lies beyond it
+    path.write_text("\n".join(walled), encoding="utf-8")
+    with BackgroundServer(make_config(map=str(path), port=free_port())) as server:
+        page = open_page(server.url)
+        banner = page.wait_for_selector("#task-problem:visible")
+        assert "cannot be done" in banner.inner_text() and "walls cut it off" in banner.inner_text()
+        assert page.is_hidden("#learn-hint")  # no "press Train": it would not help
+        shot(page, "web-task-problem")

@@ -121,6 +121,9 @@ class LiveSession:
         self.job: dict[str, Any] | None = None
         self.scene = map_scene(session.world.grid)
         self.frames = 0
+        self._task: tuple[Any, ...] | None = None
+        self.task_problem: str | None = None
+        """Why the current task cannot be done (``World.task_problem``), or ``None``."""
         self._saved_seq = session.event_seq
         self._task: asyncio.Task[None] | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
@@ -199,12 +202,23 @@ class LiveSession:
         with self.lock:
             self.session.advance(wall_dt)
             frame = views.frame(self.session)
+            self._check_task()
         frame["type"], frame["session"], frame["job"] = "frame", self.sid, self.job
+        frame["task_problem"] = self.task_problem
         self.frames += 1
         frame["frame"] = self.frames
         text = json.dumps(frame)
         for client in list(self.clients):
             client.offer_frame(text)
+
+    def _check_task(self) -> None:
+        """Ask again whether the task can be done, when the task or a zone has changed
+        (38 ms on the building map, so not every frame)."""
+        s = self.session
+        task = (s.start, s.goal, tuple(z.active for z in s.world.grid.zones))
+        if task != self._task:
+            self._task = task
+            self.task_problem = s.world.task_problem(s.start, s.goal)
 
     def save(self) -> None:
         """Write what changed since the last save (journal, events, a snapshot)."""

@@ -130,6 +130,9 @@ function updatePanel() {
   const curveKey = `${f.session} ${f.curve.episodes} ${$("curve").clientWidth}`;
   if (curveKey !== lastCurve) { lastCurve = curveKey; drawCurve($("curve"), f.curve); }
   showHint(f);
+  const problem = f.task_problem;
+  $("task-problem").classList.toggle("hidden", !problem);
+  if (problem) setBanner(`This task cannot be done, so no episode will end: ${problem.replace(/\.$/, "")}.`);
   updateEvents($("events"), f.events);
 }
 
@@ -137,10 +140,12 @@ function updatePanel() {
 // optimistic, so the robot tries every controller first): say so, and offer Train.
 function showHint(f) {
   const hint = $("learn-hint");
-  const show = f.curve.episodes === 0 && !f.job && !state.opening;
+  const show = f.curve.episodes === 0 && !f.job && !state.opening && !f.task_problem;
   hint.classList.toggle("hidden", !show);
   if (show) $("hint-train").textContent = `Train ${$("train-n").value} episodes`;
 }
+
+function setBanner(text) { if ($("task-problem").textContent !== text) $("task-problem").textContent = text; }
 
 // The colour scale of the field overlay: the ramp of mapview.js, its ends in field units.
 function showFieldScale(via, field) {
