@@ -121,7 +121,7 @@ class LiveSession:
         self.job: dict[str, Any] | None = None
         self.scene = map_scene(session.world.grid)
         self.frames = 0
-        self._task: tuple[Any, ...] | None = None
+        self._task_key: tuple[Any, ...] | None = None
         self.task_problem: str | None = None
         """Why the current task cannot be done (``World.task_problem``), or ``None``."""
         self._saved_seq = session.event_seq
@@ -216,8 +216,8 @@ class LiveSession:
         (38 ms on the building map, so not every frame)."""
         s = self.session
         task = (s.start, s.goal, tuple(z.active for z in s.world.grid.zones))
-        if task != self._task:
-            self._task = task
+        if task != self._task_key:
+            self._task_key = task
             self.task_problem = s.world.task_problem(s.start, s.goal)
 
     def save(self) -> None:
