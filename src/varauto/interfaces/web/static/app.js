@@ -136,7 +136,7 @@ function updatePanel() {
   updateEvents($("events"), f.events);
 }
 
-// Before the first episode ends the curve is empty for a minute or more at ×1 (Q starts
+// Before the first episode ends the curve is empty for half a minute or more at ×1 (Q starts
 // optimistic, so the robot tries every controller first): say so, and offer Train.
 function showHint(f) {
   const hint = $("learn-hint");
@@ -156,7 +156,6 @@ function showFieldScale(via, field) {
   $("field-scale-hi").textContent = fmtPower(field.max);
   box.classList.remove("hidden");
 }
-
 
 function showJob(job) {
   const bar = $("job-progress"), text = $("job-text");
