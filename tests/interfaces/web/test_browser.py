@@ -261,9 +261,12 @@ def test_rows_and_boxes_are_updated_in_place(make_config, open_page) -> None:
         go = page.query_selector("#actions tbody button")
         box = page.query_selector("input[data-zone=hazard]")
         seen = {frame(page)["decision_at"]}
-        while len(seen) < 3:  # the robot drives on: the table shows other via points
+        for _ in range(300):  # the robot drives on: the table shows other via points
             page.wait_for_timeout(100)
             seen.add(frame(page)["decision_at"])
+            if len(seen) >= 3:
+                break
+        assert len(seen) >= 3, seen
         assert go.evaluate("el => el.isConnected") and box.evaluate("el => el.isConnected")
         box.check()
         page.wait_for_function("window.varauto.state.frame.zones[0].active", timeout=20000)
