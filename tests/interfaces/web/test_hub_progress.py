@@ -38,3 +38,29 @@ def test_every_new_step_is_told_and_a_fast_count_is_thinned() -> None:
     assert texts[1] == "opening map m: simulating motion 1 of 500"
     assert texts[-1] == "opening map m: controller paths between 3 via points"
     assert len(told) < 10 and all(m["type"] == "progress" and m["kind"] == "open" for m in told)
+
+
+def test_a_later_choice_wins_and_the_tab_stays_where_it_chose(make_config) -> None:
+    import time
+
+    from fastapi.testclient import TestClient
+
+    from varauto.interfaces.web.server import create_app
+
+    with TestClient(create_app(make_config())) as http, http.websocket_connect("/ws") as ws:
+        assert ws.receive_json()["session"] == "room-wheeled"
+        ws.send_json({"type": "choose", "robot": "legged"})  # built in a worker thread...
+        ws.send_json({"type": "choose", "robot": "wheeled"})  # ...while the tab goes back
+        seen: list[dict] = []
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            msg = ws.receive_json()
+            if msg["type"] != "frame":
+                seen.append(msg)
+            elif "room-legged" in http.get("/api/maps").json()["running"] and len(seen) > 2:
+                break  # the abandoned session is open: had the tab followed it, it would have
+        hellos = [m["session"] for m in seen if m["type"] == "hello"]
+        assert hellos == ["room-wheeled"], seen
+        opening = [m for m in seen if m["type"] == "progress" and m["kind"] == "open"]
+        assert opening and opening[-1]["finished"], seen
+        assert msg["type"] == "frame" and msg["session"] == "room-wheeled"
