@@ -7,51 +7,44 @@
 * ``/api/...`` status, policy, tasks and commands for a higher-level agent; sessions'
   export and replay.
 
-On a non-loopback host every request needs the access token (``?token=``, the
-``X-Varauto-Token`` header, ``Authorization: Bearer``, or the cookie the page sets).
+Every request passes :class:`~varauto.interfaces.web.gate.AccessGate` first: a foreign
+Host or Origin is refused, and on a non-loopback host the access token is needed.
 """
 
 from __future__ import annotations
 
 import asyncio
-import hmac
-import ipaddress
 import secrets
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
-from http.cookies import SimpleCookie
 from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any
-from urllib.parse import parse_qs
 
 from fastapi import FastAPI, HTTPException, Query, WebSocket
-from fastapi.responses import FileResponse, JSONResponse
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import FileResponse, StreamingResponse
 from fastapi.staticfiles import StaticFiles
+from starlette.concurrency import iterate_in_threadpool
 
 import varauto
 from varauto.commands import persistence, views
 from varauto.commands.types import ActionCommand, SubgoalCommand
 from varauto.interfaces.web import messages as m
+from varauto.interfaces.web.bodies import (
+    BodyLimit,
+    StrictJSONResponse,
+    StrictRoute,
+    validation_failed,
+)
 from varauto.interfaces.web.config import ServerConfig
+from varauto.interfaces.web.gate import AccessGate, is_loopback
 from varauto.interfaces.web.hub import Hub, new_session
 from varauto.interfaces.web.live import Client, LiveSession
 from varauto.interfaces.web.store import Store
 from varauto.supervisor.verdicts import Reason, Verdict
 
-TOKEN_COOKIE = "varauto_token"
-TOKEN_HEADER = "x-varauto-token"
 STATIC_DIR = Path(str(resources.files("varauto.interfaces.web") / "static"))
-
-
-def is_loopback(host: str) -> bool:
-    """Is ``host`` a loopback address (only this machine can connect)?"""
-    if host == "localhost":
-        return True
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return False
 
 
 def token_for(host: str, token: str | None = None) -> str | None:
@@ -61,64 +54,13 @@ def token_for(host: str, token: str | None = None) -> str | None:
     return token or secrets.token_urlsafe(18)
 
 
-# ------------------------------------------------------------------- access token
-class TokenGate:
-    """ASGI middleware: without the right token, HTTP gets 401 and a WebSocket is closed."""
-
-    def __init__(self, app: Any, token: str | None) -> None:
-        self.app, self.token = app, token
-
-    async def __call__(self, scope: dict[str, Any], receive: Any, send: Any) -> None:
-        if self.token is None or scope["type"] not in ("http", "websocket"):
-            await self.app(scope, receive, send)
-            return
-        given, from_query = self._given(scope)
-        if given is not None and hmac.compare_digest(given.encode(), self.token.encode()):
-            if scope["type"] == "http" and from_query:
-                await self.app(scope, receive, self._with_cookie(send))
-            else:
-                await self.app(scope, receive, send)
-            return
-        if scope["type"] == "websocket":
-            await send({"type": "websocket.close", "code": 4401, "reason": "access token"})
-            return
-        response = JSONResponse(
-            {"error": "unauthorized", "detail": "this server needs its access token: "
-             "add ?token=... to the URL, or send the X-Varauto-Token header"},
-            status_code=401,
-        )
-        await response(scope, receive, send)
-
-    def _given(self, scope: dict[str, Any]) -> tuple[str | None, bool]:
-        query = parse_qs(scope.get("query_string", b"").decode("latin-1"))
-        if "token" in query:
-            return query["token"][0], True
-        headers = {k.decode("latin-1").lower(): v.decode("latin-1")
-                   for k, v in scope.get("headers", [])}
-        if TOKEN_HEADER in headers:
-            return headers[TOKEN_HEADER], False
-        auth = headers.get("authorization", "")
-        if auth.lower().startswith("bearer "):
-            return auth[7:].strip(), False
-        cookie = SimpleCookie(headers.get("cookie", ""))
-        if TOKEN_COOKIE in cookie:
-            return cookie[TOKEN_COOKIE].value, False
-        return None, False
-
-    def _with_cookie(self, send: Any) -> Any:
-        value = f"{TOKEN_COOKIE}={self.token}; Path=/; HttpOnly; SameSite=Strict".encode()
-
-        async def wrapped(message: dict[str, Any]) -> None:
-            if message["type"] == "http.response.start":
-                message = {**message, "headers": [*message.get("headers", []),
-                                                  (b"set-cookie", value)]}
-            await send(message)
-
-        return wrapped
-
-
 # ------------------------------------------------------------------------ the app
-SessionParam = Annotated[str | None, Query(description="session id (default: the server's first)")]
+SessionParam = Annotated[str | None, Query(description="session id (default: the server's first)",
+                                           max_length=400)]
+NO_SESSION = {404: {"description": "no such session"}}
+REFUSED = {404: {"description": "unknown session or via point"},
+           409: {"description": "refused by the supervisor (reason inside)"},
+           413: {"description": "the body is larger than 64 KiB"}}
 
 STATUS_OF_REASON = {
     Reason.UNKNOWN_VIA_POINT: 404,
@@ -137,12 +79,12 @@ def _refusal(command: str, verdict: Verdict) -> HTTPException:
 
 
 def create_app(config: ServerConfig | None = None) -> Any:
-    """The ASGI app of the web interface (wrapped in the token gate when a token is set)."""
+    """The ASGI app of the web interface, behind the Host, Origin and token gate."""
     config = config or ServerConfig()
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        store = Store(config.db)
+        store = Store(config.db, keep_records=config.keep_records)
         hub = Hub(config, store)
         app.state.store, app.state.hub = store, hub
         await hub.open(*_primary(hub))
@@ -159,10 +101,15 @@ def create_app(config: ServerConfig | None = None) -> Any:
         docs_url=None,
         redoc_url=None,
         lifespan=lifespan,
+        default_response_class=StrictJSONResponse,
     )
+    app.router.route_class = StrictRoute
+    app.add_exception_handler(RequestValidationError, validation_failed)
+    app.state.replaying = asyncio.Lock()
     _routes(app)
     app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
-    return TokenGate(app, config.token)
+    app.add_middleware(BodyLimit, limits={"/api/sessions/replay": config.max_replay_bytes})
+    return AccessGate(app, config.host, config.token, config.allowed_hosts)
 
 
 def _primary(hub: Hub) -> tuple[str, str]:
@@ -214,14 +161,16 @@ def _routes(app: FastAPI) -> None:  # noqa: C901 - one place that lists every ro
         return {"maps": hub.map_names(), "robots": ["wheeled", "legged"],
                 "primary": hub.primary, "running": sorted(hub.sessions)}
 
-    @app.get("/api/status", summary="Pose, via point, episode and autonomy level")
+    @app.get("/api/status", summary="Pose, via point, episode and autonomy level",
+             responses=NO_SESSION)
     async def status(session: SessionParam = None) -> Any:
         live = await _live(app, session)
         with live.lock:
             out = views.status(live.session)
         return {"session": live.sid, "map": live.map_name, "robot": live.robot, **out}
 
-    @app.get("/api/policy", summary="Greedy next via point and Q-values per via point")
+    @app.get("/api/policy", summary="Greedy next via point and Q-values per via point",
+             responses=NO_SESSION)
     async def policy(session: SessionParam = None) -> Any:
         live = await _live(app, session)
         with live.lock:
@@ -229,8 +178,7 @@ def _routes(app: FastAPI) -> None:  # noqa: C901 - one place that lists every ro
         return {"session": live.sid, **out}
 
     @app.post("/api/task", status_code=202, summary="Hand the robot a task: reach this goal",
-              responses={404: {"description": "unknown via point"},
-                         409: {"description": "refused by the supervisor (reason inside)"}})
+              responses=REFUSED)
     async def task(body: m.TaskBody,
                    session: SessionParam = None) -> Any:
         live = await _live(app, session)
@@ -241,8 +189,7 @@ def _routes(app: FastAPI) -> None:  # noqa: C901 - one place that lists every ro
         return {"session": live.sid, "goal": body.goal, **verdict.to_dict()}
 
     @app.post("/api/command", summary="A subgoal or action command, checked by the supervisor",
-              responses={404: {"description": "unknown via point"},
-                         409: {"description": "refused by the supervisor (reason inside)"}})
+              responses=REFUSED)
     async def command(body: m.CommandBody,
                       session: SessionParam = None) -> Any:
         live = await _live(app, session)
@@ -257,26 +204,33 @@ def _routes(app: FastAPI) -> None:  # noqa: C901 - one place that lists every ro
     async def sessions() -> Any:
         return {"sessions": app.state.store.sessions()}
 
-    @app.get("/api/sessions/{sid}/export", summary="The whole session as JSON")
+    @app.get("/api/sessions/{sid}/export", summary="The whole session as JSON",
+             responses=NO_SESSION)
     async def export(sid: str) -> Any:
         hub = _hub(app)
         if sid in hub.sessions:
             await asyncio.get_running_loop().run_in_executor(None, hub.sessions[sid].save)
-        doc = app.state.store.export(sid)
-        if doc is None:
+        chunks = app.state.store.export_chunks(sid)
+        if chunks is None:
             raise HTTPException(404, detail=f"no session {sid!r}")
-        return doc
+        return StreamingResponse(iterate_in_threadpool(chunks), media_type="application/json")
 
-    @app.post("/api/sessions/replay", summary="Replay an export on a fresh session and compare")
+    @app.post("/api/sessions/replay", summary="Replay an export on a fresh session and compare",
+              responses={413: {"description": "the document is larger than the limit"},
+                         422: {"description": "not an export, or it does not fit its map"},
+                         429: {"description": "another replay is running"}})
     async def replay(doc: m.ExportBody) -> Any:
         hub = _hub(app)
         if doc.session.map not in hub.maps:
             raise HTTPException(422, detail=f"unknown map {doc.session.map!r}")
-        try:
-            return await asyncio.get_running_loop().run_in_executor(
-                None, _replay, hub, doc.model_dump())
-        except (KeyError, TypeError, ValueError) as err:
-            raise HTTPException(422, detail=str(err)) from None
+        if app.state.replaying.locked():
+            raise HTTPException(429, detail="another replay is running; try again when it ends")
+        async with app.state.replaying:
+            try:
+                return await asyncio.get_running_loop().run_in_executor(
+                    None, _replay, hub, doc.model_dump())
+            except (KeyError, TypeError, ValueError, OverflowError, AttributeError) as err:
+                raise HTTPException(422, detail=m.error_text(err)) from None
 
 
 async def _live(app: FastAPI, session: str | None) -> LiveSession:
@@ -290,6 +244,8 @@ def _replay(hub: Hub, doc: dict[str, Any]) -> dict[str, Any]:
     """Apply an export's journal to a fresh session; compare with the export's snapshot."""
     info = doc["session"]
     fresh = new_session(hub.maps[info["map"]], info["robot"], info.get("settings", {}))
+    if doc.get("base") is not None:  # the journal before it was compacted into this snapshot
+        persistence.restore(fresh, doc["base"]["snapshot"])
     applied = persistence.replay(fresh, doc.get("records", []))
     replayed = views.learning_state(fresh)
     snapshot = doc.get("snapshot")
@@ -304,7 +260,8 @@ def _replay(hub: Hub, doc: dict[str, Any]) -> dict[str, Any]:
             continue
         dq = _max_diff(mine["q"], agent["q"])
         db = _max_diff(mine["bias"], agent["bias"])
-        same = (mine["episodes"] == agent["episodes"] and dq <= 1e-9 and db <= 1e-9
+        same = (mine["episodes"] == agent["episodes"] and dq is not None and dq <= 1e-9
+                and db is not None and db <= 1e-9
                 and mine["counts"] == agent["counts"])
         matches = matches and same
         goals[goal] = {"episodes": {"replayed": mine["episodes"], "exported": agent["episodes"]},
@@ -319,8 +276,12 @@ def _replay(hub: Hub, doc: dict[str, Any]) -> dict[str, Any]:
     return result
 
 
-def _max_diff(a: list[list[float]], b: list[list[float]]) -> float:
+def _max_diff(a: list[list[float]], b: list[list[float]]) -> float | None:
+    """The largest difference of two tables; ``None`` if their shapes differ."""
     import numpy as np
 
     x, y = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
-    return float("inf") if x.shape != y.shape else float(np.abs(x - y).max(initial=0.0))
+    if x.shape != y.shape:
+        return None
+    diff = float(np.abs(x - y).max(initial=0.0))
+    return diff if np.isfinite(diff) else None

@@ -62,6 +62,7 @@ const handlers = {
     }
     state.frame = msg;
     view.frame = msg;
+    updateEvents($("events"), msg.events); // each frame's events are new: take them now, not at 8 Hz
     scheduleDraw();
   },
   verdict(msg) {
@@ -133,7 +134,6 @@ function updatePanel() {
   const problem = f.task_problem;
   $("task-problem").classList.toggle("hidden", !problem);
   if (problem) setBanner(`This task cannot be done, so no episode will end: ${problem.replace(/\.$/, "")}.`);
-  updateEvents($("events"), f.events);
 }
 
 // Before the first episode ends the curve is empty for half a minute or more at ×1 (Q starts

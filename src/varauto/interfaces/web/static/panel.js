@@ -79,12 +79,12 @@ function zoneLabel(name, send) {
 }
 
 // ---------------------------------------------------------------- event log
-// Newest first; only events not shown yet are added (by their sequence number).
+// Newest first; only events not shown yet are added (by their sequence number), so it
+// works whether a frame carries the recent log or only the events new to this tab.
 export function updateEvents(list, events, keep = 200) {
   const shown = Number(list.dataset.seq || 0);
   const fresh = events.filter((e) => e.seq > shown);
   if (!fresh.length) return;
-  if (events.length && events[0].seq > shown + 1 && shown) list.replaceChildren();
   for (const e of fresh) {
     const li = document.createElement("li");
     li.className = e.kind;
