@@ -11,6 +11,11 @@ from varauto.control.robots import Pose, Robot, Velocity, step, wrap_angle
 from varauto.supervisor.deds import Supervisor
 from varauto.supervisor.verdicts import Verdict
 
+STOP_NOTICE_S = 3.0
+"""A joystick stop like the last one logged is logged again only after this many seconds."""
+STOP_NOTICE_M = 0.3
+"""... or once the robot stands this many metres from where that one was logged."""
+
 
 @dataclass(frozen=True)
 class JoystickCommand:
@@ -80,3 +85,23 @@ def safe_step(supervisor: Supervisor, pose: Pose, new: Pose) -> SafeStep:
         if size > 1e-9 and supervisor.check_motion(np.array([here, [x, y]])).accepted:
             return SafeStep(Pose(x, y, new.theta), "slid", verdict)
     return SafeStep(Pose(pose.x, pose.y, new.theta), "stopped", verdict)
+
+
+@dataclass(frozen=True)
+class StopNotice:
+    """The last "joystick stopped" line of the log: when, where and why.
+
+    A robot pushed against a wall creeps in by ever smaller steps, each one accepted and the
+    next refused; one line per refusal would flood the log (3 a second), so a stop that
+    :meth:`repeats` this one gets none.
+    """
+
+    t: float
+    x: float
+    y: float
+    reason: str | None
+
+    def repeats(self, t: float, pose: Pose, reason: str | None) -> bool:
+        """Is a stop at time ``t`` and ``pose`` for ``reason`` this one again?"""
+        return (reason == self.reason and t - self.t < STOP_NOTICE_S
+                and math.hypot(pose.x - self.x, pose.y - self.y) < STOP_NOTICE_M)

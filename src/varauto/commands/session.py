@@ -25,7 +25,7 @@ import numpy as np
 
 from varauto.commands import zones
 from varauto.commands.autonomy import Autonomy, SessionSettings
-from varauto.commands.joystick import JoystickCommand
+from varauto.commands.joystick import JoystickCommand, StopNotice
 from varauto.commands.steering import Leg, Steer, SteeringMixin
 from varauto.commands.subgoals import dead_end_note
 from varauto.commands.types import ActionCommand, SubgoalCommand
@@ -97,6 +97,8 @@ class RobotSession(SteeringMixin):
         self._stick: tuple[JoystickCommand, float] | None = None
         self.joystick_outcomes: Counter[str] = Counter()
         """Stick samples the supervisor executed as ``moved``, ``slid`` or ``stopped``."""
+        self._stop_notice: StopNotice | None = None
+        """The last "joystick stopped" line logged (repeats of it are not logged again)."""
         self.trail: deque[tuple[float, float]] = deque(maxlen=self.settings.trail_points)
         self.events: deque[Event] = deque(maxlen=self.settings.event_log)
         self.event_seq = 0
@@ -172,6 +174,9 @@ class RobotSession(SteeringMixin):
             return Verdict.ok()
         elif isinstance(cmd, ActionCommand):
             verdict = self.world.supervisor.check_action(self.decision_point(), cmd.target)
+        elif self.leg is not None and cmd.target == self.leg.motion.target:
+            verdict = Verdict(True, None, f"the robot is driving to {cmd.target} already",
+                              (cmd.target,))  # not "at it already": it is not there yet
         else:
             verdict = self.world.supervisor.check_subgoal(self.decision_point(), cmd.target)
         target = getattr(cmd, "target", None)

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from varauto.commands.joystick import JoystickCommand, safe_step, steer
+from varauto.commands.joystick import JoystickCommand, StopNotice, safe_step, steer
 from varauto.commands.planning import NoResume, captured_via, resume_motion
 from varauto.control.patterns import Pattern
 from varauto.control.robots import Pose
@@ -123,10 +123,13 @@ class SteeringMixin:
                          steer(self.world.robot, self.pose, cmd, dt))
         self.joystick_outcomes[step.outcome] += 1
         if step.outcome != "moved":
-            if not self.steering.refused:
+            reason = step.verdict.reason.value if step.verdict.reason else None
+            last = self._stop_notice
+            repeated = last is not None and last.repeats(self.time, self.pose, reason)
+            if not self.steering.refused and not repeated:
                 verb = "slides" if step.outcome == "slid" else "stopped"
-                reason = step.verdict.reason.value if step.verdict.reason else None
                 self._log("override", f"joystick {verb}: {step.verdict.detail}", reason=reason)
+                self._stop_notice = StopNotice(self.time, self.pose.x, self.pose.y, reason)
             self.steering.refused = True
         else:
             self.steering.refused = False
