@@ -12,6 +12,8 @@ from varauto.commands.episodes import episode_history, history_summary
 from varauto.commands.episodes import train as train_episodes
 from varauto.commands.users import parse_users, subgoal_warnings
 from varauto.interfaces.cli.common import (
+    CommandMode,
+    RobotKind,
     check_output,
     fail_on_bad_input,
     progress_bar,
@@ -22,6 +24,8 @@ from varauto.learning.qlearning import QLearner
 from varauto.learning.settings import LearnSettings
 from varauto.smdp.world import World, make_world
 
+MAX_EPISODES = 1_000_000
+"""Most episodes one ``varauto train`` learns (minutes on the built-in maps; resume for more)."""
 CANNOT = 1
 """Exit code of a task that cannot be done (its goal is cut off from its start)."""
 RADIUS = typer.Option(None, min=0.0, help="Footprint radius, m (default: the map's robot.radius).")
@@ -34,8 +38,6 @@ def _refuse_impossible(world: World, start: str | None, goal: str | None) -> Non
     if problem is not None:
         typer.echo(f"error: {problem}", err=True)
         raise typer.Exit(CANNOT)
-MAX_EPISODES = 1_000_000
-"""Most episodes one ``varauto train`` learns (minutes on the built-in maps; resume for more)."""
 
 
 def _tables(world: World, learner: QLearner) -> dict[str, Any]:
@@ -53,15 +55,15 @@ def _tables(world: World, learner: QLearner) -> dict[str, Any]:
 
 def train(
     map_source: str = typer.Argument(..., metavar="MAP", help="Built-in map name or map file."),
-    robot: str = typer.Option("wheeled", help="wheeled or legged."),
+    robot: RobotKind = typer.Option(RobotKind.WHEELED, help="Which robot moves."),
     episodes: int = typer.Option(
         200, min=0, max=MAX_EPISODES, help=f"Episodes to learn (at most {MAX_EPISODES:,})."
     ),
     seed: int = typer.Option(0, min=0, help="One seed for everything (>= 0)."),
     user: list[str] = typer.Option([], "--user", help="Simulated user SPEC (repeatable)."),
     no_bounds: bool = typer.Option(False, "--no-bounds", help="Ablation: unbounded user reward."),
-    mode: str = typer.Option(
-        None, help="guidance | training | full (default): how commands are used."
+    mode: CommandMode = typer.Option(
+        None, help="How commands are used (default: full, as guidance and training)."
     ),
     start: str = typer.Option(None, help="Start via point (default: the map's)."),
     goal: str = typer.Option(None, help="Goal via point (default: the map's)."),
@@ -75,7 +77,7 @@ def train(
 ) -> None:
     """Learn the map's navigation task by SMDP Q-learning, with optional simulated users.
 
-    With ``--resume`` the agent goes on exactly where it was saved: learning a episodes, saving
+    With --resume the agent goes on exactly where it was saved: learning a episodes, saving
     and resuming for b more equals learning a + b at once.
     """
     check_output(save, json_out)
@@ -177,8 +179,8 @@ def _execute(world: World, learner: QLearner) -> dict[str, Any]:
 
 def run(
     map_source: str = typer.Argument(..., metavar="MAP", help="Built-in map name or map file."),
-    agent: Path = typer.Option(..., help="Agent file written by `varauto train --save`."),
-    robot: str = typer.Option("wheeled", help="wheeled or legged, as it was trained."),
+    agent: Path = typer.Option(..., help="Agent file written by 'varauto train --save'."),
+    robot: RobotKind = typer.Option(RobotKind.WHEELED, help="The robot, as it was trained."),
     start: str = typer.Option(None, help="Start via point, as it was trained."),
     goal: str = typer.Option(None, help="Goal via point, as it was trained."),
     json_out: Path = typer.Option(None, "--json", help="Write the result JSON here."),
