@@ -16,6 +16,7 @@ from varauto.learning.synthetic import random_graph
 from varauto.maps.grid import GridMap, ViaPoint
 from varauto.smdp.world import make_world
 from varauto.supervisor.graph import SMDPGraph
+from varauto.supervisor.plans import shortest_route
 
 CHAIN = SMDPGraph.from_edges(  # start - door - goal, and a desk behind the door
     ["start", "door", "desk", "goal"],
@@ -42,6 +43,9 @@ def test_routes_through_a_subgoal_repeat_no_via_point(n, seed, pick) -> None:
         assert all(graph.admissible[u, v] for u, v in zip(route, route[1:], strict=False))
         assert dead_end_note(graph, graph.start, via) is None
     lead = subgoal_route(graph, graph.start, via)
+    if shortest_route(graph, graph.start, via) is None:
+        assert lead is None and route is None  # not reachable from the start
+        return
     assert lead is not None and lead[0] == graph.start and lead[-1] == via
     if route is not None and via != graph.goal:
         # the robot is led where it can go on to the goal without coming back
