@@ -43,8 +43,8 @@ def test_routes_through_a_subgoal_repeat_no_via_point(n, seed, pick) -> None:
         assert all(graph.admissible[u, v] for u, v in zip(route, route[1:], strict=False))
         assert dead_end_note(graph, graph.start, via) is None
     lead = subgoal_route(graph, graph.start, via)
-    if shortest_route(graph, graph.start, via) is None:  # a random graph need not reach it
-        assert lead is None
+    if shortest_route(graph, graph.start, via) is None:
+        assert lead is None and route is None  # not reachable from the start
         return
     assert lead is not None and lead[0] == graph.start and lead[-1] == via
     if route is not None and via != graph.goal:
