@@ -280,8 +280,9 @@ def sensitivity_plot(rows: Sequence[dict[str, Any]], path: Path) -> None:
         mine = {r["variant"]: r for r in rows if r["map"] == map_name and r["trials"]}
         xs = [i for i, v in enumerate(variants) if v in mine]
         ys = [mine[variants[i]]["rate"] for i in xs]
-        err = [[ys[k] - mine[variants[i]]["ci"][0] for k, i in enumerate(xs)],
-               [mine[variants[i]]["ci"][1] - ys[k] for k, i in enumerate(xs)]]
+        # max(0, .): at a rate of 0 or 1 the Wilson bound equals it up to rounding
+        err = [[max(0.0, ys[k] - mine[variants[i]]["ci"][0]) for k, i in enumerate(xs)],
+               [max(0.0, mine[variants[i]]["ci"][1] - ys[k]) for k, i in enumerate(xs)]]
         ax.errorbar(xs, ys, yerr=err, marker="o", capsize=3, label=map_name)
     ax.axhline(0.9, color="grey", lw=0.8, ls=":")
     ax.set_xticks(range(len(variants)), variants, rotation=20)
