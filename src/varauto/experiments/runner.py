@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from varauto.experiments import (
+    joystick_teaching,
     loop_filtering,
     loop_freedom,
     multi_level,
@@ -38,6 +39,7 @@ EXPERIMENTS: dict[str, Callable[[Context], ExperimentResult]] = {
     robustness.NAME: robustness.run,
     loop_freedom.NAME: loop_freedom.run,
     task_modification.SENSITIVITY: task_modification.run_sensitivity,
+    joystick_teaching.NAME: joystick_teaching.run,
 }
 """The experiments by CLI name, in the order ``all`` runs them."""
 RESULTS_VERSION = 1
