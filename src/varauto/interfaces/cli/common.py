@@ -125,7 +125,7 @@ def write_json(path: Path, data: Any) -> None:
         typer.echo(f"error: {path}: a result is not finite (NaN or infinity); nothing was "
                    "written", err=True)
         raise typer.Exit(BAD_INPUT) from None
-    from varauto.maps.writer import atomic_write_bytes  # not at start-up: maps import scipy
+    from varauto.maps.writer import atomic_write_bytes  # not at import: `--help` stays light
 
     atomic_write_bytes(Path(path), text.encode("utf-8"))
 
