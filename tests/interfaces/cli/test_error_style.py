@@ -8,7 +8,8 @@ import sys
 import pytest
 
 from varauto.interfaces.cli.app import app
-from varauto.interfaces.cli.common import CommandMode, RobotKind, error_line, run_app
+from varauto.interfaces.cli.common import CommandMode, RobotKind
+from varauto.interfaces.cli.errors import error_line, run_app
 from varauto.learning.settings import MODES
 
 

@@ -19,11 +19,7 @@ import varauto
 COMMANDS: dict[str, tuple[str, str, str]] = {
     "maps": ("maps_cmd", "app", "List, check and render maps."),
     "bench": ("bench_cmd", "app", "Run the benchmarks and print their figures."),
-    "plan": (
-        "plan_cmd",
-        "plan",
-        "Plan and simulate the controller from one via point to another.",
-    ),
+    "plan": ("plan_cmd", "plan", "Plan and simulate the controller from one via point to another."),
     "train": (
         "learn_cmd",
         "train",
@@ -117,6 +113,6 @@ def _root(
 
 
 def main() -> None:
-    from varauto.interfaces.cli.common import run_app  # one error style (docs: README)
+    from varauto.interfaces.cli.errors import run_app  # one error style (docs: README)
 
     run_app(app)

@@ -124,6 +124,15 @@ def serve(
         float, typer.Option(help="Simulation speed of a new session (simulated s per s), "
                             "in (0, 100].")
     ] = 1.0,
+    keep_records: Annotated[
+        int, typer.Option(min=0, help="Journal records kept per session (older ones are folded "
+                          "into a base snapshot; 0 keeps everything).")
+    ] = 20_000,
+    allow_host: Annotated[
+        list[str] | None, typer.Option(
+            "--allow-host", help="Another name the Host header may carry (repeatable): this "
+            "machine's name, a proxy's. Loopback names and --host are always allowed.")
+    ] = None,
 ) -> None:
     """Start the web app: watch the robot learn on MAP and command it from the browser."""
     import uvicorn
@@ -143,7 +152,9 @@ def serve(
     sock = listen_socket(host, port)
     access = token_for(host, token)
     config = ServerConfig(map=map_source, robot=str(robot), db=db, host=host,
-                          port=port, token=access, speed=speed)  # fmt: skip
+                          port=port, token=access, speed=speed,
+                          allowed_hosts=tuple(allow_host or ()),
+                          keep_records=keep_records or None)
     shown = f"[{host}]" if ":" in host else host
     url = f"http://{shown}:{port}/" + (f"?token={access}" if access else "")
     typer.echo(f"varauto web app on {map_source} ({robot}): {url}")
