@@ -167,3 +167,36 @@ def test_without_minari_the_command_says_how_to_install_it(monkeypatch, tmp_path
     result = CliRunner().invoke(app, ["export", "minari", "x", "--out", str(tmp_path)])
     assert result.exit_code == 1
     assert "error: minari: not installed; pip install 'varauto[minari]'" in result.output
+
+
+def test_a_compacted_session_starts_from_its_base_snapshot(tmp_path, monkeypatch) -> None:
+    from varauto.commands.persistence import snapshot
+
+    s = new_session("loop", "wheeled", SETTINGS)
+    db = tmp_path / "sessions.sqlite"
+    first = Store(db, keep_records=None)
+    first.create("loop-wheeled", "loop", "wheeled", SETTINGS)
+    s.train(4)
+    first.save("loop-wheeled", s.take_journal(), [], snapshot(s))
+    first.close()
+    s.train(3)
+    later = s.take_journal()
+    store = Store(db, keep_records=len(later))  # keeps the second batch only
+    store.save("loop-wheeled", later, [], snapshot(s))
+    assert store.base("loop-wheeled") is not None  # the first batch was folded away
+    store.close()
+    out = tmp_path / "datasets"
+    out.mkdir()
+    result = CliRunner().invoke(app, ["export", "minari", "loop-wheeled", "--db", str(db),
+                                      "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    data = _load(out, "varauto/loop/session-loop-wheeled-v0", monkeypatch)
+    assert data.total_steps == sum(r["kind"] == "transition" for r in later)
+    assert data.total_episodes == 3
+    from varauto.commands.persistence import restore
+
+    doc = Store(db).export("loop-wheeled")
+    fresh = new_session("loop", "wheeled", SETTINGS)
+    restore(fresh, doc["base"]["snapshot"])
+    journal_episodes(fresh, doc["records"])
+    assert views.learning_state(fresh) == views.learning_state(s)

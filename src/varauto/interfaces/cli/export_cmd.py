@@ -122,13 +122,18 @@ def _export_session(sid: str, out: Path, name: str | None, map_source: str | Non
         raise ValueError(f"{sid}: --map: the session ran on the map file "
                          f"{info['map']!r}; name that file with --map")  # fmt: skip
     session = new_session(source, info["robot"], info.get("settings", {}))
+    if doc.get("base") is not None:  # older records were compacted into this snapshot
+        from varauto.commands.persistence import restore
+
+        restore(session, doc["base"]["snapshot"])
     episodes = mx.journal_episodes(session, doc["records"])
     label = mx.dataset_name(name or f"session-{sid}")
     dataset_id = f"{mx.NAMESPACE}/{mx.dataset_name(session.world.grid.name)}/{label}-v0"
     graph, learned = session.learner.graph, session.learner.settings
     spec = mx.env_spec(source, info["robot"], graph.names[graph.start], graph.names[graph.goal],
                        r_goal=learned.r_goal, time_cost=learned.time_cost)  # fmt: skip
-    about = (f"web session {sid} ({len(doc['records'])} journal records) on {source} "
+    kept = "" if doc.get("base") is None else f" after the first {doc['base']['records']}"
+    about = (f"web session {sid} ({len(doc['records'])} journal records{kept}) on {source} "
              f"({info['robot']}): user commands and autonomous SMDP Q-learning")  # fmt: skip
     return mx.write_dataset(out, dataset_id, episodes, spec,
                             algorithm="varauto web session", description=about)  # fmt: skip
