@@ -268,9 +268,12 @@ def test_rows_and_boxes_are_updated_in_place(make_config, open_page) -> None:
                 break
         assert len(seen) >= 3, seen
         assert go.evaluate("el => el.isConnected") and box.evaluate("el => el.isConnected")
-        box.check()
-        page.wait_for_function("window.varauto.state.frame.zones[0].active", timeout=20000)
-        assert box.evaluate("el => el.isConnected && el.checked")
+        box.click()  # switched on, or refused if the robot is in or heading into the zone
+        page.wait_for_function("window.varauto.state.frame.zones[0].active"
+                               " || window.varauto.state.lastError !== null", timeout=20000)
+        page.wait_for_function("!document.querySelector('input[data-zone=hazard]').disabled")
+        active = frame(page)["zones"][0]["active"]
+        assert box.evaluate("el => el.isConnected") and box.is_checked() == active
 
 
 def test_steering_into_a_wall_logs_one_stop(make_config, open_page) -> None:
