@@ -1,7 +1,9 @@
 """Safety as a property (MODEL.md §5): no executed step, autonomous, commanded or steered,
-enters an inflated obstacle or an active forbidden zone, whatever the user sends and
-whatever zones are toggled; the robot's body never overlaps an active zone; no reset or
-episode end puts the robot in one; and an accepted zone switch never cuts the goal off."""
+enters an inflated obstacle or an active forbidden zone, whatever the user sends; the
+robot's body never overlaps an active zone (also after resets and episode ends), no reset
+or episode end puts it in an obstacle or zone, and an accepted zone switch never cuts the
+goal off from the start. Zones are often drawn around a via point (the start, the goal)
+so that the switches the rules refuse are tried too."""
 
 from __future__ import annotations
 
@@ -14,15 +16,12 @@ from varauto.commands.joystick import JoystickCommand
 from varauto.commands.session import RobotSession
 from varauto.commands.types import ActionCommand, SubgoalCommand
 from varauto.commands.zones import ZoneRefused
-from varauto.control.robots import robot_named
 from varauto.learning.qlearning import QLearner
 from varauto.maps.grid import GridMap, ViaPoint, Zone
 from varauto.smdp.world import make_world
 from varauto.supervisor.safety import first_unsafe_cell
 
 SIZE = 22
-RADIUS = robot_named("wheeled").radius
-"""The map is inflated for the wheeled robot, so via points are picked free at its radius."""
 
 
 @st.composite
@@ -33,18 +32,25 @@ def random_maps(draw: st.DrawFn) -> GridMap:
     for _ in range(draw(st.integers(0, 3))):
         r, c = draw(st.integers(2, SIZE - 6)), draw(st.integers(2, SIZE - 6))
         occ[r : r + draw(st.integers(1, 4)), c : c + draw(st.integers(1, 4))] = True
-    probe = GridMap("probe", occ, 0.25, robot_radius=RADIUS)
+    probe = GridMap("probe", occ, 0.25, robot_radius=0.2)
     free = np.argwhere(~probe.blocked)
     if len(free) < 5:
         occ[1:-1, 1:-1] = False
-        free = np.argwhere(~GridMap("probe", occ, 0.25, robot_radius=RADIUS).blocked)
+        free = np.argwhere(~GridMap("probe", occ, 0.25, robot_radius=0.2).blocked)
     picks = draw(st.lists(st.integers(0, len(free) - 1), min_size=3, max_size=5, unique=True))
     vias = {
         f"v{i}": ViaPoint(f"v{i}", (int(free[k][0]), int(free[k][1]))) for i, k in enumerate(picks)
     }
-    r0, c0 = draw(st.integers(1, SIZE - 8)), draw(st.integers(1, SIZE - 8))
-    zone = Zone("zone", (r0, c0, r0 + draw(st.integers(1, 6)), c0 + draw(st.integers(1, 6))), False)
     names = list(vias)
+    if draw(st.booleans()):  # around a via point: the start, the goal or one on the way
+        r, c = vias[draw(st.sampled_from(names))].cell
+        up, left = draw(st.integers(0, 3)), draw(st.integers(0, 3))
+        cells = (max(1, r - up), max(1, c - left), min(SIZE - 2, r + draw(st.integers(0, 3))),
+                 min(SIZE - 2, c + draw(st.integers(0, 3))))
+    else:
+        r0, c0 = draw(st.integers(1, SIZE - 8)), draw(st.integers(1, SIZE - 8))
+        cells = (r0, c0, r0 + draw(st.integers(1, 6)), c0 + draw(st.integers(1, 6)))
+    zone = Zone("zone", cells, False)
     return GridMap(
         "random",
         occ,
@@ -52,7 +58,7 @@ def random_maps(draw: st.DrawFn) -> GridMap:
         via_points=vias,
         start=names[0],
         goal=names[-1],
-        robot_radius=RADIUS,
+        robot_radius=0.2,
         zones=(zone,),
     )
 
@@ -99,17 +105,23 @@ def _tick(session: RobotSession, clock: Clock, steps: int) -> None:
         episode = session.learner.episodes
         session.tick(0.1)
         clock.now += 0.1
-        if session.learner.episodes != episode:  # the episode ended: the robot is put back
-            _check_placed(session, "the end of an episode")
-            continue
         step = np.array([start, [session.pose.x, session.pose.y]])
         body = session.world.grid.zone_overlap(step[1:])[0]
         assert not body, f"the robot's body overlaps an active zone at {step[1].tolist()}"
-        if was_free:
+        if session.learner.episodes != episode:  # the episode ended: the robot is put back
+            _check_placed(session, "the end of an episode")
+        elif was_free:
             assert first_unsafe_cell(session.world.grid, step) is None, (
                 f"executed step {step.tolist()} enters a blocked cell; "
                 f"events: {[e.text for e in session.events][-4:]}"
             )
+
+
+def _reset(session: RobotSession, learning: bool) -> None:
+    session.reset(learning=learning)
+    _check_placed(session, "a reset")
+    body = session.world.grid.zone_overlap(np.array([[session.pose.x, session.pose.y]]))[0]
+    assert not body, "a reset put the robot's body in an active zone"
 
 
 def _switch(session: RobotSession, active: bool) -> None:
@@ -132,8 +144,7 @@ def _switch(session: RobotSession, active: bool) -> None:
 def test_no_executed_step_enters_an_obstacle_or_active_zone(
     data: st.DataObject, grid: GridMap
 ) -> None:
-    """Commands, steering, zone toggles, resets and episode ends in any order: every
-    executed step and every placement of the robot stays clear of obstacles and zones."""
+    """Commands, steering, zone switches, resets and episode ends in any order."""
     world = make_world(grid, "wheeled", cache=False)
     clock = Clock()
     session = RobotSession(world, QLearner(world.graph, seed=0), clock=clock)
@@ -154,12 +165,4 @@ def test_no_executed_step_enters_an_obstacle_or_active_zone(
         elif kind == "autonomy":
             session.set_autonomy(arg)
         _tick(session, clock, arg if kind == "wait" else 5)
-    assert _free(world.grid, np.array([session.pose.x, session.pose.y]))
-
-
-def _reset(session: RobotSession, learning: bool) -> None:
-    try:
-        session.reset(learning=learning)
-    except ValueError:  # refused (e.g. the start is unusable): the robot stays where it is
-        return
-    _check_placed(session, "a reset")
+    _check_placed(session, "the stream")

@@ -24,8 +24,9 @@ SETTINGS = st.builds(
     LearnSettings,
     margin=st.sampled_from([0.0, 0.001, 0.1]),
     bounds=st.booleans(),
-    user_reward=st.sampled_from(["linear", "normalised"]),
+    user_reward=st.sampled_from(["linear", "normalised", "share"]),
     alpha=st.sampled_from([0.1, 0.5, 1.0]),
+    mode=st.sampled_from(["full", "training"]),
 )
 
 
@@ -89,7 +90,8 @@ def test_batch_update_kernel_equals_the_numpy_update(case, agents, steps):
         td_numpy = numpy_batch_update(expected, bias, n_commands, s, a, t, lset)
         td_kernel = kernels.batch_update(
             got, bias, n_commands, s, a, t.admissible, t.n_actions, t.task_reward, t.discount,
-            t.goal, lset.alpha, lset.margin, lset.bounds, lset.kappa, lset.user_reward == "linear")
+            t.goal, lset.alpha, lset.margin, lset.bounds, lset.kappa, lset.r_goal,
+            kernels.user_reward_mode(lset))
         np.testing.assert_array_equal(td_kernel, td_numpy)
         np.testing.assert_array_equal(got, expected)
 
@@ -109,6 +111,10 @@ def test_one_learner_records_what_the_numpy_formulas_give(case, steps):
         if record is None:
             continue
         raw = record.r_user_raw
+        if lset.mode == "full":
+            expected_raw = raw_user_reward(learner.bias[s, a], t.n_actions[s],
+                                           learner.counts[s].sum(), lset)
+            assert raw == float(expected_raw)
         terminal = a == t.goal
         v_next = 0.0 if terminal else learner_value(q, t, a)
         r_u, lower, upper = bounded_user_reward(raw, q[s, a], learner_value(q, t, s),
@@ -153,3 +159,30 @@ def test_epsilon_greedy_choice_kernel_equals_numpy(case, epsilon, draws):
         p = action_probabilities(q[s][None], t.admissible[s][None], epsilon, lset)
         expected = int(sample_actions(p, u)[0])
         assert kernels.choose_epsilon(q[s], t.admissible[s], epsilon, u[0]) == expected
+
+
+@given(st.floats(-50, 50), st.floats(-10, 110), st.floats(0, 110), st.floats(-5, 100),
+       st.floats(0.5, 1.0), st.booleans(), st.floats(0, 110), SETTINGS)
+@settings(max_examples=200, deadline=None)
+def test_bounded_user_reward_kernel_equals_numpy(raw, q_sa, v_s, r_task, g, terminal, v_next,
+                                                 lset):
+    expected = bounded_user_reward(raw, q_sa, v_s, r_task, g, terminal, lset, v_next)
+    got = kernels.bounded_user_reward(raw, q_sa, v_s, r_task, g, terminal, lset.margin,
+                                      lset.bounds, v_next)
+    assert got == tuple(float(x) for x in expected)
+
+
+@given(cases(), st.integers(1, 64))
+@settings(max_examples=40, deadline=None)
+def test_the_batch_choice_kernel_equals_numpy(case, agents):
+    from varauto.learning.policy import action_probabilities, sample_actions
+
+    graph, lset, rng = case
+    t = TransitionTables.from_graph(graph, lset)
+    q = np.where(t.admissible[None], rng.integers(0, 4, (agents, *t.admissible.shape)) * 10.0,
+                 0.0)
+    s = rng.choice(np.flatnonzero(t.n_actions > 0), size=agents)
+    eps, u = rng.random(agents), rng.random(agents)
+    p = action_probabilities(q[np.arange(agents), s], t.admissible[s], eps, lset)
+    expected = sample_actions(p, u)
+    np.testing.assert_array_equal(kernels.batch_choose(q, s, t.admissible, eps, u), expected)

@@ -44,14 +44,14 @@ def task_modification_text(r: dict[str, Any], settings: Any) -> str:
 from the start, the user gives a single subgoal command `go via {r['subgoal']}` at the
 first decision (the supervisor's shortest safe route there is followed, each step a user
 command), the robot resumes from `{r['subgoal']}`, and {r['after_episodes']} more
-autonomous episodes follow. Settings: the shared ones with **kappa = {num(r['kappa'], 0)}**
-instead of {num(settings.kappa, 0)}: with the bounds, a commanded action can at most reach
-the value of the via point it leads to, and the cubicle, a detour, is worth less than the
-direct way on from desk-sw. The policy only changes if the same command's penalty on the
-other actions (bias -1 each, times kappa; the lower bound lets it go down to -V(s))
-outweighs that gap; kappa = 40 takes it to the lower bound. With kappa =
-{num(settings.kappa, 0)}, the same run ends on {route(r['default_kappa']['route_after'])}
-(passes the cubicle: {r['default_kappa']['passes_subgoal']}).
+autonomous episodes follow. Settings: the shared ones (f = {r['f']}, kappa
+{num(r['kappa'], 1)}). With the bounds, a commanded action can at most reach the value of
+the via point it leads to, so the policy changes through the penalty the same command puts
+on the other actions of each commanded state (the lower bound lets it take almost all of
+their worth). With the first version's f ({r['default_kappa']['f']}, kappa
+{num(r['default_kappa']['kappa'], 0)}), the same run ends on
+{route(r['default_kappa']['route_after'])} (passes the subgoal:
+{r['default_kappa']['passes_subgoal']}).
 
 {table(["", "this run (seed 0)"], [
     ["route before", route(r["route_before"]) + f" ({num(r['duration_before_s'])} s)"],
@@ -61,9 +61,9 @@ outweighs that gap; kappa = 40 takes it to the lower bound. With kappa =
      f"{r['passes_subgoal']} / {r['reached_goal']} / {r['loop_free_after']}"],
     ["later episodes whose greedy route passes the subgoal",
      pct(r["after_episodes_passing_subgoal"])],
-    [f"seeds passing the subgoal at the end, kappa {num(seeds['kappa'], 0)}",
+    [f"seeds passing the subgoal at the end, f = {seeds['f']}, kappa {num(seeds['kappa'], 1)}",
      f"{pct(seeds['passes_subgoal'])} of {seeds['seeds']}"],
-    [f"the same with kappa {num(weak['kappa'], 0)}",
+    [f"the same with f = {weak['f']}, kappa {num(weak['kappa'], 0)}",
      f"{pct(weak['passes_subgoal'])} of {weak['seeds']}"],
 ])}
 
@@ -88,7 +88,7 @@ outweighs that gap; kappa = 40 takes it to the lower bound. With kappa =
 ])}
 
 **Where they differ.** The paper shows the effect with its own (unstated) reward scale;
-here it needs a large kappa, and before the command the bound is only as wide as the
+here the share f scales it to the values, and before the command the bound is only as wide as the
 values learned so far (MODEL.md §4: at Q = 0 the user cannot add reward; the dashed
 bound in Fig. 4 opens as the task is learned). The change rests on the penalties of the
 other actions more than on the commanded action's reward, which the bounds cap.
@@ -156,78 +156,20 @@ is the ablation.
      "again, as soon as no further commands are received.",
      f"The user reward of `{a} -> {b}` is clipped at the upper bound in "
      f"{r['commands_at_bound']} of {r['loop_steps_executed']} commanded updates and the "
-     f"original best, `{r['order_before'][0]}`, is best again at the end. But not at once: "
-     f"after the commands the robot keeps looping on its own for "
-     f"{r['episodes_with_a_loop_after']} episodes."],
+     f"original best, `{r['order_before'][0]}`, is best again at the end; autonomous "
+     f"episodes after the commands with a greedy loop: {r['episodes_with_a_loop_after']}."],
 ])}
 
-**Where they differ, and why.** The bounds are applied with the current estimates. The loop
-commands also put a negative bias on `{a}`'s other actions, and the lower bound lets that
-penalty remove up to the whole value V({a}) the first time the original best action runs
-after the commands. The loop's values had been raised to just below the *old* V({a}); now
-they exceed the new one, and a greedy loop exists until they decay, by about alpha x margin
-x R_goal ({num(r['decay_per_update'], 3)}) per update, i.e. for {spread} episodes over the
-seeds. MODEL.md §4's
-argument (values strictly increase along a greedy route) holds at the fixed point the
-learner converges to, which is what the end of the run shows; it does not hold while stale
-values are being unlearned. Without the bounds nothing pulls the loop's values back: the
-ablation loops forever. With the normalised f (`kappa * b / ((n - 1) N(s))`) the exits'
-penalty is at most kappa / (n - 1) and the same commands {after_normalised}
-({pct(over['loop_free_normalised'])} of the seeds loop-free at the end); docs/learning.md
-("Loop recovery is slow with the linear f") measures the same effect on random graphs.
-"""
-
-
-def multi_level_text(r: dict[str, Any]) -> str:
-    """Section of the multi-level experiment (Figs. 8, 9)."""
-    before, after, d = r["before"], r["after"], r["durations_s"]
-    legs = sorted(set(before["patterns"]) | set(after["patterns"]),
-                  key=lambda leg: (leg not in after["patterns"], leg))
-    rows = [[f"`{leg}`", before["patterns"].get(leg, "-"), after["patterns"].get(leg, "-")]
-            for leg in legs]
-    reps = [[rep["repetition"], route(rep["route"]), num(rep["duration_s"]),
-             rep["discourage_commands"],
-             ", ".join(f"`{a} -> {b}`" for a, b in rep["joystick_legs"]) or "-"]
-            for rep in r["repetitions"]]
-    first = " -> ".join(rows[0][1:]) if rows else "n/a"
-    return f"""
-**Setup.** Map `{r['map']}`, the walking robot (straight, harmonic and two-segment
-patterns), the shared settings. The robot learns the task ({r['learn_episodes']}
-autonomous episodes), then repeats it {len(r['repetitions'])} times, greedily, with a
-scripted user: whenever the robot is about to choose `{r['discouraged']}`, the user commands
-the best other via point; on the first leg of each repetition whose chosen pattern is a
-curved harmonic motion, the user takes the joystick and walks the robot straight towards
-the next via point (steps of 0.25 m, each checked by the supervisor); the pattern learner
-rewards each pattern by minus its distance to the steered path. Duration = the chosen
-patterns' motion times.
-
-Route before: {route(before['route'])} ({num(before['duration_s'])} s). Route after:
-{route(after['route'])} ({num(after['duration_s'])} s).
-
-{table(["leg", "pattern before", "pattern after"], rows)}
-
-{table(["repetition", "route", "duration [s]", "discourage commands", "joystick on"], reps)}
-
-**Paper vs this run.**
-
-{table(["paper (Astro in the MavHome lab)", "this run"], [
-    ["Initially Astro chooses via-003 as his first subgoal; the user discourages it (too "
-     "close to the wall).", f"The start's only admissible controller leads to via-001, so "
-     f"via-003 is chosen there; the user discourages it "
-     f"({sum(x['discourage_commands'] for x in r['repetitions'])} command(s) in all) and the "
-     f"route moves to {route(after['route'])}; via-003 avoided: "
-     f"{r['avoids_discouraged_after']}."],
-    ["Astro then tries via-005, which fails because of the wall, and picks via-001.",
-     "Not reproduced: the supervisor never offers a controller through the wall, so there "
-     "is no failed attempt to learn from (the DEDS layer removes it a priori)."],
-    ["A harmonic motion to via-001; the user flattens it with the joystick, and the "
-     "movement policy is refined.", "Each curved harmonic leg is steered once; afterwards "
-     f"the learner picks a non-harmonic pattern there (first leg: {first}). Where the "
-     "straight line is free the two-segment planner's corner "
-     "lies on it, so straight and two-segment are the same path; which one wins is decided "
-     "by rounding (1e-16 m) in the path comparison."],
-    ["On repetition Astro improves his movement efficiency.",
-     f"Duration {num(d[1])} s in the first repetition, {num(d[-1])} s in the last "
-     f"({num(d[0])} s before the user, on the route via `{r['discouraged']}`)."],
-])}
+**Where they differ, and why.** The bounds are applied with the current estimates, and the
+paper's argument (values strictly increase along a greedy route) holds at a fixed point.
+The loop commands also put a negative bias on `{a}`'s other actions, so a penalty can lower
+V({a}) at once while the loop's values, raised against the old V({a}), stay above it: in
+the first version that left a greedy loop for dozens of episodes after the commands. The
+learner now restores the order invariant `Q(p,s) <= (1 - margin) V(s)` after every update
+(docs/model.md §4.3), so the greedy policy has no loop at any moment: here
+{r['episodes_with_a_loop_after']} of {r['after_episodes']} episodes after the commands had
+one, and over {over['seeds']} seeds the policy was loop-free for good after {spread}
+episodes. Without the bounds nothing pulls the loop's values back: the ablation loops
+forever. With the normalised f (`kappa * b / ((n - 1) N(s))`) the same commands
+{after_normalised} ({pct(over['loop_free_normalised'])} of the seeds loop-free at the end).
 """
