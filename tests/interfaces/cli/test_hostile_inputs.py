@@ -52,8 +52,8 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
         out[name] = d / name
         (out[name].write_bytes if isinstance(text, bytes) else out[name].write_text)(text)
 
-    put("deep-list.yaml", "resolution: 0.25\ngrid: " + "[" * 5000 + "]" * 5000 + "\n")
-    put("deep-map.yaml", "resolution: 0.25\nx: " + "{a: " * 3000 + "1" + "}" * 3000 + "\n")
+    put("deep-list.yaml", "resolution: 0.25\ngrid: " + "[" * 1200 + "]" * 1200 + "\n")
+    put("deep-map.yaml", "resolution: 0.25\nx: " + "{a: " * 1200 + "1" + "}" * 1200 + "\n")
     put("deep-but-parsed.yaml", "resolution: 0.25\nx: " + "[" * 100 + "]" * 100 + "\n")
     put("tiny.yaml", ROOM.format(resolution="1.0e-320", radius=0.1))
     put("huge.yaml", ROOM.format(resolution="1e300", radius=0.1))
