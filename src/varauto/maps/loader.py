@@ -98,6 +98,8 @@ _Loader.add_implicit_resolver(
 )
 MAX_DEPTH = 32
 """Deepest nesting a map file may have (a real one needs 5: forbidden[0].rect.xy[0][0])."""
+MAX_NODES = 200_000
+"""Most values (keys' values, list items) a map file may hold, aliases counted each time."""
 
 
 def _read_yaml(path: Path, problems: ProblemList) -> dict[str, Any]:
@@ -119,7 +121,8 @@ def _read_yaml(path: Path, problems: ProblemList) -> dict[str, Any]:
     finally:
         loader.dispose()
     if _depth(doc) > MAX_DEPTH:
-        problems.add("(yaml)", f"nested too deeply (a map file nests at most {MAX_DEPTH} levels)")
+        problems.add("(yaml)", f"nested too deeply or too large (a map file nests at most "
+                               f"{MAX_DEPTH} levels and holds at most {MAX_NODES:,} values)")
         raise MapError(problems.items)
     for key, line in loader.duplicates:
         problems.add(f"line {line}", f"duplicate key {key!r} (a later one would silently win)")
@@ -130,12 +133,18 @@ def _read_yaml(path: Path, problems: ProblemList) -> dict[str, Any]:
     return doc
 
 
-def _depth(value: Any, level: int = 0) -> int:
-    """How deeply ``value`` nests lists and mappings (stops counting past :data:`MAX_DEPTH`)."""
+def _depth(value: Any, level: int = 0, budget: list[int] | None = None) -> int:
+    """How deeply ``value`` nests lists and mappings; past :data:`MAX_DEPTH`, or past
+    :data:`MAX_NODES` values in all (YAML aliases can repeat one node exponentially
+    often: a "billion laughs" file), it stops and reports more than ``MAX_DEPTH``."""
+    budget = [MAX_NODES] if budget is None else budget
+    budget[0] -= 1
+    if budget[0] < 0:
+        return MAX_DEPTH + 1
     if level > MAX_DEPTH or not isinstance(value, dict | list):
         return level
     items = value.values() if isinstance(value, dict) else value
-    return max((_depth(v, level + 1) for v in items), default=level + 1)
+    return max((_depth(v, level + 1, budget) for v in items), default=level + 1)
 
 
 def _yaml_syntax(exc: yaml.YAMLError) -> tuple[str, str]:

@@ -17,7 +17,10 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from varauto.maps.errors import MapProblem
 
-Pair = Annotated[list[float], Field(min_length=2, max_length=2)]
+MAX_COORD = 1e6
+"""Largest magnitude of a coordinate in metres (1000 km: beyond, the geometry overflows)."""
+Coord = Annotated[float, Field(ge=-MAX_COORD, le=MAX_COORD)]
+Pair = Annotated[list[Coord], Field(min_length=2, max_length=2)]
 CellPair = Annotated[list[int], Field(min_length=2, max_length=2)]
 Corners = Annotated[list[Pair], Field(min_length=2, max_length=2)]
 CellCorners = Annotated[list[CellPair], Field(min_length=2, max_length=2)]
@@ -78,7 +81,7 @@ class ZoneSpec(_Strict):
 
 
 class RobotSpec(_Strict):
-    radius: float | None = Field(None, ge=0.0)
+    radius: float | None = Field(None, ge=0.0, le=MAX_RESOLUTION)
     """Metres: the footprint of every command on this map (``None``: the robot kind's)."""
 
 
@@ -89,7 +92,7 @@ class MapSpec(_Strict):
     resolution: float = Field(gt=0.0, le=MAX_RESOLUTION)
     grid: str | None = None
     image: str | None = None
-    origin: Annotated[list[float], Field(min_length=3, max_length=3)] = [0.0, 0.0, 0.0]
+    origin: Annotated[list[Coord], Field(min_length=3, max_length=3)] = [0.0, 0.0, 0.0]
     negate: int | None = None
     occupied_thresh: float | None = Field(None, ge=0.0, le=1.0)
     free_thresh: float | None = Field(None, ge=0.0, le=1.0)

@@ -59,6 +59,14 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     put("huge.yaml", ROOM.format(resolution="1e300", radius=0.1))
     put("yaml12.yaml", ROOM.format(resolution="2.5e-1", radius="1.0e-1"))
     put("nosign.yaml", ROOM.format(resolution="0.25", radius="1.0e1"))
+    room = ROOM.format(resolution="0.25", radius="0.1")
+    put("zone-huge.yaml", room + "forbidden:\n  - name: z\n    rect: {xy: [[-1e308, 0], [1, 1]]}\n")
+    put("origin-huge.yaml", room.replace("resolution: 0.25",
+                                         "resolution: 0.25\norigin: [1e308, 0, 0]"))
+    put("radius-huge.yaml", ROOM.format(resolution="0.25", radius="1e308"))
+    laughs = ['l0: &l0 ["lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol"]']
+    laughs += [f"l{i}: &l{i} [{', '.join([f'*l{i - 1}'] * 9)}]" for i in range(1, 10)]
+    put("laughs.yaml", room + "\n".join(laughs) + "\n")
     put("bomb.pgm", b"P5\n60000 60000\n255\n" + b"\0" * 64)
     put("bomb.yaml", IMAGE.format(image="bomb.pgm"))
     put("p2.pgm", "P2\n4 3\n255\n0 0 0 0\n0 254 x 0\n0 0 0 0\n")
@@ -107,6 +115,10 @@ def one_line(args: list[str], *needles: str) -> str:
     ("deep-but-parsed.yaml", "(yaml)", "nested too deeply"),
     ("tiny.yaml", "resolution", "at least 0.0001"),
     ("huge.yaml", "resolution", "less than or equal to 1000"),
+    ("zone-huge.yaml", "forbidden[0].rect.xy[0][0]", "greater than or equal to -1000000"),
+    ("origin-huge.yaml", "origin[0]", "less than or equal to 1000000"),
+    ("radius-huge.yaml", "robot.radius", "less than or equal to 1000"),
+    ("laughs.yaml", "(yaml)", "too large"),
     ("bomb.yaml", "image", "too large"),
     ("p2.yaml", "image", "not a number"),
 ])
