@@ -212,6 +212,8 @@ def _read_script(path: Path, graph: SMDPGraph) -> list[_ScriptLine]:
             line = _ScriptLine.model_validate(json.loads(raw))
         except json.JSONDecodeError as err:
             raise ValueError(f"{path}:{number}: not a JSON object: {err.msg}") from None
+        except RecursionError:
+            raise ValueError(f"{path}:{number}: not a JSON object: nested too deeply") from None
         except ValidationError as err:
             first = err.errors()[0]
             field = ".".join(str(p) for p in first["loc"]) or "line"

@@ -147,6 +147,13 @@ def test_a_hostile_agent_file_is_one_line_and_exit_2(files, field: str) -> None:
         assert field in line or "nested too deeply" in line
 
 
+def test_a_deeply_nested_user_script_is_one_line(tmp_path: Path) -> None:
+    script = tmp_path / "user.jsonl"
+    script.write_text("[" * 100_000 + "]" * 100_000 + "\n")
+    one_line(["train", "loop", "--episodes", "1", "--user", f"script:{script}"],
+             f"{script}:1", "nested too deeply")
+
+
 def test_episodes_have_a_documented_upper_bound() -> None:
     result = runner.invoke(app, ["train", "loop", "--episodes", str(2**70)])
     assert result.exit_code == 2 and "--episodes" in result.output
