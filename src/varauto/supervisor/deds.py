@@ -69,7 +69,8 @@ class Supervisor:
         self.grid = grid
         self.names: tuple[str, ...] = tuple(grid.via_points)
         self.usable = {n for n in self.names if not grid.blocked[grid.via_points[n].cell]}
-        reachable_grid = replace(grid, via_points={n: grid.via_points[n] for n in self.usable})
+        reachable_grid = replace(  # in the map's order: nothing may depend on string hashing
+            grid, via_points={n: grid.via_points[n] for n in self.names if n in self.usable})
         say = self._progress
         self.fields = (
             controller_fields(reachable_grid, cache=self._cache, progress=say)
