@@ -111,8 +111,9 @@ class QLearner:
     def choose(self, s: int) -> int:
         """An action of s under the exploration rule (ties broken at random)."""
         self._actions(s)
+        guide = self.counts[s][None] if self.settings.guide_exploration else None
         p = action_probabilities(self.q[s][None], self.tables.admissible[s][None],
-                                 self.epsilon, self.settings)
+                                 self.epsilon, self.settings, guide)
         return int(sample_actions(p, self.rng.random(1))[0])
 
     def greedy(self, s: int) -> int:

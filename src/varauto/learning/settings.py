@@ -42,6 +42,9 @@ class LearnSettings:
     """Floor of the decayed epsilon, in [0, epsilon]."""
     temperature: float = 1.0
     """Temperature of Boltzmann exploration (same units as Q), > 0."""
+    guide_exploration: bool = False
+    """Mode ``"full"``: the commands also steer exploration, a prior on the exploratory share
+    and on greedy ties, never on Q (learning/policy.py, docs/model.md §6)."""
     kappa: float = 5.0
     """Scale of the user reward ``f`` (MODEL.md §4), >= 0."""
     user_reward: str = "linear"
@@ -87,7 +90,7 @@ class LearnSettings:
             raise bad("epsilon_min", f"must not exceed epsilon = {self.epsilon}")
         if self.temperature <= 0.0:
             raise bad("temperature", "must be > 0")
-        for name in ("bounds", "discount_goal_reward"):
+        for name in ("bounds", "discount_goal_reward", "guide_exploration"):
             if not isinstance(getattr(self, name), bool):
                 raise bad(name, "must be true or false")
         if self.max_decisions is not None and (

@@ -48,7 +48,8 @@ class AdviseLearner(QLearner):
 
     def __init__(self, graph: SMDPGraph, settings: LearnSettings | None = None, seed: int = 0,
                  advise: AdviseSettings | None = None):
-        super().__init__(graph, replace(settings or LearnSettings(), mode="training"), seed)
+        super().__init__(graph, replace(settings or LearnSettings(), mode="training",
+                                             guide_exploration=False), seed)
         self.advise = advise or AdviseSettings()
         self.delta = np.zeros((graph.n_states, graph.n_states))
 

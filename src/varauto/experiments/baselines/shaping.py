@@ -50,7 +50,8 @@ class ShapingLearner(QLearner):
 
     def __init__(self, graph: SMDPGraph, settings: LearnSettings | None = None, seed: int = 0,
                  shaping: ShapingSettings | None = None):
-        super().__init__(graph, replace(settings or LearnSettings(), mode="training"), seed)
+        super().__init__(graph, replace(settings or LearnSettings(), mode="training",
+                                             guide_exploration=False), seed)
         self.shaping = shaping or ShapingSettings()
         self.advised_into = np.zeros(graph.n_states)
 
