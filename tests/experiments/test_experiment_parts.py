@@ -20,7 +20,14 @@ from varauto.experiments.common import (
     wilson,
 )
 from varauto.experiments.multi_level import steer
-from varauto.experiments.speedup import first_optimal, make_learner
+from varauto.experiments.speedup_runs import (
+    Config,
+    configurations,
+    first_optimal,
+    learning_run,
+    loop_after_first_reach,
+    loop_pair,
+)
 from varauto.learning.qlearning import QLearner
 from varauto.learning.settings import LearnSettings
 from varauto.learning.synthetic import grid_graph
@@ -71,8 +78,9 @@ def test_advise_follows_consistent_labels_when_q_cannot_tell(graph):
 
 def test_every_method_learns_the_task_with_an_oracle(graph):
     best = optimal_duration(graph)
+    grid = configurations(BASE_SETTINGS)
     for method in ("training", "full", "shaping", "advise"):
-        learner = make_learner(method, graph, BASE_SETTINGS, seed=0)
+        learner = grid[method][0].learner(graph, seed=0)
         user = parse_user("oracle:0.5", graph, seed=1)
         for _ in range(150):
             run_episode(learner, [user])
@@ -103,6 +111,45 @@ def test_joystick_steering_walks_checked_steps_to_the_via_point():
 def test_first_optimal_counts_from_one_and_caps_never():
     assert first_optimal(np.array([False, True, False])) == 2
     assert first_optimal(np.zeros(5, dtype=bool)) == 6
+
+
+def test_loops_count_only_from_the_first_greedy_route_to_the_goal():
+    loop = [True, True, False, True, False]
+    reaches = [False, False, True, False, True]
+    assert loop_after_first_reach(loop, reaches) == 1
+    assert loop_after_first_reach(loop, [False] * 5) == 0
+
+
+def test_grid_tunes_the_peers_and_the_autonomous_start_and_nothing_of_ours():
+    grid = configurations(LearnSettings())
+    assert {c.settings.q_init for c in grid["autonomous"]} == {0.0, 1.0}
+    for peer in ("shaping", "advise"):
+        assert len(grid[peer]) == 6 and len({c.label for c in grid[peer]}) == 6
+    for ours in ("training", "full", "full_alt", "unbounded"):
+        assert len(grid[ours]) == 1
+    assert grid["full"][0].settings == LearnSettings()
+    assert grid["full_alt"][0].settings.guide_exploration != LearnSettings().guide_exploration
+    assert grid["unbounded"][0].settings.bounds is False
+
+
+@pytest.mark.parametrize("name", ["office", "loop", "mavhome-lab"])
+def test_the_loop_pair_is_two_way_and_starts_on_the_fastest_route(name):
+    g = make_world(name).task()
+    a, b = loop_pair(g)
+    ia, ib = g.index(a), g.index(b)
+    assert g.admissible[ia, ib] and g.admissible[ib, ia] and ib != g.goal
+
+
+def test_a_run_reports_what_the_greedy_route_did_after_every_episode(graph):
+    run = learning_run(Config("full", LearnSettings()), graph, "oracle:0.3", 0, 30, 10)
+    assert len(run.optimal) == 40 and run.commands > 0
+    assert run.episodes_to_optimal == first_optimal(run.optimal)
+    assert run.final_success
+    short = learning_run(Config("full", LearnSettings()), graph, "oracle:0.3", 0, 30, 10,
+                         until_optimal=True)
+    assert short.episodes_to_optimal == run.episodes_to_optimal
+    silent = learning_run(Config("autonomous", LearnSettings()), graph, None, 0, 5, 0)
+    assert silent.commands == 0
 
 
 def test_intervals_contain_their_estimate():

@@ -33,17 +33,29 @@ def test_multi_level_avoids_the_discouraged_point_and_gets_faster(quick_run):
     durations = ml["durations_s"]
     assert durations[-1] < durations[1]
     assert any(p != "harmonic" for p in ml["after"]["patterns"].values())
-    assert all(leg["refused_steps"] >= 0 for leg in ml["steered_legs"])
 
 
-def test_commands_speed_up_learning(quick_run):
+def test_speedup_reports_every_method_under_every_user_with_intervals(quick_run):
     sp = quick_run["results"]["speedup"]
-    assert sp["ratio_autonomous_over_full"] > 1.0
-    assert set(sp["methods"]) == {"autonomous", "guidance", "training", "full", "unbounded",
-                                  "shaping", "advise"}
-    for stats in sp["methods"].values():
-        assert len(stats["episodes_to_optimal"]) == sp["seeds"]
-        assert stats["ci95"][0] <= stats["mean"] <= stats["ci95"][1]
+    assert sp["maps"], "no map was run"
+    for m in sp["maps"].values():
+        assert set(m["users"]) == {"oracle", "random", "adversary", "loop"}
+        for row in m["table"].values():
+            assert set(row) == set(sp["families"])
+            for stats in row.values():
+                assert len(stats["episodes_to_optimal"]) == sp["seeds"]
+                assert stats["ci95"][0] <= stats["mean"] <= stats["ci95"][1]
+                lo, hi = stats["final_success_ci95"]
+                assert lo <= stats["final_success"] <= hi
+        assert m["headline"]["full_within_best_peer"] == (
+            m["headline"]["full_mean"] <= m["headline"]["best_peer_ci95"][1])
+    assert set(sp["flags"]) >= {"full_within_best_peer",
+                                "full_loop_free_under_loop_and_adversary"}
+
+
+def test_the_unbounded_ablation_fails_under_the_loop_user(quick_run):
+    for m in quick_run["results"]["speedup"]["maps"].values():
+        assert m["table"]["loop"]["unbounded"]["final_success"] < 1.0
 
 
 def test_adversary_never_makes_a_loop_and_the_goal_is_reached(quick_run):

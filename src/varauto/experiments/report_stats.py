@@ -7,68 +7,102 @@ from typing import Any
 from varauto.experiments.report_text import num, pct, table
 
 
-def _method_rows(methods: dict[str, Any], seeds: int) -> list[list[Any]]:
-    return [[f"`{m}`", f"{num(s['mean'])} [{num(s['ci95'][0])}, {num(s['ci95'][1])}]",
-             num(s["median"]), f"{s['never_optimal']} of {seeds}", pct(s["optimal_at_end"]),
-             num(s["commands_per_run"], 0)] for m, s in methods.items()]
+def _cell(s: dict[str, Any]) -> str:
+    """One method under one user: episodes to optimal, loop episodes, final success."""
+    lo, hi = s["ci95"]
+    slo, shi = s["final_success_ci95"]
+    return (f"{num(s['mean'])} [{num(lo)}, {num(hi)}]; loops {num(s['loop_episodes_mean'])} "
+            f"({s['seeds_with_a_loop']} seeds); success {pct(s['final_success'])} "
+            f"[{pct(slo)}, {pct(shi)}]")
 
 
-def speedup_text(r: dict[str, Any], descriptions: dict[str, str]) -> str:
-    """Section of the speed-up experiment."""
-    seeds, m = r["seeds"], r["methods"]
-    header = ["method", "episodes to optimal, mean [95% CI]", "median", "never optimal",
-              "optimal at the end", "commands per run"]
-    variants = []
-    for label, v in r["variants"].items():
-        ratio = v["ratio_autonomous_over_full"]
-        change = ", ".join(f"{k} = {x!r}" for k, x in v["settings"].items())
-        variants.append(f"**Variant `{label}`** ({change}): "
-                        f"autonomous / full = {num(ratio['ratio'], 2)}x "
-                        f"[{num(ratio['ci95'][0], 2)}, {num(ratio['ci95'][1], 2)}].\n\n"
-                        + table(header, _method_rows(v["methods"], seeds)))
-    best_peer = min(("shaping", "advise"), key=lambda k: m[k]["mean"])
+def _map_section(name: str, m: dict[str, Any], seeds: int, cap: int) -> str:
+    users = list(m["users"])
+    rows = [[f"`{m['best'][f]['label']}`", *[_cell(m["table"][u][f]) for u in users]]
+            for f in m["best"]]
+    grid = [[f"`{row['label']}`", f"{num(row['mean'])} [{num(row['ci95'][0])}, "
+             f"{num(row['ci95'][1])}]"] for rows_ in m["grid"].values() for row in rows_]
+    study = [[f"`{row['label']}`", f"{num(row['mean'])} [{num(row['ci95'][0])}, "
+              f"{num(row['ci95'][1])}]"] for row in m["guide_study"]]
+    h = m["headline"]
+    verdict = ("no more than the best peer's upper bound" if h["full_within_best_peer"] else
+               "more than the best peer's upper bound")
+    return f"""### Map `{name}`
+
+{m['via_points']} via points, {m['controllers']} controllers, `{m['start']}` ->
+`{m['goal']}` (fastest route {num(m['optimal_duration_s'])} s). Users:
+{', '.join(f'`{u}` = `{spec}`' for u, spec in m['users'].items())}.
+Cells: episodes to optimal, mean [95% CI] (never counts as {cap + 1}); mean episode
+boundaries with a greedy loop once the greedy route has reached the goal (seeds with any,
+of {seeds}); final success [95% Wilson CI].
+
+{table(["method (best configuration)", *users], rows)}
+
+Tuning under `{m['users']['oracle']}` (episodes to optimal, mean [95% CI]):
+
+{table(["configuration", "episodes to optimal"], grid)}
+
+Guided exploration from a zero and an optimistic start, same oracle:
+
+{table(["configuration", "episodes to optimal"], study)}
+
+With the oracle our method at the defaults takes {num(h['full_mean'])}
+[{num(h['full_ci95'][0])}, {num(h['full_ci95'][1])}] episodes, the best peer
+`{h['best_peer_label']}` {num(h['best_peer_mean'])} [{num(h['best_peer_ci95'][0])},
+{num(h['best_peer_ci95'][1])}]: {verdict}. Best autonomous learner `{h['autonomous_label']}`
+/ our method = {num(h['ratio_autonomous_over_full'], 2)}x [{num(h['ratio_ci95'][0], 2)},
+{num(h['ratio_ci95'][1], 2)}].
+"""
+
+
+def _verdicts(r: dict[str, Any]) -> list[str]:
+    """Sentences computed from the table: who wins where, who loops, who fails."""
+    out = []
+    for family in ("full", "advise", "shaping", "training"):
+        looped = sorted({(name, u) for name, m in r["maps"].items()
+                         for u, row in m["table"].items() if row[family]["seeds_with_a_loop"]})
+        failed = sorted({(name, u) for name, m in r["maps"].items()
+                         for u, row in m["table"].items() if row[family]["final_success"] < 1})
+        text = f"`{family}`: greedy loops after first reaching the goal in "
+        text += (", ".join(f"{n}/{u}" for n, u in looped) or "no case")
+        text += "; final success below 100% in "
+        text += (", ".join(f"{n}/{u}" for n, u in failed) or "no case") + "."
+        out.append(text)
+    return out
+
+
+def speedup_text(r: dict[str, Any]) -> str:
+    """Section of the speed-up experiment: every map's table, then the targets' verdicts."""
+    cap = r["episodes"] + r["after"]
+    f = r["flags"]
+    changed = r["settings"]
+    sections = "\n".join(_map_section(n, m, r["seeds"], cap) for n, m in r["maps"].items())
+    verdicts = "\n".join(f"* {line}" for line in _verdicts(r))
     return f"""
-**Setup.** Map `{r['map']}` ({r['via_points']} via points, {r['controllers']} admissible
-controllers, several routes within a few seconds of each other: the most interesting
-learning problem of the built-in maps), from the task's start,
-{r['episodes']} episodes per run, {seeds} seeds per method. After every episode the
-greedy route from the start is compared with `shortest_route` by run time
-({num(r['optimal_duration_s'])} s); "episodes to optimal" is the first episode where they
-are equal (a run that never gets there counts as {r['episodes'] + 1}, so such a mean is a
-lower bound). Every method but the autonomous one is fed the same simulated user,
-`{r['user']}`: an optimal action at 10% of the decisions, with the same seed for the same
-run. Settings: the shared ones with **f normalised** (`kappa * b / ((n - 1) N(s))`): with
-the linear f an oracle that answers hundreds of times makes the user reward of the
-transitions into the goal, which have no upper bound, grow without limit and outweigh the
-task (see the `linear_f` variant). Only `full` and `unbounded` use f at all. Intervals are
-percentile bootstraps of the mean (2000 resamples).
+**Setup.** {r['seeds']} seeds per configuration; each run learns from the task's start for
+{r['episodes']} episodes with the user, then {r['after']} without. After every episode the
+greedy route from the start (a peer's own greedy rule) is read: optimal (as fast as
+`shortest_route`), a loop (it revisits a via point), reaching the goal. Our method (`full`)
+runs at the library defaults (`LearnSettings()`: q_init = {changed['q_init']}, f
+`{changed['user_reward']}`, kappa = {changed['kappa']}, guide_exploration =
+{changed['guide_exploration']}); `full_alt` switches guide_exploration. The autonomous
+learner and each peer are tuned over a grid under the oracle in the same run (q_init 0 / 1,
+shaping's scale, Advise's C), and their best configuration meets every user. Intervals:
+percentile bootstrap of the mean (2000 resamples) and Wilson for proportions. Methods:
+{'; '.join(f'`{k}`: {v}' for k, v in r['families'].items())}.
 
-Methods: {'; '.join(f'`{k}`: {v}' for k, v in descriptions.items())}. The baselines'
-definitions are in `docs/experiments.md`.
+{sections}
+**Targets (issue 13 §3), from the tables above.**
 
-{table(header, _method_rows(m, seeds))}
+* our default method within the best peer's CI under the oracle, on every map:
+  **{f['full_within_best_peer']}**;
+* no greedy loop under the loop and adversary users, every map and seed:
+  **{f['full_loop_free_under_loop_and_adversary']}** (every user:
+  {f['full_loop_free_under_every_user']});
+* final success under the loop and adversary users, every map and seed:
+  **{f['full_reaches_goal_under_loop_and_adversary']}**.
 
-**Headline: autonomous / full = {num(r['ratio_autonomous_over_full'], 2)}x**
-(95% bootstrap CI {num(r['ratio_ci95'][0], 2)}-{num(r['ratio_ci95'][1], 2)}; mean episodes
-to optimal, autonomous over our method). {m['autonomous']['never_optimal']} of {seeds}
-autonomous runs never found the optimal route within {r['episodes']} episodes, so the
-autonomous mean and the ratio are lower bounds.
-
-{chr(10).join(v + chr(10) for v in variants)}
-**Paper vs this run.** The paper states that training input "can dramatically improve the
-speed of policy acquisition" (citing Clouse & Utgoff 1992) but reports no measurement; the
-numbers above are this project's own. What they show: commands as guidance alone help in
-the typical run (median {num(m['guidance']['median'])} against
-{num(m['autonomous']['median'])}) but not reliably ({m['guidance']['never_optimal']} runs
-never optimal: what is only shown is not learned); as training samples they do most of
-the work (`training`
-{num(m['training']['mean'])} vs `full` {num(m['full']['mean'])}); the bounded user reward
-adds little when Q starts at zero, because the upper bound is closed until values are
-learned (MODEL.md §4). Both peer methods, fed the same commands, reach the optimal route
-sooner on average than ours (`{best_peer}`: {num(m[best_peer]['mean'])}); their advice acts
-from the first command, while ours waits for the bound to open. With an optimistic start
-(`optimistic_q`) the autonomous learner explores systematically and the ratio shrinks to
-{num(r['variants']['optimistic_q']['ratio_autonomous_over_full']['ratio'], 2)}x.
+{verdicts}
 """
 
 

@@ -1,15 +1,19 @@
-"""Speed-up of learning: episodes until the greedy route is optimal, per method, over seeds.
+"""Speed-up of learning, against the peers at their best, under four simulated users.
 
-Every method learns the office task (room-nw -> room-se, 12 via points) from the task's
-start for a fixed number of episodes. After each episode the greedy route from the start
-is compared with ``shortest_route`` by run time; the first episode where they are equal is
-the method's "episodes to optimal" (a run that never gets there counts as
-``episodes + 1``, so the mean of a method that sometimes fails is a lower bound).
+On every map of :data:`MAPS` (built-in and generated), every method of
+:data:`~varauto.experiments.speedup_runs.FAMILIES` learns the task from its start. Our
+method runs at the library's :class:`LearnSettings` defaults; the autonomous learner and
+the two peers are run over a small grid (q_init 0 / 1, and each peer's own parameter) with
+the 10% oracle, *in the same run*, and each is reported at its best configuration (fewest
+mean episodes to optimal); that configuration then also meets the other users. Users:
+``oracle:0.1`` (an optimal action at 10% of the decisions), ``random:0.1``,
+``adversary:0.1`` (the action leading away from the goal) and a loop user
+``loop:A,B:40`` (starts once the greedy route is optimal). After the user's episodes the
+robot runs alone. The same seed gives every method the same user stream.
 
-All methods use the same :data:`SETTINGS` and, except the autonomous one, the same simulated
-user (``oracle:0.1``: an optimal action at 10% of the decisions, same seed per run); they
-differ only in what they make of its commands. :data:`VARIANTS` re-runs some methods with
-one setting changed, to show how much the result depends on it.
+Per map, user and method: episodes to optimal (mean, bootstrap CI), episode boundaries with
+a greedy loop once the greedy route has reached the goal (mean, CI, seeds with any), and
+final success (greedy route and last episode reach the goal; Wilson CI).
 """
 
 from __future__ import annotations
@@ -20,199 +24,253 @@ from typing import Any
 
 import numpy as np
 
-from varauto.commands.episodes import run_episode
-from varauto.commands.users import parse_user
 from varauto.experiments import plots
-from varauto.experiments.baselines import AdviseLearner, ShapingLearner
 from varauto.experiments.common import (
-    BASE_SETTINGS,
     Context,
     ExperimentResult,
-    is_optimal,
     mean_interval,
     optimal_duration,
     ratio_interval,
-    t_band,
-    user_seed,
     wilson,
 )
 from varauto.experiments.report_stats import speedup_text
-from varauto.learning.qlearning import QLearner
+from varauto.experiments.speedup_runs import (
+    FAMILIES,
+    PEERS,
+    Q_STARTS,
+    Config,
+    RunResult,
+    configurations,
+    guide_study,
+    learning_run,
+    loop_pair,
+)
 from varauto.learning.settings import LearnSettings
 from varauto.smdp.world import make_world
 from varauto.supervisor.graph import SMDPGraph
 
 NAME = "speedup"
-SETTINGS = replace(BASE_SETTINGS, user_reward="normalised")
-"""BASE_SETTINGS with the normalised f, ``kappa * b / ((n - 1) N(s))``: an oracle that answers
-hundreds of times makes the linear ``kappa * b`` grow without limit on transitions into the
-goal (they have no upper bound, MODEL.md §4), so the user reward outweighs the task there.
-The linear f is the variant ``linear_f``. Only ``full`` and ``unbounded`` use f at all."""
-METHODS: dict[str, str] = {
-    "autonomous": "Q-learning alone, no user",
-    "guidance": "commands executed, not learned from (mode guidance)",
-    "training": "commands executed and learned from with r_T (mode training)",
-    "full": "guidance + training + bounded user reward (mode full): our method",
-    "unbounded": "our method with the bounds off (ablation)",
-    "shaping": "baseline: potential-based shaping from the commands (Ng et al. 1999)",
-    "advise": "baseline: policy shaping, Advise (Griffith et al. 2013)",
-}
+MAPS: tuple[str, ...] = ("office", "loop", "mavhome-lab")
+"""Built-in maps of the full run (``building`` is the walking robot's large floor: its
+wheeled graph is run by ``varauto train`` checks, not here, to keep the run short)."""
+USERS = {"oracle": "oracle:0.1", "random": "random:0.1", "adversary": "adversary:0.1",
+         "loop": "loop:{a},{b}:40"}
+"""The simulated users, by table key (the loop user's pair is chosen per map)."""
+GraphSource = Callable[[], SMDPGraph]
 
 
 @dataclass(frozen=True)
 class Speedup:
     """The experiment's parameters."""
 
-    map_name: str = "office"
-    """Built-in map; office has the most interesting learning problem (near-equal routes)."""
-    user: str = "oracle:0.1"
-    """The simulated user of every method but the autonomous one."""
-    episodes: int = 500
-    """Episodes per run (the cap of "episodes to optimal")."""
+    episodes: int = 100
+    """Episodes with the user per run (the cap of "episodes to optimal" is this + ``after``)."""
+    after: int = 30
+    """Episodes without the user afterwards."""
 
 
-def make_learner(method: str, graph: SMDPGraph, settings: LearnSettings, seed: int) -> QLearner:
-    """The learner of a method, on the shared settings."""
-    if method == "shaping":
-        return ShapingLearner(graph, settings, seed)
-    if method == "advise":
-        return AdviseLearner(graph, settings, seed)
-    modes = {"autonomous": {}, "guidance": {"mode": "guidance"}, "training": {"mode": "training"},
-             "full": {"mode": "full"}, "unbounded": {"mode": "full", "bounds": False}}
-    if method not in modes:
-        raise ValueError(f"unknown method {method!r} (known: {', '.join(METHODS)})")
-    return QLearner(graph, replace(settings, **modes[method]), seed)
+def task_graphs(quick: bool) -> dict[str, GraphSource]:
+    """The maps of the run: the built-in ones, then the generated ones."""
+    built = {name: (lambda name=name: make_world(name).task())
+             for name in (MAPS[:1] if quick else MAPS)}
+    return built
 
 
-def learning_run(method: str, graph: SMDPGraph, settings: LearnSettings, user: str, seed: int,
-                 episodes: int) -> dict[str, np.ndarray]:
-    """One seed of one method: per episode, optimal or not, its duration and its commands."""
-    learner = make_learner(method, graph, settings, seed)
-    users = [] if method == "autonomous" else [parse_user(user, graph, user_seed(seed))]
-    best = optimal_duration(graph)
-    optimal, duration, commands = (np.zeros(episodes, dtype=bool), np.zeros(episodes),
-                                   np.zeros(episodes, dtype=int))
-    for e in range(episodes):
-        log = run_episode(learner, users)
-        optimal[e] = is_optimal(learner, best)
-        duration[e], commands[e] = log.duration, len(log.commands)
-    return {"optimal": optimal, "duration": duration, "commands": commands}
+def user_specs(graph: SMDPGraph) -> dict[str, str]:
+    """The four users on this graph (the loop user's pair from ``loop_pair``)."""
+    a, b = loop_pair(graph)
+    return {key: spec.format(a=a, b=b) for key, spec in USERS.items()}
 
 
-def first_optimal(optimal: np.ndarray) -> int:
-    """1-based episode after which the greedy route was first optimal (``len + 1`` if never)."""
-    hits = np.flatnonzero(optimal)
-    return int(hits[0]) + 1 if len(hits) else len(optimal) + 1
+def summarise(runs: list[RunResult], cap: int, seed: int) -> dict[str, Any]:
+    """Statistics of one configuration's seeds."""
+    firsts = [r.episodes_to_optimal for r in runs]
+    loops = [r.loop_episodes for r in runs]
+    success = int(sum(r.final_success for r in runs))
+    mean, lo, hi = mean_interval(firsts, seed)
+    lmean, llo, lhi = mean_interval(loops, seed)
+    slo, shi = wilson(np.array(success), len(runs))
+    return {
+        "episodes_to_optimal": firsts, "mean": mean, "ci95": [lo, hi],
+        "median": float(np.median(firsts)), "never_optimal": int(sum(f > cap for f in firsts)),
+        "loop_episodes": loops, "loop_episodes_mean": lmean, "loop_episodes_ci95": [llo, lhi],
+        "seeds_with_a_loop": int(sum(x > 0 for x in loops)),
+        "final_success": success / len(runs), "final_success_ci95": [float(slo), float(shi)],
+        "commands_per_run": float(np.mean([r.commands for r in runs])),
+    }
 
 
-def compare(graph: SMDPGraph, settings: LearnSettings, methods: list[str], seeds: int,
-            cfg: Speedup, tick: Callable[[], None]) -> dict[str, dict[str, Any]]:
-    """Every method over seeds ``0 .. seeds-1``: raw curves and summary statistics."""
-    out: dict[str, dict[str, Any]] = {}
-    for method in methods:
-        runs = []
-        for seed in range(seeds):
-            runs.append(learning_run(method, graph, settings, cfg.user, seed, cfg.episodes))
-            tick()
-        firsts = [first_optimal(r["optimal"]) for r in runs]
-        optimal = np.array([r["optimal"] for r in runs])
-        mean, lo, hi = mean_interval(firsts)
-        out[method] = {
-            "episodes_to_optimal": firsts, "mean": mean, "ci95": [lo, hi],
-            "median": float(np.median(firsts)),
-            "never_optimal": int(sum(f > cfg.episodes for f in firsts)),
-            "optimal_at_end": float(optimal[:, -1].mean()),
-            "commands_per_run": float(np.mean([r["commands"].sum() for r in runs])),
-            "_optimal": optimal, "_duration": np.array([r["duration"] for r in runs]),
-        }
+class _Counter:
+    def __init__(self, ctx: Context, total: int):
+        self.ctx, self.total, self.done = ctx, total, 0
+
+    def tick(self) -> None:
+        self.done += 1
+        self.ctx.advance(self.done, self.total)
+
+
+def _runs(config: Config, graph: SMDPGraph, user: str | None, ctx: Context, cfg: Speedup,
+          counter: _Counter, until_optimal: bool = False) -> list[RunResult]:
+    out = []
+    for seed in range(ctx.seeds):
+        out.append(learning_run(config, graph, user, seed, cfg.episodes, cfg.after,
+                                until_optimal=until_optimal))
+        counter.tick()
     return out
 
 
-def _public(stats: dict[str, dict[str, Any]]) -> dict[str, Any]:
-    return {m: {k: v for k, v in s.items() if not k.startswith("_")} for m, s in stats.items()}
+def tune(configs: list[Config], graph: SMDPGraph, user: str | None, ctx: Context,
+         cfg: Speedup, counter: _Counter) -> tuple[Config, list[dict[str, Any]]]:
+    """The configuration with the fewest mean episodes to optimal, and every one's mean and CI.
+
+    Runs stop at the first optimal episode, which leaves episodes to optimal unchanged.
+    """
+    tried = []
+    for config in configs:
+        firsts = [r.episodes_to_optimal for r in _runs(config, graph, user, ctx, cfg, counter,
+                                                       until_optimal=len(configs) > 1)]
+        mean, lo, hi = mean_interval(firsts, ctx.seed)
+        tried.append((config, {**config.describe(), "mean": mean, "ci95": [lo, hi]}))
+    best = min(tried, key=lambda t: (t[1]["mean"], t[1]["ci95"][1]))[0]
+    return best, [row for _, row in tried]
 
 
-def _ratio(stats: dict[str, dict[str, Any]], seed: int) -> dict[str, float]:
-    r, lo, hi = ratio_interval(stats["autonomous"]["episodes_to_optimal"],
-                               stats["full"]["episodes_to_optimal"], seed=seed)
-    return {"ratio": r, "ci95": [lo, hi]}
+def one_map(graph: SMDPGraph, grid: dict[str, list[Config]], ctx: Context, cfg: Speedup,
+            counter: _Counter) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """Tune every family under the oracle, then run the best configurations under every user.
+
+    Returns the map's results and, for the curves, each best configuration's per-episode
+    optimal flags under the oracle.
+    """
+    specs = user_specs(graph)
+    cap = cfg.episodes + cfg.after
+    tuned, best = {}, {}
+    for family, configs in grid.items():
+        user = None if family == "autonomous" else specs["oracle"]
+        best[family], tuned[family] = (configs[0], []) if len(configs) == 1 else tune(
+            configs, graph, user, ctx, cfg, counter)
+    _, study = tune(guide_study(LearnSettings()), graph, specs["oracle"], ctx, cfg, counter)
+    table: dict[str, dict[str, Any]] = {key: {} for key in specs}
+    curves = {}
+    for family, config in best.items():
+        for key, spec in specs.items():
+            if family == "autonomous" and key != "oracle":
+                table[key][family] = table["oracle"][family]
+                continue
+            runs = _runs(config, graph, None if family == "autonomous" else spec, ctx, cfg,
+                         counter)
+            table[key][family] = summarise(runs, cap, ctx.seed)
+            if key == "oracle":
+                curves[family] = np.array([r.optimal for r in runs])
+    result = {
+        "via_points": graph.n_states, "controllers": int(graph.admissible.sum()),
+        "start": graph.names[graph.start], "goal": graph.names[graph.goal],
+        "optimal_duration_s": optimal_duration(graph), "users": specs,
+        "grid": tuned, "guide_study": study, "best": {f: c.describe() for f, c in best.items()},
+        "table": table, "headline": headline(table["oracle"], best, ctx.seed),
+    }
+    return result, curves
 
 
-VARIANTS: dict[str, tuple[dict[str, Any], list[str]]] = {
-    "linear_f": ({"user_reward": "linear"}, ["full", "unbounded"]),
-    "optimistic_q": ({"q_init": 1.0}, ["autonomous", "training", "full"]),
-}
-"""Sensitivity runs: fields changed from SETTINGS, and the methods re-run with them (the
-autonomous runs of SETTINGS are reused where a variant does not change them)."""
+def headline(oracle: dict[str, Any], best: dict[str, Any], seed: int) -> dict[str, Any]:
+    """Our default method against the best peer and the best autonomous learner (oracle)."""
+    peer = min(PEERS, key=lambda f: oracle[f]["mean"])
+    full = oracle["full"]
+    ratio, lo, hi = ratio_interval(oracle["autonomous"]["episodes_to_optimal"],
+                                   full["episodes_to_optimal"], seed=seed)
+    return {
+        "full_mean": full["mean"], "full_ci95": full["ci95"], "best_peer": peer,
+        "best_peer_label": best[peer].label, "best_peer_mean": oracle[peer]["mean"],
+        "best_peer_ci95": oracle[peer]["ci95"],
+        "full_within_best_peer": bool(full["mean"] <= oracle[peer]["ci95"][1]),
+        "autonomous_label": best["autonomous"].label,
+        "ratio_autonomous_over_full": ratio, "ratio_ci95": [lo, hi],
+    }
+
+
+def flags(maps: dict[str, Any]) -> dict[str, bool]:
+    """Issue 13 §3's targets over every map, for our default method."""
+    def every(test: Callable[[dict[str, Any]], bool], users: tuple[str, ...]) -> bool:
+        return all(test(m["table"][u]["full"]) for m in maps.values() for u in users)
+
+    hard = ("loop", "adversary")
+    return {
+        "full_within_best_peer": all(m["headline"]["full_within_best_peer"]
+                                     for m in maps.values()),
+        "full_loop_free_under_loop_and_adversary": every(
+            lambda s: s["seeds_with_a_loop"] == 0, hard),
+        "full_reaches_goal_under_loop_and_adversary": every(
+            lambda s: s["final_success"] == 1.0, hard),
+        "full_loop_free_under_every_user": every(
+            lambda s: s["seeds_with_a_loop"] == 0, tuple(USERS)),
+    }
 
 
 def run(ctx: Context, cfg: Speedup | None = None) -> ExperimentResult:
-    """All methods on the headline settings, then the sensitivity variants."""
+    """Every map: the grid under the oracle, then the best configurations under every user."""
     cfg = cfg or Speedup()
     if ctx.quick:
-        cfg = replace(cfg, episodes=200)
-    graph = make_world(cfg.map_name).task()
-    methods = list(METHODS)
-    total = ctx.seeds * (len(methods) + sum(len(m) for _, m in VARIANTS.values()))
-    done = [0]
-
-    def tick() -> None:
-        done[0] += 1
-        ctx.advance(done[0], total)
-
-    main = compare(graph, SETTINGS, methods, ctx.seeds, cfg, tick)
-    variants: dict[str, Any] = {}
-    for label, (change, names_) in VARIANTS.items():
-        stats = compare(graph, replace(SETTINGS, **change), names_, ctx.seeds, cfg, tick)
-        stats.setdefault("autonomous", main["autonomous"])
-        variants[label] = {"settings": change, "methods": _public(stats),
-                           "ratio_autonomous_over_full": _ratio(stats, ctx.seed)}
-    ratio = _ratio(main, ctx.seed)
+        cfg = replace(cfg, episodes=60, after=20)
+    defaults = LearnSettings()
+    grid = configurations(defaults, quick=ctx.quick)
+    sources = task_graphs(ctx.quick)
+    tuning = sum(len(c) for c in grid.values() if len(c) > 1)
+    per_map = tuning + len(USERS) * (len(grid) - 1) + 1 + len(Q_STARTS) * 2
+    counter = _Counter(ctx, len(sources) * per_map * ctx.seeds)
+    maps, curves = {}, {}
+    for name, source in sources.items():
+        maps[name], curve = one_map(source(), grid, ctx, cfg, counter)
+        curves.setdefault("first", (name, curve))
+    first = next(iter(maps))
     results = {
-        "map": cfg.map_name, "user": cfg.user, "seeds": ctx.seeds, "episodes": cfg.episodes,
-        "via_points": graph.n_states, "controllers": int(graph.admissible.sum()),
-        "optimal_duration_s": optimal_duration(graph), "settings": SETTINGS.to_dict(),
-        "ratio_autonomous_over_full": ratio["ratio"], "ratio_ci95": ratio["ci95"],
-        "methods": _public(main), "variants": variants,
+        "seeds": ctx.seeds, "episodes": cfg.episodes, "after": cfg.after,
+        "settings": defaults.to_dict(), "families": FAMILIES, "maps": maps,
+        "flags": flags(maps),
+        "ratio_autonomous_over_full": maps[first]["headline"]["ratio_autonomous_over_full"],
+        "ratio_ci95": maps[first]["headline"]["ratio_ci95"],
     }
-    figures = _figures(ctx, main, cfg)
-    return ExperimentResult(NAME, "Speed-up of learning", results, figures,
-                            speedup_text(results, METHODS))
+    figures = _figures(ctx, maps, curves["first"], cfg)
+    return ExperimentResult(NAME, "Speed-up of learning, against the peers at their best",
+                            results, figures, speedup_text(results))
 
 
-def _figures(ctx: Context, stats: dict[str, dict[str, Any]], cfg: Speedup,
-             ) -> list[tuple[str, str]]:
-    fig = plots.figure(12.0, 4.8)
-    fig.subplots_adjust(left=0.06, right=0.98, top=0.9, bottom=0.12, wspace=0.22)
-    frac, dur = {}, {}
-    for method, s in stats.items():
-        n = s["_optimal"].shape[0]
-        k = s["_optimal"].sum(axis=0)
-        lo, hi = wilson(k, n)
-        frac[method] = (k / n, lo, hi)
-        dur[method] = t_band(s["_duration"])
-    ax1, ax2 = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
-    plots.learning_curves(ax1, frac, "fraction of seeds whose greedy route is optimal")
-    ax1.set_xscale("log")
-    ax1.set_title(f"greedy route optimal ({cfg.user}, 95% Wilson bands)")
-    plots.learning_curves(ax2, dur, "episode duration [s]")
-    ax2.set_xscale("log")
-    ax2.set_yscale("log")
-    ax2.set_title("executed episode duration (mean, 95% t bands)")
-    plots.save(fig, ctx.out / "speedup_curves.png")
-    fig = plots.figure(9.0, 4.2)
-    fig.subplots_adjust(left=0.08, right=0.98, top=0.9, bottom=0.2)
+SHOWN = ("autonomous", "training", "full", "full_alt", "shaping", "advise")
+
+
+def _figures(ctx: Context, maps: dict[str, Any], first: tuple[str, dict[str, np.ndarray]],
+             cfg: Speedup) -> list[tuple[str, str]]:
+    name, curves = first
+    fig = plots.figure(7.0, 4.4)
+    fig.subplots_adjust(left=0.1, right=0.98, top=0.9, bottom=0.12)
     ax = fig.add_subplot()
-    x = np.arange(len(stats))
-    means = np.array([s["mean"] for s in stats.values()])
-    err = np.array([[m - s["ci95"][0], s["ci95"][1] - m] for m, s in zip(means, stats.values(),
-                                                                           strict=True)]).T
-    ax.bar(x, means, yerr=err, capsize=4, color="#1f77b4")
-    ax.set_xticks(x, list(stats), rotation=20)
+    frac = {}
+    for family in SHOWN:
+        k, n = curves[family].sum(axis=0), curves[family].shape[0]
+        lo, hi = wilson(k, n)
+        frac[maps[name]["best"][family]["label"]] = (k / n, lo, hi)
+    plots.learning_curves(ax, frac, "fraction of seeds whose greedy route is optimal")
+    ax.set_xscale("log")
+    ax.set_title(f"{name}, oracle:0.1, best configurations (95% Wilson bands)")
+    plots.save(fig, ctx.out / "speedup_curves.png")
+    fig = plots.figure(10.0, 4.4)
+    fig.subplots_adjust(left=0.07, right=0.98, top=0.9, bottom=0.14)
+    ax = fig.add_subplot()
+    width = 0.8 / len(SHOWN)
+    for i, family in enumerate(SHOWN):
+        stats = [m["table"]["oracle"][family] for m in maps.values()]
+        means = np.array([s["mean"] for s in stats])
+        err = np.array([[m - s["ci95"][0], s["ci95"][1] - m] for m, s in zip(means, stats,
+                                                                              strict=True)]).T
+        ax.bar(np.arange(len(maps)) + (i - len(SHOWN) / 2 + 0.5) * width, means, width,
+               yerr=err, capsize=2, label=family)
+    ax.set_xticks(np.arange(len(maps)), list(maps))
+    ax.set_yscale("log")
     ax.set_ylabel("episodes until the greedy route is optimal")
-    ax.set_title(f"mean over {ctx.seeds} seeds, 95% bootstrap intervals "
-                 f"(never optimal counts as {cfg.episodes + 1})")
+    ax.set_title(f"oracle:0.1, mean over {ctx.seeds} seeds, 95% bootstrap intervals "
+                 f"(never counts as {cfg.episodes + cfg.after + 1}; log axis)")
+    ax.legend(fontsize=7, ncol=3)
     ax.grid(axis="y", alpha=0.3)
     plots.save(fig, ctx.out / "speedup_episodes.png")
-    return [("speedup_curves.png", "Learning curves of every method"),
-            ("speedup_episodes.png", "Episodes until the greedy route is optimal")]
+    return [("speedup_curves.png", f"Learning curves on {name}, best configuration of each "
+             "method"), ("speedup_episodes.png", "Episodes until the greedy route is optimal, "
+                         "per map and method")]

@@ -22,6 +22,7 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
+from scipy.special import expit
 
 from varauto.learning.policy import action_probabilities
 from varauto.learning.qlearning import QLearner, UpdateRecord
@@ -56,7 +57,7 @@ class AdviseLearner(QLearner):
     def feedback(self, s: int) -> np.ndarray:
         """``P(a optimal | feedback)`` for every action of s (0.5 where nothing was said)."""
         c = self.advise.consistency
-        return 1.0 / (1.0 + np.exp(-self.delta[s] * math.log(c / (1.0 - c))))
+        return expit(self.delta[s] * math.log(c / (1.0 - c)))  # no overflow at large Delta
 
     def combined(self, s: int) -> np.ndarray:
         """The Q policy times the feedback policy, renormalised over the admissible actions."""

@@ -53,13 +53,28 @@ def _summary(data: dict[str, Any]) -> list[str]:
         d = data["multi_level"]["durations_s"]
         lines.append(f"multi-level: duration {d[1]:.1f} s -> {d[-1]:.1f} s over repetitions")
     if "speedup" in data:
-        t = data["speedup"]
-        lines.append(f"speedup: autonomous / full = {t['ratio_autonomous_over_full']:.2f}x "
-                     f"(95% CI {t['ratio_ci95'][0]:.2f}-{t['ratio_ci95'][1]:.2f})")
+        lines += _speedup_summary(data["speedup"])
     if "robustness" in data:
         t = data["robustness"]
         lines.append(f"robustness: adversary never loops: {t['adversary_never_loops']} "
                      f"(normalised f; linear f: {t['adversary_linear_f']['never_loops']})")
+    return lines
+
+
+def _speedup_summary(t: dict[str, Any]) -> list[str]:
+    """Per map: our default method against the best peer under the oracle; then the flags."""
+    lines = []
+    for name, m in t["maps"].items():
+        h = m["headline"]
+        lines.append(f"speedup {name}: full {h['full_mean']:.1f} "
+                     f"[{h['full_ci95'][0]:.1f}, {h['full_ci95'][1]:.1f}] episodes, best peer "
+                     f"{h['best_peer_label']} {h['best_peer_mean']:.1f} "
+                     f"[{h['best_peer_ci95'][0]:.1f}, {h['best_peer_ci95'][1]:.1f}]")
+    f = t["flags"]
+    lines.append(f"speedup: within the best peer's CI everywhere: {f['full_within_best_peer']}; "
+                 "no greedy loop under loop/adversary users: "
+                 f"{f['full_loop_free_under_loop_and_adversary']}; goal reached: "
+                 f"{f['full_reaches_goal_under_loop_and_adversary']}")
     return lines
 
 
