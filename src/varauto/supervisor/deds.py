@@ -11,6 +11,7 @@ before anything moves; toggling a zone rebuilds the admissible sets.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -20,7 +21,7 @@ from varauto.control.follow import Trajectory, follow_path
 from varauto.control.harmonic import controller_fields
 from varauto.control.paths import Path
 from varauto.control.patterns import Pattern, straight_path, two_segment_path
-from varauto.control.robots import LeggedRobot, Robot, for_robot
+from varauto.control.robots import LeggedRobot, Robot, fit_robot
 from varauto.maps.grid import GridMap
 from varauto.supervisor.checks import check_on_graph
 from varauto.supervisor.graph import SMDPGraph
@@ -54,11 +55,14 @@ class Supervisor:
         domain: DomainSettings | None = None,
         *,
         cache: bool = True,
+        progress: Callable[[str], None] | None = None,
     ) -> None:
-        self.robot = robot
+        grid, self.robot = fit_robot(grid, robot)
         self.domain = domain or DomainSettings()
         self._cache = cache
-        self._rebuild(for_robot(grid, robot))
+        self._progress = progress  # told each step of the first build (docs/benchmarks.md)
+        self._rebuild(grid)
+        self._progress = None
 
     # ------------------------------------------------------------------ building
     def _rebuild(self, grid: GridMap) -> None:
@@ -66,9 +70,19 @@ class Supervisor:
         self.names: tuple[str, ...] = tuple(grid.via_points)
         self.usable = {n for n in self.names if not grid.blocked[grid.via_points[n].cell]}
         reachable_grid = replace(grid, via_points={n: grid.via_points[n] for n in self.usable})
-        self.fields = controller_fields(reachable_grid, cache=self._cache) if self.usable else {}
+        say = self._progress
+        self.fields = (
+            controller_fields(reachable_grid, cache=self._cache, progress=say)
+            if self.usable
+            else {}
+        )
         self.motions: dict[tuple[str, str], dict[Pattern, Motion]] = {}
-        for (src, dst), path in controller_paths(reachable_grid, self.fields, self.domain).items():
+        if say is not None:
+            say(f"controller paths between {len(self.usable)} via points")
+        pairs = controller_paths(reachable_grid, self.fields, self.domain)
+        for k, ((src, dst), path) in enumerate(pairs.items()):
+            if say is not None:
+                say(f"simulating motion {k + 1} of {len(pairs)}")
             harmonic = self._motion(src, dst, Pattern.HARMONIC, path)
             if harmonic is None:
                 continue
@@ -143,10 +157,13 @@ class Supervisor:
         """Refuse a target inside an active forbidden zone, naming the zone."""
         if target not in self.grid.via_points:
             return None
-        zones = self.grid.zones_containing(*self.grid.via_points[target].cell)
+        cell = self.grid.via_points[target].cell
+        zones = self.grid.zones_blocking(*cell)
         if zones:
+            where = "in" if self.grid.zones_containing(*cell) else "too close to"
             return Verdict.refuse(
-                Reason.FORBIDDEN_ZONE, f"{target} lies in the active forbidden zone {zones[0]!r}"
+                Reason.FORBIDDEN_ZONE, f"{target} lies {where} the active forbidden zone "
+                f"{zones[0]!r} (the robot's body would overlap it)"
             )
         return None
 
@@ -166,7 +183,7 @@ class Supervisor:
         if bad is None:
             return Verdict.ok()
         inside = self.grid.in_bounds(*bad) and not self.grid.inflated[bad]
-        zones = self.grid.zones_containing(*bad) if inside else []
+        zones = self.grid.zones_blocking(*bad) if inside else []
         if zones:
             return Verdict.refuse(
                 Reason.FORBIDDEN_ZONE, f"the motion would enter the forbidden zone {zones[0]!r}"
