@@ -161,3 +161,14 @@ def test_intervals_contain_their_estimate():
     lo, hi = wilson(np.array([0, 5, 10]), 10)
     assert np.all(lo >= 0) and np.all(hi <= 1) and lo[1] < 0.5 < hi[1]
     assert not math.isnan(float(hi[0]))
+
+
+def test_the_full_speedup_run_covers_the_built_in_and_two_generated_maps():
+    from varauto.experiments.generated_maps import generated_maps
+    from varauto.experiments.speedup import MAPS, task_graphs
+
+    names = list(task_graphs(quick=False))
+    generated = set(generated_maps(0))
+    assert names[:len(MAPS)] == list(MAPS)
+    assert len(set(names) & generated) >= 2
+    assert list(task_graphs(quick=True)) == ["office"]

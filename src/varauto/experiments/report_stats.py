@@ -78,6 +78,10 @@ def speedup_text(r: dict[str, Any]) -> str:
     changed = r["settings"]
     sections = "\n".join(_map_section(n, m, r["seeds"], cap) for n, m in r["maps"].items())
     verdicts = "\n".join(f"* {line}" for line in _verdicts(r))
+    ratios = "; ".join(
+        f"`{n}` {num(m['headline']['ratio_autonomous_over_full'], 2)}x "
+        f"[{num(m['headline']['ratio_ci95'][0], 2)}, {num(m['headline']['ratio_ci95'][1], 2)}]"
+        for n, m in r["maps"].items())
     return f"""
 **Setup.** {r['seeds']} seeds per configuration; each run learns from the task's start for
 {r['episodes']} episodes with the user, then {r['after']} without. After every episode the
@@ -92,6 +96,10 @@ percentile bootstrap of the mean (2000 resamples) and Wilson for proportions. Me
 {'; '.join(f'`{k}`: {v}' for k, v in r['families'].items())}.
 
 {sections}
+**Paper vs this run.** The paper says training input "can dramatically improve the speed of
+policy acquisition" (citing Clouse & Utgoff 1992) and reports no measurement. This run,
+best autonomous learner over our method with the 10% oracle: {ratios}.
+
 **Targets (issue 13 §3), from the tables above.**
 
 * our default method within the best peer's CI under the oracle, on every map:
@@ -119,6 +127,23 @@ def robustness_text(r: dict[str, Any]) -> str:
               "seeds loop-free at the end", "episodes reaching the goal with the user",
               "seeds reaching the goal in every episode after"]
     lin, nor = c["adversary_bounded"], c["adversary_normalised"]
+    rl, rn = c["random_linear"], c["random_normalised"]
+    if rl["optimal_at_end"] < rn["optimal_at_end"]:
+        random_ = (f"the linear f's rewards do *not* cancel (the bias is a random walk that "
+                   f"grows like the square root of the commands): the policy is optimal at the "
+                   f"end in {pct(rl['optimal_at_end'])} of the seeds, against "
+                   f"{pct(rn['optimal_at_end'])} with the normalised f, whose user reward "
+                   "fades as commands accumulate")
+    else:
+        random_ = (f"the policy is optimal at the end in {pct(rl['optimal_at_end'])} of the "
+                   f"seeds with the linear f and {pct(rn['optimal_at_end'])} with the "
+                   "normalised f")
+
+    def loops(case: dict[str, Any]) -> str:
+        share = 1 - case["never_a_loop"]
+        return ("no seed ever has a greedy loop" if share == 0 else
+                f"**{pct(share)} of the seeds pass through a greedy loop** at some episode")
+
     return f"""
 **Setup.** Map `{r['map']}`, {r['seeds']} seeds. Every seed starts from the learned task
 (the learner's own update swept to its fixed point: the optimal, loop-free policy), then
@@ -133,19 +158,10 @@ leading away from the goal.
 **Paper vs this run.** The paper: "a user could specify a different, random action every
 time the robot enters a particular situation. Under these circumstances, the user rewards
 ... would cancel out", and the bounds ensure no loops "even if explicitly commanded". This
-run: with the linear f the random user's rewards do *not* cancel (the bias is a random walk
-that grows like the square root of the commands), and the policy is optimal at the end in
-{pct(c['random_linear']['optimal_at_end'])} of the seeds; with the normalised f they fade
-as commands accumulate and the policy stays optimal in
-{pct(c['random_normalised']['optimal_at_end'])}. Against the adversary the bounds keep the
-goal reached once the user stops ({pct(lin['goal_always_reached_after'])} of the seeds
-with the linear f, {pct(nor['goal_always_reached_after'])} with the normalised f) and the
-policy settles loop-free ({pct(lin['loop_free_at_end'])} / {pct(nor['loop_free_at_end'])}),
-but with the linear f **{pct(1 - lin['never_a_loop'])} of the seeds pass through a
-transient greedy loop** while the adversary is active: the same stale-value effect as in
-the loop-filtering experiment (a penalty lowers a state's value at once; values raised
-under the old one then exceed it until they are unlearned). With the normalised f the
-adversary's influence is small and no seed ever loops
-({pct(nor['never_a_loop'])}); without the bounds every seed ends in a loop
-({pct(c['adversary_unbounded']['loop_free_at_end'])} loop-free at the end).
+run, random user: {random_}. Adversary, shared settings (linear f): {loops(lin)}; the goal
+is reached in every episode after the user stops in {pct(lin['goal_always_reached_after'])}
+of the seeds and the policy is loop-free at the end in {pct(lin['loop_free_at_end'])}.
+With the normalised f: {loops(nor)} ({pct(nor['goal_always_reached_after'])} /
+{pct(nor['loop_free_at_end'])}). Without the bounds
+{pct(c['adversary_unbounded']['loop_free_at_end'])} of the seeds are loop-free at the end.
 """

@@ -156,26 +156,32 @@ is the ablation.
      "again, as soon as no further commands are received.",
      f"The user reward of `{a} -> {b}` is clipped at the upper bound in "
      f"{r['commands_at_bound']} of {r['loop_steps_executed']} commanded updates and the "
-     f"original best, `{r['order_before'][0]}`, is best again at the end. But not at once: "
-     f"after the commands the robot keeps looping on its own for "
-     f"{r['episodes_with_a_loop_after']} episodes."],
+     f"original best, `{r['order_before'][0]}`, is best again at the end. "
+     + (f"But not at once: after the commands the robot keeps looping on its own for "
+        f"{r['episodes_with_a_loop_after']} episodes." if r["episodes_with_a_loop_after"]
+        else "No autonomous episode after the commands has a greedy loop.")],
 ])}
 
-**Where they differ, and why.** The bounds are applied with the current estimates. The loop
-commands also put a negative bias on `{a}`'s other actions, and the lower bound lets that
-penalty remove up to the whole value V({a}) the first time the original best action runs
-after the commands. The loop's values had been raised to just below the *old* V({a}); now
-they exceed the new one, and a greedy loop exists until they decay, by about alpha x margin
-x R_goal ({num(r['decay_per_update'], 3)}) per update, i.e. for {spread} episodes over the
-seeds. MODEL.md §4's
-argument (values strictly increase along a greedy route) holds at the fixed point the
-learner converges to, which is what the end of the run shows; it does not hold while stale
-values are being unlearned. Without the bounds nothing pulls the loop's values back: the
-ablation loops forever. With the normalised f (`kappa * b / ((n - 1) N(s))`) the exits'
-penalty is at most kappa / (n - 1) and the same commands {after_normalised}
-({pct(over['loop_free_normalised'])} of the seeds loop-free at the end); docs/learning.md
-("Loop recovery is slow with the linear f") measures the same effect on random graphs.
+{_loop_difference(r, spread, after_normalised)}
 """
+
+
+def _loop_difference(r: dict[str, Any], spread: str, after_normalised: str) -> str:
+    """Why this run differs from Fig. 7, or that it does not: chosen by the numbers."""
+    a, over = r["loop"][0], r["over_seeds"]
+    tail = (f" Without the bounds the ablation keeps the loop "
+            f"({pct(over['loop_free_unbounded'])} of the seeds loop-free at the end). With the "
+            f"normalised f the same commands {after_normalised} "
+            f"({pct(over['loop_free_normalised'])} of the seeds loop-free at the end).")
+    if all(v == 0 for v in over["episodes_until_loop_free"]):
+        return ("**Where they differ.** They do not, here: over the seeds no autonomous "
+                "episode after the commands has a greedy loop, as the paper says (the order "
+                "invariant of docs/model.md §4.3 is kept after every update, not only at the "
+                "fixed point)." + tail)
+    return (f"**Where they differ, and why.** A greedy loop survives the commands for "
+            f"{spread} episodes over the seeds. The loop commands put a negative bias on "
+            f"`{a}`'s other actions, and the values raised under the old V({a}) exceed the new "
+            f"one until they decay (about {num(r['decay_per_update'], 3)} per update)." + tail)
 
 
 def multi_level_text(r: dict[str, Any]) -> str:

@@ -117,13 +117,14 @@ def run(ctx: Context, cfg: Robustness | None = None) -> ExperimentResult:
         ctx.advance(i + 1, len(CASES))
     results = {"map": cfg.map_name, "p": cfg.p, "seeds": ctx.seeds, "episodes": cfg.episodes,
                "after_episodes": cfg.after_episodes, "cases": summary,
-               "adversary_never_loops": summary["adversary_normalised"]["never_a_loop"] == 1.0,
+               # headline flags from the shared settings (the linear f), not a variant
+               "adversary_never_loops": summary["adversary_bounded"]["never_a_loop"] == 1.0,
                "adversary_goal_always_reached_after":
-                   summary["adversary_normalised"]["goal_always_reached_after"] == 1.0,
-               "adversary_linear_f": {
-                   "never_loops": summary["adversary_bounded"]["never_a_loop"] == 1.0,
+                   summary["adversary_bounded"]["goal_always_reached_after"] == 1.0,
+               "adversary_normalised_f": {
+                   "never_loops": summary["adversary_normalised"]["never_a_loop"] == 1.0,
                    "goal_always_reached_after":
-                       summary["adversary_bounded"]["goal_always_reached_after"] == 1.0},
+                       summary["adversary_normalised"]["goal_always_reached_after"] == 1.0},
                "random_normalised_stays_optimal":
                    summary["random_normalised"]["optimal_at_end"] == 1.0}
     figures = _figures(ctx, raw, cfg)

@@ -33,6 +33,7 @@ from varauto.experiments.common import (
     ratio_interval,
     wilson,
 )
+from varauto.experiments.generated_maps import generated_maps
 from varauto.experiments.report_stats import speedup_text
 from varauto.experiments.speedup_runs import (
     FAMILIES,
@@ -53,6 +54,10 @@ NAME = "speedup"
 MAPS: tuple[str, ...] = ("office", "loop", "mavhome-lab")
 """Built-in maps of the full run (``building`` is the walking robot's large floor: its
 wheeled graph is run by ``varauto train`` checks, not here, to keep the run short)."""
+GENERATED_SEED, GENERATED = 0, 2
+"""Seed of the generated maps and how many of them (``generated_maps.generated_maps``: the
+ring of rooms, then random buildings). ``--quick`` runs ``office`` alone, 5 seeds at most."""
+QUICK_SEEDS = 5
 USERS = {"oracle": "oracle:0.1", "random": "random:0.1", "adversary": "adversary:0.1",
          "loop": "loop:{a},{b}:40"}
 """The simulated users, by table key (the loop user's pair is chosen per map)."""
@@ -63,16 +68,21 @@ GraphSource = Callable[[], SMDPGraph]
 class Speedup:
     """The experiment's parameters."""
 
-    episodes: int = 100
+    episodes: int = 80
     """Episodes with the user per run (the cap of "episodes to optimal" is this + ``after``)."""
-    after: int = 30
+    after: int = 20
     """Episodes without the user afterwards."""
 
 
 def task_graphs(quick: bool) -> dict[str, GraphSource]:
     """The maps of the run: the built-in ones, then the generated ones."""
-    built = {name: (lambda name=name: make_world(name).task())
-             for name in (MAPS[:1] if quick else MAPS)}
+    built: dict[str, GraphSource] = {name: (lambda name=name: make_world(name).task())
+                                     for name in (MAPS[:1] if quick else MAPS)}
+    if quick:
+        return built
+    generated = list(generated_maps(GENERATED_SEED).values())[:GENERATED]
+    for grid in generated:
+        built[grid.name] = lambda grid=grid: make_world(grid).task()
     return built
 
 
@@ -210,7 +220,8 @@ def run(ctx: Context, cfg: Speedup | None = None) -> ExperimentResult:
     """Every map: the grid under the oracle, then the best configurations under every user."""
     cfg = cfg or Speedup()
     if ctx.quick:
-        cfg = replace(cfg, episodes=60, after=20)
+        cfg, ctx = replace(cfg, episodes=40, after=10), replace(ctx, seeds=min(ctx.seeds,
+                                                                               QUICK_SEEDS))
     defaults = LearnSettings()
     grid = configurations(defaults, quick=ctx.quick)
     sources = task_graphs(ctx.quick)

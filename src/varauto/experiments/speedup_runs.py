@@ -122,21 +122,19 @@ def guide_study(defaults: LearnSettings) -> list[Config]:
 
 
 def loop_pair(graph: SMDPGraph) -> tuple[str, str]:
-    """Two via points a loop user can command: A on the fastest route, B off it, A <-> B.
+    """Two via points a loop user can command: A on the fastest route, B that leads back to A.
 
-    The first A along the route (from the start) with an admissible B (not the goal) that
-    leads back to A; B off the route if there is one. ``ValueError`` if there is none.
+    The first A along the route (from the start) that has such a B off the route; failing
+    that, the first A with any such B (never the goal). ``ValueError`` if there is none.
     """
     route = shortest_route(graph, graph.start, graph.goal) or []
-    on_route = set(route)
-    for a in route[:-1]:
-        back = [int(b) for b in graph.actions(a)
-                if b != graph.goal and graph.admissible[b, a]]
-        if back:
-            b = min(back, key=lambda v: (v in on_route, v))
-            return graph.names[a], graph.names[b]
-    raise ValueError(f"no two via points on the route to {graph.names[graph.goal]} "
-                     "lead to each other")
+    pairs = [(a, int(b)) for a in route[:-1] for b in graph.actions(a)
+             if b != graph.goal and graph.admissible[b, a]]
+    if not pairs:
+        raise ValueError(f"no two via points on the route to {graph.names[graph.goal]} "
+                         "lead to each other")
+    a, b = min(pairs, key=lambda p: (p[1] in route, route.index(p[0]), p[1]))
+    return graph.names[a], graph.names[b]
 
 
 @dataclass(frozen=True)

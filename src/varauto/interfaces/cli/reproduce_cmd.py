@@ -57,7 +57,8 @@ def _summary(data: dict[str, Any]) -> list[str]:
     if "robustness" in data:
         t = data["robustness"]
         lines.append(f"robustness: adversary never loops: {t['adversary_never_loops']} "
-                     f"(normalised f; linear f: {t['adversary_linear_f']['never_loops']})")
+                     "(shared settings; normalised f: "
+                     f"{t['adversary_normalised_f']['never_loops']})")
     return lines
 
 
