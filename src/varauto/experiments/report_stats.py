@@ -129,7 +129,7 @@ def robustness_text(r: dict[str, Any]) -> str:
     lin, nor = c["adversary_bounded"], c["adversary_normalised"]
     rl, rn = c["random_linear"], c["random_normalised"]
     if rl["optimal_at_end"] < rn["optimal_at_end"]:
-        random_ = (f"the linear f's rewards do *not* cancel (the bias is a random walk that "
+        random_ = (f"with the linear f the rewards do *not* cancel (the bias is a random walk that "
                    f"grows like the square root of the commands): the policy is optimal at the "
                    f"end in {pct(rl['optimal_at_end'])} of the seeds, against "
                    f"{pct(rn['optimal_at_end'])} with the normalised f, whose user reward "
@@ -158,10 +158,11 @@ leading away from the goal.
 **Paper vs this run.** The paper: "a user could specify a different, random action every
 time the robot enters a particular situation. Under these circumstances, the user rewards
 ... would cancel out", and the bounds ensure no loops "even if explicitly commanded". This
-run, random user: {random_}. Adversary, shared settings (linear f): {loops(lin)}; the goal
-is reached in every episode after the user stops in {pct(lin['goal_always_reached_after'])}
-of the seeds and the policy is loop-free at the end in {pct(lin['loop_free_at_end'])}.
-With the normalised f: {loops(nor)} ({pct(nor['goal_always_reached_after'])} /
-{pct(nor['loop_free_at_end'])}). Without the bounds
-{pct(c['adversary_unbounded']['loop_free_at_end'])} of the seeds are loop-free at the end.
+run, random user at the defaults: {loops(c['random_default'])}; {random_}. Adversary at the
+defaults: {loops(c['adversary_default'])}; the goal is reached in every episode after the
+user stops in {pct(c['adversary_default']['goal_always_reached_after'])} of the seeds and the
+policy is loop-free at the end in {pct(c['adversary_default']['loop_free_at_end'])}. With the
+first version's linear f (kappa 5): {loops(lin)}; with the normalised f: {loops(nor)}.
+Without the bounds {pct(c['adversary_unbounded']['loop_free_at_end'])} of the seeds are
+loop-free at the end.
 """

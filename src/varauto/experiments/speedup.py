@@ -111,72 +111,83 @@ def summarise(runs: list[RunResult], cap: int, seed: int) -> dict[str, Any]:
 
 
 class _Counter:
+    """Progress over the whole experiment: runs done of ``total``."""
+
     def __init__(self, ctx: Context, total: int):
         self.ctx, self.total, self.done = ctx, total, 0
 
-    def tick(self) -> None:
-        self.done += 1
-        self.ctx.advance(self.done, self.total)
+
+Job = tuple[Config, str | None, bool]
+"""One configuration's seeds: the configuration, the user (``None``: none), until optimal."""
 
 
-def _runs(config: Config, graph: SMDPGraph, user: str | None, ctx: Context, cfg: Speedup,
-          counter: _Counter, until_optimal: bool = False) -> list[RunResult]:
-    out = []
-    for seed in range(ctx.seeds):
-        out.append(learning_run(config, graph, user, seed, cfg.episodes, cfg.after,
-                                until_optimal=until_optimal))
-        counter.tick()
-    return out
+def _one_run(shared: tuple[SMDPGraph, Speedup], item: tuple[Config, str | None, bool, int],
+             ) -> RunResult:
+    graph, cfg = shared
+    config, user, until_optimal, seed = item
+    return learning_run(config, graph, user, seed, cfg.episodes, cfg.after,
+                        until_optimal=until_optimal)
 
 
-def tune(configs: list[Config], graph: SMDPGraph, user: str | None, ctx: Context,
-         cfg: Speedup, counter: _Counter) -> tuple[Config, list[dict[str, Any]]]:
-    """The configuration with the fewest mean episodes to optimal, and every one's mean and CI.
+def _batch(jobs: list[Job], graph: SMDPGraph, ctx: Context, cfg: Speedup,
+           counter: _Counter) -> list[list[RunResult]]:
+    """Every job's seeds ``0 .. ctx.seeds-1``, on ``ctx``'s backend, in one batch."""
+    items = [(*job, seed) for job in jobs for seed in range(ctx.seeds)]
+    every = ctx.map(_one_run, (graph, cfg), items, counter.done, counter.total)
+    counter.done += len(items)
+    return [every[k * ctx.seeds:(k + 1) * ctx.seeds] for k in range(len(jobs))]
 
-    Runs stop at the first optimal episode, which leaves episodes to optimal unchanged.
-    """
-    tried = []
-    for config in configs:
-        firsts = [r.episodes_to_optimal for r in _runs(config, graph, user, ctx, cfg, counter,
-                                                       until_optimal=len(configs) > 1)]
-        mean, lo, hi = mean_interval(firsts, ctx.seed)
-        tried.append((config, {**config.describe(), "mean": mean, "ci95": [lo, hi]}))
-    best = min(tried, key=lambda t: (t[1]["mean"], t[1]["ci95"][1]))[0]
-    return best, [row for _, row in tried]
+
+def _tuned(configs: list[Config], runs: list[list[RunResult]],
+           seed: int) -> tuple[Config, list[dict[str, Any]]]:
+    """The configuration with the fewest mean episodes to optimal, and every one's mean and CI."""
+    rows = []
+    for config, seeds in zip(configs, runs, strict=True):
+        mean, lo, hi = mean_interval([r.episodes_to_optimal for r in seeds], seed)
+        rows.append({**config.describe(), "mean": mean, "ci95": [lo, hi]})
+    k = min(range(len(rows)), key=lambda i: (rows[i]["mean"], rows[i]["ci95"][1]))
+    return configs[k], rows
 
 
 def one_map(graph: SMDPGraph, grid: dict[str, list[Config]], ctx: Context, cfg: Speedup,
             counter: _Counter) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     """Tune every family under the oracle, then run the best configurations under every user.
 
+    Tuning runs stop at the first optimal episode, which leaves episodes to optimal unchanged.
     Returns the map's results and, for the curves, each best configuration's per-episode
     optimal flags under the oracle.
     """
     specs = user_specs(graph)
     cap = cfg.episodes + cfg.after
-    tuned, best = {}, {}
-    for family, configs in grid.items():
-        user = None if family == "autonomous" else specs["oracle"]
-        best[family], tuned[family] = (configs[0], []) if len(configs) == 1 else tune(
-            configs, graph, user, ctx, cfg, counter)
-    _, study = tune(guide_study(LearnSettings()), graph, specs["oracle"], ctx, cfg, counter)
+    study = guide_study(LearnSettings())
+    tuning = {f: c for f, c in grid.items() if len(c) > 1}
+    jobs: list[Job] = [(c, None if f == "autonomous" else specs["oracle"], True)
+                       for f, configs in tuning.items() for c in configs]
+    jobs += [(c, specs["oracle"], True) for c in study]
+    runs = iter(_batch(jobs, graph, ctx, cfg, counter))
+    tuned: dict[str, list[dict[str, Any]]] = {}
+    best = {f: c[0] for f, c in grid.items()}
+    for family, configs in tuning.items():
+        best[family], tuned[family] = _tuned(configs, [next(runs) for _ in configs], ctx.seed)
+    _, study_rows = _tuned(study, [next(runs) for _ in study], ctx.seed)
+    cells = [(f, key) for f in best for key in specs if f != "autonomous" or key == "oracle"]
+    full = _batch([(best[f], None if f == "autonomous" else specs[key], False)
+                   for f, key in cells], graph, ctx, cfg, counter)
     table: dict[str, dict[str, Any]] = {key: {} for key in specs}
     curves = {}
-    for family, config in best.items():
-        for key, spec in specs.items():
-            if family == "autonomous" and key != "oracle":
-                table[key][family] = table["oracle"][family]
-                continue
-            runs = _runs(config, graph, None if family == "autonomous" else spec, ctx, cfg,
-                         counter)
-            table[key][family] = summarise(runs, cap, ctx.seed)
-            if key == "oracle":
-                curves[family] = np.array([r.optimal for r in runs])
+    for (family, key), seeds in zip(cells, full, strict=True):
+        table[key][family] = summarise(seeds, cap, ctx.seed)
+        if key == "oracle":
+            curves[family] = np.array([r.optimal for r in seeds])
+    for key in specs:
+        table[key]["autonomous"] = table["oracle"]["autonomous"]
+        table[key] = {f: table[key][f] for f in best}
     result = {
         "via_points": graph.n_states, "controllers": int(graph.admissible.sum()),
         "start": graph.names[graph.start], "goal": graph.names[graph.goal],
         "optimal_duration_s": optimal_duration(graph), "users": specs,
-        "grid": tuned, "guide_study": study, "best": {f: c.describe() for f, c in best.items()},
+        "grid": tuned, "guide_study": study_rows,
+        "best": {f: c.describe() for f, c in best.items()},
         "table": table, "headline": headline(table["oracle"], best, ctx.seed),
     }
     return result, curves

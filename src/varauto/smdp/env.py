@@ -56,9 +56,10 @@ class NavigationEnv(gym.Env[np.int64, np.int64]):
         commander: Commander | None = None,
         render_mode: str | None = None,
         progress: Callable[[str], None] | None = None,
+        radius: float | None = None,
     ) -> None:
         say = progress or _terminal_progress()
-        self.world = make_world(map, robot, progress=say)
+        self.world = make_world(map, robot, progress=say, radius=radius)  # radius: the map's
         if progress is None and say is not None:
             sys.stderr.write("\r\033[K")  # the build is done: clear its line
         self.graph = self.world.task(start, goal)

@@ -1,6 +1,7 @@
 """``varauto bench``: measured benchmarks (never asserted), each printing a table.
 
-``varauto bench harmonic [--quick] [--json OUT]``: the harmonic controllers (docs/benchmarks.md).
+``varauto bench harmonic [--quick] [--json OUT]``: the harmonic controllers (docs/benchmarks.md);
+``learn``, ``web`` and ``startup`` likewise.
 """
 
 from __future__ import annotations
@@ -15,6 +16,11 @@ from rich.table import Table
 from varauto.interfaces.cli.common import check_output, fail_on_bad_input, write_json
 
 app = typer.Typer(help="Run the benchmarks and print their figures.", no_args_is_help=True)
+
+
+def met(ok: bool, target: str) -> str:
+    """A target column entry: the target and whether this run met it."""
+    return f"{target}: {'met' if ok else 'missed'}"
 
 
 def _ms(seconds: float) -> str:
@@ -41,7 +47,15 @@ def harmonic_rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
             f"{large['map']} {large['shape'][0]}x{large['shape'][1]}: {large['via_points']} fields",
             f"{_ms(large['total_s'])} (factorise {_ms(large['factorise_s'])}, "
             f"{_ms(large['per_extra_via_s'])} per via point)",
-            "<= 15 s",
+            met(large["total_s"] <= 15.0, "<= 15 s"),
+        )
+    )
+    b = report["building"]
+    rows.append(
+        (
+            f"  {b['backend']} vs SuperLU, same run",
+            f"{_ms(b['seconds'])} vs {_ms(b['superlu_seconds'])} ({b['speedup']:.2f}x)",
+            met(b["met"], f">= {b['target_speedup']}x"),
         )
     )
     for c in large["checks"]:
@@ -59,6 +73,31 @@ def harmonic_rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
                 "",
             )
         )
+    if "serpentine" in report:
+        sp = report["serpentine"]
+        rows.append(
+            (
+                f"serpentine {sp['shape'][0]}x{sp['shape'][1]}: smallest field value",
+                f"1e{sp['min_log10_value']:.0f} ({sp['below_float64_fraction']:.0%} of cells "
+                "below float64)",
+                "",
+            )
+        )
+        rows.append(
+            (
+                "  descent reaches the goal from (all cells)",
+                f"{sp['discrete_reach_fraction']:.2%}",
+                met(sp["discrete_reach_fraction"] == 1.0, "100%"),
+            )
+        )
+        length = "not planned" if sp["path_m"] is None else f"{sp['path_m']:.0f} m"
+        rows.append(
+            (
+                "  start -> goal planned end to end (fields + controller paths)",
+                f"{length} ({_ms(sp['fields_s'])} + {_ms(sp['plan_s'])})",
+                met(sp["planned"], "planned"),
+            )
+        )
     if "huge" in report:
         h = report["huge"]
         rows.append(
@@ -66,7 +105,7 @@ def harmonic_rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
                 f"{h['shape'][0]}x{h['shape'][1]} ({h['unknowns'] / 1e6:.1f}M unknowns): "
                 f"{h['via_points']} fields",
                 f"{_ms(h['total_s'])}, peak {h['peak_rss_gib']:.1f} GiB",
-                "fits 24 GiB",
+                met(h["peak_rss_gib"] < 24, "fits 24 GiB"),
             )
         )
     for c in report["cache"]:
@@ -126,15 +165,26 @@ def harmonic(
 
 def learn_rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
     """``(measure, figure, target)`` rows of the learning report, for the table."""
-    rows = []
+    rows, targets = [], report["targets"]
+    ref = report["reference"]
+    rows.append((f"{ref['graph']}: plain-Python bounded update (reference)",
+                 f"{ref['python_updates_per_s']:,.0f} /s", ""))
+    for key, label in (("qlearner", "QLearner.update"), ("batch", "BatchQLearner")):
+        ratio, goal = ref[f"{key}_vs_python"], targets[f"{key}_vs_python"]
+        rows.append((f"{ref['graph']}: {label}, same run",
+                     f"{ref[f'{key}_updates_per_s']:,.0f} /s ({ratio:.1f}x reference)",
+                     met(ratio >= goal, f">= {goal:g}x")))
     for name, g in report["graphs"].items():
         learn = g["learn"]
         rows.append((f"{name}: QLearner.update", f"{g['learner']['update_per_s']:,.0f} /s", ""))
+        decisions = g["learner"]["decision_per_s"]
+        rows.append((f"{name}: whole decisions in train", f"{decisions:,.0f} /s",
+                     met(decisions >= targets["decision_per_s"], ">= 300k/s")))
         rows.append(
             (
                 f"{name}: BatchQLearner ({g['batch']['agents']} agents)",
                 f"{g['batch']['update_per_s']:,.0f} /s",
-                "> 0.8 M/s (pure Python)",
+                "",
             )
         )
         rows.append(
@@ -185,6 +235,14 @@ def web_rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
             rows.append((f"{n} client(s): {kind} command to frame, p50 / p95 (n={lat['n']})",
                          f"{lat.get('p50_ms', 0):.1f} / {lat.get('p95_ms', 0):.1f} ms",
                          f"p95 <= {p95:.0f} ms"))
+    c = report["frame_cost"]
+    fast = c["targets"]["speedup"]
+    rows.append((f"frame, each event once vs last 30 in every frame ({c['map']})",
+                 f"{c['once_us']:.0f} vs {c['every_frame_us']:.0f} us ({c['speedup']:.1f}x)",
+                 met(c["speedup"] >= fast, f"about {fast:.0f}x")))
+    rows.append(("frame size, each event once vs last 30 in every frame",
+                 f"{c['once_bytes']:,} vs {c['every_frame_bytes']:,} B ({c['size_ratio']:.0%})",
+                 met(c["size_ratio"] <= c["targets"]["size_ratio"], "about 50%")))
     return rows
 
 
@@ -213,5 +271,51 @@ def web(
         report = run(bench, progress=lambda line: status.update(line))
     report["quick"] = quick
     _print_table("Web app" + (" (quick)" if quick else ""), web_rows(report), report["machine"])
+    if json_out is not None:
+        write_json(json_out, report)
+
+
+@app.command("backends")
+def backends(
+    json_out: Annotated[Path | None, typer.Option("--json", help="Write the report here.")] = None,
+    quick: Annotated[bool, typer.Option(help="Small sizes (seconds; for tests).")] = False,
+) -> None:
+    """Training runs per second: in-process, process pool (1, 2 workers), local Ray."""
+    from varauto.benchmarks.backends import run
+
+    check_output(json_out)
+    console = Console(stderr=True)
+    with console.status("backends benchmark") as status:
+        report = run(*((6, 20) if quick else ()), progress=lambda line: status.update(line))
+    report["quick"] = quick
+    rows = [(f"{r['backend']}: {report['runs']} runs of {report['episodes']} episodes",
+             f"{r['runs_per_s']:.2f} runs/s ({r['speedup_over_serial']:.2f}x serial)"
+             + ("" if r["same_results"] else ", RESULTS DIFFER"), "same results")
+            for r in report["results"]]
+    _print_table("Backends" + (" (quick: small budgets)" if quick else ""), rows,
+                 report["machine"])
+    if json_out is not None:
+        write_json(json_out, report)
+
+
+@app.command("startup")
+def startup(
+    json_out: Annotated[Path | None, typer.Option("--json", help="Write the report here.")] = None,
+    repeats: Annotated[int, typer.Option(min=1, max=50, help="Runs of each command.")] = 7,
+) -> None:
+    """Time `varauto --help` against `python -c "import typer, rich, numpy"`."""
+    from varauto.benchmarks.startup import run
+
+    check_output(json_out)
+    report = run(repeats)
+    rows = [
+        ('python -c "import typer, rich, numpy"', _ms(report["baseline_s"]), ""),
+        (
+            "varauto --help",
+            f"{_ms(report['help_s'])} ({report['ratio']:.1f}x)",
+            met(report["met"], f"<= {report['target_ratio']:g}x"),
+        ),
+    ]
+    _print_table("Start-up", rows, report["machine"])
     if json_out is not None:
         write_json(json_out, report)
