@@ -132,7 +132,7 @@ def test_grid_tunes_the_peers_and_the_autonomous_start_and_nothing_of_ours():
     assert grid["unbounded"][0].settings.bounds is False
 
 
-@pytest.mark.parametrize("name", ["office", "loop", "mavhome-lab"])
+@pytest.mark.parametrize("name", ["office", "loop", "mavhome-lab", "building"])
 def test_the_loop_pair_is_two_way_and_starts_on_the_fastest_route(name):
     g = make_world(name).task()
     a, b = loop_pair(g)

@@ -51,9 +51,8 @@ from varauto.smdp.world import make_world
 from varauto.supervisor.graph import SMDPGraph
 
 NAME = "speedup"
-MAPS: tuple[str, ...] = ("office", "loop", "mavhome-lab")
-"""Built-in maps of the full run (``building`` is the walking robot's large floor: its
-wheeled graph is run by ``varauto train`` checks, not here, to keep the run short)."""
+MAPS: tuple[str, ...] = ("office", "loop", "mavhome-lab", "building")
+"""The built-in maps, every one with the wheeled robot (``--quick``: the first alone)."""
 GENERATED_SEED, GENERATED = 0, 2
 """Seed of the generated maps and how many of them (``generated_maps.generated_maps``: the
 ring of rooms, then random buildings). ``--quick`` runs ``office`` alone, 5 seeds at most."""
