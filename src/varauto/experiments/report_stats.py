@@ -78,6 +78,8 @@ def speedup_text(r: dict[str, Any]) -> str:
     changed = r["settings"]
     sections = "\n".join(_map_section(n, m, r["seeds"], cap) for n, m in r["maps"].items())
     verdicts = "\n".join(f"* {line}" for line in _verdicts(r))
+    outside = [f"`{n}`" for n, m in r["maps"].items() if not m["headline"]["full_within_best_peer"]]
+    missed = f" (not on {', '.join(outside)})" if outside else ""
     ratios = "; ".join(
         f"`{n}` {num(m['headline']['ratio_autonomous_over_full'], 2)}x "
         f"[{num(m['headline']['ratio_ci95'][0], 2)}, {num(m['headline']['ratio_ci95'][1], 2)}]"
@@ -103,7 +105,7 @@ best autonomous learner over our method with the 10% oracle: {ratios}.
 **Targets (issue 13 §3), from the tables above.**
 
 * our default method within the best peer's CI under the oracle, on every map:
-  **{f['full_within_best_peer']}**;
+  **{f['full_within_best_peer']}**{missed};
 * no greedy loop under the loop and adversary users, every map and seed:
   **{f['full_loop_free_under_loop_and_adversary']}** (every user:
   {f['full_loop_free_under_every_user']});
