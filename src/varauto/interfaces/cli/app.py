@@ -45,6 +45,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
         "sweep",
         "Run one training run per cell of a sweep file; resumes where a stopped sweep left off.",
     ),
+    "export": ("export_cmd", "app", "Export runs in other tools' formats."),
 }
 """``name -> (module in varauto.interfaces.cli, attribute, one-line help)``: a Typer app
 (a command group) or a command function. The help line is what ``--help`` lists; a test
@@ -112,4 +113,6 @@ def _root(
 
 
 def main() -> None:
-    app()
+    from varauto.interfaces.cli.errors import run_app  # one error style (docs: README)
+
+    run_app(app)

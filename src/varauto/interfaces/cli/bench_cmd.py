@@ -37,7 +37,11 @@ def harmonic_rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
     rows = []
     for s in report["small"]:
         rows.append(
-            (f"{s['map']}: {s['via_points']} controllers", _ms(s["via_fields_s"]), "<= 10 ms")
+            (
+                f"{s['map']}: {s['via_points']} controllers",
+                _ms(s["via_fields_s"]),
+                met(s["via_fields_s"] <= 0.01, "<= 10 ms"),
+            )
         )
         rows.append(
             (
@@ -68,7 +72,7 @@ def harmonic_rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
             (
                 f"  goal {tuple(c['goal'])}: descent reaches goal (all cells / sample)",
                 f"{c['discrete_reach_fraction']:.2%} / {c['descent_reach_fraction']:.2%}",
-                "100%",
+                met(c["discrete_reach_fraction"] == c["descent_reach_fraction"] == 1.0, "100%"),
             )
         )
         rows.append(
@@ -234,12 +238,13 @@ def web_rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
     for r in report["results"]:
         n = r["clients"]
         rows.append((f"{n} client(s): frames/s per client (min, mean)",
-                     f"{r['fps_min']:.1f}, {r['fps_mean']:.1f}", f">= {fps:.0f}"))
+                     f"{r['fps_min']:.1f}, {r['fps_mean']:.1f}",
+                     met(r["fps_min"] >= fps, f">= {fps:.0f}")))
         for kind in ("joystick", "subgoal"):
             lat = r[f"{kind}_latency"]
             rows.append((f"{n} client(s): {kind} command to frame, p50 / p95 (n={lat['n']})",
                          f"{lat.get('p50_ms', 0):.1f} / {lat.get('p95_ms', 0):.1f} ms",
-                         f"p95 <= {p95:.0f} ms"))
+                         met(lat.get("p95_ms", 0) <= p95, f"p95 <= {p95:.0f} ms")))
     c = report["frame_cost"]
     fast = c["targets"]["speedup"]
     rows.append((f"frame, each event once vs last 30 in every frame ({c['map']})",
@@ -308,7 +313,7 @@ def startup(
     json_out: Annotated[Path | None, typer.Option("--json", help="Write the report here.")] = None,
     repeats: Annotated[int, typer.Option(min=1, max=50, help="Runs of each command.")] = 7,
 ) -> None:
-    """Time `varauto --help` against `python -c "import typer, rich, numpy"`."""
+    """Time 'varauto --help' against 'python -c "import typer, rich, numpy"'."""
     from varauto.benchmarks.startup import run
 
     check_output(json_out)

@@ -1,4 +1,8 @@
-"""What every command shares: bad input as exit code 2, progress bars, atomic JSON output."""
+"""What every command shares: bad input as exit code 2, progress bars, atomic JSON output.
+
+The one error style (``error: WHERE: FIELD: reason``, exit code 2) lives in
+:mod:`varauto.interfaces.cli.errors`, which the entry point imports without the heavy modules.
+"""
 
 from __future__ import annotations
 
@@ -8,15 +12,34 @@ import sys
 import tempfile
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
 import typer
 
+from varauto.interfaces.cli.errors import (  # noqa: F401  (re-exported for the commands)
+    BAD_INPUT,
+    INTERRUPTED,
+    bad_input,
+    error_line,
+)
 from varauto.maps.writer import atomic_write_bytes
 
-BAD_INPUT = 2
-"""Exit code for bad input (a file, a field, an option); 1 means "could not do it"."""
+
+class RobotKind(StrEnum):
+    """The robots of the paper: the wheeled Pioneer 2 and the walking Astro."""
+
+    WHEELED = "wheeled"
+    LEGGED = "legged"
+
+
+class CommandMode(StrEnum):
+    """How user commands are used (docs/model.md §3): as guidance, as training, or both."""
+
+    GUIDANCE = "guidance"
+    TRAINING = "training"
+    FULL = "full"
 
 
 @contextmanager

@@ -6,6 +6,7 @@ import sys
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
@@ -17,6 +18,8 @@ from varauto.interfaces.cli.common import fail_on_bad_input
 from varauto.interfaces.cli.sweep_cmd import ADDRESS, BACKEND, WORKERS, BackendKind, backend_options
 
 CHOICES = ", ".join(["all", *EXPERIMENTS])
+Experiment = StrEnum("Experiment", {name: name for name in ["all", *EXPERIMENTS]})
+"""The choices of EXPERIMENT, so that --help lists them."""
 
 
 @contextmanager
@@ -51,8 +54,14 @@ def _summary(data: dict[str, Any]) -> list[str]:
         lines.append(f"loop-filtering: loop-free after: {t['loop_free_after']} "
                      f"(unbounded: {t['loop_free_after_unbounded']})")
     if "multi_level" in data:
-        d = data["multi_level"]["durations_s"]
-        lines.append(f"multi-level: duration {d[1]:.1f} s -> {d[-1]:.1f} s over repetitions")
+        lines.append("multi-level: duration " + ", ".join(
+            f"{name} {m['before_s']:.1f} -> {m['after_s']:.1f} s"
+            for name, m in data["multi_level"]["maps"].items()))
+    if "joystick_teaching" in data:
+        t = data["joystick_teaching"]
+        lines.append(f"joystick-teaching: autonomous / joystick = "
+                     f"{t['ratio_autonomous_over_joystick']:.2f}x (95% CI {t['ratio_ci95'][0]:.2f}"
+                     f"-{t['ratio_ci95'][1]:.2f}), collisions {t['collisions']}")
     if "speedup" in data:
         lines += _speedup_summary(data["speedup"])
     if "robustness" in data:
@@ -81,21 +90,28 @@ def _speedup_summary(t: dict[str, Any]) -> list[str]:
 
 
 def reproduce(
-    experiment: str = typer.Argument("all", metavar="EXPERIMENT", help=f"One of: {CHOICES}."),
+    experiment: Experiment = typer.Argument(
+        "all", metavar="EXPERIMENT", help="Which experiment, or all.", show_choices=True
+    ),
     out: Path = typer.Option(..., "--out", help="Folder for report.md, results.json, PNGs."),
     seeds: int = typer.Option(20, "--seeds", help="Seeds of speedup and robustness (>= 1)."),
-    quick: bool = typer.Option(False, "--quick", help="Small budgets (under a minute)."),
+    quick: bool = typer.Option(
+        False, "--quick", help="Small episode budgets, same code paths: a quick look, not the "
+        "paper-scale numbers (19 s on the idle 2-core machine of docs/benchmarks.md)."),
     backend: BackendKind = BACKEND,
     workers: int = WORKERS,
     address: str = ADDRESS,
 ) -> None:
     """Reproduce the paper's experiments, measured against baselines, with figures and a report."""
     with fail_on_bad_input():
+        experiment = str(experiment)
         selected(experiment)
         if seeds < 1:
             raise ValueError(f"--seeds {seeds}: must be at least 1")
         prepare_output(out)
         settings = backend_options(backend, workers, address)
+    if quick:
+        typer.echo("--quick: small episode budgets; the numbers are not a full run's", err=True)
     t0 = time.perf_counter()
     with _progress() as factory:
         data = run_all(experiment, out, seeds=seeds, quick=quick, progress=factory,
