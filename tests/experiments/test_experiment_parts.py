@@ -30,6 +30,7 @@ from varauto.experiments.speedup_runs import (
 from varauto.learning.qlearning import QLearner
 from varauto.learning.settings import LearnSettings
 from varauto.learning.synthetic import grid_graph
+from varauto.smdp.world import make_world
 
 
 @pytest.fixture
