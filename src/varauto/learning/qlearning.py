@@ -119,11 +119,12 @@ class QLearner:
     def choose(self, s: int) -> int:
         """An action of s under the exploration rule (ties broken at random)."""
         self._actions(s)
-        if self.settings.exploration == "epsilon":  # compiled, bit-equal (learning/kernels.py)
-            u = self.rng.random(1)[0]
+        guide = self.counts[s][None] if self.settings.guide_exploration else None
+        if self.settings.exploration == "epsilon" and (guide is None or not guide.any()):
+            u = self.rng.random(1)[0]  # compiled, bit-equal (learning/kernels.py)
             return kernels.choose_epsilon(self.q[s], self.tables.admissible[s], self.epsilon, u)
         p = action_probabilities(self.q[s][None], self.tables.admissible[s][None],
-                                 self.epsilon, self.settings)
+                                 self.epsilon, self.settings, guide)
         return int(sample_actions(p, self.rng.random(1))[0])
 
     def greedy(self, s: int) -> int:
