@@ -48,10 +48,13 @@ def test_pause_or_steer_interrupts_a_long_training(make_config, takeover: dict) 
 def test_other_messages_do_not_interrupt_training(make_config) -> None:
     with TestClient(create_app(make_config())) as c, c.websocket_connect("/ws") as ws:
         ws.receive_json()
-        ws.send_json({"type": "train", "episodes": 200})
+        ws.send_json({"type": "train", "episodes": MAX_TRAIN_EPISODES})
+        until(ws, lambda m: m["type"] == "frame" and (m["job"] or {}).get("done", 0) > 0)
         ws.send_json({"type": "speed", "speed": 4})
+        ws.send_json({"type": "autonomy", "level": "supervised"})
         ws.send_json({"type": "train", "episodes": 5})
-        busy = until(ws, lambda m: m["type"] == "error")
+        busy = until(ws, lambda m: m["type"] == "error")  # still running after both
         assert "busy" in busy["detail"]
+        ws.send_json({"type": "pause", "paused": True})
         end = until(ws, lambda m: m["type"] == "progress" and m["finished"])
-        assert not end["interrupted"] and end["done"] == 200
+        assert end["interrupted"] and end["done"] < MAX_TRAIN_EPISODES

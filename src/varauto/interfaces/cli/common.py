@@ -19,8 +19,6 @@ from typing import Any
 
 import typer
 
-from varauto.maps.writer import atomic_write_bytes
-
 click = sys.modules[typer.BadParameter.__module__]
 """Click's exceptions as this typer raises them (newer typer vendors its own click)."""
 
@@ -127,6 +125,8 @@ def write_json(path: Path, data: Any) -> None:
         typer.echo(f"error: {path}: a result is not finite (NaN or infinity); nothing was "
                    "written", err=True)
         raise typer.Exit(BAD_INPUT) from None
+    from varauto.maps.writer import atomic_write_bytes  # not at import: keeps --help fast
+
     atomic_write_bytes(Path(path), text.encode("utf-8"))
 
 
