@@ -113,6 +113,6 @@ def _root(
 
 
 def main() -> None:
-    from varauto.interfaces.cli.common import run_app  # one error style (docs: README)
+    from varauto.interfaces.cli.errors import run_app  # one error style (docs: README)
 
     run_app(app)
