@@ -24,7 +24,6 @@ from varauto.interfaces.cli.errors import (  # noqa: F401  (re-exported for the 
     bad_input,
     error_line,
 )
-from varauto.maps.writer import atomic_write_bytes
 
 
 class RobotKind(StrEnum):
@@ -113,4 +112,6 @@ def write_json(path: Path, data: Any) -> None:
         typer.echo(f"error: {path}: a result is not finite (NaN or infinity); nothing was "
                    "written", err=True)
         raise typer.Exit(BAD_INPUT) from None
+    from varauto.maps.writer import atomic_write_bytes  # not at import: keeps --help fast
+
     atomic_write_bytes(Path(path), text.encode("utf-8"))
