@@ -27,12 +27,25 @@ def test_commanded_loop_is_executed_then_filtered_unless_unbounded(quick_run):
 
 def test_multi_level_avoids_the_discouraged_point_and_gets_faster(quick_run):
     ml = quick_run["results"]["multi_level"]
-    assert ml["discouraged"] in ml["before"]["route"]
-    assert ml["avoids_discouraged_after"] is True
-    assert ml["reached_goal_after"] is True
-    durations = ml["durations_s"]
-    assert durations[-1] < durations[1]
-    assert any(p != "harmonic" for p in ml["after"]["patterns"].values())
+    assert ml["discouraged"] in ml["example"]["before"]["route"]
+    assert ml["discouraged"] not in ml["example"]["after"]["route"]
+    assert set(ml["maps"]) == {"mavhome-lab", "ring-3-0", "rooms-3x3-0", "rooms-3x3-1"}
+    assert ml["unsafe_steps"] == 0
+    for stats in ml["maps"].values():
+        assert stats["seeds"] == ml["seeds"]
+        assert stats["after_s"] < stats["before_s"]
+        assert stats["fall_ci95"][0] <= stats["fall_s"] <= stats["fall_ci95"][1]
+    assert ml["maps"]["mavhome-lab"]["avoids_discouraged_after"] == 1.0
+    assert ml["maps"]["rooms-3x3-0"]["legs_with_two_segment"] > 0
+
+
+def test_joystick_teaching_is_safe_and_measured_against_autonomous_learning(quick_run):
+    jt = quick_run["results"]["joystick_teaching"]
+    assert jt["collisions"] == 0
+    assert jt["steered_legs"] > 0 and jt["moved_steps"] > 0
+    assert len(jt["autonomous"]) == len(jt["joystick"]) == jt["seeds"]
+    assert jt["ratio_ci95"][0] <= jt["ratio_autonomous_over_joystick"] <= jt["ratio_ci95"][1]
+    assert "joystick_teaching.png" in (quick_run["out"] / "report.md").read_text()
 
 
 def test_commands_speed_up_learning(quick_run):
@@ -108,3 +121,17 @@ def test_unwritable_folder_is_bad_input_and_nothing_is_written(tmp_path, cli):
         assert result.exit_code == 2, result.output
         assert str(out) in result.output
     assert blocker.read_text(encoding="utf-8") == "not a folder"
+
+
+def test_no_greedy_loop_at_any_boundary_with_the_default_settings(quick_run):
+    lf = quick_run["results"]["loop_freedom"]
+    assert lf["default_boundaries"] > 0 and lf["default_greedy_loop_boundaries"] == 0
+    rows = [r for r in lf["rows"] if r["settings"] == "default"]
+    assert {r["user"].split(":")[0] for r in rows} == {"loop", "random", "adversary"}
+    assert all(r["v_start_stayed_positive"] == r["seeds"] for r in rows)
+
+
+def test_the_subgoal_study_has_every_variant_and_map(quick_run):
+    ss = quick_run["results"]["subgoal_sensitivity"]
+    assert len({r["variant"] for r in ss["rows"]}) == 5
+    assert all(r["loop_free"] == r["trials"] for r in ss["rows"])

@@ -2,9 +2,10 @@
 
 Each view is a function of a :class:`~varauto.commands.session.RobotSession` that returns
 plain JSON-able data and changes nothing: :func:`frame` (what the web page draws every
-frame; the events go separately, each once: :func:`events_after`), :func:`action_panel`
-(Q-values and bounded user rewards of one via point's actions, MODEL.md §3),
-:func:`status`, :func:`policy`, :func:`learning_state` and :func:`pattern_values`.
+frame; the events go separately, each once: :func:`events_after`), :func:`learning_curve`
+(all episodes' durations, binned), :func:`action_panel` (Q-values and bounded user
+rewards of one via point's actions, MODEL.md §3), :func:`status`, :func:`policy`,
+:func:`learning_state` and :func:`pattern_values`.
 """
 
 from __future__ import annotations
@@ -15,10 +16,12 @@ from typing import Any
 import numpy as np
 
 from varauto.commands.session import RobotSession
-from varauto.learning.user_reward import bounded_user_reward
+from varauto.learning import kernels
 
 FRAME_EVENTS = 30
 """Events a viewer shows: a new viewer gets this many, then each new event once."""
+CURVE_POINTS = 200
+"""The learning curve a frame carries has at most this many points (all episodes, binned)."""
 
 
 def frame(session: RobotSession) -> dict[str, Any]:
@@ -41,9 +44,27 @@ def frame(session: RobotSession) -> dict[str, Any]:
         "decision_at": here,
         "actions": action_panel(s, here) if here else [],
         "zones": [{"name": z.name, "active": z.active} for z in s.world.grid.zones],
-        "episode_durations": s.episode_durations[-200:],
+        "curve": learning_curve(s.episode_durations),
         "event_seq": s.event_seq,
     }
+
+
+def learning_curve(durations: list[float], points: int = CURVE_POINTS) -> dict[str, Any]:
+    """Every episode's duration, downsampled to at most ``points`` values for the page.
+
+    Point ``i`` is the mean duration of episodes ``i * stride + 1 ..`` ``(i + 1) * stride``
+    (the last one may hold fewer), so the curve spans all ``episodes`` of the session, not
+    only the last few hundred.
+    """
+    n = len(durations)
+    stride = max(1, -(-n // points))
+    if stride == 1:
+        return {"episodes": n, "stride": 1, "durations": list(durations)}
+    means = []
+    for i in range(0, n, stride):  # plain slices and sums: ~0.6 ms for 100,000 episodes
+        part = durations[i:i + stride]
+        means.append(round(sum(part) / len(part), 3))
+    return {"episodes": n, "stride": stride, "durations": means}
 
 
 def events_after(session: RobotSession, seq: int, limit: int = FRAME_EVENTS) -> list[dict]:
@@ -62,13 +83,14 @@ def events_after(session: RobotSession, seq: int, limit: int = FRAME_EVENTS) -> 
 def action_panel(session: RobotSession, here: str) -> list[dict[str, Any]]:
     """Q-values, user rewards and their bounds for the actions of via point ``here``."""
     s, lrn, t = session.world.graph.index(here), session.learner, session.learner.tables
-    names, rows = session.names, []
+    names, rows, v_s, greedy = session.names, [], lrn.value(s), lrn.greedy(s)
     for a in t.actions[s]:
         a = int(a)
         raw = lrn.user_reward(s, a)
-        r_u, lo, hi = bounded_user_reward(
-            raw, float(lrn.q[s, a]), lrn.value(s), float(t.task_reward[s, a]),
-            float(t.discount[s, a]), a == t.goal, lrn.settings, lrn.value(a),
+        # bounded_user_reward, compiled and bit-equal (learning/kernels.py)
+        r_u, lo, hi = kernels.bounded_user_reward(
+            raw, float(lrn.q[s, a]), v_s, float(t.task_reward[s, a]), float(t.discount[s, a]),
+            a == t.goal, lrn.settings.margin, lrn.settings.bounds, lrn.value(a),
         )
         rows.append({
             "action": names[a],
@@ -78,7 +100,7 @@ def action_panel(session: RobotSession, here: str) -> list[dict[str, Any]]:
             "r_user": round(float(r_u), 3),
             "lower": round(float(lo), 3),
             "upper": None if not np.isfinite(hi) else round(float(hi), 3),
-            "greedy": a == lrn.greedy(s),
+            "greedy": a == greedy,
             "pattern": _greedy_pattern(session, here, names[a]),
         })
     return rows

@@ -20,7 +20,7 @@ from varauto.control.domains import DomainSettings, applicable, controller_paths
 from varauto.control.follow import Trajectory, follow_path
 from varauto.control.harmonic import controller_fields
 from varauto.control.paths import Path, descend
-from varauto.control.patterns import Pattern, pattern_path
+from varauto.control.patterns import Pattern, pattern_path, straight_path
 from varauto.control.robots import Robot, fit_robot, robot_named
 from varauto.interfaces.cli.common import (
     BAD_INPUT,
@@ -105,9 +105,11 @@ def query_path(
     return controller_paths(grid, fields, settings).get((src, dst))
 
 
-def _pattern_failure(pattern: Pattern) -> str:
+def _pattern_failure(grid: GridMap, pattern: Pattern, src: str, dst: str) -> str:
     if pattern is Pattern.STRAIGHT:
         return "straight line blocked"
+    if straight_path(grid, grid.via_xy(src), grid.via_xy(dst)) is not None:
+        return "straight line free (two-segment is the way round a corner; use straight)"
     return "no collision-free two-segment path around a corner"
 
 
@@ -193,7 +195,7 @@ def _one_controller(
     path = harmonic if pattern is Pattern.HARMONIC else None
     path = path or pattern_path(grid, fields, pattern, src, dst)
     if path is None:
-        raise _not_applicable(src, dst, _pattern_failure(pattern))
+        raise _not_applicable(src, dst, _pattern_failure(grid, pattern, src, dst))
     return path, follow_path(body, grid, path), fields[dst]
 
 
