@@ -141,6 +141,20 @@ class _Clock:
         return self.now
 
 
+def _new_tally() -> dict[str, Any]:
+    return {"moved": 0, "slid": 0, "stopped": 0, "unsafe": 0, "legs": 0, "released": 0,
+            "ratios": []}
+
+
+def _teach_seed(shared: tuple[World, JoystickTeaching],
+                seed: int) -> tuple[list[bool], list[bool], dict[str, Any]]:
+    """One seed without and with the person (a pure function: it runs on any backend)."""
+    world, cfg = shared
+    tally = _new_tally()
+    auto = teach(world, cfg, seed, 0.0, tally)
+    return auto, teach(world, cfg, seed, cfg.rate, tally), tally
+
+
 def teach(world: World, cfg: JoystickTeaching, seed: int, rate: float,
           tally: dict[str, Any]) -> list[bool]:
     """One run: ``cfg.episodes`` episodes in a session; whether optimal after each."""
@@ -198,13 +212,13 @@ def run(ctx: Context, cfg: JoystickTeaching | None = None) -> ExperimentResult:
         cfg = replace(cfg, episodes=60)
         ctx = replace(ctx, seeds=min(ctx.seeds, QUICK_SEEDS))
     world = make_world(cfg.map_name, "wheeled")
-    tally: dict[str, Any] = {"moved": 0, "slid": 0, "stopped": 0, "unsafe": 0, "legs": 0,
-                             "released": 0, "ratios": []}
+    tally = _new_tally()
     curves: dict[str, list[list[bool]]] = {"autonomous": [], "joystick": []}
-    for seed in range(ctx.seeds):
-        curves["autonomous"].append(teach(world, cfg, seed, 0.0, tally))
-        curves["joystick"].append(teach(world, cfg, seed, cfg.rate, tally))
-        ctx.advance(seed + 1, ctx.seeds)
+    for auto, joystick, part in ctx.map(_teach_seed, (world, cfg), range(ctx.seeds)):
+        curves["autonomous"].append(auto)
+        curves["joystick"].append(joystick)
+        for key, value in part.items():  # merged in seed order, as one run would add them
+            tally[key] += value
     first = {k: [_first(c) for c in v] for k, v in curves.items()}
     result = TeachingResult(
         ctx.seeds, cfg.episodes, first["autonomous"], first["joystick"], tally["legs"],

@@ -308,6 +308,12 @@ def _steer(run: Run, s: int, target: int, way: Pattern, number: int) -> float | 
     return float(walk["time_s"])
 
 
+def _both_arms(shared: tuple[World, MultiLevel], seed: int) -> tuple[Run, Run]:
+    """One seed with the joystick and, as the control arm, with subgoal commands only."""
+    world, cfg = shared
+    return run_seed(world, cfg, seed), run_seed(world, replace(cfg, knows=0.0), seed)
+
+
 def run(ctx: Context, cfg: MultiLevel | None = None) -> ExperimentResult:
     """Every map x seed, with and without the joystick; durations with CIs, route changes."""
     cfg = cfg or MultiLevel()
@@ -316,11 +322,8 @@ def run(ctx: Context, cfg: MultiLevel | None = None) -> ExperimentResult:
     per_map, first, total = {}, None, len(cfg.maps) * ctx.seeds
     for m, name in enumerate(cfg.maps):
         world = load_world(name)
-        joystick, subgoals = [], []
-        for seed in range(ctx.seeds):
-            joystick.append(run_seed(world, cfg, seed))
-            subgoals.append(run_seed(world, replace(cfg, knows=0.0), seed))
-            ctx.advance(m * ctx.seeds + seed + 1, total)
+        pairs = ctx.map(_both_arms, (world, cfg), range(ctx.seeds), m * ctx.seeds, total)
+        joystick, subgoals = [j for j, _ in pairs], [s for _, s in pairs]
         per_map[name] = multi_level_text.summarise(joystick, subgoals)
         first = first or joystick[0]
     results = {"maps": per_map, "seeds": ctx.seeds, "repetitions": cfg.repetitions,
