@@ -25,7 +25,7 @@ CASES: tuple[tuple[str, BackendSettings], ...] = (
 )
 
 
-def run(runs: int = 40, episodes: int = 300, progress: Progress | None = None) -> dict[str, Any]:
+def run(runs: int = 160, episodes: int = 2000, progress: Progress | None = None) -> dict[str, Any]:
     """Runs per second of each backend on the same ``runs`` cells (Ray only if installed)."""
     from varauto.smdp.world import make_world
 

@@ -21,6 +21,7 @@ import numpy as np
 from varauto.commands.episodes import run_episode
 from varauto.commands.users import parse_user
 from varauto.experiments import plots
+from varauto.experiments.backends import SerialBackend
 from varauto.experiments.common import Context, ExperimentResult, user_seed, wilson
 from varauto.experiments.generated_maps import generated_maps
 from varauto.learning.qlearning import QLearner
@@ -103,39 +104,53 @@ def loop_run(graph: SMDPGraph, settings: LearnSettings, spec: str, seed: int,
     }
 
 
+def _loop_seed(shared: tuple[Mapping[str, SMDPGraph], Mapping[str, LearnSettings], LoopStudy],
+               item: tuple[str, str, str, int]) -> dict[str, Any]:
+    """One map x settings x user x seed (a pure function: it runs on any backend)."""
+    graphs, settings, cfg = shared
+    map_name, label, kind, seed = item
+    graph = graphs[map_name]
+    return loop_run(graph, settings[label], user_spec(kind, graph, cfg), seed, cfg)
+
+
 def loop_study(graphs: Mapping[str, SMDPGraph], settings: Mapping[str, LearnSettings],
                seeds: Sequence[int], cfg: LoopStudy | None = None,
-               users: Sequence[str] = USERS) -> list[dict[str, Any]]:
+               users: Sequence[str] = USERS, ctx: Context | None = None) -> list[dict[str, Any]]:
     """One row per map x settings label x user: seeds with a loop and boundaries with one.
 
     With the bounds, boundaries count from the first one whose greedy route reached the goal;
     for the ablation (``bounds=False``), every boundary counts.
     """
     cfg = cfg or LoopStudy()
+    seeds = list(seeds)
+    cells = [(map_name, label, kind) for map_name in graphs for label in settings
+             for kind in users]
+    items = [(*cell, seed) for cell in cells for seed in seeds]
+    mapper = ctx.map if ctx is not None else SerialBackend().map
+    every = mapper(_loop_seed, (graphs, settings, cfg), items)
     rows = []
-    for map_name, graph in graphs.items():
-        for label, s in settings.items():
-            for kind in users:
-                spec = user_spec(kind, graph, cfg)
-                runs = [loop_run(graph, s, spec, seed, cfg) for seed in seeds]
-                n = len(runs)
-                key = "loops_after_first_reached" if s.bounds else "loops_any"
-                bad = sum(r[key] > 0 for r in runs)
-                lo, hi = wilson(np.array(bad), n)
-                rows.append({
-                    "map": map_name, "settings": label, "user": spec, "seeds": n,
-                    "seeds_with_a_loop": bad, "seeds_with_a_loop_ci": [float(lo), float(hi)],
-                    "boundaries_with_a_loop": sum(r[key] for r in runs),
-                    "boundaries_with_a_loop_while_commanding":
-                        sum(r["loops_with_user"] for r in runs),
-                    "boundaries_with_a_loop_after": sum(r["loops_after_user"] for r in runs),
-                    "boundaries": n * (cfg.episodes_with_user + cfg.episodes_after),
-                    "boundaries_with_a_loop_at_all": sum(r["loops_any"] for r in runs),
-                    "never_reached": sum(r["first_reached"] is None for r in runs),
-                    "v_start_stayed_positive":
-                        sum(r["v_start_positive_after_first_reached"] for r in runs),
-                    "reached_goal_at_end": sum(r["reached_at_end"] for r in runs),
-                })
+    for c, (map_name, label, kind) in enumerate(cells):
+        graph, s = graphs[map_name], settings[label]
+        spec = user_spec(kind, graph, cfg)
+        runs = every[c * len(seeds):(c + 1) * len(seeds)]
+        n = len(runs)
+        key = "loops_after_first_reached" if s.bounds else "loops_any"
+        bad = sum(r[key] > 0 for r in runs)
+        lo, hi = wilson(np.array(bad), n)
+        rows.append({
+            "map": map_name, "settings": label, "user": spec, "seeds": n,
+            "seeds_with_a_loop": bad, "seeds_with_a_loop_ci": [float(lo), float(hi)],
+            "boundaries_with_a_loop": sum(r[key] for r in runs),
+            "boundaries_with_a_loop_while_commanding":
+                sum(r["loops_with_user"] for r in runs),
+            "boundaries_with_a_loop_after": sum(r["loops_after_user"] for r in runs),
+            "boundaries": n * (cfg.episodes_with_user + cfg.episodes_after),
+            "boundaries_with_a_loop_at_all": sum(r["loops_any"] for r in runs),
+            "never_reached": sum(r["first_reached"] is None for r in runs),
+            "v_start_stayed_positive":
+                sum(r["v_start_positive_after_first_reached"] for r in runs),
+            "reached_goal_at_end": sum(r["reached_at_end"] for r in runs),
+        })
     return rows
 
 
@@ -163,8 +178,7 @@ def run(ctx: Context) -> ExperimentResult:
     graphs = study_graphs(ctx.quick)
     settings = {"default": LearnSettings(), "no-bounds": LearnSettings(bounds=False)}
     seeds = range(min(ctx.seeds, 3) if ctx.quick else ctx.seeds)
-    rows = loop_study(graphs, settings, seeds, cfg)
-    ctx.advance(1, 1)
+    rows = loop_study(graphs, settings, seeds, cfg, ctx=ctx)
     default = [r for r in rows if r["settings"] == "default"]
     results = {
         "seeds": len(seeds), "maps": list(graphs), "episodes_with_user": cfg.episodes_with_user,

@@ -91,6 +91,15 @@ def robust_run(graph: SMDPGraph, settings: LearnSettings, spec: str, seed: int,
     return {k: np.asarray(v, dtype=bool) for k, v in rows.items()}
 
 
+def _robust_seed(shared: tuple[SMDPGraph, Robustness],
+                 item: tuple[str, int]) -> dict[str, np.ndarray]:
+    """One case and seed (a pure function: it runs on any backend)."""
+    graph, cfg = shared
+    case, seed = item
+    kind, change = CASES[case]
+    return robust_run(graph, replace(BASE_SETTINGS, **change), f"{kind}:{cfg.p}", seed, cfg)
+
+
 def run(ctx: Context, cfg: Robustness | None = None) -> ExperimentResult:
     """Every case over ``ctx.seeds`` seeds: fractions of seeds and of episodes."""
     cfg = cfg or Robustness()
@@ -99,10 +108,11 @@ def run(ctx: Context, cfg: Robustness | None = None) -> ExperimentResult:
     graph = make_world(cfg.map_name).task()
     raw: dict[str, list[dict[str, np.ndarray]]] = {}
     summary: dict[str, Any] = {}
+    items = [(case, seed) for case in CASES for seed in range(ctx.seeds)]
+    every = ctx.map(_robust_seed, (graph, cfg), items)
     for i, (case, (kind, change)) in enumerate(CASES.items()):
         spec = f"{kind}:{cfg.p}"
-        runs = [robust_run(graph, replace(BASE_SETTINGS, **change), spec, seed, cfg)
-                for seed in range(ctx.seeds)]
+        runs = every[i * ctx.seeds:(i + 1) * ctx.seeds]
         raw[case] = runs
         summary[case] = {
             "user": spec, "settings": change,
@@ -118,7 +128,6 @@ def run(ctx: Context, cfg: Robustness | None = None) -> ExperimentResult:
             "goal_always_reached_after": float(np.mean([r["reached_after"].all()
                                                         for r in runs])),
         }
-        ctx.advance(i + 1, len(CASES))
     results = {"map": cfg.map_name, "p": cfg.p, "seeds": ctx.seeds, "episodes": cfg.episodes,
                "after_episodes": cfg.after_episodes, "cases": summary,
                "adversary_never_loops": summary["adversary_default"]["never_a_loop"] == 1.0,

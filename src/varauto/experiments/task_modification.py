@@ -28,6 +28,7 @@ from varauto.commands.episodes import run_episode
 from varauto.commands.subgoals import simple_route_through
 from varauto.commands.users import parse_user
 from varauto.experiments import plots
+from varauto.experiments.backends import SerialBackend
 from varauto.experiments.common import (
     BASE_SETTINGS,
     Context,
@@ -245,21 +246,33 @@ def subgoal_sticks(graph: SMDPGraph, settings: LearnSettings, via: int, seed: in
             "episodes_passing": float(np.mean(passes)) if passes else 0.0}
 
 
+def _sticks(shared: tuple[Mapping[str, SMDPGraph], Mapping[str, LearnSettings], Sensitivity],
+            item: tuple[str, str, int, int]) -> dict[str, Any]:
+    """One map x variant x subgoal x seed (a pure function: it runs on any backend)."""
+    graphs, variants, cfg = shared
+    map_name, label, via, seed = item
+    return subgoal_sticks(graphs[map_name], variants[label], via, seed, cfg)
+
+
 def sensitivity(graphs: Mapping[str, SMDPGraph], variants: Mapping[str, LearnSettings],
                 seeds: Sequence[int], cfg: Sensitivity | None = None,
-                progress: Any = None) -> list[dict[str, Any]]:
+                progress: Any = None, ctx: Context | None = None) -> list[dict[str, Any]]:
     """One row per map x variant: the fraction of (subgoal, seed) trials that kept the route.
 
     ``variants`` maps a label to the settings (typically the defaults with another ``f`` or
     ``kappa``). Each row has the Wilson 95% interval of the fraction.
     """
     cfg = cfg or Sensitivity()
+    subgoals_of = {m: eligible_subgoals(g, cfg.subgoals_per_map) for m, g in graphs.items()}
+    items = [(m, label, v, seed) for m in graphs for label in variants
+             for v in subgoals_of[m] for seed in seeds]
+    mapper = ctx.map if ctx is not None else SerialBackend().map
+    every = iter(mapper(_sticks, (graphs, variants, cfg), items))
     rows, done = [], 0
     for map_name, graph in graphs.items():
-        subgoals = eligible_subgoals(graph, cfg.subgoals_per_map)
+        subgoals = subgoals_of[map_name]
         for label, settings in variants.items():
-            trials = [subgoal_sticks(graph, settings, v, seed, cfg)
-                      for v in subgoals for seed in seeds]
+            trials = [next(every) for _v in subgoals for _seed in seeds]
             n, kept = len(trials), sum(t["kept"] for t in trials)
             lo, hi = wilson(np.array(kept), max(n, 1))
             rows.append({"map": map_name, "variant": label, "f": settings.user_reward,
@@ -313,7 +326,7 @@ def run_sensitivity(ctx: Context) -> ExperimentResult:
     graphs = study_graphs(ctx.quick)
     variants = {label: replace(LearnSettings(), user_reward=f, kappa=k)
                 for label, (f, k) in VARIANTS.items()}
-    rows = sensitivity(graphs, variants, seeds, cfg, ctx.progress)
+    rows = sensitivity(graphs, variants, seeds, cfg, ctx=ctx)
     sensitivity_plot(rows, ctx.out / "subgoal_sensitivity.png")
     head = "| map | subgoals | " + " | ".join(variants) + " |\n|---|---|" + "---|" * len(variants)
     lines = []
