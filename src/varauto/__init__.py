@@ -1,6 +1,6 @@
 """varauto: variable autonomy by reinforcement learning with user commands.
 
-Layers, each a subpackage, imports pointing down the list only (MODEL.md §1):
+Layers, each a subpackage, imports pointing down the list only (docs/model.md §1):
 ``maps`` -> ``rendering`` -> ``control`` -> ``supervisor`` -> ``smdp`` -> ``learning``
 -> ``commands`` -> ``experiments`` -> ``benchmarks`` -> ``interfaces``; the one exception,
 ``benchmarks.web`` importing ``interfaces.web``, is checked by ``tests/test_layers.py``.

@@ -1,4 +1,4 @@
-"""Episodes with simulated users: checks, overrides, subgoal routes, modes (MODEL.md §3)."""
+"""Episodes with simulated users: checks, overrides, subgoal routes, modes (docs/model.md §3)."""
 
 from __future__ import annotations
 

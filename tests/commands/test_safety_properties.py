@@ -1,4 +1,4 @@
-"""Safety as a property (MODEL.md §5): no executed step, autonomous, commanded or steered,
+"""Safety as a property (docs/model.md §5): no executed step, autonomous, commanded or steered,
 enters an inflated obstacle or an active forbidden zone, whatever the user sends; the
 robot's body never overlaps an active zone (also after resets and episode ends), no reset
 or episode end puts it in an obstacle or zone, and an accepted zone switch never cuts the

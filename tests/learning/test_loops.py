@@ -1,4 +1,4 @@
-"""No user, however insistent, makes a loop the learned policy (MODEL.md §4).
+"""No user, however insistent, makes a loop the learned policy (docs/model.md §4).
 
 Users command a loop, random actions or actions leading away from the goal 200 times;
 once they stop and autonomous learning goes on, the greedy policy reaches the goal from

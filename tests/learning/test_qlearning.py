@@ -1,4 +1,4 @@
-"""SMDP Q-learning over the graph (MODEL.md §2) and the learner's policy queries."""
+"""SMDP Q-learning over the graph (docs/model.md §2) and the learner's policy queries."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""LearnSettings: every decision is a validated field (MODEL.md §2-§4)."""
+"""LearnSettings: every decision is a validated field (docs/model.md §2-§4)."""
 
 from __future__ import annotations
 

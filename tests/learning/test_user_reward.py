@@ -1,4 +1,4 @@
-"""Bias, f and the loop bounds of the user reward (MODEL.md §4)."""
+"""Bias, f and the loop bounds of the user reward (docs/model.md §4)."""
 
 from __future__ import annotations
 

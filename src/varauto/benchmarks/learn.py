@@ -15,7 +15,7 @@ Sections per graph (docs/benchmarks.md, "Learning"):
   the batch, in the same run (targets: the learner >= 1x, the batch >= 20x);
 * ``loops`` (from :func:`loop_ablation`): share of start states that cannot reach the goal
   after a user commanded a two-state loop, without bounds, with bounds but no margin, and
-  with the default margin (MODEL.md §4).
+  with the default margin (docs/model.md §4).
 """
 
 from __future__ import annotations
@@ -159,13 +159,13 @@ def bench_learn(
 def loop_ablation(
     cases: int = 20, commands: int = 200, episodes: int = 600, progress: Progress | None = None
 ) -> dict[str, Any]:
-    """Share of start states trapped in a loop after a user commanded one (MODEL.md §4).
+    """Share of start states trapped in a loop after a user commanded one (docs/model.md §4).
 
     On ``cases`` random graphs (4-12 via points) a user commands a two-state loop
     ``commands`` times from the first episode; then ``episodes`` autonomous episodes from
     random starts. Reported per setting: the mean share of non-goal start states whose
     greedy route does not reach the goal, and the share of cases with any loop. The
-    default optimistic start (Q = R_goal) is compared with Q starting at 0 (MODEL.md).
+    default optimistic start (Q = R_goal) is compared with Q starting at 0 (docs/model.md).
     """
     variants = {
         "unbounded": LearnSettings(bounds=False),

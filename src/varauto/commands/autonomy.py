@@ -1,4 +1,4 @@
-"""Autonomy levels and the live session's settings (MODEL.md §3)."""
+"""Autonomy levels and the live session's settings (docs/model.md §3)."""
 
 from __future__ import annotations
 

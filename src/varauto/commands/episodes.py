@@ -1,4 +1,4 @@
-"""Episodes over the SMDP graph with simulated users: check, execute, learn (MODEL.md §3).
+"""Episodes over the SMDP graph with simulated users: check, execute, learn (docs/model.md §3).
 
 At each decision the users are asked in order; the first command wins. Every command is
 checked over the graph by the supervisor's rules: an action that is not admissible here is

@@ -69,7 +69,7 @@ class SafeStep:
 
 
 def safe_step(supervisor: Supervisor, pose: Pose, new: Pose) -> SafeStep:
-    """The joystick step ``pose -> new`` as far as the supervisor allows (MODEL.md §3).
+    """The joystick step ``pose -> new`` as far as the supervisor allows (docs/model.md §3).
 
     The steered segment is checked first. When it is refused, the robot slides: the step's
     x-only and y-only parts are checked, and the longer safe one is executed. When neither

@@ -1,5 +1,5 @@
 """Pure planning for the live session: where a steered robot has arrived, and how a robot
-standing between via points gets back to one (MODEL.md §3, joystick commands).
+standing between via points gets back to one (docs/model.md §3, joystick commands).
 
 Functions of the world and a pose that change nothing; :class:`~varauto.commands.session.
 RobotSession` applies what they return.

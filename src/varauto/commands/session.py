@@ -2,7 +2,7 @@
 
 It runs the robot in continuous simulated time (``tick(dt)``), takes user commands at every
 level through the supervisor, and learns from every transition: autonomous, commanded or
-steered with the joystick (MODEL.md §3). Everything it executes has passed the supervisor.
+steered with the joystick (docs/model.md §3). Everything it executes has passed the supervisor.
 
 Everything that changes what the robot has learned is also written to a *journal* of plain
 records (transitions, finished episodes, zone toggles, task changes, resets, commands), so
@@ -83,7 +83,7 @@ class RobotSession(SteeringMixin):
         self.patterns: PatternLearner | None = (
             PatternLearner(seed=learner.seed) if isinstance(world.robot, LeggedRobot) else None
         )
-        """The walking robot's movement-pattern learner (MODEL.md §3); ``None`` on wheels."""
+        """The walking robot's movement-pattern learner (docs/model.md §3); ``None`` on wheels."""
         self.autonomy = self.settings.autonomy
         self.time = 0.0
         self.speed = 1.0
@@ -203,7 +203,7 @@ class RobotSession(SteeringMixin):
             self._log("command", note, commanded=target)
 
     def set_autonomy(self, level: Autonomy) -> None:
-        """Switch who decides at the via points (MODEL.md §3)."""
+        """Switch who decides at the via points (docs/model.md §3)."""
         self.autonomy = Autonomy(level)
         if self.autonomy is Autonomy.AUTONOMOUS:
             self._drop_route("the robot is autonomous")
@@ -266,7 +266,7 @@ class RobotSession(SteeringMixin):
             lrn.set_graph(graph.with_task(graph.start, lrn.graph.goal))
 
     def set_task(self, goal: str) -> Verdict:
-        """Make ``goal`` the task's goal (a task from a home agent, MODEL.md §2).
+        """Make ``goal`` the task's goal (a task from a home agent, docs/model.md §2).
 
         Each goal keeps its own learner, so switching back resumes what was learned for it.
         Refused, with the supervisor's reason, when the goal is unknown, lies in an active

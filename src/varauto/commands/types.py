@@ -1,4 +1,4 @@
-"""User commands at the levels of MODEL.md §3, as named values the logs and the UI can show."""
+"""User commands at the levels of docs/model.md §3, as named values the logs and the UI can show."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 @dataclass(frozen=True)
 class ActionCommand:
-    """"From here, run the controller to via point ``target``" (MODEL.md §3)."""
+    """"From here, run the controller to via point ``target``" (docs/model.md §3)."""
 
     target: str
     """Name of the via point the controller drives to, e.g. ``via-003``."""
@@ -22,7 +22,7 @@ class ActionCommand:
 
 @dataclass(frozen=True)
 class SubgoalCommand:
-    """"Go via ``target``": follow the shortest safe route there, then resume (MODEL.md §3)."""
+    """"Go via ``target``": follow the shortest safe route there, then resume (docs/model.md §3)."""
 
     target: str
     """Name of the via point to pass through, e.g. ``via-007``."""

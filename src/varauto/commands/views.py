@@ -4,7 +4,7 @@ Each view is a function of a :class:`~varauto.commands.session.RobotSession` tha
 plain JSON-able data and changes nothing: :func:`frame` (what the web page draws every
 frame; the events go separately, each once: :func:`events_after`), :func:`learning_curve`
 (all episodes' durations, binned), :func:`action_panel` (Q-values and bounded user
-rewards of one via point's actions, MODEL.md §3), :func:`status`, :func:`policy`,
+rewards of one via point's actions, docs/model.md §3), :func:`status`, :func:`policy`,
 :func:`learning_state` and :func:`pattern_values`.
 """
 

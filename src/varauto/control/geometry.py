@@ -88,7 +88,7 @@ def segment_free(grid: GridMap, a_xy: tuple[float, float], b_xy: tuple[float, fl
     """Whether the straight motion from ``a_xy`` to ``b_xy`` (world metres) is safe.
 
     Safe means it touches no cell of ``grid.blocked`` (inflated obstacles, active zones),
-    so its clearance is at least ``grid.robot_radius`` everywhere (MODEL.md §5). The
+    so its clearance is at least ``grid.robot_radius`` everywhere (docs/model.md §5). The
     supervisor uses this to check joystick motion.
     """
     ia, ja = world_to_ij(grid, *a_xy)

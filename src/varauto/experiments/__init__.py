@@ -1,4 +1,4 @@
-"""experiments: the paper's experiments (MODEL.md §6), measured against baselines.
+"""experiments: the paper's experiments (docs/model.md §6), measured against baselines.
 
 One module per experiment (``task_modification``, ``loop_filtering``, ``multi_level``,
 ``speedup``, ``robustness``), each with ``run(ctx) -> ExperimentResult``; peer methods in

@@ -1,6 +1,6 @@
 """What every experiment shares: the settings, routes and their durations, statistics, results.
 
-The experiments reproduce the paper's Section "Experiments" (MODEL.md §6). Each one is a
+The experiments reproduce the paper's Section "Experiments" (docs/model.md §6). Each one is a
 module with a ``run(ctx) -> ExperimentResult`` function; :mod:`varauto.experiments.runner`
 runs them, and :mod:`varauto.experiments.report` writes what they return.
 """
@@ -26,7 +26,7 @@ from varauto.supervisor.plans import shortest_route
 BASE_SETTINGS = LearnSettings(q_init=0.0)
 """The settings every experiment starts from: the library's :class:`LearnSettings` defaults
 (report.md prints them all) except ``q_init = 0``: Q-learning starts from zero, as in the
-paper and MODEL.md §4 ("while Q is still zero ..."). An experiment that changes a field
+paper and docs/model.md §4 ("while Q is still zero ..."). An experiment that changes a field
 says so in its report section."""
 
 

@@ -1,4 +1,4 @@
-"""Filtering inconsistent commands (paper Figs. 6 and 7; MODEL.md §6.2): a commanded loop.
+"""Filtering inconsistent commands (paper Figs. 6 and 7; docs/model.md §6.2): a commanded loop.
 
 After the robot has learned the ``loop`` map's task (west -> east along the hall), the user
 commands a loop between two via points K times (``loop:A,B:K``: from A go to B, from B go

@@ -27,7 +27,7 @@ SETTING_NOTES = {
     "epsilon_min": "floor of epsilon",
     "kappa": "scale of f",
     "user_reward": "f(b) = kappa * b (linear) unless a section says otherwise",
-    "bounds": "r_u clipped to the loop bounds (MODEL.md §4)",
+    "bounds": "r_u clipped to the loop bounds (docs/model.md §4)",
     "margin": "fraction of r_goal kept inside each bound",
     "mode": "how commands are used",
 }
@@ -68,7 +68,7 @@ def write_report(path: Path, sections: Sequence[ExperimentResult], data: dict[st
         "# Reproduction of the paper's experiments",
         "",
         "Paper: *Integrating User Commands and Autonomous Task Performance in a Reinforcement "
-        "Learning Framework* (MavHome project). Model: `MODEL.md`; how to run and what each "
+        "Learning Framework* (MavHome project). Model: `docs/model.md`; how to run and what each "
         "experiment does: `docs/experiments.md`.",
         "",
         f"* command: `{command}`",

@@ -89,7 +89,7 @@ their worth). With the first version's f ({r['default_kappa']['f']}, kappa
 
 **Where they differ.** The paper shows the effect with its own (unstated) reward scale;
 here the share f scales it to the values, and before the command the bound is only as wide as the
-values learned so far (MODEL.md §4: at Q = 0 the user cannot add reward; the dashed
+values learned so far (docs/model.md §4: at Q = 0 the user cannot add reward; the dashed
 bound in Fig. 4 opens as the task is learned). The change rests on the penalties of the
 other actions more than on the commanded action's reward, which the bounds cap.
 """

@@ -8,7 +8,7 @@ number of episodes while learning goes on; afterwards the robot runs alone.
 * ``random:P``: a uniformly random admissible action. Its commands cancel in expectation
   (the biases of a state sum to zero), but with the linear f a random walk of the bias
   grows like the square root of the commands; the normalised f divides by the commands
-  given, so the user reward fades (MODEL.md §4). Both are run.
+  given, so the user reward fades (docs/model.md §4). Both are run.
 * ``adversary:P``: the action leading away from the goal (longest time to the goal). With
   the bounds it may make the robot take longer routes (that is what r_u is for) but should
   never make it loop; the unbounded ablation is run beside it.

@@ -1,4 +1,4 @@
-"""Task modification (paper Figs. 3 and 4; MODEL.md §6.1): one subgoal changes the policy.
+"""Task modification (paper Figs. 3 and 4; docs/model.md §6.1): one subgoal changes the policy.
 
 The robot learns the office task autonomously; the user then gives a single subgoal command
 off the learned route ("go via cubicle", behind the cubicle in the bottom-left room); the

@@ -46,7 +46,7 @@ MAX_EPISODES = 10**12
 """Most episodes an agent file may count (a learner at 1M episodes a second for 11 days)."""
 MAX_COUNT = 2**62
 MAX_VALUE = 1e15
-"""Largest magnitude of a Q-value or bias in a file (rewards are O(1): MODEL.md §2)."""
+"""Largest magnitude of a Q-value or bias in a file (rewards are O(1): docs/model.md §2)."""
 MAX_SEED = 2**63 - 1
 Index = Annotated[int, Field(ge=0)]
 Value = Annotated[float, Field(ge=-MAX_VALUE, le=MAX_VALUE)]

@@ -1,4 +1,4 @@
-"""The walking robot's movement-pattern learner (MODEL.md §3; paper, "Multi-Level User Input").
+"""The walking robot's movement-pattern learner (docs/model.md §3; paper, "Multi-Level User Input").
 
 Between two via points the walking robot may walk straight, follow the harmonic path or
 take a two-segment path around a corner. A value per (via-point pair, pattern) says how well

@@ -1,4 +1,4 @@
-"""SMDP Q-learning over the supervisor's graph, with the bounded user reward (MODEL.md §2, §4)."""
+"""SMDP Q-learning over the supervisor's graph, with the bounded user reward (docs/model.md §2, §4)."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ from varauto.supervisor.graph import SMDPGraph
 
 
 def smdp_update(q_sa: Any, r: Any, g: Any, v_next: Any, alpha: float) -> tuple[Any, Any]:
-    """One SMDP Q-learning step (MODEL.md §2), element-wise on floats or arrays.
+    """One SMDP Q-learning step (docs/model.md §2), element-wise on floats or arrays.
 
     ``Q(s,a) <- Q(s,a) + alpha * (r + gamma**tau * max_{a' in A(s')} Q(s',a') - Q(s,a))``
 
@@ -109,7 +109,7 @@ class QLearner:
         return float(self.q[s, acts].max())
 
     def user_reward(self, s: int, a: int) -> float:
-        """Raw ``r_u(s,a) = f(bias(s,a))`` before the bounds (MODEL.md §4): ``raw_user_reward``,
+        """Raw ``r_u(s,a) = f(bias(s,a))`` before the bounds (docs/model.md §4): ``raw_user_reward``,
         compiled and bit-equal (learning/kernels.py)."""
         st = self.settings
         return kernels.raw_user_reward(float(self.bias[s, a]), int(self.tables.n_actions[s]),
@@ -133,13 +133,13 @@ class QLearner:
         return int(acts[np.argmax(self.q[s, acts])])
 
     def record_command(self, s: int, a: int) -> None:
-        """Record a user command of action a in state s in the bias (MODEL.md §4)."""
+        """Record a user command of action a in state s in the bias (docs/model.md §4)."""
         self._check(s, a)
         add_command(self.bias[s], self.counts[s], self.tables.actions[s], a)
         self.command_log.append((self.episodes, s, a))
 
     def update(self, s: int, a: int, *, commanded: bool = False) -> UpdateRecord | None:
-        """Learn from the executed transition s -> a, applying the mode (MODEL.md §2-§4).
+        """Learn from the executed transition s -> a, applying the mode (docs/model.md §2-§4).
 
         A commanded transition is, by mode: ``"guidance"`` not learned from (returns
         ``None``); ``"training"`` a sample updated with the task reward only; ``"full"``

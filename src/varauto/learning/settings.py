@@ -1,4 +1,4 @@
-"""Settings of the SMDP Q-learner: every decision of MODEL.md §2-§4 is a field here."""
+"""Settings of the SMDP Q-learner: every decision of docs/model.md §2-§4 is a field here."""
 
 from __future__ import annotations
 
@@ -17,13 +17,13 @@ class LearnSettings:
     """How the robot learns from its own transitions and from the user's commands."""
 
     alpha: float = 0.5
-    """Learning rate of the Q update, in (0, 1] (MODEL.md §2); at 1 the lower bound oscillates."""
+    """Learning rate of the Q update, in (0, 1] (docs/model.md §2); at 1 the lower bound oscillates."""
     gamma: float = 0.95
     """Discount per second (``discount="smdp"``) or per decision (``"step"``), in (0, 1)."""
     discount: str = "smdp"
     """``"smdp"``: discount ``gamma ** tau``, tau in seconds; ``"step"``: tau = 1 per decision."""
     r_goal: float = 100.0
-    """Task reward ``R_goal`` on the transition that reaches the goal (MODEL.md §2), > 0."""
+    """Task reward ``R_goal`` on the transition that reaches the goal (docs/model.md §2), > 0."""
     discount_goal_reward: bool = True
     """Pay ``R_goal`` on arrival, discounted by the last leg's ``gamma ** tau`` (the fastest
     route is then optimal); ``False`` pays it undiscounted, making the last leg's time free."""
@@ -31,7 +31,7 @@ class LearnSettings:
     """Time cost c: every transition also earns ``-c * tau`` (tau in seconds), >= 0."""
     q_init: float = 1.0
     """Initial Q of every admissible action, as a fraction of ``r_goal`` (1: optimistic, untried
-    actions look best, so exploration is directed; 0: the zero start of MODEL.md §4)."""
+    actions look best, so exploration is directed; 0: the zero start of docs/model.md §4)."""
     exploration: str = "epsilon"
     """``"epsilon"`` (epsilon-greedy) or ``"boltzmann"`` (softmax of Q / temperature)."""
     epsilon: float = 0.3
@@ -52,9 +52,9 @@ class LearnSettings:
     """``"share"`` (default): ``kappa * r_goal * b / N(s)``; ``"linear"``: ``kappa * b`` (the
     paper's form); ``"normalised"``: ``kappa * b / ((n - 1) * N(s))`` (docs/model.md §4.1)."""
     bounds: bool = True
-    """Clip r_u to the loop bounds of MODEL.md §4 (``False`` is the unbounded ablation)."""
+    """Clip r_u to the loop bounds of docs/model.md §4 (``False`` is the unbounded ablation)."""
     margin: float = 0.001
-    """Fraction of ``r_goal`` kept inside each bound, making them strict (MODEL.md §4), >= 0."""
+    """Fraction of ``r_goal`` kept inside each bound, making them strict (docs/model.md §4), >= 0."""
     mode: str = "full"
     """How commands are used: ``"guidance"``, ``"training"`` or ``"full"`` (docs/learning.md)."""
     max_decisions: int | None = None
@@ -80,7 +80,7 @@ class LearnSettings:
             if getattr(self, name) not in choices:
                 raise bad(name, f"must be one of {', '.join(choices)}")
         if self.r_goal <= 0.0:
-            raise bad("r_goal", "must be > 0 (MODEL.md §2: the task reward is positive)")
+            raise bad("r_goal", "must be > 0 (docs/model.md §2: the task reward is positive)")
         for name in ("time_cost", "kappa", "margin", "epsilon_min"):
             if getattr(self, name) < 0.0:
                 raise bad(name, "must be >= 0")

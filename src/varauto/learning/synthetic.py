@@ -71,7 +71,7 @@ def grid_graph(rows: int = 3, cols: int = 4, seed: int = 0) -> SMDPGraph:
 def with_two_way(graph: SMDPGraph, a: int, b: int, tau: float = 2.0) -> SMDPGraph:
     """The graph with controllers both ways between ``a`` and ``b`` (added ones take ``tau``).
 
-    A user can then command the loop ``a -> b -> a`` (MODEL.md §4, the loop experiment).
+    A user can then command the loop ``a -> b -> a`` (docs/model.md §4, the loop experiment).
     """
     if a == b:
         raise ValueError(f"with_two_way: a loop needs two via points, got {a} twice")

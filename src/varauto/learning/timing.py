@@ -44,7 +44,7 @@ def timed_update(learner: QLearner, s: int, a: int, tau: float, *,
 
     The learner's graph is overridden for this one update and restored afterwards, so the
     task reward ``-c tau``, the discount ``gamma ** tau`` and the bounds of the update are
-    those of the time the leg really took (MODEL.md §3: "tau = elapsed time").
+    those of the time the leg really took (docs/model.md §3: "tau = elapsed time").
     """
     graph = learner.graph
     if float(graph.tau[s, a]) == float(tau):

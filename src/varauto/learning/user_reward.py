@@ -33,7 +33,7 @@ from varauto.learning.settings import LearnSettings
 
 
 def add_command(bias: np.ndarray, counts: np.ndarray, actions: np.ndarray, a: int) -> None:
-    """Record one command of action ``a`` in a state, in place (MODEL.md §4).
+    """Record one command of action ``a`` in a state, in place (docs/model.md §4).
 
     ``bias(s,a) += n - 1`` and ``bias(s,b) -= 1`` for every other admissible ``b``, with n the
     number of admissible ``actions``; the biases of the state keep summing to zero.

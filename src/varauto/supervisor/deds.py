@@ -1,6 +1,6 @@
 """The DEDS supervisor: admissible controller activations and the checking of every command.
 
-MODEL.md §1 and §5. The supervisor owns the map with its current forbidden zones and the
+docs/model.md §1 and §5. The supervisor owns the map with its current forbidden zones and the
 robot. From them it builds every controller's motion (the harmonic path, simulated in
 continuous time by the robot) and keeps, as admissible, exactly the activations whose
 motion is safe: it converges to its via point, keeps the robot's footprint out of the

@@ -1,7 +1,7 @@
 """The supervisor's model of the task: admissible controller activations between via points.
 
 This is the DEDS supervisor's automaton and, at the same time, the SMDP's state and action
-structure (MODEL.md §1). States are via points, indexed ``0..S-1``; the action "go to via
+structure (docs/model.md §1). States are via points, indexed ``0..S-1``; the action "go to via
 point v" is identified by its target index ``v``. Transitions between via points are
 deterministic (a controller either converges to its via point or is not admissible), so the
 whole SMDP is a few ``(S, S)`` arrays that learning reads by table look-up.

@@ -1,4 +1,4 @@
-"""Topological plans: the shortest safe route over admissible controllers (MODEL.md §3)."""
+"""Topological plans: the shortest safe route over admissible controllers (docs/model.md §3)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The supervisor's own check of a motion, independent of how it was produced (MODEL.md §5).
+"""The supervisor's own check of a motion, independent of how it was produced (docs/model.md §5).
 
 Harmonic controllers are safe by construction, yet every executed motion, autonomous,
 commanded or steered with the joystick, is checked again here before it runs.

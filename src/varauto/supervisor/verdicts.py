@@ -7,7 +7,7 @@ from enum import StrEnum
 
 
 class Reason(StrEnum):
-    """Why the supervisor refused or overrode a command (MODEL.md §1, §5)."""
+    """Why the supervisor refused or overrode a command (docs/model.md §1, §5)."""
 
     UNKNOWN_VIA_POINT = "unknown-via-point"
     """The command names no via point of this map."""

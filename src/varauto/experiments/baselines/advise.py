@@ -8,7 +8,7 @@ estimates
 
 and acts by the product of this and the Q-learner's action distribution, renormalised. A
 command "go to a" in s is read as the label "right" on a and "wrong" on every other
-admissible action of s: the same information our bias records (MODEL.md §4), nothing more.
+admissible action of s: the same information our bias records (docs/model.md §4), nothing more.
 
 The Q-learner is ours in mode ``"training"`` (commanded transitions are executed and learned
 from with the task reward), with our exploration distribution (epsilon-greedy) as the Q

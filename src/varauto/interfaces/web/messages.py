@@ -34,7 +34,7 @@ class _Message(BaseModel):
 
 
 class Subgoal(_Message):
-    """Go via a via point: the supervisor plans the route (MODEL.md §3)."""
+    """Go via a via point: the supervisor plans the route (docs/model.md §3)."""
 
     type: Literal["subgoal"]
     via: str = Field(min_length=1, max_length=200)
