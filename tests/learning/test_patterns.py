@@ -1,4 +1,5 @@
-"""The walking robot learns the movement pattern closest to the user's steering (docs/model.md §3)."""
+"""The walking robot learns the movement pattern closest to the user's steering
+(docs/model.md §3)."""
 
 from __future__ import annotations
 

@@ -35,7 +35,8 @@ from varauto.maps.grid import GridMap
 
 @dataclass(frozen=True)
 class DomainSettings:
-    """Which controllers apply where (docs/model.md §1, "controllers ... limited number of states")."""
+    """Which controllers apply where (docs/model.md §1: "controllers ... limited number of
+    states")."""
 
     max_path_m: float = 5.0
     """Longest harmonic path (metres) of an applicable controller; on the 12.5 m built-in

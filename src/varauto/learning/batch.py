@@ -56,7 +56,8 @@ class BatchQLearner:
         return self._starts[self.rng.integers(len(self._starts), size=count)]
 
     def update(self, s: np.ndarray, a: np.ndarray) -> np.ndarray:
-        """One transition ``s[i] -> a[i]`` per agent (docs/model.md §2, §4); returns the TD errors."""
+        """One transition ``s[i] -> a[i]`` per agent (docs/model.md §2, §4); returns the TD
+        errors."""
         t, st = self.tables, self.settings
         # raw_user_reward, bounded_user_reward, smdp_update and restore_after_update per
         # agent, compiled and bit-equal (learning/kernels.py).

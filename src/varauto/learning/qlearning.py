@@ -1,4 +1,7 @@
-"""SMDP Q-learning over the supervisor's graph, with the bounded user reward (docs/model.md §2, §4)."""
+"""SMDP Q-learning over the supervisor's graph, with the bounded user reward.
+
+The update is docs/model.md §2, the user reward and its bounds §4.
+"""
 
 from __future__ import annotations
 
@@ -109,8 +112,8 @@ class QLearner:
         return float(self.q[s, acts].max())
 
     def user_reward(self, s: int, a: int) -> float:
-        """Raw ``r_u(s,a) = f(bias(s,a))`` before the bounds (docs/model.md §4): ``raw_user_reward``,
-        compiled and bit-equal (learning/kernels.py)."""
+        """Raw ``r_u(s,a) = f(bias(s,a))`` before the bounds (docs/model.md §4):
+        ``raw_user_reward``, compiled and bit-equal (learning/kernels.py)."""
         st = self.settings
         return kernels.raw_user_reward(float(self.bias[s, a]), int(self.tables.n_actions[s]),
                                        float(self.counts[s].sum()), st.kappa, st.r_goal,

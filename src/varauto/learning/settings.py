@@ -17,7 +17,8 @@ class LearnSettings:
     """How the robot learns from its own transitions and from the user's commands."""
 
     alpha: float = 0.5
-    """Learning rate of the Q update, in (0, 1] (docs/model.md §2); at 1 the lower bound oscillates."""
+    """Learning rate of the Q update, in (0, 1] (docs/model.md §2); at 1 the lower bound
+    oscillates."""
     gamma: float = 0.95
     """Discount per second (``discount="smdp"``) or per decision (``"step"``), in (0, 1)."""
     discount: str = "smdp"
@@ -54,7 +55,8 @@ class LearnSettings:
     bounds: bool = True
     """Clip r_u to the loop bounds of docs/model.md §4 (``False`` is the unbounded ablation)."""
     margin: float = 0.001
-    """Fraction of ``r_goal`` kept inside each bound, making them strict (docs/model.md §4), >= 0."""
+    """Fraction of ``r_goal`` kept inside each bound, making them strict (docs/model.md §4),
+    >= 0."""
     mode: str = "full"
     """How commands are used: ``"guidance"``, ``"training"`` or ``"full"`` (docs/learning.md)."""
     max_decisions: int | None = None

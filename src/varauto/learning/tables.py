@@ -28,7 +28,8 @@ class TransitionTables:
     discount: np.ndarray
     """``(S, S)`` float: ``g = gamma ** tau`` (tau = 1 with step discounting); 0 elsewhere."""
     task_reward: np.ndarray
-    """``(S, S)`` float: ``r_T = R_goal [v == goal] (* g on arrival) - c tau`` (docs/model.md §2)."""
+    """``(S, S)`` float: ``r_T = R_goal [v == goal] (* g on arrival) - c tau``
+    (docs/model.md §2)."""
     reaches_goal: np.ndarray
     """``(S,)`` bool: the goal can be reached from s over admissible actions."""
     goal: int

@@ -1,4 +1,5 @@
-"""Command checks over the admissible graph alone: the rules every command passes (docs/model.md §3).
+"""Command checks over the admissible graph alone: the rules every command passes
+(docs/model.md §3).
 
 :class:`~varauto.supervisor.deds.Supervisor` adds what only the map knows (forbidden zones)
 and then applies these; offline training over a graph applies them directly.
