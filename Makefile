@@ -60,6 +60,7 @@ bench: install
 	$(BIN)/varauto bench learn --json docs/bench-learn.json
 	$(BIN)/varauto bench web --json docs/bench-web.json
 	$(BIN)/varauto bench startup --json docs/bench-startup.json
+	$(BIN)/varauto bench backends --json docs/bench-backends.json
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache build src/*.egg-info
