@@ -299,8 +299,8 @@ def backends(
         report = run(*((6, 20) if quick else ()), progress=lambda line: status.update(line))
     report["quick"] = quick
     rows = [(f"{r['backend']}: {report['runs']} runs of {report['episodes']} episodes",
-             f"{r['runs_per_s']:.2f} runs/s ({r['speedup_over_serial']:.2f}x serial)"
-             + ("" if r["same_results"] else ", RESULTS DIFFER"), "same results")
+             f"{r['runs_per_s']:.2f} runs/s ({r['speedup_over_serial']:.2f}x serial)",
+             met(r["same_results"], "the same results as serial"))
             for r in report["results"]]
     _print_table("Backends" + (" (quick: small budgets)" if quick else ""), rows,
                  report["machine"])
