@@ -104,6 +104,6 @@ def test_the_cli_runs_a_sweep_and_says_what_it_did(tmp_path: Path) -> None:
 def test_the_documented_kappa_study_is_a_valid_sweep() -> None:
     path = Path(__file__).parents[2] / "docs" / "sweeps" / "kappa-study.yaml"
     sweep = load_sweep(path)
-    assert len(sweep.cells) == 3 * 5 * 2 * 20
+    assert len(sweep.cells) == 3 * 5 * 3 * 20
     assert {c.user for c in sweep.cells} == {"subgoal:cubicle@150", "subgoal:room-w@150",
                                             "subgoal:via-002@150"}
