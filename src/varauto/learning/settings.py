@@ -55,8 +55,8 @@ class LearnSettings:
     bounds: bool = True
     """Clip r_u to the loop bounds of docs/model.md §4 (``False`` is the unbounded ablation)."""
     margin: float = 0.001
-    """Fraction of ``r_goal`` kept inside each bound, making them strict (docs/model.md §4),
-    >= 0."""
+    """Relative margin that makes each bound strict (``margin * |bound term|`` inside it) and
+    the order invariant's ``keep = 1 - margin`` (docs/model.md §4.2-§4.3), >= 0."""
     mode: str = "full"
     """How commands are used: ``"guidance"``, ``"training"`` or ``"full"`` (docs/learning.md)."""
     max_decisions: int | None = None
@@ -116,11 +116,6 @@ class LearnSettings:
     def q_init_abs(self) -> float:
         """The initial Q in reward units: ``q_init * r_goal``."""
         return self.q_init * self.r_goal
-
-    @property
-    def margin_abs(self) -> float:
-        """The margin m in reward units: ``margin * r_goal``."""
-        return self.margin * self.r_goal
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-able values, the inverse of ``from_dict``."""
