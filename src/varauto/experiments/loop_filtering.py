@@ -69,6 +69,14 @@ def settled(history: list[bool]) -> int | None:
     return bad[-1] + 2 if bad else 0
 
 
+def _loop_seed(shared: tuple[SMDPGraph, LoopFiltering, dict[str, LearnSettings]],
+               item: tuple[str, int]) -> dict[str, Any]:
+    """One settings variant and seed of :func:`commanded_loop` (pure: runs on any backend)."""
+    graph, cfg, variants = shared
+    label, seed = item
+    return commanded_loop(graph, cfg, variants[label], seed)
+
+
 def commanded_loop(graph: SMDPGraph, cfg: LoopFiltering, settings: LearnSettings, seed: int,
                    updates: list[UpdateRecord] | None = None) -> dict[str, Any]:
     """Learn, let the user command the loop K times, learn on; what happened, step by step."""
@@ -113,12 +121,12 @@ def run(ctx: Context, cfg: LoopFiltering | None = None) -> ExperimentResult:
     traces: dict[str, list[UpdateRecord]] = {"bounded": [], "unbounded": []}
     runs = {label: commanded_loop(graph, cfg, s, ctx.seed, traces[label])
             for label, s in (("bounded", BASE_SETTINGS), ("unbounded", unbounded))}
-    ctx.advance(1, 2)
     seeds = max(1, min(ctx.seeds, 5 if ctx.quick else 20))
     normalised = replace(BASE_SETTINGS, user_reward="normalised", kappa=5.0)
-    over_runs = {label: [commanded_loop(graph, cfg, s, seed) for seed in range(seeds)]
-                 for label, s in (("bounded", BASE_SETTINGS), ("unbounded", unbounded),
-                                  ("normalised", normalised))}
+    variants = {"bounded": BASE_SETTINGS, "unbounded": unbounded, "normalised": normalised}
+    every = ctx.map(_loop_seed, (graph, cfg, variants),
+                    [(label, seed) for label in variants for seed in range(seeds)])
+    over_runs = {label: every[k * seeds:(k + 1) * seeds] for k, label in enumerate(variants)}
     over = {label: sum(r["learner"].loop_free() for r in rs) / seeds
             for label, rs in over_runs.items()}
     until = {label: [settled(r["loop_free_history"]) for r in over_runs[label]]

@@ -93,6 +93,14 @@ def modify(graph: SMDPGraph, cfg: TaskModification, settings: LearnSettings, see
     }
 
 
+def _modify_seed(shared: tuple[SMDPGraph, TaskModification, dict[str, LearnSettings]],
+                 item: tuple[str, int]) -> dict[str, Any]:
+    """One settings variant and seed of :func:`modify` (pure: it runs on any backend)."""
+    graph, cfg, variants = shared
+    label, seed = item
+    return modify(graph, cfg, variants[label], seed)
+
+
 def changed_state(graph: SMDPGraph, run: dict[str, Any]) -> tuple[int, int, int]:
     """``(s, previously best, new best)`` where the route after first leaves the route before."""
     before, after, learner = run["before"], run["after"], run["learner"]
@@ -116,9 +124,11 @@ def run(ctx: Context, cfg: TaskModification | None = None) -> ExperimentResult:
     weak = modify(graph, cfg, FIRST_VERSION, ctx.seed)
     seeds = max(1, min(ctx.seeds, 5 if ctx.quick else 20))
     summary = {}
-    for label, s in (("kappa", BASE_SETTINGS), ("default_kappa", FIRST_VERSION)):
-        outs = [modify(graph, cfg, s, seed) for seed in range(seeds)]
-        ctx.advance(len(summary) + 1, 2)
+    variants = {"kappa": BASE_SETTINGS, "default_kappa": FIRST_VERSION}
+    every = ctx.map(_modify_seed, (graph, cfg, variants),
+                    [(label, seed) for label in variants for seed in range(seeds)])
+    for k, (label, s) in enumerate(variants.items()):
+        outs = every[k * seeds:(k + 1) * seeds]
         summary[label] = {
             "kappa": s.kappa, "f": s.user_reward, "seeds": seeds,
             "passes_subgoal": sum(sub in o["after"] for o in outs) / seeds,
