@@ -41,9 +41,16 @@ class World:
     def task(self, start: str | None = None, goal: str | None = None) -> SMDPGraph:
         """The SMDP graph with the given start and goal (defaults: the map's task)."""
         graph = self.graph
-        s = graph.index(start) if start else graph.start
-        g = graph.index(goal) if goal else graph.goal
+        s = self._state("start", start) if start else graph.start
+        g = self._state("goal", goal) if goal else graph.goal
         return graph.with_task(s, g)
+
+    def _state(self, field: str, name: str) -> int:
+        """The state of via point ``name``; ``ValueError`` naming the map, field and choices."""
+        if name not in self.graph.names:
+            raise ValueError(f"{self.grid.source}: {field}: no via point named {name!r} "
+                             f"(via points: {', '.join(self.graph.names)})")
+        return self.graph.index(name)
 
     def task_problem(self, start: str | None = None, goal: str | None = None) -> str | None:
         """Why the task cannot be done (docs/model.md §5.1), or ``None``: the goal cannot be

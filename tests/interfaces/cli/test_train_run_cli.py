@@ -191,3 +191,15 @@ def test_a_dead_end_subgoal_is_said_and_not_kept(tmp_path: Path) -> None:
     assert data["warnings"] == [f"--user subgoal:desk-b@20: {note}"]
     assert "desk-b" in data["history"][20]["route"] and "desk-b" not in data["route"]
     assert all(h["greedy_loop_free"] for h in data["history"])
+
+
+@pytest.mark.parametrize("command", [["train", "office", "--episodes", "1"],
+                                     ["run", "office", "--agent", "missing.json"]])
+@pytest.mark.parametrize("option", ["--start", "--goal"])
+def test_an_unknown_start_or_goal_is_one_line_naming_map_field_and_choices(command, option):
+    result = runner.invoke(app, [*command, option, "attic"])
+    assert result.exit_code == 2, result.output
+    field = option.removeprefix("--")
+    expected = f"error: builtin:office: {field}: no via point named 'attic' (via points: room-nw,"
+    assert expected in result.output
+    assert "Traceback" not in result.output

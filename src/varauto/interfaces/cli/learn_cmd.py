@@ -192,9 +192,10 @@ def run(
     check_output(json_out, png)
     with fail_on_bad_input():
         world = make_world(map_source, robot, radius=radius, big=big)
+        graph = world.task(start, goal)  # unknown --start / --goal: exit 2, named
     _refuse_impossible(world, start, goal)
     with fail_on_bad_input():
-        learner = load_agent(agent, world.task(start, goal))
+        learner = load_agent(agent, graph)
     result = _execute(world, learner)
     if json_out is not None:
         write_json(json_out, result)
