@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from varauto.commands.episodes import run_episode
+from varauto.commands.episodes import has_revisit, run_episode
 from varauto.commands.users import parse_user
 from varauto.experiments import plots
 from varauto.experiments.backends import SerialBackend
@@ -75,8 +75,7 @@ def user_spec(kind: str, graph: SMDPGraph, cfg: LoopStudy) -> str:
 
 def has_greedy_loop(learner: QLearner) -> bool:
     """The greedy route from the start revisits a state."""
-    route = learner.greedy_route(learner.graph.start)
-    return len(set(route)) < len(route)
+    return has_revisit(learner.greedy_route(learner.graph.start))
 
 
 def loop_run(graph: SMDPGraph, settings: LearnSettings, spec: str, seed: int,

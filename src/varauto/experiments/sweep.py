@@ -22,7 +22,7 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from varauto.commands.episodes import train
+from varauto.commands.episodes import has_revisit, train
 from varauto.commands.users import parse_users
 from varauto.experiments.backends import Backend
 from varauto.experiments.common import optimal_duration, route_duration
@@ -204,31 +204,21 @@ def run_cell(shared: tuple[dict[str, SMDPGraph], dict[str, Any]], cell: Cell) ->
     learner = QLearner(graph, LearnSettings.from_dict({**base, **dict(cell.settings)}), cell.seed)
     users = [] if cell.user == NO_USER else parse_users((cell.user,), graph, seed=cell.seed)
     best = optimal_duration(graph)
-    first_optimal: list[int] = []
-    reached = [False]
-    loops = [0]
-
-    def after_episode(done: int, _total: int) -> None:
-        route = learner.greedy_route(graph.start)
-        at_goal = route[-1] == graph.goal
-        reached[0] = reached[0] or at_goal
-        if reached[0] and len(set(route)) < len(route):
-            loops[0] += 1
-        if not first_optimal and route_duration(graph, route) <= best + 1e-9:
-            first_optimal.append(done)
-
-    log = train(learner, cell.episodes, users, progress=after_episode)
-    route = learner.greedy_route(graph.start)
-    subgoals = [u.split(":", 1)[1].split("@")[0] for u in cell.user.split(",")
-                if u.startswith("subgoal:")]
+    routes: list[list[int]] = []  # the greedy route from the start after each episode
+    log = train(learner, cell.episodes, users,
+                progress=lambda _done, _total: routes.append(learner.greedy_route(graph.start)))
+    optimal = [k + 1 for k, r in enumerate(routes) if route_duration(graph, r) <= best + 1e-9]
+    reached = next((k for k, r in enumerate(routes) if r[-1] == graph.goal), len(routes))
+    route = routes[-1]  # a cell has at least one episode
+    subgoal = cell.user.split(":", 1)[1].split("@")[0] if cell.user.startswith("subgoal:") \
+        else None
     duration = route_duration(graph, route)
     return {
-        "episodes_to_optimal": first_optimal[0] if first_optimal else None,
+        "episodes_to_optimal": optimal[0] if optimal else None,
         "final_optimal": int(duration <= best + 1e-9),
         "final_reached_goal": int(route[-1] == graph.goal),
-        "passes_subgoal": (int(all(graph.index(v) in route for v in subgoals))
-                           if subgoals else None),
-        "greedy_loop_episodes": loops[0],
+        "passes_subgoal": None if subgoal is None else int(graph.index(subgoal) in route),
+        "greedy_loop_episodes": sum(has_revisit(r) for r in routes[reached:]),
         "commands": log.commands,
         "overrides": log.overrides,
         "final_duration_s": round(duration, 4) if np.isfinite(duration) else None,

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from varauto.commands.episodes import run_episode
+from varauto.commands.episodes import has_revisit, run_episode
 from varauto.commands.subgoals import simple_route_through
 from varauto.commands.users import parse_user
 from varauto.experiments import plots
@@ -252,7 +252,7 @@ def subgoal_sticks(graph: SMDPGraph, settings: LearnSettings, via: int, seed: in
         passes.append(via in learner.greedy_route(graph.start))
     route = learner.greedy_route(graph.start)
     return {"kept": bool(passes[-1]) if passes else False,
-            "loop_free": route[-1] == graph.goal and len(set(route)) == len(route),
+            "loop_free": route[-1] == graph.goal and not has_revisit(route),
             "episodes_passing": float(np.mean(passes)) if passes else 0.0}
 
 

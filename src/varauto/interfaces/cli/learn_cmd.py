@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 import typer
 
-from varauto.commands.episodes import episode_history, history_summary
+from varauto.commands.episodes import episode_history, has_revisit, history_summary
 from varauto.commands.episodes import train as train_episodes
 from varauto.commands.users import parse_users, subgoal_warnings
 from varauto.interfaces.cli.common import (
@@ -141,8 +141,7 @@ def _summary_line(result: dict[str, Any], goal: str) -> str:
     elif result["reached_goal"]:
         state = f"reaches {goal}, loop-free"
     else:
-        state = f"does not reach {goal}" + (" (greedy loop)" if len(set(route)) < len(route)
-                                             else "")
+        state = f"does not reach {goal}" + (" (greedy loop)" if has_revisit(route) else "")
     first = s["final_route_first_at"]
     since = "" if first is None else f", first at episode {first}"
     return (f"route: {' -> '.join(route)}  ({state}{since}; commands: {result['commands']}, "
