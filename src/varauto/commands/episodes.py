@@ -5,6 +5,12 @@ checked over the graph by the supervisor's rules: an action that is not admissib
 overridden (the agent chooses instead) and a subgoal becomes the shortest safe route,
 followed step by step, each step a user command for its state. The mode of the learner's
 settings says what the learner makes of commanded transitions (``QLearner.update``).
+
+Episodes without users run compiled (:func:`run_episodes_compiled`,
+``learning/episode_loop.py``) whenever the learner allows it: a plain ``QLearner`` with
+unguided epsilon-greedy exploration. The result is bit-equal to the Python loop (same Q,
+episode counter, generator stream, states, durations and update records), about 20x
+faster; subclasses (the baselines), Boltzmann and guided exploration keep the Python loop.
 """
 
 from __future__ import annotations
@@ -16,6 +22,7 @@ from typing import Any
 from varauto.commands.subgoals import subgoal_route
 from varauto.commands.types import Command, SubgoalCommand
 from varauto.commands.users import Decision, User
+from varauto.learning.episode_loop import CompiledRecords, compiled_loop_applies, run_compiled
 from varauto.learning.qlearning import QLearner, UpdateRecord
 from varauto.supervisor.checks import check_on_graph
 from varauto.supervisor.graph import SMDPGraph
@@ -81,12 +88,16 @@ class CommandRecord:
 
 @dataclass
 class EpisodeLog:
-    """One episode: the states visited, every Q update and every command."""
+    """One episode: the states visited, every Q update and every command.
+
+    ``updates`` is a list, or for a compiled episode a ``CompiledRecords`` sequence of the
+    same records built when first read.
+    """
 
     episode: int
     start: int
     states: list[int] = field(default_factory=list)
-    updates: list[UpdateRecord] = field(default_factory=list)
+    updates: Sequence[UpdateRecord] = field(default_factory=list)
     commands: list[CommandRecord] = field(default_factory=list)
     duration: float = 0.0
     reached_goal: bool = False
@@ -115,13 +126,55 @@ class TrainLog:
         return sum(len(log.commands) for log in self.episodes)
 
 
+def run_episodes_compiled(learner: QLearner, episodes: int,
+                          starts: int | str | None = None) -> TrainLog:
+    """``episodes`` autonomous episodes in one compiled loop (``learning/episode_loop.py``).
+
+    Bit-equal to ``train(learner, episodes, starts=starts)`` without users, which calls it;
+    the web app's training job and the experiments get it through ``train``/``run_episode``.
+
+    Args:
+        learner: A plain ``QLearner`` whose exploration is unguided epsilon-greedy
+            (``compiled_loop_applies``); trained in place.
+        episodes: Number of episodes.
+        starts: ``None`` for the graph's start, a state index, or ``"random"``.
+
+    Raises:
+        ValueError: the learner needs the Python loop, or ``starts`` is not a start.
+    """
+    if not compiled_loop_applies(learner):
+        raise ValueError(f"run_episodes_compiled: {type(learner).__name__} with these "
+                         "settings needs the Python loop (train)")
+    graph, first = learner.graph, learner.episodes
+    start = None if starts == "random" else graph.start if starts is None else starts
+    if isinstance(start, str):
+        raise ValueError(f"train: starts = {starts!r} must be None, a state index or 'random'")
+    states, ends, durations, records, clipped = run_compiled(learner, episodes, start)
+    shared, goal = (records, clipped, graph.tau, learner.tables.task_reward), graph.goal
+    log, lo = TrainLog(), 0
+    append = log.episodes.append
+    for e, (hi, duration) in enumerate(zip(ends, durations, strict=True)):
+        visited = states[lo + e:hi + e + 1]
+        append(EpisodeLog(first + e, visited[0], visited, CompiledRecords(visited, shared, lo, hi),
+                          [], duration, visited[-1] == goal))
+        lo = hi
+    return log
+
+
 def run_episode(
     learner: QLearner, users: Sequence[User] = (), *, start: int | None = None
 ) -> EpisodeLog:
-    """Run one episode from ``start`` (default the graph's) to the goal or ``max_decisions``."""
+    """Run one episode from ``start`` (default the graph's) to the goal or ``max_decisions``.
+
+    Without users, compiled when the learner allows it (:func:`run_episodes_compiled`).
+    """
+    if not users and compiled_loop_applies(learner):
+        return run_episodes_compiled(learner, 1, start).episodes[0]
     graph, settings = learner.graph, learner.settings
     s = graph.start if start is None else start
     log = EpisodeLog(learner.episodes, s, [s])
+    updates: list[UpdateRecord] = []
+    log.updates = updates
     plan: list[int] = []
     source = ""
     for d in range(settings.decisions_limit(graph.n_states)):
@@ -137,7 +190,7 @@ def run_episode(
             a, commanded, plan, source = _ask(learner, users, s, d, log)
         record = learner.update(s, a, commanded=commanded)
         if record is not None:
-            log.updates.append(record)
+            updates.append(record)
         log.duration += float(graph.tau[s, a])
         s = a
         log.states.append(s)
@@ -190,9 +243,20 @@ def train(
         starts: ``None`` for the graph's start, a state index, or ``"random"`` for a random
             via point that can reach the goal (drawn from the learner's generator).
         progress: Called with ``(done, episodes)`` after each episode.
+
+    Without users, compiled when the learner allows it (:func:`run_episodes_compiled`): in
+    one kernel call, or one per episode when ``progress`` is given.
     """
     if starts is not None and starts != "random" and not isinstance(starts, int):
         raise ValueError(f"train: starts = {starts!r} must be None, a state index or 'random'")
+    if not users and compiled_loop_applies(learner):
+        if progress is None:
+            return run_episodes_compiled(learner, episodes, starts)
+        log = TrainLog()
+        for i in range(episodes):
+            log.episodes += run_episodes_compiled(learner, 1, starts).episodes
+            progress(i + 1, episodes)
+        return log
     log = TrainLog()
     for i in range(episodes):
         start = learner.random_start() if starts == "random" else starts

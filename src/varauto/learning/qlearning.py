@@ -183,10 +183,14 @@ class QLearner:
         """Count a finished episode (epsilon decays per episode)."""
         self.episodes += 1
 
+    def start_pool(self) -> np.ndarray:
+        """The via points ``random_start`` draws from: not the goal, and can reach it."""
+        starts = np.flatnonzero(self.tables.reaches_goal)
+        return starts[starts != self.tables.goal]
+
     def random_start(self) -> int:
         """A uniformly random via point, other than the goal, that can reach the goal."""
-        starts = np.flatnonzero(self.tables.reaches_goal)
-        starts = starts[starts != self.tables.goal]
+        starts = self.start_pool()
         if len(starts) == 0:
             raise ValueError("no via point other than the goal can reach the goal")
         return int(self.rng.choice(starts))
