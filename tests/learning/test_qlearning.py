@@ -160,3 +160,39 @@ def test_set_graph_keeps_what_is_still_admissible() -> None:
     assert learner.q[0, 1] == 50.0 * (1.0 - learner.settings.margin) and learner.q[0, 2] == 9.0
     with pytest.raises(ValueError, match="same via points"):
         learner.set_graph(SMDPGraph.from_edges(["x", "y", "z"], {(0, 2): 1.0}, 0, 2))
+
+
+class Hooked(QLearner):
+    """Hooks ``_learn`` without changing it: ``update`` then takes the step-by-step route
+    (``_check``, ``user_reward``, ``kernels.learn``) instead of ``kernels.update_one``."""
+
+    def _learn(self, s, a, raw, commanded, extra=0.0):  # type: ignore[no-untyped-def]
+        return super()._learn(s, a, raw, commanded, extra)
+
+
+@given(graphs, st.integers(0, 2**32 - 1), st.sampled_from(["full", "training", "guidance"]),
+       st.booleans(), st.sampled_from(["linear", "normalised", "share"]))
+@settings(max_examples=40, deadline=None)
+def test_the_one_call_update_equals_the_step_by_step_one(graph, seed, mode, bounds,
+                                                         user_reward) -> None:
+    """``QLearner.update`` (one compiled call) returns the same records, Q, bias and errors
+    as the step-by-step route, for autonomous and commanded transitions, valid or not."""
+    lset = LearnSettings(mode=mode, bounds=bounds, user_reward=user_reward, kappa=0.7)
+    fast, slow = QLearner(graph, lset, seed), Hooked(graph, lset, seed)
+    rng, n = np.random.default_rng(seed), graph.n_states
+    for _ in range(60):
+        s, a = (int(x) for x in rng.integers(-1, n + 1, size=2))
+        commanded = bool(rng.random() < 0.3)
+        if not (0 <= s < n and 0 <= a < n and graph.admissible[s, a]) and rng.random() < 0.8:
+            s = int(rng.integers(n))  # mostly admissible transitions
+            a = int(rng.choice(np.flatnonzero(graph.admissible[s]))) \
+                if graph.admissible[s].any() else a
+        try:
+            want = slow.update(s, a, commanded=commanded)
+        except ValueError as err:
+            with pytest.raises(ValueError, match=str(err)):
+                fast.update(s, a, commanded=commanded)
+            continue
+        assert fast.update(s, a, commanded=commanded) == want
+        np.testing.assert_array_equal(fast.q, slow.q)
+        np.testing.assert_array_equal(fast.bias, slow.bias)

@@ -194,9 +194,7 @@ def run_compiled(learner: QLearner, episodes: int, start: int | None) -> tuple:
         pool, first = np.zeros(1, dtype=np.int64), int(start)
         if not 0 <= first < n:
             raise ValueError(f"start {start} outside 0..{n - 1}")
-    q = learner.q
-    if not (q.dtype == np.float64 and q.flags.c_contiguous and q.flags.writeable):
-        learner.q = q = np.ascontiguousarray(q, dtype=np.float64)
+    q = learner.q  # float64, C-contiguous, writable (QLearner.q)
     epsilons = np.array([st.epsilon_at(learner.episodes + i) for i in range(episodes)],
                         dtype=np.float64)
     tau = np.ascontiguousarray(learner.graph.tau, dtype=np.float64)

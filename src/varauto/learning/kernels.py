@@ -167,6 +167,30 @@ def learn(q: np.ndarray, s: int, a: int, raw: float, extra: float, adm: np.ndarr
 
 
 @njit(**_NJIT)
+def update_one(q: np.ndarray, bias: np.ndarray, counts: np.ndarray, adm: np.ndarray,
+               n_actions: np.ndarray, packed: np.ndarray, goal: int, s: int, a: int,
+               commanded: bool, full: bool, alpha: float, margin: float, bounds: bool,
+               kappa: float, r_goal: float, mode: int) -> tuple:
+    """``QLearner.update`` of ``s -> a`` in one call: raw r_u (mode ``"full"``), then
+    :func:`learn`. ``packed`` is ``TransitionTables.packed``.
+
+    Returns the fields of the ``UpdateRecord``, in order; its state is -1 (and Q is left
+    alone) when ``s -> a`` is not an admissible transition of the graph.
+    """
+    n = q.shape[0]
+    if not (0 <= s < n and 0 <= a < n) or not adm[s, a]:
+        return -1, a, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, commanded, 0
+    raw = 0.0
+    if full:
+        raw = raw_user_reward(bias[s, a], n_actions[s], float(counts[s].sum()), kappa, r_goal,
+                              mode)
+    r_u, lower, upper, td, q_sa, q_new, clipped = learn(
+        q, s, a, raw, 0.0, adm, n_actions, packed[0], packed[1], goal, alpha, margin, bounds)
+    return (s, a, packed[2, s, a], packed[0, s, a], raw, r_u, lower, upper, td, q_sa, q_new,
+            commanded, clipped)
+
+
+@njit(**_NJIT)
 def batch_update(q: np.ndarray, bias: np.ndarray, n_commands: np.ndarray, s: np.ndarray,
                  a: np.ndarray, adm: np.ndarray, n_actions: np.ndarray,
                  task_reward: np.ndarray, discount: np.ndarray, goal: int, alpha: float,

@@ -5,8 +5,7 @@ The update is docs/model.md §2, the user reward and its bounds §4.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -38,9 +37,12 @@ def smdp_update(q_sa: Any, r: Any, g: Any, v_next: Any, alpha: float) -> tuple[A
     return q_sa + alpha * td, td
 
 
-@dataclass(frozen=True)
-class UpdateRecord:
-    """The parts of one Q update, for logs and for plotting Q and r_u over time."""
+class UpdateRecord(NamedTuple):
+    """The parts of one Q update, for logs and for plotting Q and r_u over time.
+
+    A named tuple (immutable, fields by name), the cheapest record to build: the compiled
+    update returns its fields in this order (``kernels.update_one``).
+    """
 
     state: int
     """s, the via point the controller started from."""
@@ -89,6 +91,16 @@ class QLearner:
         self._set_tables(graph)
         self.q = np.where(graph.admissible, self.settings.q_init_abs, 0.0)
         self._enforce_order()
+
+    @property
+    def q(self) -> np.ndarray:
+        """``(S, S)`` Q-values (float64, C-contiguous, writable: what the kernels update)."""
+        return self._q
+
+    @q.setter
+    def q(self, value: np.ndarray) -> None:
+        q = np.ascontiguousarray(value, dtype=np.float64)
+        self._q = q if q.flags.writeable else q.copy()
 
     def _set_tables(self, graph: SMDPGraph) -> None:
         self.graph = graph
@@ -148,13 +160,27 @@ class QLearner:
         ``None``); ``"training"`` a sample updated with the task reward only; ``"full"``
         also recorded in the bias first. Every update uses ``r = r_T + r_u`` with r_u bounded.
         """
-        self._check(s, a)
-        if commanded and self.settings.mode == "guidance":
-            return None
-        if commanded and self.settings.mode == "full":
-            self.record_command(s, a)
-        raw = self.user_reward(s, a) if self.settings.mode == "full" else 0.0
-        return self._learn(s, a, raw, commanded)
+        st = self.settings
+        if commanded:
+            self._check(s, a)
+            if st.mode == "guidance":
+                return None
+            if st.mode == "full":
+                self.record_command(s, a)
+        if type(self)._learn is not QLearner._learn:  # a subclass hooks the update
+            self._check(s, a)
+            return self._learn(s, a, self.user_reward(s, a) if st.mode == "full" else 0.0,
+                               commanded)
+        t = self.tables
+        # user_reward, then _learn, in one compiled call that also checks s -> a
+        # (kernels.update_one; bit-equal, learning/kernels.py).
+        fields = kernels.update_one(
+            self._q, self.bias, self.counts, t.admissible, t.n_actions, t.packed, t.goal, s, a,
+            commanded, st.mode == "full", st.alpha, st.margin, st.bounds, st.kappa, st.r_goal,
+            kernels.user_reward_mode(st))
+        if fields[0] < 0:
+            self._check(s, a)  # raises, naming the via points
+        return UpdateRecord._make(fields)
 
     def _learn(self, s: int, a: int, raw: float, commanded: bool,
                extra: float = 0.0) -> UpdateRecord:
@@ -163,13 +189,10 @@ class QLearner:
         ``extra`` is 0 for this learner; the reward-shaping baseline passes its ``F(s, s')``.
         """
         t, st = self.tables, self.settings
-        q = self.q
-        if not (q.dtype == np.float64 and q.flags.c_contiguous and q.flags.writeable):
-            self.q = q = np.ascontiguousarray(q, dtype=np.float64)  # e.g. set from a file
         # smdp_update with bounded_user_reward, then the order invariant restored
         # (restore_after_update): compiled, bit-equal (learning/kernels.py).
         r_u, lower, upper, td, q_sa, q_new, clipped = kernels.learn(
-            q, s, a, raw, extra, t.admissible, t.n_actions, t.task_reward, t.discount, t.goal,
+            self._q, s, a, raw, extra, t.admissible, t.n_actions, t.task_reward, t.discount, t.goal,
             st.alpha, st.margin, st.bounds)
         return UpdateRecord(s, a, float(self.graph.tau[s, a]), float(t.task_reward[s, a]), raw,
                             r_u, lower, upper, td, q_sa, q_new, commanded, clipped)

@@ -34,6 +34,10 @@ class TransitionTables:
     """``(S,)`` bool: the goal can be reached from s over admissible actions."""
     goal: int
     """The terminal state."""
+    packed: np.ndarray
+    """``(3, S, S)`` float: ``task_reward``, ``discount`` and tau (run time, 0 off A(s))
+    stacked, one array for the compiled ``QLearner.update`` (``kernels.update_one``);
+    ``task_reward`` and ``discount`` are views of it."""
 
     @classmethod
     def from_graph(cls, graph: SMDPGraph, settings: LearnSettings) -> TransitionTables:
@@ -48,14 +52,16 @@ class TransitionTables:
         goal_reward = settings.r_goal * (discount if settings.discount_goal_reward else 1.0)
         reward = np.where(adm, goal_reward * into_goal - settings.time_cost * tau, 0.0)
         actions = tuple(np.flatnonzero(row) for row in adm)
-        for array in (adm, discount, reward):
+        packed = np.stack([reward, discount, tau]).astype(np.float64)
+        for array in (adm, packed):
             array.setflags(write=False)
         return cls(
             admissible=adm,
             actions=actions,
-            n_actions=adm.sum(axis=1),
-            discount=discount,
-            task_reward=reward,
+            n_actions=adm.sum(axis=1).astype(np.int64),
+            discount=packed[1],
+            task_reward=packed[0],
             reaches_goal=np.isfinite(cost_to_go(graph, graph.goal)),
             goal=graph.goal,
+            packed=packed,
         )
