@@ -105,7 +105,7 @@ def test_compiled_run_episode_and_progress_equal_the_python_loop(twins, episodes
     assert_same(compiled, python, logs_c, logs_p)
 
 
-@njit(cache=True)
+@njit
 def _draws(rng: np.random.Generator, k: int, count: int) -> np.ndarray:
     out = np.empty((count, 2))
     for i in range(count):

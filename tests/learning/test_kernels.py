@@ -8,6 +8,8 @@ and transitions (hypothesis).
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -16,7 +18,7 @@ from varauto.learning import invariant, kernels
 from varauto.learning.batch import BatchQLearner
 from varauto.learning.qlearning import QLearner, smdp_update
 from varauto.learning.settings import LearnSettings
-from varauto.learning.synthetic import random_graph
+from varauto.learning.synthetic import random_graph, with_two_way
 from varauto.learning.tables import TransitionTables
 from varauto.learning.user_reward import bounded_user_reward, raw_user_reward
 
@@ -186,3 +188,34 @@ def test_the_batch_choice_kernel_equals_numpy(case, agents):
     p = action_probabilities(q[np.arange(agents), s], t.admissible[s], eps, lset)
     expected = sample_actions(p, u)
     np.testing.assert_array_equal(kernels.batch_choose(q, s, t.admissible, eps, u), expected)
+
+
+@given(cases(), st.integers(1, 12), st.floats(-1.5, 1.5), st.floats(0.0, 1.0))
+@settings(max_examples=150, deadline=None)
+def test_the_local_restore_equals_the_whole_sweep(case, updates, scale, tie):
+    """``kernels.restore_after_update`` clips locally (the affected states only); after
+    any change of one entry of a Q that satisfied the invariant it gives the Q and count
+    of ``invariant.restore_after_update``, which sweeps the whole graph."""
+    graph, lset, rng = case
+    lset = replace(lset, bounds=True)
+    others = [v for v in range(graph.n_states) if v != graph.goal]
+    for _ in range(2):  # two-way controllers: cycles whose values chase each other down
+        x, y = (int(v) for v in rng.choice(others, size=2, replace=False))
+        graph = with_two_way(graph, x, y)
+    t = TransitionTables.from_graph(graph, lset)
+    keep = invariant.keep_factor(lset)
+    q = np.where(t.admissible, rng.normal(50.0, 40.0, t.admissible.shape), 0.0)
+    invariant.enforce_order(q, t, keep)
+    pairs = np.argwhere(t.admissible)
+    for _ in range(updates):
+        s, a = (int(x) for x in pairs[rng.integers(len(pairs))])
+        # a new value up or down, or exactly another entry's (ties are common in Q)
+        q[s, a] = q[s, a] * (1.0 + scale) if rng.random() > tie else q.flat[
+            rng.integers(q.size)]
+        expected = q.copy()
+        n_numpy = invariant.restore_after_update(expected[None], t, np.array([s]),
+                                                 np.array([a]), lset)
+        n_kernel = kernels.restore_after_update(q, t.admissible, t.n_actions, t.goal, s, a,
+                                                keep)
+        np.testing.assert_array_equal(q, expected)
+        assert n_kernel == n_numpy[0]

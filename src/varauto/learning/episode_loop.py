@@ -3,8 +3,10 @@
 ``commands.episodes.run_episode`` and ``train`` run an episode decision by decision in
 Python: ask the users, ``QLearner.choose``, ``QLearner.update``, log. Without users every
 decision is the learner's own epsilon-greedy choice followed by its autonomous update, and
-:func:`autonomous_episodes` runs that loop, over many episodes, inside one numba kernel.
-It calls the same kernels as ``QLearner`` (``kernels.choose_epsilon``,
+``kernels.autonomous_episodes`` runs that loop, over many episodes, inside one numba
+kernel (in ``kernels.py`` with the kernels it calls: numba's on-disk cache is invalidated
+per source file, so a kernel must live in the file of every kernel it calls). It calls the
+same kernels as ``QLearner`` (``kernels.choose_epsilon``,
 ``kernels.raw_user_reward``, ``kernels.learn``: one implementation of each formula) in the
 same order, and draws from the learner's own ``numpy.random.Generator`` (numba shares the
 generator's state and draws ``random()`` and ``integers(0, k)`` bit-equal to numpy's, which
@@ -22,94 +24,14 @@ from collections.abc import Iterator, Sequence
 from typing import overload
 
 import numpy as np
-from numba import njit
 
 from varauto.learning import kernels
+from varauto.learning.kernels import autonomous_episodes
 from varauto.learning.qlearning import QLearner, UpdateRecord
 
-_NJIT = {"cache": True, "nogil": True}
-
 RECORD_FIELDS = ("r_user_raw", "r_user", "lower", "upper", "td_error", "q_before", "q_after")
-"""The float columns of :func:`autonomous_episodes`' ``records``, in order (``UpdateRecord``)."""
-
-
-@njit(**_NJIT)
-def _grown(array: np.ndarray, need: int) -> np.ndarray:
-    """``array`` itself when it has ``need`` rows, else a copy with at least twice the rows."""
-    if need <= array.shape[0]:
-        return array
-    bigger = np.empty((max(need, 2 * array.shape[0]),) + array.shape[1:], dtype=array.dtype)
-    bigger[:array.shape[0]] = array
-    return bigger
-
-
-@njit(**_NJIT)
-def autonomous_episodes(rng: np.random.Generator, q: np.ndarray, bias: np.ndarray,
-                        counts: np.ndarray, adm: np.ndarray, n_actions: np.ndarray,
-                        task_reward: np.ndarray, discount: np.ndarray, tau: np.ndarray,
-                        goal: int, start: int, pool: np.ndarray, epsilons: np.ndarray,
-                        limit: int, alpha: float, margin: float, bounds: bool, kappa: float,
-                        r_goal: float, reward_mode: int, full: bool) -> tuple:
-    """``len(epsilons)`` autonomous episodes of one learner, Q updated in place.
-
-    Args:
-        rng: The learner's generator (advanced as the Python loop advances it).
-        q: ``(S, S)`` float64 C-contiguous Q, updated in place.
-        bias, counts: The learner's user bias and command counts (read only).
-        adm, n_actions, task_reward, discount: The learner's ``TransitionTables``.
-        tau: The graph's run times (the episode durations).
-        goal: The terminal state.
-        start: Start of every episode, or -1: a start drawn per episode from ``pool``
-            (``QLearner.random_start``: ``pool[rng.integers(0, len(pool))]``).
-        pool: The random starts (ignored when ``start >= 0``).
-        epsilons: Epsilon of each episode (``LearnSettings.epsilon_at``).
-        limit: Decisions per episode (``LearnSettings.decisions_limit``).
-        alpha, margin, bounds, kappa, r_goal: The learner's settings.
-        reward_mode: ``kernels.user_reward_mode`` of the settings.
-        full: The settings' mode is ``"full"`` (the raw user reward is applied).
-
-    Returns:
-        ``(states, ends, durations, records, clipped)``: episode ``e`` visited
-        ``states[ends[e-1]+e : ends[e]+e+1]`` (``ends[-1]`` taken as 0) and made the updates
-        ``ends[e-1]:ends[e]``; ``records`` is ``(updates, 7)`` of :data:`RECORD_FIELDS`,
-        ``clipped`` the entries the invariant clipped per update.
-    """
-    n_episodes = len(epsilons)
-    states = np.empty(64 + n_episodes, dtype=np.int64)
-    records = np.empty((64, 7))
-    clipped = np.empty(64, dtype=np.int64)
-    ends = np.empty(n_episodes, dtype=np.int64)
-    durations = np.empty(n_episodes)
-    m = 0  # updates so far
-    for e in range(n_episodes):
-        s = start if start >= 0 else pool[rng.integers(0, len(pool))]
-        states = _grown(states, m + e + limit + 1)
-        states[m + e] = s
-        duration = 0.0
-        for _ in range(limit):
-            if s == goal or n_actions[s] == 0:
-                break
-            a = kernels.choose_epsilon(q[s], adm[s], epsilons[e], rng.random())
-            raw = 0.0
-            if full:
-                raw = kernels.raw_user_reward(bias[s, a], n_actions[s], float(counts[s].sum()),
-                                              kappa, r_goal, reward_mode)
-            records = _grown(records, m + 1)
-            clipped = _grown(clipped, m + 1)
-            r_u, lower, upper, td, q_sa, q_new, n_clipped = kernels.learn(
-                q, s, a, raw, 0.0, adm, n_actions, task_reward, discount, goal, alpha, margin,
-                bounds)
-            row = records[m]
-            row[0], row[1], row[2], row[3] = raw, r_u, lower, upper
-            row[4], row[5], row[6] = td, q_sa, q_new
-            clipped[m] = n_clipped
-            duration += tau[s, a]
-            m += 1
-            s = a
-            states[m + e] = s
-        ends[e] = m
-        durations[e] = duration
-    return states[:m + n_episodes], ends, durations, records[:m], clipped[:m]
+"""The float columns of ``kernels.autonomous_episodes``' ``records``, in order
+(``UpdateRecord``)."""
 
 
 class CompiledRecords(Sequence[UpdateRecord]):
@@ -164,7 +86,7 @@ class CompiledRecords(Sequence[UpdateRecord]):
 
 
 def compiled_loop_applies(learner: QLearner) -> bool:
-    """Autonomous episodes of ``learner`` may run in :func:`autonomous_episodes`.
+    """Autonomous episodes of ``learner`` may run in ``kernels.autonomous_episodes``.
 
     Only a plain ``QLearner`` (a subclass may override ``choose`` or ``update``: the
     baselines do) with epsilon-greedy exploration that no command guides (Boltzmann and
@@ -176,7 +98,7 @@ def compiled_loop_applies(learner: QLearner) -> bool:
 
 
 def run_compiled(learner: QLearner, episodes: int, start: int | None) -> tuple:
-    """:func:`autonomous_episodes` of ``learner`` from ``start`` (``None``: random starts).
+    """``kernels.autonomous_episodes`` of ``learner`` from ``start`` (``None``: random starts).
 
     Updates Q, the generator and the episode counter as ``episodes`` calls of
     ``run_episode`` would; returns the kernel's arrays (``states`` as a list).

@@ -127,7 +127,115 @@ def enforce_order(q: np.ndarray, adm: np.ndarray, n_actions: np.ndarray, goal: i
 @njit(**_NJIT)
 def restore_after_update(q: np.ndarray, adm: np.ndarray, n_actions: np.ndarray, goal: int,
                          s: int, a: int, keep: float) -> int:
-    """:func:`~varauto.learning.invariant.restore_after_update` of one agent's update."""
+    """:func:`~varauto.learning.invariant.restore_after_update` of one agent's update.
+
+    The same Q and count as :func:`enforce_order` run when the update broke the
+    invariant, computed on the states it can affect. The invariant held before the update
+    of ``Q(s,a)``. If the update raised ``Q(s,a)`` above ``keep V(a)``, that entry is the
+    only one to clip (``V(s)`` does not fall below its old value). If it lowered ``V(s)``,
+    the states whose value may fall are s and, transitively, every state whose best entry
+    that is exempt or leads outside that set is below its value (:func:`_affected`); every
+    other state keeps its value, so the widest-path sweep of ``enforce_order`` restricted
+    to the affected states, with the others as fixed sources, settles the same values
+    (:func:`_sweep_affected`). With ``keep = 1`` (no margin: a positive cycle may hold
+    itself up, so only the whole sweep is right) the whole sweep runs, as it always did.
+    """
+    if keep >= 1.0 or s == a:
+        return _check_then_sweep(q, adm, n_actions, goal, s, a, keep)
+    q_sa = q[s, a]
+    if q_sa > 0.0 and a != goal:
+        cap = keep * max(value(q, adm, a, goal), 0.0)
+        if q_sa > cap:
+            q[s, a] = cap
+            return 1
+    if s == goal:
+        return 0
+    cap = keep * value(q, adm, s, goal)
+    for p in range(q.shape[0]):
+        if adm[p, s] and q[p, s] > 0.0 and q[p, s] > cap:
+            members, count = _affected(q, adm, goal, s)
+            if 2 * count > q.shape[0]:  # most of the graph: the whole sweep is cheaper
+                return enforce_order(q, adm, n_actions, goal, keep)
+            return _sweep_affected(q, adm, goal, keep, members, count)
+    return 0
+
+
+@njit(**_NJIT)
+def _support(q: np.ndarray, adm: np.ndarray, goal: int, p: int, affected: np.ndarray) -> float:
+    """Best entry of row p that no restore can change: exempt, or into an unaffected state."""
+    best = -np.inf
+    for z in range(q.shape[1]):
+        if adm[p, z] and (q[p, z] <= 0.0 or z == goal or not affected[z]) and q[p, z] > best:
+            best = q[p, z]
+    return best
+
+
+@njit(**_NJIT)
+def _affected(q: np.ndarray, adm: np.ndarray, goal: int, s: int) -> tuple[np.ndarray, int]:
+    """The states whose value may fall after V(s) fell: ``(members, count)``."""
+    n = q.shape[0]
+    affected = np.zeros(n, dtype=np.bool_)
+    members = np.empty(n, dtype=np.int64)
+    affected[s], members[0], count, i = True, s, 1, 0
+    while i < count:
+        x = members[i]
+        i += 1
+        for p in range(n):
+            # p's value can fall only through an entry that attains it (x is re-checked
+            # as a way into the set when another attaining state joins it).
+            if (not affected[p] and p != goal and adm[p, x] and q[p, x] > 0.0
+                    and q[p, x] >= value(q, adm, p, goal)
+                    and _support(q, adm, goal, p, affected) < q[p, x]):
+                affected[p], members[count] = True, p
+                count += 1
+    return members, count
+
+
+@njit(**_NJIT)
+def _sweep_affected(q: np.ndarray, adm: np.ndarray, goal: int, keep: float,
+                    members: np.ndarray, count: int) -> int:
+    """:func:`enforce_order`'s sweep and clip over the affected ``members[:count]``."""
+    n = q.shape[0]
+    affected = np.zeros(n, dtype=np.bool_)
+    for i in range(count):
+        affected[members[i]] = True
+    best = np.full(n, -np.inf)
+    for i in range(count):
+        x = members[i]
+        best[x] = _support(q, adm, goal, x, affected)
+    settled = np.zeros(n, dtype=np.bool_)
+    while True:
+        x, top = -1, -np.inf
+        for i in range(count):
+            k = members[i]
+            if not settled[k] and np.isfinite(best[k]) and (x < 0 or best[k] > top):
+                x, top = k, best[k]
+        if x < 0:
+            break
+        settled[x] = True
+        if top <= 0.0:
+            continue
+        for i in range(count):
+            p = members[i]
+            if adm[p, x] and q[p, x] > 0.0:
+                through = min(q[p, x], keep * top)
+                if through > best[p] and not settled[p]:
+                    best[p] = through
+    clipped = 0
+    for i in range(count):
+        x = members[i]
+        cap = keep * max(best[x] if settled[x] else 0.0, 0.0)
+        for p in range(n):
+            if adm[p, x] and q[p, x] > 0.0 and q[p, x] > cap:
+                q[p, x] = cap
+                clipped += 1
+    return clipped
+
+
+@njit(**_NJIT)
+def _check_then_sweep(q: np.ndarray, adm: np.ndarray, n_actions: np.ndarray, goal: int,
+                      s: int, a: int, keep: float) -> int:
+    """:func:`enforce_order` when the update of ``Q(s,a)`` broke the invariant."""
     q_sa = q[s, a]
     raised = False
     if q_sa > 0.0 and a != goal:
@@ -245,3 +353,83 @@ def batch_choose(q: np.ndarray, s: np.ndarray, adm: np.ndarray, epsilon: np.ndar
     for i in range(len(s)):
         a[i] = choose_epsilon(q[i, s[i]], adm[s[i]], epsilon[i], u[i])
     return a
+
+
+@njit(**_NJIT)
+def _grown(array: np.ndarray, need: int) -> np.ndarray:
+    """``array`` itself when it has ``need`` rows, else a copy with at least twice the rows."""
+    if need <= array.shape[0]:
+        return array
+    bigger = np.empty((max(need, 2 * array.shape[0]),) + array.shape[1:], dtype=array.dtype)
+    bigger[:array.shape[0]] = array
+    return bigger
+
+
+@njit(**_NJIT)
+def autonomous_episodes(rng: np.random.Generator, q: np.ndarray, bias: np.ndarray,
+                        counts: np.ndarray, adm: np.ndarray, n_actions: np.ndarray,
+                        task_reward: np.ndarray, discount: np.ndarray, tau: np.ndarray,
+                        goal: int, start: int, pool: np.ndarray, epsilons: np.ndarray,
+                        limit: int, alpha: float, margin: float, bounds: bool, kappa: float,
+                        r_goal: float, reward_mode: int, full: bool) -> tuple:
+    """``len(epsilons)`` autonomous episodes of one learner, Q updated in place.
+
+    Args:
+        rng: The learner's generator (advanced as the Python loop advances it).
+        q: ``(S, S)`` float64 C-contiguous Q, updated in place.
+        bias, counts: The learner's user bias and command counts (read only).
+        adm, n_actions, task_reward, discount: The learner's ``TransitionTables``.
+        tau: The graph's run times (the episode durations).
+        goal: The terminal state.
+        start: Start of every episode, or -1: a start drawn per episode from ``pool``
+            (``QLearner.random_start``: ``pool[rng.integers(0, len(pool))]``).
+        pool: The random starts (ignored when ``start >= 0``).
+        epsilons: Epsilon of each episode (``LearnSettings.epsilon_at``).
+        limit: Decisions per episode (``LearnSettings.decisions_limit``).
+        alpha, margin, bounds, kappa, r_goal: The learner's settings.
+        reward_mode: ``kernels.user_reward_mode`` of the settings.
+        full: The settings' mode is ``"full"`` (the raw user reward is applied).
+
+    Returns:
+        ``(states, ends, durations, records, clipped)``: episode ``e`` visited
+        ``states[ends[e-1]+e : ends[e]+e+1]`` (``ends[-1]`` taken as 0) and made the updates
+        ``ends[e-1]:ends[e]``; ``records`` is ``(updates, 7)`` of
+        ``episode_loop.RECORD_FIELDS``,
+        ``clipped`` the entries the invariant clipped per update.
+    """
+    n_episodes = len(epsilons)
+    states = np.empty(64 + n_episodes, dtype=np.int64)
+    records = np.empty((64, 7))
+    clipped = np.empty(64, dtype=np.int64)
+    ends = np.empty(n_episodes, dtype=np.int64)
+    durations = np.empty(n_episodes)
+    m = 0  # updates so far
+    for e in range(n_episodes):
+        s = start if start >= 0 else pool[rng.integers(0, len(pool))]
+        states = _grown(states, m + e + limit + 1)
+        states[m + e] = s
+        duration = 0.0
+        for _ in range(limit):
+            if s == goal or n_actions[s] == 0:
+                break
+            a = choose_epsilon(q[s], adm[s], epsilons[e], rng.random())
+            raw = 0.0
+            if full:
+                raw = raw_user_reward(bias[s, a], n_actions[s], float(counts[s].sum()),
+                                              kappa, r_goal, reward_mode)
+            records = _grown(records, m + 1)
+            clipped = _grown(clipped, m + 1)
+            r_u, lower, upper, td, q_sa, q_new, n_clipped = learn(
+                q, s, a, raw, 0.0, adm, n_actions, task_reward, discount, goal, alpha, margin,
+                bounds)
+            row = records[m]
+            row[0], row[1], row[2], row[3] = raw, r_u, lower, upper
+            row[4], row[5], row[6] = td, q_sa, q_new
+            clipped[m] = n_clipped
+            duration += tau[s, a]
+            m += 1
+            s = a
+            states[m + e] = s
+        ends[e] = m
+        durations[e] = duration
+    return states[:m + n_episodes], ends, durations, records[:m], clipped[:m]
