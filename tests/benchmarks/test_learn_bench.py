@@ -7,6 +7,7 @@ import json
 from typer.testing import CliRunner
 
 from varauto.interfaces.cli.app import app
+from varauto.interfaces.cli.bench_cmd import learn_rows
 
 
 def test_quick_learning_benchmark_learns_every_builtin_task(tmp_path, monkeypatch):
@@ -23,6 +24,10 @@ def test_quick_learning_benchmark_learns_every_builtin_task(tmp_path, monkeypatc
     assert report["loops"]["unbounded"]["cases_with_a_loop"] > 0
     ref = report["reference"]
     assert ref["graph"] == "office"
-    for key in ("python_updates_per_s", "qlearner_updates_per_s", "batch_updates_per_s"):
+    for key in ("python_updates_per_s", "qlearner_updates_per_s", "batch_updates_per_s",
+                "train_decisions_per_s"):
         assert ref[key] > 0
+    assert set(report["targets_met"]) == set(report["targets"])
+    rows = {label: verdict for label, _, verdict in learn_rows(report)}
+    assert rows["office: whole decisions in train, same run"].split()[-1] in ("met", "missed")
     assert "reference" in result.output and ("met" in result.output or "missed" in result.output)

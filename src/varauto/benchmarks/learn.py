@@ -12,7 +12,9 @@ Sections per graph (docs/benchmarks.md, "Learning"):
   the graph's start, per seed; also the first episode it was one;
 * ``reference`` (from :func:`~varauto.benchmarks.reference.reference_rates`, on the first
   graph): the plain-Python loop of the same bounded update against one ``QLearner`` and
-  the batch, in the same run (targets: the learner >= 1x, the batch >= 20x);
+  the batch, and whole decisions per second in ``train``, in the same run (targets: the
+  learner >= 1x, the batch >= 20x, ``train`` >= 300k decisions/s; ``targets_met`` says
+  which were met);
 * ``loops`` (from :func:`loop_ablation`): share of start states that cannot reach the goal
   after a user commanded a two-state loop, without bounds, with bounds but no margin, and
   with the default margin (docs/model.md §4).
@@ -28,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from varauto.benchmarks import machine_info
-from varauto.benchmarks.reference import reference_rates
+from varauto.benchmarks.reference import reference_rates, train_decision_rate
 from varauto.commands.episodes import run_episode, train
 from varauto.commands.users import parse_user
 from varauto.learning.batch import BatchQLearner
@@ -60,10 +62,7 @@ def _learner_rates(graph: SMDPGraph, seconds: float) -> dict[str, float]:
             learner.update(s, a)
         done += 2000
     update_rate = done / (time.perf_counter() - start)
-    learner, done, start = QLearner(graph), 0, time.perf_counter()
-    while time.perf_counter() - start < seconds:
-        done += sum(log.decisions for log in train(learner, 20, starts="random").episodes)
-    return {"update_per_s": update_rate, "decision_per_s": done / (time.perf_counter() - start)}
+    return {"update_per_s": update_rate, "decision_per_s": train_decision_rate(graph, seconds)}
 
 
 def _batch_rate(graph: SMDPGraph, agents: int, steps: int) -> float:
@@ -235,4 +234,14 @@ def run(
         reference = reference_rates(next(iter(graphs.values())))
     report["reference"] = {"graph": next(iter(graphs)), **reference}
     report["targets"] = TARGETS
+    report["targets_met"] = targets_met(report["reference"])
     return report
+
+
+def targets_met(reference: dict[str, Any]) -> dict[str, bool]:
+    """Each of :data:`TARGETS` met or missed by the ``reference`` block (one run, one graph)."""
+    return {
+        "qlearner_vs_python": reference["qlearner_vs_python"] >= TARGETS["qlearner_vs_python"],
+        "batch_vs_python": reference["batch_vs_python"] >= TARGETS["batch_vs_python"],
+        "decision_per_s": reference["train_decisions_per_s"] >= TARGETS["decision_per_s"],
+    }

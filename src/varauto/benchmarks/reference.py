@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from varauto.commands.episodes import train
 from varauto.learning.batch import BatchQLearner
 from varauto.learning.qlearning import QLearner
 from varauto.learning.settings import LearnSettings
@@ -118,10 +119,20 @@ def _rate(update: Any, picks: list[tuple[int, int]], seconds: float) -> float:
             return done / elapsed
 
 
+def train_decision_rate(graph: SMDPGraph, seconds: float) -> float:
+    """Whole decisions per second of ``train(learner, 20, starts="random")`` calls, from
+    scratch, for ``seconds`` (autonomous: the compiled episode loop, learning/kernels.py)."""
+    learner, done, start = QLearner(graph), 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        done += sum(log.decisions for log in train(learner, 20, starts="random").episodes)
+    return done / (time.perf_counter() - start)
+
+
 def reference_rates(graph: SMDPGraph, seconds: float = 1.0, agents: int = 4096,
                     steps: int = 50) -> dict[str, float]:
     """Updates per second, measured one after the other in this run: the plain-Python
-    reference, one ``QLearner.update``, and the batch learner."""
+    reference, one ``QLearner.update``, and the batch learner; and whole decisions per
+    second in ``train`` (:func:`train_decision_rate`)."""
     picks = _transitions(graph, 2000)
     python = _rate(PlainLearner(graph).update, picks, seconds)
     learner = QLearner(graph)
@@ -132,7 +143,9 @@ def reference_rates(graph: SMDPGraph, seconds: float = 1.0, agents: int = 4096,
     start = time.perf_counter()
     batch.run(steps)
     batch_rate = steps * agents / (time.perf_counter() - start)
+    train_decision_rate(graph, min(seconds, 0.05))  # compiles outside the timing
     return {
+        "train_decisions_per_s": train_decision_rate(graph, seconds),
         "python_updates_per_s": python,
         "qlearner_updates_per_s": qlearner,
         "batch_updates_per_s": batch_rate,

@@ -183,6 +183,10 @@ def learn_rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
         rows.append((f"{ref['graph']}: {label}, same run",
                      f"{ref[f'{key}_updates_per_s']:,.0f} /s ({ratio:.1f}x reference)",
                      met(ratio >= goal, f">= {goal:g}x")))
+    if "train_decisions_per_s" in ref:
+        rate = ref["train_decisions_per_s"]
+        rows.append((f"{ref['graph']}: whole decisions in train, same run", f"{rate:,.0f} /s",
+                     met(rate >= targets["decision_per_s"], ">= 300k/s")))
     for name, g in report["graphs"].items():
         learn = g["learn"]
         rows.append((f"{name}: QLearner.update", f"{g['learner']['update_per_s']:,.0f} /s", ""))
