@@ -2,7 +2,8 @@
 
 Random graphs, random command streams (loop, random and adversary users, and random
 ``q_init``/``alpha``/``user_reward``), checked after each single update: no positive
-``Q(p,s)`` above ``keep * V(s)``, a positive ``V(start)`` never returns to 0, and whenever
+``Q(p,s)`` above ``keep * V(s)``, no value above the goal reward (docs/model.md §4.2, the
+bound into the goal), a positive ``V(start)`` never returns to 0, and whenever
 ``V(start) > 0`` the greedy route from the start reaches the goal without a revisit. The
 batch learner, fed the same transitions and biases, stays bit-equal to the single one.
 """
@@ -40,6 +41,7 @@ class Checked(QLearner):
         self.twin.update(np.array([s, s]), np.array([a, a]))
         assert np.array_equal(self.twin.q[0], self.q) and np.array_equal(self.twin.q[1], self.q)
         assert not violations(self.q, self.tables, keep_factor(self.settings)).any()
+        assert self.q.max() <= self.settings.r_goal, "a value above the goal reward"
         start = self.graph.start
         if self.start_positive:
             assert self.value(start) > 0.0, "V(start) fell back to 0"
@@ -65,7 +67,8 @@ streams = st.lists(st.tuples(st.sampled_from(["loop", "random", "adversary", "no
 @settings(max_examples=30, deadline=None)
 @given(n=st.integers(3, 12), graph_seed=st.integers(0, 2**32 - 1), pick=st.integers(0, 10**6),
        stream=streams, q_init=st.sampled_from([0.0, 1.0]), alpha=st.sampled_from([0.5, 1.0]),
-       f=st.sampled_from(["linear", "normalised"]), kappa=st.sampled_from([5.0, 100.0]))
+       f=st.sampled_from(["linear", "normalised", "share"]),
+       kappa=st.sampled_from([1.0, 5.0, 100.0]))
 def test_the_invariant_holds_after_every_update(n, graph_seed, pick, stream, q_init, alpha, f,
                                                 kappa) -> None:
     graph, a, b = two_way(random_graph(n, graph_seed), pick)

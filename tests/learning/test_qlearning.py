@@ -44,9 +44,9 @@ def is_optimal(graph: SMDPGraph, route: list[int]) -> bool:
 
 def test_update_follows_the_formula_by_hand() -> None:
     learner = QLearner(tiny(), LearnSettings(alpha=0.5, q_init=0.0))
-    # into the goal: r_T = 100 * 0.95**1 on arrival, max Q(goal) = 0, no upper bound
+    # into the goal: r_T = 100 * 0.95**1 on arrival, max Q(goal) = 0, upper bound r_u <= 0
     rec = learner.update(0, 2)
-    assert math.isclose(rec.r_task, 95.0) and rec.upper == math.inf
+    assert math.isclose(rec.r_task, 95.0) and rec.upper == 0.0
     assert math.isclose(learner.q[0, 2], 47.5)
     learner.update(1, 2)
     learner.q[1, 1] = 1000.0  # not admissible: never part of max Q(1, .)

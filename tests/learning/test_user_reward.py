@@ -66,9 +66,12 @@ def test_a_penalty_leaves_a_positive_target_positive() -> None:
     assert _clip(-1000.0, v_next=60.0, bounds=False)[0] == -1000.0
 
 
-def test_the_upper_bound_does_not_apply_into_the_goal() -> None:
+def test_into_the_goal_a_command_can_lower_the_reward_but_never_raise_it() -> None:
+    # docs/model.md §4.2: upper bound r_u <= 0 into the goal (the first version had none, and
+    # one command into the goal added (n - 1) kappa R_goal to every later update)
     r_u, lo, hi = _clip(1000.0, q_sa=0.0, v_s=0.0, r_task=100.0, terminal=True)
-    assert (r_u, hi) == (1000.0, math.inf)
+    assert (r_u, hi) == (0.0, 0.0)
+    assert _clip(1000.0, q_sa=0.0, v_s=0.0, r_task=100.0, terminal=True, bounds=False)[0] == 1000.0
     assert math.isclose(_clip(-1000.0, q_sa=0.0, v_s=0.0, r_task=100.0, terminal=True)[0], -99.9)
 
 
@@ -91,7 +94,7 @@ def test_bounds_work_elementwise_on_arrays() -> None:
     raw = np.array([1000.0, 1.0, -1000.0])
     r_u, _, _ = bounded_user_reward(raw, 50.0, 60.0, 0.0, 0.9, np.array([True, False, False]),
                                     LearnSettings())
-    assert np.allclose(r_u, [1000.0, 1.0, -59.94])
+    assert np.allclose(r_u, [0.0, 1.0, -59.94])
 
 
 def test_share_f_is_the_centred_share_of_the_commands_scaled_to_r_goal() -> None:

@@ -64,11 +64,11 @@ def bounded_user_reward(raw: float, q_sa: float, v_s: float, r_task: float, g: f
     natural = r_task + g * (0.0 if terminal else v_next)
     worth = -keep * natural if natural > 0.0 else -np.inf
     lower = max(-v_s - r_task, worth)
-    upper = np.inf if terminal else (1.0 - g) * q_sa - r_task
+    upper = 0.0 if terminal else (1.0 - g) * q_sa - r_task
     if not bounds:
         return raw, lower, upper
     lo = max(-v_s + margin * abs(v_s) - r_task, worth)
-    hi = np.inf if terminal else (1.0 - g) * (q_sa - margin * abs(q_sa)) - r_task
+    hi = 0.0 if terminal else (1.0 - g) * (q_sa - margin * abs(q_sa)) - r_task
     return min(max(raw, lo), hi), lower, upper
 
 

@@ -57,7 +57,7 @@ class UpdateRecord:
     lower: float
     """Lower bound ``-max_b Q(s,b) - r_T``."""
     upper: float
-    """Upper bound ``(1 - gamma**tau) Q(s,a) - r_T`` (``inf`` into the goal)."""
+    """Upper bound ``(1 - gamma**tau) Q(s,a) - r_T`` (``0`` into the goal)."""
     td_error: float
     """``r + gamma**tau V(s') - Q(s,a)``."""
     q_before: float

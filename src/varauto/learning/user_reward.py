@@ -18,8 +18,8 @@ cycle among ties).
 
 **Strict, relative margin.** Each bound is made strict by ``margin * |bound term|``, so the
 clip never touches an update without a user (raw r_u = 0 lies inside whenever Q >= 0): the
-task's own learning is plain Q-learning. Transitions into the goal have no upper bound (a
-loop cannot pass the terminal goal, and at Q = 0 the bound would cancel the goal reward).
+task's own learning is plain Q-learning. Into the goal the upper bound is ``r_u <= 0``: a
+command can make arriving worth less, never more than the goal reward (docs/model.md §4.2).
 When the interval is empty the upper bound wins.
 """
 
@@ -80,7 +80,7 @@ def bounded_user_reward(
 ) -> tuple[Any, Any, Any]:
     """Clip r_u into ``lower < r_u < upper`` (docs/model.md §4.2).
 
-    ``upper = (1 - g) Q(s,a) - r_T`` (the paper's; not applied into the goal) and
+    ``upper = (1 - g) Q(s,a) - r_T`` (the paper's; ``0`` into the goal) and
     ``lower = max(-V(s) - r_T, -keep * (r_T + g V(s')))``: the paper's lower bound, and, where
     the transition is worth something without the user (``r_T + g V(s') > 0``), a penalty
     may take away at most the fraction ``keep = 1 - margin`` of it, so a positive target stays
@@ -98,17 +98,17 @@ def bounded_user_reward(
         v_next: ``V(s')`` (ignored into the goal).
 
     Returns:
-        ``(r_u, lower, upper)``, the bounds before the margin; ``upper`` is ``inf`` into the goal.
+        ``(r_u, lower, upper)``, the bounds before the margin; ``upper`` is ``0`` into the goal.
     """
     q_sa, v_s = np.asarray(q_sa, dtype=float), np.asarray(v_s, dtype=float)
     keep, margin = 1.0 - settings.margin, settings.margin
     natural = r_task + g * np.where(terminal, 0.0, v_next)
     worth = np.where(natural > 0.0, -keep * natural, -np.inf)
     lower = np.maximum(-v_s - r_task, worth)
-    upper = np.where(terminal, np.inf, (1.0 - g) * q_sa - r_task)
+    upper = np.where(terminal, 0.0, (1.0 - g) * q_sa - r_task)
     if not settings.bounds:
         return np.asarray(raw, dtype=float), lower, upper
     lo = np.maximum(-v_s + margin * np.abs(v_s) - r_task, worth)
-    hi = np.where(terminal, np.inf, (1.0 - g) * (q_sa - margin * np.abs(q_sa)) - r_task)
+    hi = np.where(terminal, 0.0, (1.0 - g) * (q_sa - margin * np.abs(q_sa)) - r_task)
     r_u = np.minimum(np.maximum(raw, lo), hi)
     return r_u, lower, upper
