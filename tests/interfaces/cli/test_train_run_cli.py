@@ -203,3 +203,35 @@ def test_an_unknown_start_or_goal_is_one_line_naming_map_field_and_choices(comma
     expected = f"error: builtin:office: {field}: no via point named 'attic' (via points: room-nw,"
     assert expected in result.output
     assert "Traceback" not in result.output
+
+
+def ring_yaml(path: Path) -> Path:
+    """A held-out ring: two corridors round a block, the northern one shorter (issue 13)."""
+    w, h = 60, 34
+    rows = [["#" if r in (0, h - 1) or c in (0, w - 1) else "." for c in range(w)]
+            for r in range(h)]
+    for r in range(9, 26):  # the block, nearer the north wall
+        for c in range(10, 50):
+            rows[r][c] = "#"
+    via = {"west": (12, 4), "nw": (4, 12), "n": (4, 30), "ne": (4, 47), "east": (12, 55),
+           "w-low": (24, 4), "sw": (29, 12), "s": (29, 30), "se": (29, 47), "e-low": (24, 55)}
+    lines = ["name: held-out-ring", "resolution: 0.2", "robot:", "  radius: 0.2", "grid: |"]
+    lines += ["  " + "".join(r) for r in rows] + ["via_points:"]
+    lines += [f"  {k}: {{cell: [{r}, {c}]}}" for k, (r, c) in via.items()]
+    path.write_text("\n".join([*lines, "start: west", "goal: east"]) + "\n")
+    return path
+
+
+def test_on_a_held_out_ring_a_subgoal_sticks_and_a_commanded_loop_leaves_no_loop(
+        tmp_path: Path) -> None:
+    ring = str(ring_yaml(tmp_path / "ring.yaml"))
+    code, alone, _ = train(tmp_path, ring, "--episodes", "60")
+    assert code == 0 and "s" not in alone["route"], alone["route"]
+    code, data, _ = train(tmp_path, ring, "--episodes", "100", "--user", "subgoal:s@40")
+    assert code == 0 and "s" in data["history"][40]["route"]
+    assert all("s" in h["greedy_route"] for h in data["history"][41:]), "the subgoal was lost"
+    assert "s" in data["route"] and not data["warnings"]
+    code, data, _ = train(tmp_path, ring, "--episodes", "100", "--user", "loop:n,nw:60@10")
+    assert code == 0 and sum(h["commands"] for h in data["history"]) >= 60
+    assert all(h["greedy_loop_free"] and h["greedy_route"][-1] == "east"
+               for h in data["history"])
