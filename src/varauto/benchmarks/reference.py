@@ -55,7 +55,7 @@ class PlainLearner:
         natural = r_task + g * (0.0 if terminal else v_next)
         worth = -keep * natural if natural > 0.0 else -math.inf
         lo = max(-v_s + margin * abs(v_s) - r_task, worth)
-        hi = math.inf if terminal else (1.0 - g) * (q_sa - margin * abs(q_sa)) - r_task
+        hi = 0.0 if terminal else (1.0 - g) * (q_sa - margin * abs(q_sa)) - r_task
         r_u = min(max(0.0, lo), hi)
         td = r_task + r_u + 0.0 + g * v_next - q_sa
         q[s][a] = q_new = q_sa + self.alpha * td
