@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
+from varauto.learning import kernels
 from varauto.learning.batch import BatchQLearner
 from varauto.learning.qlearning import QLearner
 from varauto.learning.settings import LearnSettings
@@ -56,3 +59,70 @@ def test_a_batch_is_deterministic_for_its_seed_and_counts_episodes() -> None:
     assert a.episodes.min() >= 1
     with pytest.raises(ValueError, match="agents"):
         BatchQLearner(graph, agents=0)
+
+
+BATCH_SETTINGS = st.builds(
+    LearnSettings,
+    alpha=st.sampled_from([0.1, 0.5, 1.0]),
+    margin=st.sampled_from([0.0, 0.001, 0.1]),
+    bounds=st.booleans(),
+    q_init=st.sampled_from([0.0, 1.0]),
+    user_reward=st.sampled_from(["linear", "normalised", "share"]),
+    max_decisions=st.sampled_from([None, 3]),
+)
+
+
+@given(st.integers(3, 10), st.integers(0, 10_000), BATCH_SETTINGS, st.integers(0, 2**32 - 1))
+@settings(max_examples=40, deadline=None)
+def test_every_agent_of_a_batch_is_bit_equal_to_a_single_learner(n, graph_seed, lset, seed):
+    """Agents fed the transitions of a single learner (and its bias) hold its Q, bit for bit."""
+    graph = random_graph(n, graph_seed, extra_edges=0.5)
+    rng = np.random.default_rng(seed)
+    single, batch = QLearner(graph, lset, seed), BatchQLearner(graph, lset, agents=2)
+    pairs = np.argwhere(graph.admissible)
+    for _ in range(80):
+        s, a = (int(x) for x in pairs[rng.integers(len(pairs))])
+        if rng.random() < 0.2:
+            single.record_command(s, a)
+            batch.bias[:], batch.n_commands[:] = single.bias, single.counts.sum(axis=1)
+        td = batch.update(np.array([s, s]), np.array([a, a]))
+        record = single.update(s, a)
+        assert td[0] == td[1] == record.td_error
+        np.testing.assert_array_equal(batch.q[0], single.q)
+        np.testing.assert_array_equal(batch.q[1], single.q)
+
+
+def step_by_kernels(batch: BatchQLearner) -> None:
+    """``BatchQLearner.step`` as written before ``kernels.batch_step``: the choice and the
+    update as two compiled passes, the episode bookkeeping in numpy."""
+    t, s, lset = batch.tables, batch.state, batch.settings
+    eps = np.maximum(lset.epsilon_min, lset.epsilon * lset.epsilon_decay**batch.episodes)
+    u = batch.rng.random(batch.agents)
+    a = kernels.batch_choose(batch.q, s, t.admissible, eps, u)
+    batch.update(s, a)
+    batch.decisions += 1
+    done = (a == t.goal) | (batch.decisions >= lset.decisions_limit(batch.graph.n_states)) \
+        | (t.n_actions[a] == 0)
+    batch.episodes += done
+    batch.decisions[done] = 0
+    a[done] = batch._start(int(done.sum()))
+    batch.state = a
+
+
+@given(st.integers(3, 10), st.integers(0, 10_000), BATCH_SETTINGS, st.integers(0, 2**32 - 1),
+       st.integers(1, 6), st.booleans())
+@settings(max_examples=30, deadline=None)
+def test_the_one_pass_step_equals_the_step_by_step_one(n, graph_seed, lset, seed, agents,
+                                                       random_starts):
+    graph = random_graph(n, graph_seed, extra_edges=0.5)
+    if random_starts and not (graph.admissible.any(axis=1)).any():
+        return
+    fast = BatchQLearner(graph, lset, seed, agents, random_starts)
+    slow = BatchQLearner(graph, lset, seed, agents, random_starts)
+    for _ in range(25):
+        fast.step()
+        step_by_kernels(slow)
+        np.testing.assert_array_equal(fast.q, slow.q)
+        for name in ("state", "episodes", "decisions"):
+            np.testing.assert_array_equal(getattr(fast, name), getattr(slow, name))
+    assert fast.rng.bit_generator.state == slow.rng.bit_generator.state

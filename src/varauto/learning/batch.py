@@ -73,15 +73,21 @@ class BatchQLearner:
         eps = np.maximum(self.settings.epsilon_min,
                          self.settings.epsilon * self.settings.epsilon_decay**self.episodes)
         u = self.rng.random(self.agents)
-        if self.settings.exploration == "epsilon":  # compiled, bit-equal (learning/kernels.py)
-            a = kernels.batch_choose(self.q, s, t.admissible, eps, u)
+        limit = self.settings.decisions_limit(self.graph.n_states)
+        if self.settings.exploration == "epsilon":
+            # choose, update and count in one compiled pass, bit-equal (learning/kernels.py)
+            st = self.settings
+            a, done = kernels.batch_step(
+                self.q, self.bias, self.n_commands, np.asarray(s, dtype=np.int64),
+                t.admissible, t.n_actions, t.task_reward, t.discount, t.goal, st.alpha,
+                st.margin, st.bounds, st.kappa, st.r_goal, kernels.user_reward_mode(st),
+                np.asarray(eps, dtype=np.float64), u, self.decisions, limit)
         else:
             p = action_probabilities(self.q[self._agents, s], t.admissible[s], eps, self.settings)
             a = sample_actions(p, u)
-        self.update(s, a)
-        self.decisions += 1
-        limit = self.settings.decisions_limit(self.graph.n_states)
-        done = (a == t.goal) | (self.decisions >= limit) | (t.n_actions[a] == 0)
+            self.update(s, a)
+            self.decisions += 1
+            done = (a == t.goal) | (self.decisions >= limit) | (t.n_actions[a] == 0)
         self.episodes += done
         self.decisions[done] = 0
         a[done] = self._start(int(done.sum()))

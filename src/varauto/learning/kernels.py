@@ -316,6 +316,30 @@ def batch_update(q: np.ndarray, bias: np.ndarray, n_commands: np.ndarray, s: np.
 
 
 @njit(**_NJIT)
+def batch_step(q: np.ndarray, bias: np.ndarray, n_commands: np.ndarray, s: np.ndarray,
+               adm: np.ndarray, n_actions: np.ndarray, task_reward: np.ndarray,
+               discount: np.ndarray, goal: int, alpha: float, margin: float, bounds: bool,
+               kappa: float, r_goal: float, mode: int, epsilon: np.ndarray, u: np.ndarray,
+               decisions: np.ndarray, limit: int) -> tuple[np.ndarray, np.ndarray]:
+    """``BatchQLearner.step`` but the restarts, in one pass over the agents: agent ``i``
+    chooses (:func:`choose_epsilon` with ``u[i]``), learns (as :func:`batch_update`) and
+    counts the decision; returns ``(actions, done)``, done where the episode ended."""
+    a = np.empty(len(s), dtype=np.int64)
+    done = np.empty(len(s), dtype=np.bool_)
+    for i in range(len(s)):
+        si = s[i]
+        ai = choose_epsilon(q[i, si], adm[si], epsilon[i], u[i])
+        raw = raw_user_reward(bias[i, si, ai], n_actions[si], n_commands[i, si], kappa, r_goal,
+                              mode)
+        learn(q[i], si, ai, raw, 0.0, adm, n_actions, task_reward, discount, goal, alpha,
+              margin, bounds)
+        decisions[i] += 1
+        a[i] = ai
+        done[i] = ai == goal or decisions[i] >= limit or n_actions[ai] == 0
+    return a, done
+
+
+@njit(**_NJIT)
 def choose_epsilon(q_s: np.ndarray, adm_s: np.ndarray, epsilon: float, u: float) -> int:
     """:func:`~varauto.learning.policy.action_probabilities` (epsilon-greedy) of one state
     and :func:`~varauto.learning.policy.sample_actions` with the uniform draw ``u``."""
