@@ -22,6 +22,12 @@ changed. When Q already satisfies the invariant, Q is returned unchanged.
 only entries one update can break (the updated ``Q(s,a)`` against ``V(a)``, and every
 ``Q(p,s)`` against the possibly lower ``V(s)``), vectorised over a batch of agents, then
 ``enforce_order`` on the agents that need it. ``QLearner`` is the batch of one.
+
+The learners run the compiled ``kernels.restore_after_update``, which gives the same Q and
+count without sweeping the whole graph: with a margin, the largest Q' <= Q with the
+invariant is the only fixed point below Q of clipping each guarded entry to
+``keep * max(V, 0)``, so only the states whose value can fall after the update need the
+sweep (tested bit-equal to the functions here).
 """
 
 from __future__ import annotations
