@@ -116,11 +116,19 @@ def enforce_order(q: np.ndarray, adm: np.ndarray, n_actions: np.ndarray, goal: i
                     queued[p] = True
     clipped = 0
     for s in range(n):
-        cap = np.inf if s == goal else keep * max(best[s] if settled[s] else 0.0, 0.0)
-        for p in range(n):
-            if positive[p, s] and q[p, s] > cap:
-                q[p, s] = cap
-                clipped += 1
+        if s != goal:
+            clipped += _clip_into(q, adm, s, keep * max(best[s] if settled[s] else 0.0, 0.0))
+    return clipped
+
+
+@njit(**_NJIT)
+def _clip_into(q: np.ndarray, adm: np.ndarray, x: int, cap: float) -> int:
+    """Clip every guarded ``Q(p,x) > cap`` to ``cap`` (x not the goal); returns how many."""
+    clipped = 0
+    for p in range(q.shape[0]):
+        if adm[p, x] and q[p, x] > 0.0 and q[p, x] > cap:
+            q[p, x] = cap
+            clipped += 1
     return clipped
 
 
@@ -224,11 +232,7 @@ def _sweep_affected(q: np.ndarray, adm: np.ndarray, goal: int, keep: float,
     clipped = 0
     for i in range(count):
         x = members[i]
-        cap = keep * max(best[x] if settled[x] else 0.0, 0.0)
-        for p in range(n):
-            if adm[p, x] and q[p, x] > 0.0 and q[p, x] > cap:
-                q[p, x] = cap
-                clipped += 1
+        clipped += _clip_into(q, adm, x, keep * max(best[x] if settled[x] else 0.0, 0.0))
     return clipped
 
 
