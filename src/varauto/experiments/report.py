@@ -21,14 +21,15 @@ SETTING_NOTES = {
     "gamma": "discount per second of run time",
     "discount": "SMDP discounting gamma ** tau",
     "r_goal": "task reward on reaching the goal",
-    "q_init": "initial Q (fraction of r_goal): Q-learning from zero",
+    "q_init": "initial Q as a fraction of r_goal (0: from zero; 1: optimistic)",
     "epsilon": "epsilon-greedy, first episode",
     "epsilon_decay": "per episode",
     "epsilon_min": "floor of epsilon",
     "kappa": "scale of f",
-    "user_reward": "f(b) = kappa * b (linear) unless a section says otherwise",
+    "user_reward": "f: share = kappa r_goal b / N(s), linear = kappa b, normalised "
+                   "(docs/model.md §4.1)",
     "bounds": "r_u clipped to the loop bounds (docs/model.md §4)",
-    "margin": "fraction of r_goal kept inside each bound",
+    "margin": "relative margin inside each bound; the order invariant keeps 1 - margin",
     "mode": "how commands are used",
 }
 
