@@ -94,7 +94,8 @@ class HarmonicSolver:
     def __init__(self, blocked: np.ndarray, backend: str | None = None) -> None:
         self.blocked = np.array(blocked, dtype=bool)
         self._index = free_index(self.blocked)
-        self._labels, _ = ndimage.label(~self.blocked)
+        self._labels, self._components = ndimage.label(~self.blocked)
+        self._free_flat = np.flatnonzero(self._index >= 0)
         self._backend = backend
         self._lu: Factor | None = None
         if (self._index >= 0).any():
@@ -125,33 +126,56 @@ class HarmonicSolver:
     def fields(
         self, goals: Iterable[tuple[int, int]], progress: Progress | None = None
     ) -> np.ndarray:
-        """Fields of several goals, ``(k, rows, cols)`` float64, solved as multi-column RHS."""
+        """Fields of several goals, ``(k, rows, cols)`` float64.
+
+        The goals are solved as blocks of right-hand sides (``SOLVE_CHUNK`` columns per
+        call: supernodal CHOLMOD runs dense BLAS-3 kernels on a block), normalised and
+        scattered into the result a block at a time; only the goals whose field falls
+        below :data:`FAR` somewhere get the far-field rounds, one goal at a time.
+        """
         cells = [self._check(g) for g in goals]
         out = np.zeros((len(cells), *self.shape))
+        flat = out.reshape(len(cells), -1)
         chunk_size = SOLVE_CHUNK[self.backend]
+        far: list[int] = []
         for start in range(0, len(cells), chunk_size):
             chunk = cells[start : start + chunk_size]
             if progress is not None:
                 progress(f"harmonic fields: solving {start + len(chunk)} of {len(cells)}")
-            self._solve_into(chunk, out[start : start + len(chunk)])
+            below = self._solve_into(chunk, flat[start : start + len(chunk)])
+            far.extend(start + int(k) for k in np.flatnonzero(below))
+        for k in far:
+            if progress is not None:
+                progress(f"harmonic fields: far field of goal {k + 1} of {len(cells)}")
+            self._far_into(cells[k], out[k])
         return out
 
-    def _solve_into(self, cells: list[tuple[int, int]], out: np.ndarray) -> None:
-        goal_idx = np.array([self._index[c] for c in cells], dtype=np.int64)
-        rhs = np.zeros((int((self._index >= 0).sum()), len(cells)), order="F")
-        rhs[goal_idx, np.arange(len(cells))] = 1.0
-        x = self._lu.solve(rhs)
-        free = self._index >= 0
-        for k, cell in enumerate(cells):
-            values = x[:, k] / x[goal_idx[k], k]
-            field = out[k]
-            field[free] = values
-            component = self._labels == self._labels[cell]
-            field[~component] = 0.0
-            field[cell] = 1.0
-            if (field[component] < FAR).any():
-                far = component & (field < FAR)
-                field[far] = compress_far(far_log_field(field, component, self._backend)[far])
+    def _solve_into(self, cells: list[tuple[int, int]], flat: np.ndarray) -> np.ndarray:
+        """Solve ``cells`` as one block into ``flat`` ``(k, rows * cols)``; return, per
+        goal, whether its field falls below :data:`FAR` on the goal's component."""
+        rows, cols = np.array(cells, dtype=np.int64).reshape(-1, 2).T
+        goal_idx = self._index[rows, cols]
+        k = np.arange(len(cells))
+        rhs = np.zeros((self._free_flat.size, len(cells)), order="F")
+        rhs[goal_idx, k] = 1.0
+        by_goal = self._lu.solve(rhs).T  # (k, n), C order: one row per goal
+        np.divide(by_goal, by_goal[k, goal_idx][:, None], out=by_goal)
+        if self._components > 1:
+            labels = self._labels.ravel()[self._free_flat]
+            other = labels[None, :] != self._labels[rows, cols][:, None]
+            by_goal[other] = 0.0
+            below = ((by_goal < FAR) & ~other).any(axis=1)
+        else:
+            below = (by_goal < FAR).any(axis=1)
+        flat[:, self._free_flat] = by_goal
+        flat[k, rows * self.shape[1] + cols] = 1.0
+        return below
+
+    def _far_into(self, cell: tuple[int, int], field: np.ndarray) -> None:
+        """Replace the values of ``field`` below :data:`FAR` by their far-field solve."""
+        component = self._labels == self._labels[cell]
+        far = component & (field < FAR)
+        field[far] = compress_far(far_log_field(field, component, self._backend)[far])
 
 
 def far_log_field(
