@@ -7,9 +7,11 @@ import pytest
 import scipy.sparse as sp
 from control_testmaps import random_maps
 from hypothesis import given, settings
+from hypothesis import strategies as st
 
+from varauto.benchmarks.maps import serpentine
 from varauto.control import factor
-from varauto.control.harmonic import HarmonicSolver, free_index, laplacian
+from varauto.control.harmonic import FAR, HarmonicSolver, free_index, laplacian
 
 BACKENDS = factor.available()
 
@@ -69,3 +71,38 @@ def test_an_unavailable_backend_is_named_with_how_to_install_it(monkeypatch):
     monkeypatch.setattr(factor, "available", lambda: ("superlu",))
     with pytest.raises(ValueError, match="'cholmod' is not installed.*make install"):
         factor.check_backend("cholmod")
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@given(grid=random_maps(), data=st.data())
+@settings(max_examples=15, deadline=None)
+def test_a_block_of_goals_gives_the_fields_of_each_goal_alone(backend, grid, data):
+    free = [tuple(int(x) for x in rc) for rc in np.argwhere(~grid.blocked)]
+    goals = data.draw(st.lists(st.sampled_from(free), min_size=1, max_size=40))
+    solver = HarmonicSolver(grid.blocked, backend)
+    together = solver.fields(goals)
+    assert together.shape == (len(goals), *grid.shape)
+    for goal, field in zip(goals, together, strict=True):
+        np.testing.assert_allclose(field, solver.field(goal), rtol=1e-12, atol=0.0)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_block_mixing_far_and_near_fields_gives_each_goal_its_own(backend):
+    grid = serpentine(120, 6)
+    free = np.argwhere(~grid.blocked)
+    middle = tuple(int(x) for x in free[len(free) // 2])
+    goals = [grid.via_points["start"].cell, middle, grid.via_points["goal"].cell, middle]
+    solver = HarmonicSolver(grid.blocked, backend)
+    together = solver.fields(goals)
+    assert together[0][goals[2]] < FAR and together[2][goals[0]] < FAR  # far rounds ran
+    for goal, field in zip(goals, together, strict=True):
+        np.testing.assert_allclose(field, solver.field(goal), rtol=1e-12, atol=0.0)
+
+
+def test_without_cholmod_the_solver_falls_back_to_superlu(monkeypatch, office):
+    monkeypatch.delenv("VARAUTO_SOLVER", raising=False)
+    monkeypatch.setattr(factor, "available", lambda: ("superlu",))
+    solver = HarmonicSolver(office.blocked)
+    assert solver.backend == "superlu"
+    goal = office.via_points["via-a"].cell
+    assert solver.field(goal)[goal] == 1.0

@@ -160,13 +160,11 @@ class HarmonicSolver:
         rhs[goal_idx, k] = 1.0
         by_goal = self._lu.solve(rhs).T  # (k, n), C order: one row per goal
         np.divide(by_goal, by_goal[k, goal_idx][:, None], out=by_goal)
-        if self._components > 1:
+        below = by_goal < FAR
+        if self._components > 1:  # other components are exactly 0: A is block diagonal
             labels = self._labels.ravel()[self._free_flat]
-            other = labels[None, :] != self._labels[rows, cols][:, None]
-            by_goal[other] = 0.0
-            below = ((by_goal < FAR) & ~other).any(axis=1)
-        else:
-            below = (by_goal < FAR).any(axis=1)
+            below &= labels[None, :] == self._labels[rows, cols][:, None]
+        below = below.any(axis=1)
         flat[:, self._free_flat] = by_goal
         flat[k, rows * self.shape[1] + cols] = 1.0
         return below
