@@ -35,6 +35,10 @@ def test_quick_harmonic_benchmark_reports_every_section(tmp_path, monkeypatch):
     assert {"backend", "seconds", "superlu_seconds"} <= set(building)
     assert building["backend"] == report["large"]["backend"]
     assert building["met"] == (building["superlu_seconds"] / building["seconds"] >= 1.8)
+    rounds = {r["backend"]: r["total_s"] for r in large["rounds"]}  # one round when quick
+    assert set(rounds) == {large["backend"], "superlu"}
+    assert (building["seconds"], building["superlu_seconds"]) == (
+        rounds[large["backend"]], rounds["superlu"])
     snake = report["serpentine"]
     assert snake["below_float64_fraction"] > 0.0  # the quick serpentine underflows float64
     assert snake["discrete_reach_fraction"] == 1.0 and snake["planned"]

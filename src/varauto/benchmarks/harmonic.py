@@ -9,7 +9,8 @@ check the report's fields in seconds. Sections (docs/benchmarks.md, "Harmonic co
   connected free cell is checked to reach the goal by discrete steepest ascent (and a
   sample by continuous descent); the paper's convention on the same goals, for contrast;
 * ``building``: the same 50 fields with the default backend and with SuperLU, in the same
-  run (target: the default >= 1.8x SuperLU);
+  run, in alternating order, each backend's best of ``building_rounds`` (target: the
+  default >= 1.8x SuperLU);
 * ``serpentine``: a 600 x 600 map of one winding corridor (about 840 m at 5 cm) whose field
   falls far below float64's range: the share of cells that descend to the goal, and the
   controllers between its two ends planned end to end (``controller_paths``);
@@ -70,6 +71,9 @@ class HarmonicBench:
     """The large map (built-in name or file)."""
     large_vias: int = 50
     """Random connected via points on the large map."""
+    building_rounds: int = 2
+    """Rounds of the default backend against SuperLU on the large map, in alternating order
+    (each backend's best round is reported)."""
     check_goals: int = 3
     """Goals whose descent is verified from every connected cell."""
     descent_samples: int = 200
@@ -94,6 +98,7 @@ class HarmonicBench:
             repeats=1,
             large_map="office",
             large_vias=5,
+            building_rounds=1,
             check_goals=1,
             descent_samples=10,
             huge_scale=2,
@@ -105,7 +110,7 @@ class HarmonicBench:
     def steps(self) -> int:
         """Progress steps of :func:`run`."""
         caches = len({*self.small_maps[:1], self.large_map})
-        extra = (self.huge_scale > 0) + (self.serpentine_size > 0) + 1  # + SuperLU
+        extra = (self.huge_scale > 0) + (self.serpentine_size > 0) + 1  # + the rounds
         return len(self.small_maps) + 1 + self.check_goals + extra + caches
 
 
@@ -184,10 +189,11 @@ def bench_large(bench: HarmonicBench, rng: np.random.Generator, progress: Progre
     grid = load_map(bench.large_map)
     blocked = grid.blocked
     goals = random_goals(blocked, bench.large_vias, rng)
-    t_factor, solver = _timed(lambda: HarmonicSolver(blocked))
-    t_solve, fields = _timed(lambda: solver.fields(goals))
-    progress(f"large map: the same {len(goals)} fields with SuperLU")
-    t_superlu, _ = _timed(lambda: HarmonicSolver(blocked, "superlu").fields(goals))
+    progress(f"large map: {len(goals)} fields, default backend against SuperLU")
+    rounds, fields = backend_rounds(blocked, goals, bench.building_rounds)
+    best = {b: min((r for r in rounds if r["backend"] == b), key=lambda r: r["total_s"])
+            for b in {r["backend"] for r in rounds}}
+    default = best[rounds[0]["backend"]]
     checks = []
     for k in range(min(bench.check_goals, len(goals))):
         progress(f"large map: checking descent to goal {k + 1}")
@@ -197,18 +203,46 @@ def bench_large(bench: HarmonicBench, rng: np.random.Generator, progress: Progre
         "shape": list(grid.shape),
         "unknowns": int((~blocked).sum()),
         "via_points": len(goals),
-        "backend": solver.backend,
-        "factorise_s": t_factor,
-        "solve_s": t_solve,
-        "total_s": t_factor + t_solve,
-        "superlu_s": t_superlu,
-        "per_extra_via_s": t_solve / max(1, len(goals)),
+        "backend": default["backend"],
+        "factorise_s": default["factorise_s"],
+        "solve_s": default["solve_s"],
+        "total_s": default["total_s"],
+        "superlu_s": best["superlu"]["total_s"],
+        "superlu_factorise_s": best["superlu"]["factorise_s"],
+        "superlu_solve_s": best["superlu"]["solve_s"],
+        "per_extra_via_s": default["solve_s"] / max(1, len(goals)),
+        "rounds": rounds,
         "checks": checks,
     }
 
 
+def backend_rounds(
+    blocked: np.ndarray, goals: list[tuple[int, int]], rounds: int
+) -> tuple[list[dict[str, Any]], np.ndarray]:
+    """``HarmonicSolver(blocked, backend).fields(goals)`` timed for the default backend and
+    SuperLU, ``rounds`` times in alternating order; also the default backend's fields.
+
+    The fields' memory is written once before the first round, so that neither backend
+    pays for the first touch of fresh pages (about 1 s for 400 MB on this virtual machine).
+    """
+    names = (default_backend(), "superlu")
+    np.ones((len(goals), *blocked.shape)).sum()
+    timings: list[dict[str, Any]] = []
+    fields = None
+    for r in range(max(1, rounds)):
+        for name in names if r % 2 == 0 else names[::-1]:
+            t_factor, solver = _timed(lambda name=name: HarmonicSolver(blocked, name))
+            t_solve, out = _timed(lambda solver=solver: solver.fields(goals))
+            fields = out if fields is None and name == names[0] else fields
+            del solver, out
+            timings.append({"backend": name, "factorise_s": t_factor, "solve_s": t_solve,
+                            "total_s": t_factor + t_solve})
+    return timings, fields
+
+
 def building_summary(large: dict[str, Any]) -> dict[str, Any]:
-    """The ``building`` block: default backend against SuperLU, measured in the same run."""
+    """The ``building`` block: default backend against SuperLU, measured in the same run
+    (each backend's best of ``rounds``)."""
     speedup = large["superlu_s"] / large["total_s"]
     return {
         "backend": large["backend"],
@@ -217,6 +251,7 @@ def building_summary(large: dict[str, Any]) -> dict[str, Any]:
         "speedup": speedup,
         "target_speedup": TARGET_BUILDING_SPEEDUP,
         "met": speedup >= TARGET_BUILDING_SPEEDUP,
+        "rounds": sum(r["backend"] == "superlu" for r in large["rounds"]),
     }
 
 

@@ -62,7 +62,7 @@ def harmonic_rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
     b = report["building"]
     rows.append(
         (
-            f"  {b['backend']} vs SuperLU, same run",
+            f"  {b['backend']} vs SuperLU, same run, best of {b['rounds']}",
             f"{_ms(b['seconds'])} vs {_ms(b['superlu_seconds'])} ({b['speedup']:.2f}x)",
             met(b["met"], f">= {b['target_speedup']}x"),
         )
