@@ -79,11 +79,33 @@ def test_an_unavailable_backend_is_named_with_how_to_install_it(monkeypatch):
 def test_a_block_of_goals_gives_the_fields_of_each_goal_alone(backend, grid, data):
     free = [tuple(int(x) for x in rc) for rc in np.argwhere(~grid.blocked)]
     goals = data.draw(st.lists(st.sampled_from(free), min_size=1, max_size=40))
-    solver = HarmonicSolver(grid.blocked, backend)
-    together = solver.fields(goals)
+    known = data.draw(st.sampled_from([[], goals, goals[::-1], goals[: len(goals) // 2]]))
+    alone = HarmonicSolver(grid.blocked, backend)
+    together = HarmonicSolver(grid.blocked, backend, goals=known).fields(goals)
     assert together.shape == (len(goals), *grid.shape)
     for goal, field in zip(goals, together, strict=True):
-        np.testing.assert_allclose(field, solver.field(goal), rtol=1e-12, atol=0.0)
+        np.testing.assert_allclose(field, alone.field(goal), rtol=1e-12, atol=0.0)
+
+
+class BackwardOnly:
+    """A CHOLMOD factor that can only solve with ``L^T``."""
+
+    def __init__(self, factor):
+        self._factor = factor
+
+    def solve_Lt(self, rhs, use_ldlt):
+        return self._factor.solve_Lt(rhs, use_ldlt)
+
+
+@pytest.mark.skipif(len(BACKENDS) < 2, reason="CHOLMOD (scikit-sparse) is not installed")
+def test_goals_known_in_advance_are_solved_backward_only(office, monkeypatch):
+    goals = [vp.cell for vp in office.via_points.values()]
+    solver = HarmonicSolver(office.blocked, "cholmod", goals=goals)
+    assert solver._lu.rows is not None  # the goals' unknowns come last
+    monkeypatch.setattr(solver._lu, "_factor", BackwardOnly(solver._lu._factor))
+    expected = HarmonicSolver(office.blocked, "cholmod").fields(goals)
+    np.testing.assert_allclose(solver.fields(goals), expected, rtol=1e-12, atol=0.0)
+    np.testing.assert_allclose(solver.fields(goals[3:5]), expected[3:5], rtol=1e-12, atol=0.0)
 
 
 @pytest.mark.parametrize("backend", BACKENDS)

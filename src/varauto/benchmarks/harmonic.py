@@ -137,6 +137,11 @@ def _connected(blocked: np.ndarray) -> np.ndarray:
     return labels == int(np.argmax(np.bincount(labels.ravel())[1:])) + 1
 
 
+def _fields(blocked: np.ndarray, goals: list[tuple[int, int]]) -> np.ndarray:
+    """The fields of ``goals`` as ``controller_fields`` solves them (goals known first)."""
+    return HarmonicSolver(blocked, goals=goals).fields(goals)
+
+
 def random_goals(blocked: np.ndarray, n: int, rng: np.random.Generator) -> list[tuple[int, int]]:
     """``n`` distinct free cells of the largest connected free component."""
     cells = np.argwhere(_connected(blocked))
@@ -167,8 +172,8 @@ def bench_small(name: str, bench: HarmonicBench, rng: np.random.Generator) -> di
     vias = [vp.cell for vp in grid.via_points.values()]
     extra = [g for g in random_goals(blocked, bench.small_goals, rng) if g not in vias]
     goals = (vias + extra)[: max(bench.small_goals, len(vias))]
-    t_vias, _ = _median_time(lambda: HarmonicSolver(blocked).fields(vias), bench.repeats)
-    t_one, one = _median_time(lambda: HarmonicSolver(blocked).fields(goals), bench.repeats)
+    t_vias, _ = _median_time(lambda: _fields(blocked, vias), bench.repeats)
+    t_one, one = _median_time(lambda: _fields(blocked, goals), bench.repeats)
     t_each, each = _timed(lambda: [per_goal_field(blocked, g) for g in goals])
     rel = np.abs(one - np.array(each)) / np.maximum(np.array(each), 1e-300)
     return {
@@ -219,8 +224,8 @@ def bench_large(bench: HarmonicBench, rng: np.random.Generator, progress: Progre
 def backend_rounds(
     blocked: np.ndarray, goals: list[tuple[int, int]], rounds: int
 ) -> tuple[list[dict[str, Any]], np.ndarray]:
-    """``HarmonicSolver(blocked, backend).fields(goals)`` timed for the default backend and
-    SuperLU, ``rounds`` times in alternating order; also the default backend's fields.
+    """``HarmonicSolver(blocked, backend, goals).fields(goals)`` timed for the default and
+    SuperLU backends, ``rounds`` times in alternating order; also the default's fields.
 
     The fields' memory is written once before the first round, so that neither backend
     pays for the first touch of fresh pages (about 1 s for 400 MB on this virtual machine).
@@ -231,7 +236,7 @@ def backend_rounds(
     fields = None
     for r in range(max(1, rounds)):
         for name in names if r % 2 == 0 else names[::-1]:
-            t_factor, solver = _timed(lambda name=name: HarmonicSolver(blocked, name))
+            t_factor, solver = _timed(lambda name=name: HarmonicSolver(blocked, name, goals))
             t_solve, out = _timed(lambda solver=solver: solver.fields(goals))
             fields = out if fields is None and name == names[0] else fields
             del solver, out
@@ -313,7 +318,7 @@ def huge_child(source: str, scale: int, n_vias: int, seed: int) -> None:
     blocked = grid.blocked
     goals = random_goals(blocked, n_vias, np.random.default_rng(seed))
     rss_before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    t_factor, solver = _timed(lambda: HarmonicSolver(blocked))
+    t_factor, solver = _timed(lambda: HarmonicSolver(blocked, goals=goals))
     t_solve, fields = _timed(lambda: solver.fields(goals))
     labels, _ = ndimage.label(~blocked)
     connected = labels == labels[goals[0]]

@@ -37,7 +37,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy import ndimage
 
-from varauto.control.factor import SOLVE_CHUNK, Factor, factorise
+from varauto.control.factor import Factor, factorise
 from varauto.maps.grid import GridMap
 
 FAR = 1e-250
@@ -89,17 +89,36 @@ class HarmonicSolver:
         blocked: ``(rows, cols)`` bool, the cells no motion may enter (``GridMap.blocked``).
         backend: ``"cholmod"`` or ``"superlu"`` (default: :func:`~varauto.control.factor.
             default_backend`).
+        goals: the cells whose fields will be asked for, if known. CHOLMOD then orders them
+            last, and each of their fields costs one backward triangular solve instead of a
+            forward and a backward one (:mod:`varauto.control.factor`); other goals work
+            as without. SuperLU ignores it.
+
+    Raises:
+        ValueError: a goal is outside the grid or blocked.
     """
 
-    def __init__(self, blocked: np.ndarray, backend: str | None = None) -> None:
+    def __init__(
+        self,
+        blocked: np.ndarray,
+        backend: str | None = None,
+        goals: Iterable[tuple[int, int]] = (),
+    ) -> None:
         self.blocked = np.array(blocked, dtype=bool)
         self._index = free_index(self.blocked)
         self._labels, self._components = ndimage.label(~self.blocked)
         self._free_flat = np.flatnonzero(self._index >= 0)
         self._backend = backend
         self._lu: Factor | None = None
-        if (self._index >= 0).any():
-            self._lu = factorise(laplacian(self.blocked), backend)
+        last = np.array([self._index[self._check(g)] for g in dict.fromkeys(goals)], dtype=int)
+        if self._free_flat.size:
+            self._lu = factorise(laplacian(self.blocked), backend, last)
+            rows = self._lu.rows
+            # The factor's blocks list the unknowns in ``rows`` order: where each lands.
+            self._targets = self._free_flat if rows is None else self._free_flat[rows]
+            self._row_of = np.arange(self._free_flat.size)
+            if rows is not None:
+                self._row_of[rows] = np.arange(rows.size)
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -128,46 +147,46 @@ class HarmonicSolver:
     ) -> np.ndarray:
         """Fields of several goals, ``(k, rows, cols)`` float64.
 
-        The goals are solved as blocks of right-hand sides (``SOLVE_CHUNK`` columns per
-        call: supernodal CHOLMOD runs dense BLAS-3 kernels on a block), normalised and
-        scattered into the result a block at a time; only the goals whose field falls
-        below :data:`FAR` somewhere get the far-field rounds, one goal at a time.
+        The factor returns the goals' columns of ``A^{-1}`` in blocks (solved as blocks of
+        right-hand sides, or from the goals given to the constructor by backward solves);
+        each block is normalised and scattered into the result at once. Only the goals
+        whose field falls below :data:`FAR` somewhere get the far-field rounds.
         """
         cells = [self._check(g) for g in goals]
         out = np.zeros((len(cells), *self.shape))
+        if not cells:
+            return out
         flat = out.reshape(len(cells), -1)
-        chunk_size = SOLVE_CHUNK[self.backend]
+        goal_idx = np.array([self._index[c] for c in cells], dtype=np.int64)
         far: list[int] = []
-        for start in range(0, len(cells), chunk_size):
-            chunk = cells[start : start + chunk_size]
-            if progress is not None:
-                progress(f"harmonic fields: solving {start + len(chunk)} of {len(cells)}")
-            below = self._solve_into(chunk, flat[start : start + len(chunk)])
+        for start, block in self._lu.columns(goal_idx):
+            stop = start + block.shape[1]
+            below = self._scatter(cells[start:stop], block, flat[start:stop])
             far.extend(start + int(k) for k in np.flatnonzero(below))
+            if progress is not None:
+                progress(f"harmonic fields: solving {stop} of {len(cells)}")
         for k in far:
             if progress is not None:
                 progress(f"harmonic fields: far field of goal {k + 1} of {len(cells)}")
             self._far_into(cells[k], out[k])
         return out
 
-    def _solve_into(self, cells: list[tuple[int, int]], flat: np.ndarray) -> np.ndarray:
-        """Solve ``cells`` as one block into ``flat`` ``(k, rows * cols)``; return, per
-        goal, whether its field falls below :data:`FAR` on the goal's component."""
+    def _scatter(self, cells: list[tuple[int, int]], block: np.ndarray, flat: np.ndarray):
+        """Normalise the columns ``block`` ``(n, k)`` of ``cells`` into ``flat``
+        ``(k, rows * cols)``; return, per goal, whether its field falls below :data:`FAR`
+        on the goal's component."""
         rows, cols = np.array(cells, dtype=np.int64).reshape(-1, 2).T
-        goal_idx = self._index[rows, cols]
         k = np.arange(len(cells))
-        rhs = np.zeros((self._free_flat.size, len(cells)), order="F")
-        rhs[goal_idx, k] = 1.0
-        by_goal = self._lu.solve(rhs).T  # (k, n), C order: one row per goal
-        np.divide(by_goal, by_goal[k, goal_idx][:, None], out=by_goal)
+        by_goal = np.ascontiguousarray(block.T)  # (k, n): one row per goal
+        at_goal = by_goal[k, self._row_of[self._index[rows, cols]]]
+        np.divide(by_goal, at_goal[:, None], out=by_goal)
         below = by_goal < FAR
         if self._components > 1:  # other components are exactly 0: A is block diagonal
-            labels = self._labels.ravel()[self._free_flat]
+            labels = self._labels.ravel()[self._targets]
             below &= labels[None, :] == self._labels[rows, cols][:, None]
-        below = below.any(axis=1)
-        flat[:, self._free_flat] = by_goal
+        flat[:, self._targets] = by_goal
         flat[k, rows * self.shape[1] + cols] = 1.0
-        return below
+        return below.any(axis=1)
 
     def _far_into(self, cell: tuple[int, int], field: np.ndarray) -> None:
         """Replace the values of ``field`` below :data:`FAR` by their far-field solve."""
@@ -303,8 +322,9 @@ def _solve_via_points(
     if ok and progress is not None:
         progress(f"harmonic fields: factorising {int((~blocked).sum()):,} free cells")
     if len(ok) == len(cells):
-        return HarmonicSolver(blocked).fields(cells, progress)
+        return HarmonicSolver(blocked, goals=cells).fields(cells, progress)
     stack = np.zeros((len(cells), rows, cols))
     if ok:
-        stack[ok] = HarmonicSolver(blocked).fields([cells[i] for i in ok], progress)
+        goals = [cells[i] for i in ok]
+        stack[ok] = HarmonicSolver(blocked, goals=goals).fields(goals, progress)
     return stack
