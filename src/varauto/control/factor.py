@@ -154,6 +154,8 @@ class _Cholmod:
         self._factor = cholesky(
             a[self.rows][:, self.rows], mode="supernodal", ordering_method="natural"
         )
+        if not np.array_equal(self._factor.P(), np.arange(self.size)):  # reordered anyway:
+            self._last = {}  # solve_A stays right, the goals are no longer last
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         if self.rows is None:
