@@ -44,14 +44,14 @@ def test_check_a_bad_file_lists_each_problem_and_exits_2(map_file):
     result = runner.invoke(app, ["maps", "check", str(path)])
     assert result.exit_code == 2
     lines = result.stderr.splitlines()
-    assert len(lines) == 3 and all(line.startswith(f"{path}: ") for line in lines)
+    assert len(lines) == 3 and all(line.startswith(f"error: {path}: ") for line in lines)
     assert "Traceback" not in result.output and result.stdout == ""
 
 
 def test_check_a_missing_file_exits_2():
     result = runner.invoke(app, ["maps", "check", "no/such/map.yaml"])
     assert result.exit_code == 2
-    assert result.stderr.startswith("no/such/map.yaml: (file): no such file")
+    assert result.stderr.startswith("error: no/such/map.yaml: (file): no such file")
 
 
 def test_render_writes_a_png_of_the_documented_size(tmp_path):
@@ -97,3 +97,21 @@ def test_render_to_a_folder_exits_2_before_any_work(tmp_path, monkeypatch):
     )
     assert result.exit_code == 2
     assert f"{tmp_path}: --out: is a folder" in result.stderr
+
+
+@pytest.mark.parametrize("args", [
+    ["maps", "check", "no/such/map.yaml"],
+    ["maps", "check", "BAD", "--radius", "0.2"],
+    ["maps", "check", "office", "--radius", "0.9"],
+    ["maps", "render", "BAD", "--out", "OUT"],
+    ["maps", "render", "office", "--out", "OUT", "--via", "sofa"],
+    ["maps", "render", "office", "--out", "DIR"],
+])
+def test_every_maps_error_is_the_error_style_of_every_command(args, map_file, tmp_path):
+    bad = map_file(room_doc(colour="red", resolution=0, start="door"))
+    subst = {"BAD": str(bad), "OUT": str(tmp_path / "x.png"), "DIR": str(tmp_path)}
+    result = runner.invoke(app, [subst.get(a, a) for a in args])
+    assert result.exit_code == 2 and result.stdout == ""
+    lines = result.stderr.splitlines()
+    assert lines and all(line.startswith("error: ") and line.count(": ") >= 2 for line in lines)
+    assert "Traceback" not in result.output

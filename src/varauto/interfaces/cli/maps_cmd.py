@@ -1,7 +1,8 @@
 """``varauto maps``: list, check and render maps.
 
-Bad input never shows a traceback: a map problem prints one line per problem to stderr
-(``FILE: FIELD: reason``) and exits with code 2.
+Bad input never shows a traceback: a map problem prints one line per problem to stderr,
+in the style of every command (``error: FILE: FIELD: reason``,
+:mod:`varauto.interfaces.cli.errors`), and exits with code 2.
 """
 
 from __future__ import annotations
@@ -12,21 +13,22 @@ from typing import Annotated, Any
 
 import typer
 
-from varauto.interfaces.cli.common import output_problem
+from varauto.interfaces.cli.common import BAD_INPUT, output_problem
 from varauto.maps import GridMap, MapError, builtin_names, check_map, load_map, summarize
 from varauto.maps.budget import budget_problem
 from varauto.maps.builtin import describe
 
 app = typer.Typer(help="List, check and render maps.", no_args_is_help=True)
 
-USAGE_ERROR = 2
 MAP_HELP = "A map file, or the name of a built-in map."
 
 
 def _fail(lines: list[str]) -> typer.Exit:
+    """Print each line as ``error: LINE`` on stderr (``LINE`` is ``FILE: FIELD: reason``);
+    the exit (code 2) to raise."""
     for line in lines:
-        typer.echo(line, err=True)
-    return typer.Exit(USAGE_ERROR)
+        typer.echo(f"error: {line}", err=True)
+    return typer.Exit(BAD_INPUT)
 
 
 def _load(source: str) -> GridMap:
