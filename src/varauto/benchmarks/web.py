@@ -11,9 +11,11 @@ for each client count connects that many WebSocket clients and, for ``seconds``:
 Bounded: at most ``trials`` commands of each kind per client count, loopback only.
 
 ``frame_cost`` (no server): one frame of a session that has logged 40 events, built and
-encoded as the loop does, with each event sent once against the last 30 events in every
-frame (what frames carried before); time per frame (median of interleaved rounds) and
-bytes. Targets (issue 8): about 5x cheaper and about 50% smaller.
+encoded as the loop does (each event once, each slow part only when it changed,
+``interfaces.web.frames``) against every part and the last 30 events in every frame (what
+frames carried before); time per frame (median of interleaved rounds) and bytes, on the
+still session, with every part changed (the worst case), and while the robot runs at x4.
+Targets (issue 8): about 5x cheaper and about 50% smaller.
 """
 
 from __future__ import annotations
@@ -159,13 +161,8 @@ async def _measure(port: int, n: int, bench: WebBench) -> dict[str, Any]:
             await ws.close()
 
 
-def frame_cost(map_name: str, rounds: int = 7, per_round: int = 300) -> dict[str, Any]:
-    """Cost and size of one frame: each event once (now) against the last 30 in every frame."""
-    from dataclasses import asdict
-
-    from varauto.commands import views
+def _office_session(map_name: str) -> Any:
     from varauto.commands.session import RobotSession
-    from varauto.interfaces.web.live import Client
     from varauto.learning.qlearning import QLearner
     from varauto.smdp.world import make_world
 
@@ -173,38 +170,91 @@ def frame_cost(map_name: str, rounds: int = 7, per_round: int = 300) -> dict[str
     session = RobotSession(world, QLearner(world.task(), seed=0))
     while session.event_seq < 40 and session.time < 3600:
         session.tick(0.25)
-    client = Client(send=None)
+    return session
 
-    def every_frame() -> str:
-        frame = views.frame(session)
+
+def _frame_ways(session: Any) -> dict[str, Callable[[], str]]:
+    """Build and encode one frame: the old way, as the loop does, and with every part new."""
+    from dataclasses import asdict
+
+    from varauto.commands import views
+    from varauto.interfaces.web.frames import FrameEncoder
+    from varauto.interfaces.web.live import Client
+
+    encoder, client = FrameEncoder(), Client(send=None)
+    extra = {"type": "frame", "session": "bench", "job": None, "task_problem": None,
+             "frame": 1}
+
+    def every_frame() -> str:  # before: every part and the last 30 events in every frame
+        frame = {**views.frame(session), **extra}
         frame["events"] = [asdict(e) for e in list(session.events)[-views.FRAME_EVENTS :]]
         return json.dumps(frame)
 
-    def once() -> str:
-        frame = views.frame(session)
-        client.offer_frame(json.dumps(frame), views.events_after(session, session.event_seq))
+    def once() -> str:  # now: each event once, each slow part when it changed
+        text, parts = encoder.encode(session, extra)
+        client.offer_frame(text, views.events_after(session, session.event_seq), parts)
         return client.take_frame()
 
-    times: dict[str, list[float]] = {"every_frame": [], "once": []}
+    def all_new() -> str:  # the worst case: every slow part changed since the last frame
+        fresh, viewer = FrameEncoder(), Client(send=None)
+        text, parts = fresh.encode(session, extra)
+        viewer.offer_frame(text, views.events_after(session, session.event_seq), parts)
+        return viewer.take_frame()
+
+    return {"every_frame": every_frame, "once": once, "all_parts": all_new}
+
+
+def frame_cost(map_name: str, rounds: int = 7, per_round: int = 300,
+               live_frames: int = 640) -> dict[str, Any]:
+    """Cost and size of one frame, each way (:func:`_frame_ways`), on a still session
+    (median of interleaved rounds) and while the robot runs at x4 (``live_frames`` ticks of
+    1/32 s, each way timed on the same states)."""
+    session = _office_session(map_name)
+    ways = _frame_ways(session)
+    times: dict[str, list[float]] = {name: [] for name in ways}
     for _ in range(rounds):
-        for name, build in (("every_frame", every_frame), ("once", once)):
+        for name, build in ways.items():
             start = time.perf_counter()
             for _ in range(per_round):
                 build()
             times[name].append((time.perf_counter() - start) / per_round)
-    old, new = statistics.median(times["every_frame"]), statistics.median(times["once"])
-    old_bytes, new_bytes = len(every_frame()), len(once())
+    us = {name: statistics.median(t) * 1e6 for name, t in times.items()}
+    size = {name: len(build()) for name, build in ways.items()}
+    logged = session.event_seq
+    live = _live_cost(session, ways, live_frames)
     return {
         "map": map_name,
-        "events_logged": session.event_seq,
-        "every_frame_us": old * 1e6,
-        "once_us": new * 1e6,
-        "speedup": old / new,
-        "every_frame_bytes": old_bytes,
-        "once_bytes": new_bytes,
-        "size_ratio": new_bytes / old_bytes,
+        "events_logged": logged,
+        "every_frame_us": us["every_frame"],
+        "once_us": us["once"],
+        "all_parts_us": us["all_parts"],
+        "speedup": us["every_frame"] / us["once"],
+        "every_frame_bytes": size["every_frame"],
+        "once_bytes": size["once"],
+        "all_parts_bytes": size["all_parts"],
+        "size_ratio": size["once"] / size["every_frame"],
+        "live": live,
         "targets": {"speedup": TARGET_FRAME_SPEEDUP, "size_ratio": TARGET_FRAME_SIZE},
     }
+
+
+def _live_cost(session: Any, ways: dict[str, Callable[[], str]], frames: int) -> dict[str, Any]:
+    """Mean cost and size of a frame while the session runs at x4, the old way and now."""
+    session.set_speed(4.0)
+    spent = {"every_frame": 0.0, "once": 0.0}
+    sizes = {"every_frame": 0, "once": 0}
+    for _ in range(frames):
+        session.advance(1 / 32)
+        for name in spent:
+            start = time.perf_counter()
+            text = ways[name]()
+            spent[name] += time.perf_counter() - start
+            sizes[name] += len(text)
+    old, new = spent["every_frame"] / frames, spent["once"] / frames
+    return {"frames": frames, "speed": 4.0, "every_frame_us": old * 1e6, "once_us": new * 1e6,
+            "speedup": old / new, "every_frame_bytes": sizes["every_frame"] / frames,
+            "once_bytes": sizes["once"] / frames,
+            "size_ratio": sizes["once"] / sizes["every_frame"]}
 
 
 def run(bench: WebBench | None = None,

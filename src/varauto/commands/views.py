@@ -29,24 +29,47 @@ def frame(session: RobotSession) -> dict[str, Any]:
 
     The event log is not repeated in every frame: ``event_seq`` is the newest event's
     number, and a viewer gets the events themselves once each (:func:`events_after`).
+    The quick part is :func:`frame_state`; the web app sends the others (``path``,
+    ``policy``, ``actions``, ``curve``) only when they change (``interfaces.web.frames``).
     """
-    s, leg, lrn, names = session, session.leg, session.learner, session.names
+    s = session
     here = s.decision_point()
+    return {
+        **frame_state(s, here),
+        "path": leg_path(s),
+        "policy": policy_arrows(s),
+        "actions": action_panel(s, here) if here else [],
+        "curve": learning_curve(s.episode_durations),
+    }
+
+
+def frame_state(session: RobotSession, here: str | None) -> dict[str, Any]:
+    """The quick part of :func:`frame`: time, pose, situation, ``here`` (the decision point)."""
+    s, leg = session, session.leg
     return {
         "t": round(s.time, 3),
         "pose": {"x": round(s.pose.x, 3), "y": round(s.pose.y, 3),
                  "theta": round(s.pose.theta, 3)},
         **_situation(s),
         "pattern": leg.motion.pattern.value if leg else None,
-        "path": leg.motion.path.points.round(3).tolist() if leg else [],
-        "epsilon": round(lrn.epsilon, 4),
-        "policy": [{"from": names[a], "to": names[b]} for a, b in lrn.greedy_policy().items()],
+        "epsilon": round(s.learner.epsilon, 4),
         "decision_at": here,
-        "actions": action_panel(s, here) if here else [],
         "zones": [{"name": z.name, "active": z.active} for z in s.world.grid.zones],
-        "curve": learning_curve(s.episode_durations),
         "event_seq": s.event_seq,
     }
+
+
+def leg_path(session: RobotSession) -> list[list[float]]:
+    """The current leg's planned path (world metres), ``[]`` between legs."""
+    leg = session.leg
+    return leg.motion.path.points.round(3).tolist() if leg else []
+
+
+def policy_arrows(session: RobotSession) -> list[dict[str, str]]:
+    """The greedy policy as arrows ``{from, to}`` between via points."""
+    names = session.names
+    return [{"from": names[a], "to": names[b]}
+            for a, b in session.learner.greedy_policy().items()]
 
 
 def learning_curve(durations: list[float], points: int = CURVE_POINTS) -> dict[str, Any]:

@@ -246,11 +246,16 @@ def web_rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
                          f"{lat.get('p50_ms', 0):.1f} / {lat.get('p95_ms', 0):.1f} ms",
                          met(lat.get("p95_ms", 0) <= p95, f"p95 <= {p95:.0f} ms")))
     c = report["frame_cost"]
-    fast = c["targets"]["speedup"]
-    rows.append((f"frame, each event once vs last 30 in every frame ({c['map']})",
+    fast, live = c["targets"]["speedup"], c["live"]
+    rows.append((f"frame, changes only vs everything in every frame ({c['map']}, still)",
                  f"{c['once_us']:.0f} vs {c['every_frame_us']:.0f} us ({c['speedup']:.1f}x)",
                  met(c["speedup"] >= fast, f"about {fast:.0f}x")))
-    rows.append(("frame size, each event once vs last 30 in every frame",
+    rows.append((f"frame while the robot runs at x{live['speed']:g} ({live['frames']} frames)",
+                 f"{live['once_us']:.0f} vs {live['every_frame_us']:.0f} us "
+                 f"({live['speedup']:.1f}x)", met(live["speedup"] >= fast, f"about {fast:.0f}x")))
+    rows.append(("frame with every part changed (the worst case)",
+                 f"{c['all_parts_us']:.0f} us, {c['all_parts_bytes']:,} B", ""))
+    rows.append(("frame size, changes only vs everything in every frame",
                  f"{c['once_bytes']:,} vs {c['every_frame_bytes']:,} B ({c['size_ratio']:.0%})",
                  met(c["size_ratio"] <= c["targets"]["size_ratio"], "about 50%")))
     return rows

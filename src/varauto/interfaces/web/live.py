@@ -12,7 +12,6 @@ The hub (:mod:`varauto.interfaces.web.hub`) opens them by map and robot.
 from __future__ import annotations
 
 import asyncio
-import json
 import logging
 import threading
 import time
@@ -29,6 +28,7 @@ from varauto.commands.session import RobotSession
 from varauto.commands.types import ActionCommand, SubgoalCommand
 from varauto.interfaces.web import messages as m
 from varauto.interfaces.web.config import ROBOTS, ServerConfig
+from varauto.interfaces.web.frames import FrameEncoder, Part, dumps, splice
 from varauto.interfaces.web.store import Store
 from varauto.maps.grid import GridMap
 from varauto.rendering.scene import map_scene
@@ -49,13 +49,17 @@ class Client:
 
     Frames may be replaced before they are sent, events never: the events of replaced
     frames wait in ``events`` and go out, each once, in the next frame sent
-    (docs/web.md, "frame").
+    (docs/web.md, "frame"). The slow parts of a frame (``frames.PARTS``) go out only when
+    this tab has not got their version yet (``have``).
     """
 
     def __init__(self, send: Callable[[str], Any]) -> None:
         self._send = send
         self.outbox: deque[str] = deque(maxlen=256)
         self.frame: str | None = None
+        self.parts: dict[str, Part] = {}
+        self.have: dict[str, int] = {}
+        """The version of each slow part this tab was sent last."""
         self.events: deque[dict[str, Any]] = deque(maxlen=views.FRAME_EVENTS)
         self.wake = asyncio.Event()
         self.frames_sent = 0
@@ -67,20 +71,24 @@ class Client:
 
     def post(self, message: dict[str, Any]) -> None:
         """Queue a message for this client (never dropped in favour of frames)."""
-        self.outbox.append(json.dumps(message))
+        self.outbox.append(dumps(message))
         self.wake.set()
 
-    def offer_frame(self, text: str, events: list[dict[str, Any]] = ()) -> None:
-        """Replace the waiting frame with a newer one; ``events`` are new since the last."""
+    def offer_frame(self, text: str, events: list[dict[str, Any]] = (),
+                    parts: dict[str, Part] | None = None) -> None:
+        """Replace the waiting frame with a newer one; ``events`` are new since the last,
+        ``parts`` the frame's slow parts (``FrameEncoder.encode``)."""
         self.frame = text
         self.events.extend(events)
+        if parts is not None:
+            self.parts = parts
         self.wake.set()
 
     def take_frame(self) -> str:
-        """The waiting frame's JSON with the events not yet sent (``"events": [...]``)."""
+        """The waiting frame's JSON with the events and parts not yet sent to this tab."""
         text, self.frame = self.frame, None
         events, self.events = list(self.events), deque(maxlen=views.FRAME_EVENTS)
-        return f'{text[:-1]}, "events": {json.dumps(events)}}}'  # text is a JSON object
+        return splice(text, self.parts, self.have, events)  # text is a JSON object
 
     async def pump(self) -> None:
         """Send queued messages, then the newest frame, until the connection fails."""
@@ -135,6 +143,7 @@ class LiveSession:
         self._job_task: asyncio.Task[None] | None = None
         self.scene = map_scene(session.world.grid)
         self.frames = 0
+        self.encoder = FrameEncoder()
         self._task_key: tuple[Any, ...] | None = None
         self.task_problem: str | None = None
         """Why the current task cannot be done (``World.task_problem``), or ``None``."""
@@ -159,6 +168,7 @@ class LiveSession:
             client.events.clear()  # a new viewer starts with the recent log
             recent = views.events_after(self.session, 0)
             client.events.extend(e for e in recent if e["seq"] <= self._sent_seq)
+            client.have.clear()  # its first frame of this session carries every part
         self.clients.add(client)
         client.watching = self
         client.post(self.hello(maps))
@@ -221,19 +231,17 @@ class LiveSession:
             await asyncio.sleep(max(0.0, delay))
 
     def _tick(self, wall_dt: float) -> None:
+        self.frames += 1
         with self.lock:
             self.session.advance(wall_dt)
-            frame = views.frame(self.session)
+            self._check_task()
+            extra = {"type": "frame", "session": self.sid, "job": self.job,
+                     "task_problem": self.task_problem, "frame": self.frames}
+            text, parts = self.encoder.encode(self.session, extra)
             events = views.events_after(self.session, self._sent_seq)
             self._sent_seq = self.session.event_seq
-            self._check_task()
-        frame["type"], frame["session"], frame["job"] = "frame", self.sid, self.job
-        frame["task_problem"] = self.task_problem
-        self.frames += 1
-        frame["frame"] = self.frames
-        text = json.dumps(frame)
         for client in list(self.clients):
-            client.offer_frame(text, events)
+            client.offer_frame(text, events, parts)
 
     def _check_task(self) -> None:
         """Ask again whether the task can be done, when the task or a zone has changed

@@ -8,6 +8,7 @@ const view = new MapView($("map"));
 const state = {
   frame: null, hello: null, lastVerdict: null, lastError: null, connected: false, opening: null,
 };
+const PARTS = ["path", "policy", "actions", "curve"]; // frames.PARTS on the server
 let socket = null;
 let sessionId = new URLSearchParams(location.search).get("session");
 
@@ -54,6 +55,8 @@ const handlers = {
   },
   frame(msg) {
     const f = state.frame;
+    // The slow parts come only when they changed (docs/web.md): keep the ones this tab has.
+    if (f && f.session === msg.session) for (const k of PARTS) if (!(k in msg)) msg[k] = f[k];
     if (f && (msg.episode !== f.episode || msg.session !== f.session)) view.trail = [];
     const last = view.trail[view.trail.length - 1];
     if (!last || Math.hypot(last[0] - msg.pose.x, last[1] - msg.pose.y) > 0.01) {
