@@ -32,6 +32,19 @@ def _text(values) -> list[str]:
     return [v.decode() if isinstance(v, bytes) else str(v) for v in values]
 
 
+def _transitions(records) -> list[dict]:
+    """Every transition of a journal: its own records and the routes of its training jobs."""
+    out = []
+    for r in records:
+        if r["kind"] == "transition":
+            out.append(r)
+        elif r["kind"] == "train":
+            names = r["via_points"]
+            out += [{"s": names[s], "a": names[a], "commanded": False}
+                    for route in r["routes"] for s, a in zip(route, route[1:], strict=False)]
+    return out
+
+
 def _check_layout(dataset) -> None:
     for ep in dataset.iterate_episodes():
         n = len(ep.actions)
@@ -73,7 +86,8 @@ def test_a_session_becomes_a_dataset_with_every_transition(session_db, tmp_path,
                                       "--out", str(out)])
     assert result.exit_code == 0, result.output
     data = _load(out, "varauto/loop/session-loop-wheeled-v0", monkeypatch)
-    transitions = [r for r in records if r["kind"] == "transition"]
+    transitions = _transitions(records)
+    assert any(r["kind"] == "train" for r in records)
     assert data.total_steps == len(transitions)
     _check_layout(data)
     steps = [(int(o), int(a)) for ep in data.iterate_episodes()
@@ -191,7 +205,7 @@ def test_a_compacted_session_starts_from_its_base_snapshot(tmp_path, monkeypatch
                                       "--out", str(out)])
     assert result.exit_code == 0, result.output
     data = _load(out, "varauto/loop/session-loop-wheeled-v0", monkeypatch)
-    assert data.total_steps == sum(r["kind"] == "transition" for r in later)
+    assert data.total_steps == len(_transitions(later))
     assert data.total_episodes == 3
     from varauto.commands.persistence import restore
 

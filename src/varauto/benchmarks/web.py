@@ -34,6 +34,8 @@ TARGET_FPS = 30.0
 TARGET_P95_MS = 100.0
 TARGET_FRAME_SPEEDUP = 5.0
 TARGET_FRAME_SIZE = 0.5
+TARGET_TRAIN_S = 3.0
+"""A training job of 100,000 episodes in the web app takes at most this long (issue 8)."""
 
 
 @dataclass(frozen=True)
@@ -50,10 +52,12 @@ class WebBench:
     """The map the server runs."""
     frame_rounds: int = 7
     """Interleaved rounds of 300 frames each way in ``frame_cost``."""
+    train_episodes: int = 100_000
+    """Episodes of the timed training job."""
 
     @classmethod
     def quick(cls) -> WebBench:
-        return cls(clients=(1, 2), seconds=1.0, trials=3, frame_rounds=1)
+        return cls(clients=(1, 2), seconds=1.0, trials=3, frame_rounds=1, train_episodes=2000)
 
 
 class _Watcher:
@@ -257,6 +261,33 @@ def _live_cost(session: Any, ways: dict[str, Callable[[], str]], frames: int) ->
             "size_ratio": sizes["once"] / sizes["every_frame"]}
 
 
+async def _train_job(port: int, episodes: int) -> dict[str, Any]:
+    """Time a training job of ``episodes`` episodes from the ``train`` message to its end,
+    counting the frames a watching client gets meanwhile and the longest gap between two."""
+    import websockets
+
+    async with websockets.connect(f"ws://127.0.0.1:{port}/ws", max_size=2**24) as ws:
+        await ws.recv()  # hello
+        start, last, gap, frames, end = time.perf_counter(), None, 0.0, 0, None
+        await ws.send(json.dumps({"type": "train", "episodes": episodes}))
+        while end is None:
+            msg = json.loads(await asyncio.wait_for(ws.recv(), 120))
+            now = time.perf_counter()
+            if msg.get("type") == "frame":
+                frames += 1
+                gap, last = max(gap, now - (last or start)), now
+            elif msg.get("type") == "progress" and msg.get("kind") == "train" and msg["finished"]:
+                end, done = now, msg["done"]
+            elif msg.get("type") == "error":
+                raise RuntimeError(f"the training job failed: {msg['detail']}")
+        seconds = end - start
+        return {"episodes": done, "seconds": round(seconds, 3),
+                "episodes_per_s": round(done / seconds), "frames": frames,
+                "frames_per_s": round(frames / seconds, 1),
+                "longest_frame_gap_ms": round(gap * 1e3, 1),
+                "targets": {"seconds": TARGET_TRAIN_S, "fps": TARGET_FPS}}
+
+
 def run(bench: WebBench | None = None,
         progress: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Measure every client count of ``bench``; a JSON-able report with the machine."""
@@ -271,6 +302,9 @@ def run(bench: WebBench | None = None,
             if progress is not None:
                 progress(f"{n} client(s)")
             results.append(asyncio.run(_measure(server.port, n, bench)))
+        if progress is not None:
+            progress(f"a training job of {bench.train_episodes} episodes")
+        train = asyncio.run(_train_job(server.port, bench.train_episodes))
     return {
         "benchmark": "web",
         "machine": machine_info(),
@@ -280,5 +314,6 @@ def run(bench: WebBench | None = None,
         "trials": bench.trials,
         "targets": {"fps": TARGET_FPS, "p95_ms": TARGET_P95_MS},
         "results": results,
+        "train_job": train,
         "frame_cost": frame_cost(bench.map, bench.frame_rounds),
     }

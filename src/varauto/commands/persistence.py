@@ -10,7 +10,7 @@ and resume the whole session, with the learners in the agent-file format of
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from typing import Any
 
 import numpy as np
@@ -116,8 +116,9 @@ def _restore_events(
 def replay(session: RobotSession, records: Iterable[Mapping[str, Any]]) -> dict[str, int]:
     """Apply a journal to this (fresh) session: the same learning, in the same order.
 
-    Transitions are re-learned, episodes counted, zones toggled, tasks switched and
-    resets done exactly as recorded; commands and autonomy changes are informational.
+    Transitions are re-learned (a training job's too, :func:`trained_records`), episodes
+    counted, zones toggled, tasks switched and resets done exactly as recorded; commands and
+    autonomy changes are informational.
     Returns how many records of each kind were applied.
 
     Raises:
@@ -134,9 +135,39 @@ def replay(session: RobotSession, records: Iterable[Mapping[str, Any]]) -> dict[
     return applied
 
 
+def trained_records(session: RobotSession,
+                    rec: Mapping[str, Any]) -> Iterator[dict[str, Any]]:
+    """The ``transition`` and ``episode`` records one ``train`` record stands for.
+
+    A training job journals each episode as the via points it visited (indices into the
+    record's ``via_points``), not as one record per transition; its transitions were not
+    commanded and took the controllers' planned times (``RobotSession.train``).
+
+    Raises:
+        ValueError: if the record's via points are not this map's, or a route is not a list
+            of their indices.
+    """
+    graph = session.learner.graph
+    names = graph.names
+    if list(rec["via_points"]) != list(names):
+        raise ValueError("its via points are not this map's")
+    for route in rec["routes"]:
+        if not (isinstance(route, list) and route
+                and all(type(v) is int and 0 <= v < len(names) for v in route)):
+            raise ValueError(f"a route must list via point indices 0..{len(names) - 1}")
+        duration = 0.0
+        for s, a in zip(route[:-1], route[1:], strict=True):
+            duration += float(graph.tau[s, a])
+            yield {"kind": "transition", "s": names[s], "a": names[a], "commanded": False}
+        yield {"kind": "episode", "duration": round(duration, 3), "trained": True}
+
+
 def _apply(session: RobotSession, rec: Mapping[str, Any]) -> None:
     kind = rec.get("kind")
-    if kind == "transition":
+    if kind == "train":
+        for part in trained_records(session, rec):
+            _apply(session, part)
+    elif kind == "transition":
         index = session.world.graph.index
         s, a = index(rec["s"]), index(rec["a"])
         tau = float(rec["tau"]) if "tau" in rec else float(session.learner.graph.tau[s, a])

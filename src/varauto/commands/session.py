@@ -435,17 +435,15 @@ class RobotSession(SteeringMixin):
     def train(self, episodes: int) -> int:
         """Learn ``episodes`` episodes at once over the SMDP graph (no continuous motion).
 
-        The transitions and episodes go to the journal and the learning curve like live
-        ones. Returns how many of them reached the goal.
+        The episodes go to the learning curve like live ones, and to the journal as one
+        ``train`` record: the via points each episode visited, as indices into
+        ``via_points`` (``persistence.trained_records`` gives the transitions and episodes it
+        stands for). Returns how many of them reached the goal.
         """
         from varauto.commands.episodes import train as train_episodes
 
         log = train_episodes(self.learner, int(episodes))
-        names = self.learner.graph.names
-        for ep in log.episodes:
-            for s, a in zip(ep.states[:-1], ep.states[1:], strict=True):
-                self._record("transition", s=names[s], a=names[a], commanded=False)
-            duration = round(float(ep.duration), 3)
-            self._record("episode", duration=duration, trained=True)
-            self.episode_durations.append(duration)
+        self._record("train", via_points=list(self.learner.graph.names),
+                     routes=[list(map(int, ep.states)) for ep in log.episodes])
+        self.episode_durations.extend(round(float(ep.duration), 3) for ep in log.episodes)
         return sum(ep.reached_goal for ep in log.episodes)

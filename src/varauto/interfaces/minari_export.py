@@ -98,27 +98,35 @@ def journal_episodes(session: RobotSession, records: Iterable[Mapping[str, Any]]
     Raises:
         ExportError: naming the first record that does not fit the session's map.
     """
-    from varauto.commands.persistence import replay
+    from varauto.commands.persistence import replay, trained_records
 
     done: list[Episode] = []
     current: Episode | None = None
-    for i, rec in enumerate(records):
-        kind = rec.get("kind")
-        try:
-            if kind == "transition":
-                current = _transition(session, rec, current, done)
-                continue
-            if current is not None and (kind == "episode" or kind in _BREAKS):
-                if kind == "episode":
-                    goal = session.learner.graph.goal
-                    current.terminations[-1] = current.observations[-1] == goal
-                current = _close(current, done)
-            replay(session, [rec])
+    for i, record in enumerate(records):
+        kind = record.get("kind")
+        try:  # a training job's record stands for its transitions and episodes
+            for rec in trained_records(session, record) if kind == "train" else [record]:
+                current = _step(session, rec, current, done, replay)
         except (KeyError, ValueError, TypeError) as err:
             raise ExportError(f"journal record {i} ({kind}): {err}") from None
     if current is not None:
         _close(current, done)
     return done
+
+
+def _step(session: RobotSession, rec: Mapping[str, Any], current: Episode | None,
+          done: list[Episode], replay: Any) -> Episode | None:
+    """Apply one journal record, cutting the transitions into episodes."""
+    kind = rec.get("kind")
+    if kind == "transition":
+        return _transition(session, rec, current, done)
+    if current is not None and (kind == "episode" or kind in _BREAKS):
+        if kind == "episode":
+            goal = session.learner.graph.goal
+            current.terminations[-1] = current.observations[-1] == goal
+        current = _close(current, done)
+    replay(session, [rec])
+    return current
 
 
 def _transition(session: RobotSession, rec: Mapping[str, Any], current: Episode | None,

@@ -35,8 +35,9 @@ def test_a_failed_save_keeps_the_records_for_the_next_one(make_config, room_map)
     assert store.records("room-wheeled") == []
     session.train(2)
     live.save()
-    episodes = [r for r in store.records("room-wheeled") if r["kind"] == "episode"]
-    assert len(episodes) == 5 and store.latest_snapshot("room-wheeled") is not None
+    jobs = [r for r in store.records("room-wheeled") if r["kind"] == "train"]
+    assert [len(r["routes"]) for r in jobs] == [3, 2]
+    assert store.latest_snapshot("room-wheeled") is not None
 
 
 def test_an_error_in_a_tick_pauses_the_session_and_the_frames_go_on(make_config) -> None:

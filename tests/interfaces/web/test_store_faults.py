@@ -95,7 +95,7 @@ def test_bad_settings_records_and_events_are_put_aside_and_the_rest_served(
 
 
 def test_the_journal_is_compacted_into_a_base_snapshot_and_still_replays(make_config) -> None:
-    config = make_config(keep_records=60)
+    config = make_config(keep_records=5)  # a training job is a few records (one a slice)
     learn(config, episodes=60)
     with TestClient(create_app(config)) as c:
         with c.websocket_connect("/ws") as ws:
@@ -104,10 +104,10 @@ def test_the_journal_is_compacted_into_a_base_snapshot_and_still_replays(make_co
             until(ws, lambda m: m["type"] == "progress" and m["finished"])
         doc = replay_matches(c)
         assert doc["base"] is not None and doc["base"]["records"] > 0
-        assert 0 < len(doc["records"]) <= 60  # the kept tail
+        assert 0 < len(doc["records"]) <= 5  # the kept tail
     (kept,) = sql(config.db, "SELECT COUNT(*) FROM records WHERE session = ?", SID)[0]
     (top,) = sql(config.db, "SELECT MAX(seq) FROM records WHERE session = ?", SID)[0]
-    assert kept < top and kept <= 60
+    assert kept < top and kept <= 5
     seqs = [s for (s,) in sql(config.db, "SELECT seq FROM records WHERE session = ? "
                               "ORDER BY seq", SID)]
     assert seqs == list(range(top - len(seqs) + 1, top + 1))  # no gaps, no reuse
@@ -116,7 +116,7 @@ def test_the_journal_is_compacted_into_a_base_snapshot_and_still_replays(make_co
 def test_an_export_is_streamed_in_batches(make_config, monkeypatch) -> None:
     import varauto.interfaces.web.store as store_module
 
-    monkeypatch.setattr(store_module, "BATCH", 7)
+    monkeypatch.setattr(store_module, "BATCH", 2)
     config = make_config(keep_records=None)
     learn(config, episodes=15, seconds=0.5)
     store = Store(config.db, keep_records=None)
@@ -126,6 +126,6 @@ def test_an_export_is_streamed_in_batches(make_config, monkeypatch) -> None:
     finally:
         store.close()
     (stored,) = sql(config.db, "SELECT COUNT(*) FROM records WHERE session = ?", SID)[0]
-    assert whole["base"] is None and len(whole["records"]) == stored > 7
-    pieces = -(-len(whole["records"]) // 7) + -(-len(whole["events"]) // 7)  # ceil
-    assert len(chunks) == pieces + 3  # the head, the two lists 7 rows a piece, the tail
+    assert whole["base"] is None and len(whole["records"]) == stored > 2
+    pieces = -(-len(whole["records"]) // 2) + -(-len(whole["events"]) // 2)  # ceil
+    assert len(chunks) == pieces + 3  # the head, the two lists 2 rows a piece, the tail
