@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Callable, Iterator
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -319,3 +320,42 @@ def test_a_task_that_cannot_be_done_is_said_in_a_banner(
         assert "cannot be done" in banner.inner_text() and "walls cut it off" in banner.inner_text()
         assert page.is_hidden("#learn-hint")  # no "press Train": it would not help
         shot(page, "web-task-problem")
+
+
+def test_a_server_that_wants_another_token_makes_the_page_ask_for_it(tmp_path, open_page) -> None:
+    config = ServerConfig(map="office", db=tmp_path / "sessions.sqlite", port=free_port(),
+                          token="first-token")
+    with BackgroundServer(config) as server:
+        page = open_page(f"{server.url}?token=first-token")
+    page.wait_for_selector("#connection.bad", timeout=10000)
+    with BackgroundServer(replace(config, token="second-token")):  # restarted, another token
+        box = page.wait_for_selector("#token-box:visible", timeout=15000)
+        assert "access token" in box.inner_text() and page.is_visible("#token-refused")
+        page.fill("#token-input", "wrong")
+        page.press("#token-input", "Enter")
+        page.wait_for_selector("#token-box:visible", timeout=15000)  # refused: asked again
+        page.fill("#token-input", "second-token")
+        page.click("#token-go")
+        page.wait_for_selector("#connection.good", timeout=15000)
+        page.wait_for_function("window.varauto.state.frame.frame > 0")
+        assert "token=second-token" in page.url and page.is_hidden("#token-box")
+
+
+def test_on_a_turned_map_the_robot_is_drawn_where_its_via_point_is(
+    make_config, room_text, tmp_path, open_page
+) -> None:
+    path = tmp_path / "turned.yaml"
+    path.write_text(room_text.replace("resolution: 0.25\n",
+                                      "resolution: 0.25\norigin: [2.0, -3.0, 2.0]\n"))
+    with BackgroundServer(make_config(map=str(path), port=free_port())) as server:
+        page = open_page(server.url)
+        page.click("#pause")
+        page.wait_for_function("window.varauto.state.frame.paused")
+        page.click("#step")  # to the next via point, and it stays there
+        page.wait_for_function("window.varauto.state.frame.at && !window.varauto.state.frame.job")
+        robot, via = page.evaluate("""() => {
+            const v = window.varauto.view, f = window.varauto.state.frame;
+            const at = v.vias[f.at];
+            return [v.worldToScreen(f.pose.x, f.pose.y), v.toScreen(at.x, at.y)];
+        }""")
+        assert abs(robot[0] - via[0]) < 1.0 and abs(robot[1] - via[1]) < 1.0, (robot, via)

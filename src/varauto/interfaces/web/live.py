@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import math
 import threading
 import time
 from collections import deque
@@ -103,6 +104,15 @@ class Client:
                     self.frames_sent += 1
         except Exception:  # noqa: BLE001 - a closed socket ends this client only
             return
+
+
+def world_direction(grid: GridMap, dx: float, dy: float) -> tuple[float, float]:
+    """A stick direction in the map frame (the page's up is the map's +y) in the world:
+    turned by the map's origin yaw (``GridMap.from_map_frame``); the same on unturned maps."""
+    if grid.yaw == 0.0:
+        return dx, dy
+    c, s = math.cos(grid.yaw), math.sin(grid.yaw)
+    return c * dx - s * dy, s * dx + c * dy
 
 
 def verdict_reply(command: str, verdict: Verdict) -> dict[str, Any]:
@@ -299,7 +309,7 @@ class LiveSession:
                 verdict = s.command(cmd)
             client.post(verdict_reply(cmd.name, verdict))
         elif isinstance(msg, m.Joystick):
-            stick = JoystickCommand(msg.dx, msg.dy)
+            stick = JoystickCommand(*world_direction(s.world.grid, msg.dx, msg.dy))
             with self.lock:
                 verdict = s.command(stick)
             if not verdict.accepted:
@@ -387,14 +397,23 @@ class LiveSession:
             self.scene = map_scene(self.session.world.grid)
 
     def _train(self, episodes: int, progress: Callable[[int], None]) -> None:
+        """Train ``episodes`` autonomous episodes in slices of about :data:`TRAIN_SLICE_S`
+        under the lock, so frames go on; a user who takes over stops it at the next slice.
+
+        Each slice is one ``session.train(k)`` (the compiled episode loop when it applies,
+        ``commands.episodes.train``; one journal record), ``k`` adapted to fill the slice.
+        """
         done = reached = 0
+        batch = 1
         while done < episodes and not self._interrupt.is_set():
+            k = min(batch, episodes - done)
             with self.lock:
                 t0 = time.perf_counter()
-                while done < episodes and time.perf_counter() - t0 < TRAIN_SLICE_S:
-                    reached += self.session.train(1)
-                    done += 1
+                reached += self.session.train(k)
+                took = time.perf_counter() - t0
+            done += k
             progress(done)
+            batch = next_batch(k, took)
             time.sleep(0)  # let the loop take the lock
         with self.lock:
             s = self.session
@@ -442,6 +461,14 @@ class LiveSession:
             self.job = None
             self.broadcast({"type": "progress", **job, "finished": True,
                             "interrupted": interrupted})
+
+
+def next_batch(done: int, took: float, slice_s: float = TRAIN_SLICE_S) -> int:
+    """Episodes for the next training slice: what fills ``slice_s`` at the rate of the last
+    one (``done`` episodes in ``took`` seconds), at most twice as many, at least 1."""
+    if took * 2 <= slice_s:
+        return 2 * done
+    return max(1, min(2 * done, int(done * slice_s / took)))
 
 
 INTERRUPTS = (m.Pause, m.Joystick, m.Subgoal, m.Action, m.Reset)

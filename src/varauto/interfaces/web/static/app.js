@@ -11,19 +11,44 @@ const state = {
 const PARTS = ["path", "policy", "actions", "curve"]; // frames.PARTS on the server
 let socket = null;
 let sessionId = new URLSearchParams(location.search).get("session");
+let token = new URLSearchParams(location.search).get("token");
 
 // ------------------------------------------------------------------ connection
 function connect() {
   const params = new URLSearchParams();
-  const token = new URLSearchParams(location.search).get("token");
   if (sessionId) params.set("session", sessionId);
   if (token) params.set("token", token);
   const proto = location.protocol === "https:" ? "wss:" : "ws:";
   socket = new WebSocket(`${proto}//${location.host}/ws?${params}`);
   socket.onopen = () => setConnection(true);
-  socket.onclose = () => { setConnection(false); setTimeout(connect, 1000); };
+  socket.onclose = (ev) => {
+    setConnection(false);
+    if (ev.code === 4401) askToken(); // the server wants its access token: ask, not retry
+    else setTimeout(connect, 1000);
+  };
   socket.onmessage = (ev) => receive(JSON.parse(ev.data));
 }
+
+// Code 4401: no token, or not this server's (it was restarted with another): ask for it.
+function askToken() {
+  $("connection").textContent = "needs the access token";
+  $("token-refused").classList.toggle("hidden", !token);
+  $("token-box").classList.remove("hidden");
+  $("token-input").focus();
+}
+
+$("token-box").addEventListener("submit", (ev) => {
+  ev.preventDefault();
+  const value = $("token-input").value.trim();
+  if (!value) return;
+  token = value;
+  const url = new URL(location.href); // a reload keeps it, like the URL serve printed
+  url.searchParams.set("token", value);
+  history.replaceState(null, "", url);
+  $("token-box").classList.add("hidden");
+  $("token-input").value = "";
+  connect();
+});
 
 function send(message) {
   if (socket && socket.readyState === WebSocket.OPEN) socket.send(JSON.stringify(message));
@@ -226,7 +251,7 @@ const KEYS = {
   ArrowLeft: [-1, 0], KeyA: [-1, 0], ArrowRight: [1, 0], KeyD: [1, 0],
 };
 const held = new Set();
-const typing = (el) => el && (el.tagName === "INPUT" && ["text", "number"].includes(el.type));
+const typing = (el) => el && (el.tagName === "INPUT" && ["text", "number", "password"].includes(el.type));
 
 // Capture phase: arrow keys always steer, whatever control has the focus.
 window.addEventListener("keydown", (ev) => {

@@ -88,7 +88,19 @@ export class MapView {
     this.draw();
   }
 
-  // world metres -> CSS pixels of the canvas
+  // World metres (the frame's pose, path and trail) -> the drawing frame of the scene: the
+  // map frame placed at its origin unturned (rendering.scene.drawing_xy), so the grid is
+  // drawn axis-aligned and the page's up is the map's +y; angles lose the map's yaw.
+  toDrawing(x, y) {
+    const s = this.scene, yaw = s.yaw || 0;
+    if (!yaw) return [x, y];
+    const dx = x - s.origin[0], dy = y - s.origin[1], c = Math.cos(yaw), n = Math.sin(yaw);
+    return [s.origin[0] + c * dx + n * dy, s.origin[1] + c * dy - n * dx];
+  }
+
+  worldToScreen(x, y) { return this.toScreen(...this.toDrawing(x, y)); }
+
+  // drawing-frame metres (the scene's coordinates) -> CSS pixels of the canvas
   toScreen(x, y) {
     const s = this.scene;
     return [this.ox + (x - s.origin[0]) * this.scale,
@@ -133,7 +145,7 @@ export class MapView {
     const f = this.frame;
     if (f && this.showPolicy) this.drawPolicy(f.policy);
     if (f) this.drawTrail();
-    if (f && f.path.length) this.polyline(f.path, COLORS.path, 2.5, [7, 5]);
+    if (f && f.path.length) this.polyline(f.path, COLORS.path, 2.5, [7, 5], true);
     this.drawVias(f);
     if (f) this.drawRobot(f);
   }
@@ -185,7 +197,7 @@ export class MapView {
     ctx.restore();
   }
 
-  polyline(points, color, width, dash = []) {
+  polyline(points, color, width, dash = [], world = false) {
     if (points.length < 2) return;
     const ctx = this.ctx;
     ctx.save();
@@ -193,14 +205,14 @@ export class MapView {
     ctx.lineJoin = "round";
     ctx.beginPath();
     points.forEach(([x, y], i) => {
-      const [px, py] = this.toScreen(x, y);
+      const [px, py] = world ? this.worldToScreen(x, y) : this.toScreen(x, y);
       if (i) ctx.lineTo(px, py); else ctx.moveTo(px, py);
     });
     ctx.stroke();
     ctx.restore();
   }
 
-  drawTrail() { this.polyline(this.trail, COLORS.trail, 2); }
+  drawTrail() { this.polyline(this.trail, COLORS.trail, 2, [], true); }
 
   drawVias(f) {
     const ctx = this.ctx;
@@ -237,7 +249,8 @@ export class MapView {
 
   drawRobot(f) {
     const ctx = this.ctx;
-    const [x, y] = this.toScreen(f.pose.x, f.pose.y);
+    const [x, y] = this.worldToScreen(f.pose.x, f.pose.y);
+    const theta = f.pose.theta - (this.scene.yaw || 0); // the heading on the page
     const r = Math.max(5, this.scene.robot_radius * this.scale);
     ctx.save();
     ctx.beginPath(); ctx.arc(x, y, r, 0, 2 * Math.PI);
@@ -245,7 +258,7 @@ export class MapView {
     ctx.globalAlpha = 0.9; ctx.fill();
     ctx.globalAlpha = 1; ctx.strokeStyle = "#fff"; ctx.lineWidth = 1.5; ctx.stroke();
     ctx.beginPath(); ctx.moveTo(x, y);
-    ctx.lineTo(x + Math.cos(f.pose.theta) * r * 1.4, y - Math.sin(f.pose.theta) * r * 1.4);
+    ctx.lineTo(x + Math.cos(theta) * r * 1.4, y - Math.sin(theta) * r * 1.4);
     ctx.strokeStyle = "#1d2630"; ctx.lineWidth = 2.5; ctx.stroke();
     ctx.restore();
   }
