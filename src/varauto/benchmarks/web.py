@@ -34,6 +34,7 @@ TARGET_FPS = 30.0
 TARGET_P95_MS = 100.0
 TARGET_FRAME_SPEEDUP = 5.0
 TARGET_FRAME_SIZE = 0.5
+TARGET_TRAIN_EPISODES = 100_000
 TARGET_TRAIN_S = 3.0
 """A training job of 100,000 episodes in the web app takes at most this long (issue 8)."""
 
@@ -52,7 +53,7 @@ class WebBench:
     """The map the server runs."""
     frame_rounds: int = 7
     """Interleaved rounds of 300 frames each way in ``frame_cost``."""
-    train_episodes: int = 100_000
+    train_episodes: int = TARGET_TRAIN_EPISODES
     """Episodes of the timed training job."""
 
     @classmethod
@@ -183,7 +184,7 @@ def _frame_ways(session: Any) -> dict[str, Callable[[], str]]:
 
     from varauto.commands import views
     from varauto.interfaces.web.frames import FrameEncoder
-    from varauto.interfaces.web.live import Client
+    from varauto.interfaces.web.viewers import Client
 
     encoder, client = FrameEncoder(), Client(send=None)
     extra = {"type": "frame", "session": "bench", "job": None, "task_problem": None,
@@ -285,7 +286,8 @@ async def _train_job(port: int, episodes: int) -> dict[str, Any]:
                 "episodes_per_s": round(done / seconds), "frames": frames,
                 "frames_per_s": round(frames / seconds, 1),
                 "longest_frame_gap_ms": round(gap * 1e3, 1),
-                "targets": {"seconds": TARGET_TRAIN_S, "fps": TARGET_FPS}}
+                "targets": {"episodes": TARGET_TRAIN_EPISODES, "seconds": TARGET_TRAIN_S,
+                            "fps": TARGET_FPS}}
 
 
 def run(bench: WebBench | None = None,

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from varauto.commands import views
 from varauto.commands.session import RobotSession
-from varauto.interfaces.web.live import Client
+from varauto.interfaces.web.viewers import Client
 from varauto.learning.qlearning import QLearner
 from varauto.maps.grid import GridMap, ViaPoint
 from varauto.smdp.world import make_world

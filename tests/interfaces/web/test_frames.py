@@ -16,7 +16,7 @@ from varauto.commands import views
 from varauto.commands.session import RobotSession
 from varauto.commands.types import SubgoalCommand
 from varauto.interfaces.web.frames import PARTS, FrameEncoder, dumps
-from varauto.interfaces.web.live import Client
+from varauto.interfaces.web.viewers import Client
 from varauto.learning.qlearning import QLearner
 from varauto.maps.grid import GridMap, ViaPoint
 from varauto.smdp.world import make_world

@@ -11,8 +11,8 @@ from fastapi.testclient import TestClient
 from hypothesis import given
 from hypothesis import strategies as st
 
-from varauto.interfaces.web.live import world_direction
 from varauto.interfaces.web.server import create_app
+from varauto.interfaces.web.viewers import world_direction
 from varauto.maps import load_map
 
 

@@ -245,6 +245,16 @@ def web_rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
             rows.append((f"{n} client(s): {kind} command to frame, p50 / p95 (n={lat['n']})",
                          f"{lat.get('p50_ms', 0):.1f} / {lat.get('p95_ms', 0):.1f} ms",
                          met(lat.get("p95_ms", 0) <= p95, f"p95 <= {p95:.0f} ms")))
+    job = report["train_job"]
+    limit = job["targets"]["seconds"]
+    full = job["episodes"] >= job["targets"]["episodes"]  # the target is for 100,000
+    rows.append((f"training job of {job['episodes']:,} episodes ({job['episodes_per_s']:,}/s)",
+                 f"{job['seconds']:.2f} s",
+                 met(job["seconds"] <= limit, f"<= {limit:g} s") if full
+                 else f"<= {limit:g} s for {job['targets']['episodes']:,}: not run"))
+    rows.append(("frames/s during the job (longest gap)",
+                 f"{job['frames_per_s']:.1f} ({job['longest_frame_gap_ms']:.0f} ms)",
+                 met(job["frames_per_s"] >= fps, f">= {fps:.0f}")))
     c = report["frame_cost"]
     fast, live = c["targets"]["speedup"], c["live"]
     rows.append((f"frame, changes only vs everything in every frame ({c['map']}, still)",

@@ -6,7 +6,7 @@ only when the robot learns, arrives, finishes an episode or starts a leg. :class
 builds the quick part of each frame and keeps each slow part (:data:`PARTS`) encoded with a
 *version*, re-encoded only when its key (what it is computed from: the learner, its tables,
 the bytes of Q, bias and counts, the decision point, the leg's motion) has changed. A viewer
-(``live.Client``) is sent a part only when its version differs from the one it has
+(``viewers.Client``) is sent a part only when its version differs from the one it has
 (docs/web.md, "frame"), and the page keeps the parts it has.
 
 Everything sent over the WebSocket is strict JSON (:func:`dumps`): a non-finite number,

@@ -40,8 +40,9 @@ from varauto.interfaces.web.bodies import (
 from varauto.interfaces.web.config import ServerConfig
 from varauto.interfaces.web.gate import AccessGate, is_loopback
 from varauto.interfaces.web.hub import Hub, new_session
-from varauto.interfaces.web.live import Client, LiveSession
+from varauto.interfaces.web.live import LiveSession
 from varauto.interfaces.web.store import Store
+from varauto.interfaces.web.viewers import Client
 from varauto.supervisor.verdicts import Reason, Verdict
 
 STATIC_DIR = Path(str(resources.files("varauto.interfaces.web") / "static"))
