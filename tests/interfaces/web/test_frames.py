@@ -114,12 +114,19 @@ def test_messages_are_strict_json_a_non_finite_number_goes_out_as_null(bad) -> N
     assert strict(client.outbox.popleft())["pose"]["x"] is None
 
 
-def test_the_upper_bound_into_the_goal_is_null_not_infinity() -> None:
+@pytest.mark.parametrize("bounds", [True, False])
+def test_the_action_panel_at_every_via_point_is_strict_json(bounds) -> None:
+    from varauto.learning.settings import LearnSettings
+
     world = WORLDS["wheeled"]
-    session = RobotSession(world, QLearner(world.task(), seed=0))
-    session.at = "c"  # next to the goal d: its upper bound does not apply (inf)
-    text, parts = FrameEncoder().encode(session, {})
-    client = Client(send=None)
-    client.offer_frame(text, [], parts)
-    rows = strict(client.take_frame())["actions"]
-    assert any(r["action"] == "d" and r["upper"] is None for r in rows)
+    session = RobotSession(world, QLearner(world.task(), LearnSettings(bounds=bounds), seed=0))
+    session.train(3)
+    for here in "abc":
+        session.at = here
+        text, parts = FrameEncoder().encode(session, {})
+        client = Client(send=None)
+        client.offer_frame(text, [], parts)
+        rows = strict(client.take_frame())["actions"]
+        assert rows and all(r["lower"] is not None for r in rows)
+        into_goal = [r for r in rows if r["action"] == "d"]
+        assert all(r["upper"] == 0.0 for r in into_goal)  # docs/model.md §4.2
