@@ -11,9 +11,11 @@ for each client count connects that many WebSocket clients and, for ``seconds``:
 Bounded: at most ``trials`` commands of each kind per client count, loopback only.
 
 ``frame_cost`` (no server): one frame of a session that has logged 40 events, built and
-encoded as the loop does, with each event sent once against the last 30 events in every
-frame (what frames carried before); time per frame (median of interleaved rounds) and
-bytes. Targets (issue 8): about 5x cheaper and about 50% smaller.
+encoded as the loop does (each event once, each slow part only when it changed,
+``interfaces.web.frames``) against every part and the last 30 events in every frame (what
+frames carried before); time per frame (median of interleaved rounds) and bytes, on the
+still session, with every part changed (the worst case), and while the robot runs at x4.
+Targets (issue 8): about 5x cheaper and about 50% smaller.
 """
 
 from __future__ import annotations
@@ -32,6 +34,9 @@ TARGET_FPS = 30.0
 TARGET_P95_MS = 100.0
 TARGET_FRAME_SPEEDUP = 5.0
 TARGET_FRAME_SIZE = 0.5
+TARGET_TRAIN_EPISODES = 100_000
+TARGET_TRAIN_S = 3.0
+"""A training job of 100,000 episodes in the web app takes at most this long (issue 8)."""
 
 
 @dataclass(frozen=True)
@@ -48,10 +53,12 @@ class WebBench:
     """The map the server runs."""
     frame_rounds: int = 7
     """Interleaved rounds of 300 frames each way in ``frame_cost``."""
+    train_episodes: int = TARGET_TRAIN_EPISODES
+    """Episodes of the timed training job."""
 
     @classmethod
     def quick(cls) -> WebBench:
-        return cls(clients=(1, 2), seconds=1.0, trials=3, frame_rounds=1)
+        return cls(clients=(1, 2), seconds=1.0, trials=3, frame_rounds=1, train_episodes=2000)
 
 
 class _Watcher:
@@ -159,13 +166,8 @@ async def _measure(port: int, n: int, bench: WebBench) -> dict[str, Any]:
             await ws.close()
 
 
-def frame_cost(map_name: str, rounds: int = 7, per_round: int = 300) -> dict[str, Any]:
-    """Cost and size of one frame: each event once (now) against the last 30 in every frame."""
-    from dataclasses import asdict
-
-    from varauto.commands import views
+def _office_session(map_name: str) -> Any:
     from varauto.commands.session import RobotSession
-    from varauto.interfaces.web.live import Client
     from varauto.learning.qlearning import QLearner
     from varauto.smdp.world import make_world
 
@@ -173,38 +175,119 @@ def frame_cost(map_name: str, rounds: int = 7, per_round: int = 300) -> dict[str
     session = RobotSession(world, QLearner(world.task(), seed=0))
     while session.event_seq < 40 and session.time < 3600:
         session.tick(0.25)
-    client = Client(send=None)
+    return session
 
-    def every_frame() -> str:
-        frame = views.frame(session)
+
+def _frame_ways(session: Any) -> dict[str, Callable[[], str]]:
+    """Build and encode one frame: the old way, as the loop does, and with every part new."""
+    from dataclasses import asdict
+
+    from varauto.commands import views
+    from varauto.interfaces.web.frames import FrameEncoder
+    from varauto.interfaces.web.viewers import Client
+
+    encoder, client = FrameEncoder(), Client(send=None)
+    extra = {"type": "frame", "session": "bench", "job": None, "task_problem": None,
+             "frame": 1}
+
+    def every_frame() -> str:  # before: every part and the last 30 events in every frame
+        frame = {**views.frame(session), **extra}
         frame["events"] = [asdict(e) for e in list(session.events)[-views.FRAME_EVENTS :]]
         return json.dumps(frame)
 
-    def once() -> str:
-        frame = views.frame(session)
-        client.offer_frame(json.dumps(frame), views.events_after(session, session.event_seq))
+    def once() -> str:  # now: each event once, each slow part when it changed
+        text, parts = encoder.encode(session, extra)
+        client.offer_frame(text, views.events_after(session, session.event_seq), parts)
         return client.take_frame()
 
-    times: dict[str, list[float]] = {"every_frame": [], "once": []}
+    def all_new() -> str:  # the worst case: every slow part changed since the last frame
+        fresh, viewer = FrameEncoder(), Client(send=None)
+        text, parts = fresh.encode(session, extra)
+        viewer.offer_frame(text, views.events_after(session, session.event_seq), parts)
+        return viewer.take_frame()
+
+    return {"every_frame": every_frame, "once": once, "all_parts": all_new}
+
+
+def frame_cost(map_name: str, rounds: int = 7, per_round: int = 300,
+               live_frames: int = 640) -> dict[str, Any]:
+    """Cost and size of one frame, each way (:func:`_frame_ways`), on a still session
+    (median of interleaved rounds) and while the robot runs at x4 (``live_frames`` ticks of
+    1/32 s, each way timed on the same states)."""
+    session = _office_session(map_name)
+    ways = _frame_ways(session)
+    times: dict[str, list[float]] = {name: [] for name in ways}
     for _ in range(rounds):
-        for name, build in (("every_frame", every_frame), ("once", once)):
+        for name, build in ways.items():
             start = time.perf_counter()
             for _ in range(per_round):
                 build()
             times[name].append((time.perf_counter() - start) / per_round)
-    old, new = statistics.median(times["every_frame"]), statistics.median(times["once"])
-    old_bytes, new_bytes = len(every_frame()), len(once())
+    us = {name: statistics.median(t) * 1e6 for name, t in times.items()}
+    size = {name: len(build()) for name, build in ways.items()}
+    logged = session.event_seq
+    live = _live_cost(session, ways, live_frames)
     return {
         "map": map_name,
-        "events_logged": session.event_seq,
-        "every_frame_us": old * 1e6,
-        "once_us": new * 1e6,
-        "speedup": old / new,
-        "every_frame_bytes": old_bytes,
-        "once_bytes": new_bytes,
-        "size_ratio": new_bytes / old_bytes,
+        "events_logged": logged,
+        "every_frame_us": us["every_frame"],
+        "once_us": us["once"],
+        "all_parts_us": us["all_parts"],
+        "speedup": us["every_frame"] / us["once"],
+        "every_frame_bytes": size["every_frame"],
+        "once_bytes": size["once"],
+        "all_parts_bytes": size["all_parts"],
+        "size_ratio": size["once"] / size["every_frame"],
+        "live": live,
         "targets": {"speedup": TARGET_FRAME_SPEEDUP, "size_ratio": TARGET_FRAME_SIZE},
     }
+
+
+def _live_cost(session: Any, ways: dict[str, Callable[[], str]], frames: int) -> dict[str, Any]:
+    """Mean cost and size of a frame while the session runs at x4, the old way and now."""
+    session.set_speed(4.0)
+    spent = {"every_frame": 0.0, "once": 0.0}
+    sizes = {"every_frame": 0, "once": 0}
+    for _ in range(frames):
+        session.advance(1 / 32)
+        for name in spent:
+            start = time.perf_counter()
+            text = ways[name]()
+            spent[name] += time.perf_counter() - start
+            sizes[name] += len(text)
+    old, new = spent["every_frame"] / frames, spent["once"] / frames
+    return {"frames": frames, "speed": 4.0, "every_frame_us": old * 1e6, "once_us": new * 1e6,
+            "speedup": old / new, "every_frame_bytes": sizes["every_frame"] / frames,
+            "once_bytes": sizes["once"] / frames,
+            "size_ratio": sizes["once"] / sizes["every_frame"]}
+
+
+async def _train_job(port: int, episodes: int) -> dict[str, Any]:
+    """Time a training job of ``episodes`` episodes from the ``train`` message to its end,
+    counting the frames a watching client gets meanwhile and the longest gap between two."""
+    import websockets
+
+    async with websockets.connect(f"ws://127.0.0.1:{port}/ws", max_size=2**24) as ws:
+        await ws.recv()  # hello
+        start, last, gap, frames, end = time.perf_counter(), None, 0.0, 0, None
+        await ws.send(json.dumps({"type": "train", "episodes": episodes}))
+        while end is None:
+            msg = json.loads(await asyncio.wait_for(ws.recv(), 120))
+            now = time.perf_counter()
+            if msg.get("type") == "frame":
+                frames += 1
+                gap, last = max(gap, now - (last or start)), now
+            elif msg.get("type") == "progress" and msg.get("kind") == "train" and msg["finished"]:
+                end, done = now, msg["done"]
+            elif msg.get("type") == "error":
+                raise RuntimeError(f"the training job failed: {msg['detail']}")
+        seconds = end - start
+        return {"episodes": done, "seconds": round(seconds, 3),
+                "episodes_per_s": round(done / seconds), "frames": frames,
+                "frames_per_s": round(frames / seconds, 1),
+                "longest_frame_gap_ms": round(gap * 1e3, 1),
+                "targets": {"episodes": TARGET_TRAIN_EPISODES, "seconds": TARGET_TRAIN_S,
+                            "fps": TARGET_FPS}}
 
 
 def run(bench: WebBench | None = None,
@@ -221,6 +304,9 @@ def run(bench: WebBench | None = None,
             if progress is not None:
                 progress(f"{n} client(s)")
             results.append(asyncio.run(_measure(server.port, n, bench)))
+        if progress is not None:
+            progress(f"a training job of {bench.train_episodes} episodes")
+        train = asyncio.run(_train_job(server.port, bench.train_episodes))
     return {
         "benchmark": "web",
         "machine": machine_info(),
@@ -230,5 +316,6 @@ def run(bench: WebBench | None = None,
         "trials": bench.trials,
         "targets": {"fps": TARGET_FPS, "p95_ms": TARGET_P95_MS},
         "results": results,
+        "train_job": train,
         "frame_cost": frame_cost(bench.map, bench.frame_rounds),
     }

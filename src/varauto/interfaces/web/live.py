@@ -12,16 +12,12 @@ The hub (:mod:`varauto.interfaces.web.hub`) opens them by map and robot.
 from __future__ import annotations
 
 import asyncio
-import json
 import logging
 import threading
 import time
-from collections import deque
 from collections.abc import Callable
 from dataclasses import asdict
 from typing import TYPE_CHECKING, Any
-
-import numpy as np
 
 from varauto.commands import persistence, views
 from varauto.commands.joystick import JoystickCommand
@@ -29,94 +25,17 @@ from varauto.commands.session import RobotSession
 from varauto.commands.types import ActionCommand, SubgoalCommand
 from varauto.interfaces.web import messages as m
 from varauto.interfaces.web.config import ROBOTS, ServerConfig
+from varauto.interfaces.web.frames import FrameEncoder
 from varauto.interfaces.web.store import Store
-from varauto.maps.grid import GridMap
+from varauto.interfaces.web.viewers import Client, field_overlay, verdict_reply, world_direction
 from varauto.rendering.scene import map_scene
-from varauto.supervisor.verdicts import Verdict
 
 if TYPE_CHECKING:
     from varauto.interfaces.web.hub import Hub
 
 log = logging.getLogger(__name__)
-FIELD_MAX_CELLS = 160
-"""A field overlay is sampled down to at most this many cells per side."""
 TRAIN_SLICE_S = 0.01
 """Training holds the session's lock for at most about this long at a time."""
-
-
-class Client:
-    """One browser tab: its own outbox, and the newest frame waiting to be sent.
-
-    Frames may be replaced before they are sent, events never: the events of replaced
-    frames wait in ``events`` and go out, each once, in the next frame sent
-    (docs/web.md, "frame").
-    """
-
-    def __init__(self, send: Callable[[str], Any]) -> None:
-        self._send = send
-        self.outbox: deque[str] = deque(maxlen=256)
-        self.frame: str | None = None
-        self.events: deque[dict[str, Any]] = deque(maxlen=views.FRAME_EVENTS)
-        self.wake = asyncio.Event()
-        self.frames_sent = 0
-        self.watching: LiveSession | None = None
-        """The session whose frames this tab gets (and which its commands go to)."""
-        self.choice = 0
-        """Counts the tab's ``choose`` messages: only the newest one switches it."""
-        self.choosing: asyncio.Task[None] | None = None
-
-    def post(self, message: dict[str, Any]) -> None:
-        """Queue a message for this client (never dropped in favour of frames)."""
-        self.outbox.append(json.dumps(message))
-        self.wake.set()
-
-    def offer_frame(self, text: str, events: list[dict[str, Any]] = ()) -> None:
-        """Replace the waiting frame with a newer one; ``events`` are new since the last."""
-        self.frame = text
-        self.events.extend(events)
-        self.wake.set()
-
-    def take_frame(self) -> str:
-        """The waiting frame's JSON with the events not yet sent (``"events": [...]``)."""
-        text, self.frame = self.frame, None
-        events, self.events = list(self.events), deque(maxlen=views.FRAME_EVENTS)
-        return f'{text[:-1]}, "events": {json.dumps(events)}}}'  # text is a JSON object
-
-    async def pump(self) -> None:
-        """Send queued messages, then the newest frame, until the connection fails."""
-        try:
-            while True:
-                await self.wake.wait()
-                self.wake.clear()
-                while self.outbox:
-                    await self._send(self.outbox.popleft())
-                if self.frame is not None:
-                    await self._send(self.take_frame())
-                    self.frames_sent += 1
-        except Exception:  # noqa: BLE001 - a closed socket ends this client only
-            return
-
-
-def verdict_reply(command: str, verdict: Verdict) -> dict[str, Any]:
-    return {"type": "verdict", "command": command, **verdict.to_dict()}
-
-
-def field_overlay(grid: GridMap, values: np.ndarray) -> dict[str, Any]:
-    """A controller's field for the page: the scene's field dict, sampled to stay small.
-
-    Like ``map_scene(grid, field=...)["field"]`` (``values``, ``min_positive``, ``max``),
-    plus ``stride``: each value covers ``stride x stride`` cells from the top-left.
-    """
-    stride = max(1, int(np.ceil(max(grid.shape) / FIELD_MAX_CELLS)))
-    sampled = np.asarray(values, dtype=float)[::stride, ::stride]
-    sampled = np.where(np.isfinite(sampled), sampled, 0.0)
-    positive = sampled[sampled > 0]
-    return {
-        "values": [[float(f"{v:.3e}") for v in row] for row in sampled],
-        "min_positive": float(positive.min()) if positive.size else None,
-        "max": float(sampled.max()),
-        "stride": stride,
-    }
 
 
 class LiveSession:
@@ -135,6 +54,7 @@ class LiveSession:
         self._job_task: asyncio.Task[None] | None = None
         self.scene = map_scene(session.world.grid)
         self.frames = 0
+        self.encoder = FrameEncoder()
         self._task_key: tuple[Any, ...] | None = None
         self.task_problem: str | None = None
         """Why the current task cannot be done (``World.task_problem``), or ``None``."""
@@ -159,6 +79,7 @@ class LiveSession:
             client.events.clear()  # a new viewer starts with the recent log
             recent = views.events_after(self.session, 0)
             client.events.extend(e for e in recent if e["seq"] <= self._sent_seq)
+            client.have.clear()  # its first frame of this session carries every part
         self.clients.add(client)
         client.watching = self
         client.post(self.hello(maps))
@@ -221,19 +142,17 @@ class LiveSession:
             await asyncio.sleep(max(0.0, delay))
 
     def _tick(self, wall_dt: float) -> None:
+        self.frames += 1
         with self.lock:
             self.session.advance(wall_dt)
-            frame = views.frame(self.session)
+            self._check_task()
+            extra = {"type": "frame", "session": self.sid, "job": self.job,
+                     "task_problem": self.task_problem, "frame": self.frames}
+            text, parts = self.encoder.encode(self.session, extra)
             events = views.events_after(self.session, self._sent_seq)
             self._sent_seq = self.session.event_seq
-            self._check_task()
-        frame["type"], frame["session"], frame["job"] = "frame", self.sid, self.job
-        frame["task_problem"] = self.task_problem
-        self.frames += 1
-        frame["frame"] = self.frames
-        text = json.dumps(frame)
         for client in list(self.clients):
-            client.offer_frame(text, events)
+            client.offer_frame(text, events, parts)
 
     def _check_task(self) -> None:
         """Ask again whether the task can be done, when the task or a zone has changed
@@ -291,7 +210,7 @@ class LiveSession:
                 verdict = s.command(cmd)
             client.post(verdict_reply(cmd.name, verdict))
         elif isinstance(msg, m.Joystick):
-            stick = JoystickCommand(msg.dx, msg.dy)
+            stick = JoystickCommand(*world_direction(s.world.grid, msg.dx, msg.dy))
             with self.lock:
                 verdict = s.command(stick)
             if not verdict.accepted:
@@ -379,14 +298,23 @@ class LiveSession:
             self.scene = map_scene(self.session.world.grid)
 
     def _train(self, episodes: int, progress: Callable[[int], None]) -> None:
+        """Train ``episodes`` autonomous episodes in slices of about :data:`TRAIN_SLICE_S`
+        under the lock, so frames go on; a user who takes over stops it at the next slice.
+
+        Each slice is one ``session.train(k)`` (the compiled episode loop when it applies,
+        ``commands.episodes.train``; one journal record), ``k`` adapted to fill the slice.
+        """
         done = reached = 0
+        batch = 1
         while done < episodes and not self._interrupt.is_set():
+            k = min(batch, episodes - done)
             with self.lock:
                 t0 = time.perf_counter()
-                while done < episodes and time.perf_counter() - t0 < TRAIN_SLICE_S:
-                    reached += self.session.train(1)
-                    done += 1
+                reached += self.session.train(k)
+                took = time.perf_counter() - t0
+            done += k
             progress(done)
+            batch = next_batch(k, took)
             time.sleep(0)  # let the loop take the lock
         with self.lock:
             s = self.session
@@ -434,6 +362,14 @@ class LiveSession:
             self.job = None
             self.broadcast({"type": "progress", **job, "finished": True,
                             "interrupted": interrupted})
+
+
+def next_batch(done: int, took: float, slice_s: float = TRAIN_SLICE_S) -> int:
+    """Episodes for the next training slice: what fills ``slice_s`` at the rate of the last
+    one (``done`` episodes in ``took`` seconds), at most twice as many, at least 1."""
+    if took * 2 <= slice_s:
+        return 2 * done
+    return max(1, min(2 * done, int(done * slice_s / took)))
 
 
 INTERRUPTS = (m.Pause, m.Joystick, m.Subgoal, m.Action, m.Reset)
