@@ -33,15 +33,17 @@ def _text(values) -> list[str]:
 
 
 def _transitions(records) -> list[dict]:
-    """Every transition of a journal: its own records and the routes of its training jobs."""
+    """Every transition of a journal: its own records and the episodes of its training jobs."""
     out = []
     for r in records:
         if r["kind"] == "transition":
             out.append(r)
         elif r["kind"] == "train":
-            names = r["via_points"]
-            out += [{"s": names[s], "a": names[a], "commanded": False}
-                    for route in r["routes"] for s, a in zip(route, route[1:], strict=False)]
+            names, start = r["via_points"], 0
+            for k in r["lengths"]:
+                route, start = r["states"][start:start + k], start + k
+                out += [{"s": names[s], "a": names[a], "commanded": False}
+                        for s, a in zip(route, route[1:], strict=False)]
     return out
 
 

@@ -10,13 +10,14 @@ and resume the whole session, with the learners in the agent-file format of
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Iterable, Mapping
 from typing import Any
 
 import numpy as np
 
 from varauto.commands.autonomy import Autonomy
 from varauto.commands.session import Event, RobotSession
+from varauto.commands.training import trained_records
 from varauto.control.robots import Pose
 from varauto.learning.agent_file import agent_from_dict, agent_to_dict, patterns_from_dict
 from varauto.learning.patterns import PatternLearner
@@ -133,33 +134,6 @@ def replay(session: RobotSession, records: Iterable[Mapping[str, Any]]) -> dict[
             raise ValueError(f"journal record {i} ({kind}): {err}") from None
         applied[str(kind)] = applied.get(str(kind), 0) + 1
     return applied
-
-
-def trained_records(session: RobotSession,
-                    rec: Mapping[str, Any]) -> Iterator[dict[str, Any]]:
-    """The ``transition`` and ``episode`` records one ``train`` record stands for.
-
-    A training job journals each episode as the via points it visited (indices into the
-    record's ``via_points``), not as one record per transition; its transitions were not
-    commanded and took the controllers' planned times (``RobotSession.train``).
-
-    Raises:
-        ValueError: if the record's via points are not this map's, or a route is not a list
-            of their indices.
-    """
-    graph = session.learner.graph
-    names = graph.names
-    if list(rec["via_points"]) != list(names):
-        raise ValueError("its via points are not this map's")
-    for route in rec["routes"]:
-        if not (isinstance(route, list) and route
-                and all(type(v) is int and 0 <= v < len(names) for v in route)):
-            raise ValueError(f"a route must list via point indices 0..{len(names) - 1}")
-        duration = 0.0
-        for s, a in zip(route[:-1], route[1:], strict=True):
-            duration += float(graph.tau[s, a])
-            yield {"kind": "transition", "s": names[s], "a": names[a], "commanded": False}
-        yield {"kind": "episode", "duration": round(duration, 3), "trained": True}
 
 
 def _apply(session: RobotSession, rec: Mapping[str, Any]) -> None:

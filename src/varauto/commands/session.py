@@ -433,17 +433,10 @@ class RobotSession(SteeringMixin):
 
     # ---------------------------------------------------------------- training
     def train(self, episodes: int) -> int:
-        """Learn ``episodes`` episodes at once over the SMDP graph (no continuous motion).
-
-        The episodes go to the learning curve like live ones, and to the journal as one
-        ``train`` record: the via points each episode visited, as indices into
-        ``via_points`` (``persistence.trained_records`` gives the transitions and episodes it
-        stands for). Returns how many of them reached the goal.
+        """Learn ``episodes`` autonomous episodes at once over the SMDP graph (no motion):
+        to the learning curve, and to the journal as one ``train`` record
+        (:func:`varauto.commands.training.train_session`). Returns how many reached the goal.
         """
-        from varauto.commands.episodes import train as train_episodes
+        from varauto.commands.training import train_session
 
-        log = train_episodes(self.learner, int(episodes))
-        self._record("train", via_points=list(self.learner.graph.names),
-                     routes=[list(map(int, ep.states)) for ep in log.episodes])
-        self.episode_durations.extend(round(float(ep.duration), 3) for ep in log.episodes)
-        return sum(ep.reached_goal for ep in log.episodes)
+        return train_session(self, episodes)

@@ -98,7 +98,8 @@ def journal_episodes(session: RobotSession, records: Iterable[Mapping[str, Any]]
     Raises:
         ExportError: naming the first record that does not fit the session's map.
     """
-    from varauto.commands.persistence import replay, trained_records
+    from varauto.commands.persistence import replay
+    from varauto.commands.training import trained_records
 
     done: list[Episode] = []
     current: Episode | None = None

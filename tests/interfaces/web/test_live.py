@@ -36,7 +36,7 @@ def test_a_failed_save_keeps_the_records_for_the_next_one(make_config, room_map)
     session.train(2)
     live.save()
     jobs = [r for r in store.records("room-wheeled") if r["kind"] == "train"]
-    assert [len(r["routes"]) for r in jobs] == [3, 2]
+    assert [len(r["lengths"]) for r in jobs] == [3, 2]
     assert store.latest_snapshot("room-wheeled") is not None
 
 

@@ -19,7 +19,7 @@ from collections.abc import Callable
 from dataclasses import asdict
 from typing import TYPE_CHECKING, Any
 
-from varauto.commands import persistence, views
+from varauto.commands import persistence, training, views
 from varauto.commands.joystick import JoystickCommand
 from varauto.commands.session import RobotSession
 from varauto.commands.types import ActionCommand, SubgoalCommand
@@ -102,6 +102,7 @@ class LiveSession:
     def start(self) -> None:
         self._loop = asyncio.get_running_loop()
         self._task = asyncio.create_task(self._run(), name=f"varauto-loop-{self.sid}")
+        self._loop.run_in_executor(None, training.warm_up, self.session)  # off the loop
 
     async def stop(self) -> None:
         self._interrupt.set()
