@@ -10,6 +10,11 @@ for each client count connects that many WebSocket clients and, for ``seconds``:
 
 Bounded: at most ``trials`` commands of each kind per client count, loopback only.
 
+``train_job``: one client makes the session forget what it learned, then sends ``train``
+with 100,000 episodes and times it to the job's end (target <= 3 s, issue 8), counting the
+frames it gets meanwhile and the longest gap between two (frames still flowing: at most
+100 ms).
+
 ``frame_cost`` (no server): one frame of a session that has logged 40 events, built and
 encoded as the loop does (each event once, each slow part only when it changed,
 ``interfaces.web.frames``) against every part and the last 30 events in every frame (what
@@ -264,11 +269,19 @@ def _live_cost(session: Any, ways: dict[str, Callable[[], str]], frames: int) ->
 
 async def _train_job(port: int, episodes: int) -> dict[str, Any]:
     """Time a training job of ``episodes`` episodes from the ``train`` message to its end,
-    counting the frames a watching client gets meanwhile and the longest gap between two."""
+    counting the frames a watching client gets meanwhile and the longest gap between two
+    (target: frames still flowing, no gap above ``TARGET_P95_MS``).
+
+    The session forgets what it learned first (**Forget**), so the job starts from scratch
+    like a newcomer's first **Train**: its first episodes are the longest.
+    """
     import websockets
 
     async with websockets.connect(f"ws://127.0.0.1:{port}/ws", max_size=2**24) as ws:
         await ws.recv()  # hello
+        await ws.send(json.dumps({"type": "reset", "learning": True}))
+        while (msg := json.loads(await ws.recv())).get("type") != "frame" or msg["episode"]:
+            pass
         start, last, gap, frames, end = time.perf_counter(), None, 0.0, 0, None
         await ws.send(json.dumps({"type": "train", "episodes": episodes}))
         while end is None:
@@ -287,7 +300,7 @@ async def _train_job(port: int, episodes: int) -> dict[str, Any]:
                 "frames_per_s": round(frames / seconds, 1),
                 "longest_frame_gap_ms": round(gap * 1e3, 1),
                 "targets": {"episodes": TARGET_TRAIN_EPISODES, "seconds": TARGET_TRAIN_S,
-                            "fps": TARGET_FPS}}
+                            "gap_ms": TARGET_P95_MS}}
 
 
 def run(bench: WebBench | None = None,

@@ -22,4 +22,4 @@ def test_the_web_benchmark_reports_fps_and_latency_per_client_count() -> None:
     assert cost["all_parts_bytes"] > cost["once_bytes"]  # a still frame carries no slow part
     job = report["train_job"]
     assert job["episodes"] == 300 and job["seconds"] > 0 and job["frames"] >= 0
-    assert job["targets"] == {"episodes": 100_000, "seconds": 3.0, "fps": 30.0}
+    assert job["targets"] == {"episodes": 100_000, "seconds": 3.0, "gap_ms": 100.0}

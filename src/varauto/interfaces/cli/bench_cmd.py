@@ -256,9 +256,10 @@ def web_rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
                  f"{job['seconds']:.2f} s",
                  met(job["seconds"] <= limit, f"<= {limit:g} s") if full
                  else f"<= {limit:g} s for {job['targets']['episodes']:,}: not run"))
-    rows.append(("frames/s during the job (longest gap)",
-                 f"{job['frames_per_s']:.1f} ({job['longest_frame_gap_ms']:.0f} ms)",
-                 met(job["frames_per_s"] >= fps, f">= {fps:.0f}")))
+    gap = job["targets"]["gap_ms"]  # a short job holds few frames: judge by the gaps
+    rows.append(("frames during the job: per second, longest gap",
+                 f"{job['frames_per_s']:.1f}, {job['longest_frame_gap_ms']:.0f} ms",
+                 met(job["longest_frame_gap_ms"] <= gap, f"gap <= {gap:.0f} ms")))
     c = report["frame_cost"]
     fast, live = c["targets"]["speedup"], c["live"]
     rows.append((f"frame, changes only vs everything in every frame ({c['map']}, still)",
