@@ -116,13 +116,13 @@ class FrameEncoder:
         to the parts of the frame it was offered.
         """
         here = session.decision_point()
-        fresh = dict(self.parts)
+        fresh: dict[str, Part] = {}
         for name, (key_of, compute) in _SOURCES.items():
             key, old = key_of(session, here), self.parts.get(name)
             if old is None or not _same(key, old.key):
                 fresh[name] = Part(key, next(_VERSIONS), dumps(compute(session, here)))
-        if fresh != self.parts:
-            self.parts = fresh
+        if fresh:
+            self.parts = {**self.parts, **fresh}
         return dumps({**views.frame_state(session, here), **extra}), self.parts
 
 
