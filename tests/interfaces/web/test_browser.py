@@ -359,3 +359,23 @@ def test_on_a_turned_map_the_robot_is_drawn_where_its_via_point_is(
             return [v.worldToScreen(f.pose.x, f.pose.y), v.toScreen(at.x, at.y)];
         }""")
         assert abs(robot[0] - via[0]) < 1.0 and abs(robot[1] - via[1]) < 1.0, (robot, via)
+
+
+def test_the_page_keeps_the_parts_frames_no_longer_repeat(make_config, open_page) -> None:
+    with BackgroundServer(make_config(port=free_port())) as server:
+        page = open_page(server.url)
+        page.click("#pause")
+        page.wait_for_function("window.varauto.state.frame.paused")
+        page.click("#step")  # at a via point: the panel has rows
+        page.wait_for_function("window.varauto.state.frame.at && !window.varauto.state.frame.job")
+        with page.expect_websocket(timeout=15000) as opened:
+            page.reload()  # a new socket, whose frames this test reads
+        sizes: list[bool] = []
+        opened.value.on("framereceived", lambda payload: sizes.append(
+            '"type": "frame"' in str(payload) and '"actions"' not in str(payload)))
+        page.wait_for_function("window.varauto.state.frame && window.varauto.state.frame.paused")
+        page.wait_for_timeout(1000)
+        assert sum(sizes) >= 10  # frames without the action panel arrived ...
+        f = frame(page)  # ... and the page still has every part
+        assert f["actions"] and f["policy"] and "durations" in f["curve"]
+        assert page.locator("#actions tbody tr").count() == len(f["actions"])
