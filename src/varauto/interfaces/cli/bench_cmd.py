@@ -62,7 +62,7 @@ def harmonic_rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
     b = report["building"]
     rows.append(
         (
-            f"  {b['backend']} vs SuperLU, same run",
+            f"  {b['backend']} vs SuperLU, same run, best of {b['rounds']}",
             f"{_ms(b['seconds'])} vs {_ms(b['superlu_seconds'])} ({b['speedup']:.2f}x)",
             met(b["met"], f">= {b['target_speedup']}x"),
         )
@@ -249,12 +249,27 @@ def web_rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
             rows.append((f"{n} client(s): {kind} command to frame, p50 / p95 (n={lat['n']})",
                          f"{lat.get('p50_ms', 0):.1f} / {lat.get('p95_ms', 0):.1f} ms",
                          met(lat.get("p95_ms", 0) <= p95, f"p95 <= {p95:.0f} ms")))
+    job = report["train_job"]
+    limit = job["targets"]["seconds"]
+    full = job["episodes"] >= job["targets"]["episodes"]  # the target is for 100,000
+    rows.append((f"training job of {job['episodes']:,} episodes ({job['episodes_per_s']:,}/s)",
+                 f"{job['seconds']:.2f} s",
+                 met(job["seconds"] <= limit, f"<= {limit:g} s") if full
+                 else f"<= {limit:g} s for {job['targets']['episodes']:,}: not run"))
+    rows.append(("frames/s during the job (longest gap)",
+                 f"{job['frames_per_s']:.1f} ({job['longest_frame_gap_ms']:.0f} ms)",
+                 met(job["frames_per_s"] >= fps, f">= {fps:.0f}")))
     c = report["frame_cost"]
-    fast = c["targets"]["speedup"]
-    rows.append((f"frame, each event once vs last 30 in every frame ({c['map']})",
+    fast, live = c["targets"]["speedup"], c["live"]
+    rows.append((f"frame, changes only vs everything in every frame ({c['map']}, still)",
                  f"{c['once_us']:.0f} vs {c['every_frame_us']:.0f} us ({c['speedup']:.1f}x)",
                  met(c["speedup"] >= fast, f"about {fast:.0f}x")))
-    rows.append(("frame size, each event once vs last 30 in every frame",
+    rows.append((f"frame while the robot runs at x{live['speed']:g} ({live['frames']} frames)",
+                 f"{live['once_us']:.0f} vs {live['every_frame_us']:.0f} us "
+                 f"({live['speedup']:.1f}x)", met(live["speedup"] >= fast, f"about {fast:.0f}x")))
+    rows.append(("frame with every part changed (the worst case)",
+                 f"{c['all_parts_us']:.0f} us, {c['all_parts_bytes']:,} B", ""))
+    rows.append(("frame size, changes only vs everything in every frame",
                  f"{c['once_bytes']:,} vs {c['every_frame_bytes']:,} B ({c['size_ratio']:.0%})",
                  met(c["size_ratio"] <= c["targets"]["size_ratio"], "about 50%")))
     return rows
