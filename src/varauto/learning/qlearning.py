@@ -180,6 +180,7 @@ class QLearner:
             kernels.user_reward_mode(st))
         if fields[0] < 0:
             self._check(s, a)  # raises, naming the via points
+            raise ValueError(f"state {s} -> action {a} is not a transition of the graph")
         return UpdateRecord._make(fields)
 
     def _learn(self, s: int, a: int, raw: float, commanded: bool,
