@@ -376,7 +376,8 @@ def choose_epsilon(q_s: np.ndarray, adm_s: np.ndarray, epsilon: float, u: float)
 @njit(**_NJIT)
 def batch_choose(q: np.ndarray, s: np.ndarray, adm: np.ndarray, epsilon: np.ndarray,
                  u: np.ndarray) -> np.ndarray:
-    """``BatchQLearner.step``'s epsilon-greedy choice: :func:`choose_epsilon` per agent."""
+    """The epsilon-greedy choice of every agent, :func:`choose_epsilon` per agent (the choice
+    that :func:`batch_step` makes; tested against the numpy policy functions)."""
     a = np.empty(len(s), dtype=np.int64)
     for i in range(len(s)):
         a[i] = choose_epsilon(q[i, s[i]], adm[s[i]], epsilon[i], u[i])
