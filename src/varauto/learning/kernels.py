@@ -161,78 +161,78 @@ def restore_after_update(q: np.ndarray, adm: np.ndarray, n_actions: np.ndarray, 
     cap = keep * value(q, adm, s, goal)
     for p in range(q.shape[0]):
         if adm[p, s] and q[p, s] > 0.0 and q[p, s] > cap:
-            members, count = _affected(q, adm, goal, s)
+            flags = np.zeros(q.shape[0], dtype=np.int8)  # 1: affected, 2: and settled
+            members = np.empty(q.shape[0], dtype=np.int64)
+            count = _affected(q, adm, goal, s, flags, members)
             if 2 * count > q.shape[0]:  # most of the graph: the whole sweep is cheaper
                 return enforce_order(q, adm, n_actions, goal, keep)
-            return _sweep_affected(q, adm, goal, keep, members, count)
+            return _sweep_affected(q, adm, goal, keep, members, count, flags)
     return 0
 
 
 @njit(**_NJIT)
-def _support(q: np.ndarray, adm: np.ndarray, goal: int, p: int, affected: np.ndarray) -> float:
-    """Best entry of row p that no restore can change: exempt, or into an unaffected state."""
+def _support(q: np.ndarray, adm: np.ndarray, goal: int, p: int, flags: np.ndarray) -> float:
+    """Best entry of row p that no restore can change: exempt, or into an unaffected state
+    (``flags`` 0)."""
     best = -np.inf
     for z in range(q.shape[1]):
-        if adm[p, z] and (q[p, z] <= 0.0 or z == goal or not affected[z]) and q[p, z] > best:
+        if adm[p, z] and (q[p, z] <= 0.0 or z == goal or flags[z] == 0) and q[p, z] > best:
             best = q[p, z]
     return best
 
 
 @njit(**_NJIT)
-def _affected(q: np.ndarray, adm: np.ndarray, goal: int, s: int) -> tuple[np.ndarray, int]:
-    """The states whose value may fall after V(s) fell: ``(members, count)``."""
+def _affected(q: np.ndarray, adm: np.ndarray, goal: int, s: int, flags: np.ndarray,
+              members: np.ndarray) -> int:
+    """The states whose value may fall after V(s) fell, into ``members`` (``flags`` 1);
+    returns how many."""
     n = q.shape[0]
-    affected = np.zeros(n, dtype=np.bool_)
-    members = np.empty(n, dtype=np.int64)
-    affected[s], members[0], count, i = True, s, 1, 0
+    flags[s], members[0], count, i = 1, s, 1, 0
     while i < count:
         x = members[i]
         i += 1
         for p in range(n):
             # p's value can fall only through an entry that attains it (x is re-checked
             # as a way into the set when another attaining state joins it).
-            if (not affected[p] and p != goal and adm[p, x] and q[p, x] > 0.0
+            if (flags[p] == 0 and p != goal and adm[p, x] and q[p, x] > 0.0
                     and q[p, x] >= value(q, adm, p, goal)
-                    and _support(q, adm, goal, p, affected) < q[p, x]):
-                affected[p], members[count] = True, p
+                    and _support(q, adm, goal, p, flags) < q[p, x]):
+                flags[p], members[count] = 1, p
                 count += 1
-    return members, count
+    return count
 
 
 @njit(**_NJIT)
 def _sweep_affected(q: np.ndarray, adm: np.ndarray, goal: int, keep: float,
-                    members: np.ndarray, count: int) -> int:
-    """:func:`enforce_order`'s sweep and clip over the affected ``members[:count]``."""
-    n = q.shape[0]
-    affected = np.zeros(n, dtype=np.bool_)
-    for i in range(count):
-        affected[members[i]] = True
-    best = np.full(n, -np.inf)
+                    members: np.ndarray, count: int, flags: np.ndarray) -> int:
+    """:func:`enforce_order`'s sweep and clip over the affected ``members[:count]``
+    (``flags`` 1; set to 2 as each is settled)."""
+    best = np.full(q.shape[0], -np.inf)
     for i in range(count):
         x = members[i]
-        best[x] = _support(q, adm, goal, x, affected)
-    settled = np.zeros(n, dtype=np.bool_)
+        best[x] = _support(q, adm, goal, x, flags)
     while True:
         x, top = -1, -np.inf
         for i in range(count):
             k = members[i]
-            if not settled[k] and np.isfinite(best[k]) and (x < 0 or best[k] > top):
+            if flags[k] == 1 and np.isfinite(best[k]) and (x < 0 or best[k] > top):
                 x, top = k, best[k]
         if x < 0:
             break
-        settled[x] = True
+        flags[x] = 2
         if top <= 0.0:
             continue
         for i in range(count):
             p = members[i]
             if adm[p, x] and q[p, x] > 0.0:
                 through = min(q[p, x], keep * top)
-                if through > best[p] and not settled[p]:
+                if through > best[p] and flags[p] != 2:
                     best[p] = through
     clipped = 0
     for i in range(count):
         x = members[i]
-        clipped += _clip_into(q, adm, x, keep * max(best[x] if settled[x] else 0.0, 0.0))
+        settled = flags[x] == 2
+        clipped += _clip_into(q, adm, x, keep * max(best[x] if settled else 0.0, 0.0))
     return clipped
 
 
