@@ -11,6 +11,11 @@ kernel) spend no time in the interpreter. ``tests/learning/test_kernels.py`` che
 bit-equal to the numpy versions on random graphs, Q tables and commands.
 
 Compiled on first use and cached on disk (``cache=True``): about a second once per machine.
+Every kernel is in this one file on purpose: numba invalidates a cached kernel when its own
+source file changes, not when a kernel it calls (from another file) does, so kernels that
+call each other must share a file. The loops over many transitions are here too:
+``batch_step`` (``BatchQLearner.step``) and ``autonomous_episodes`` (whole episodes without
+users, ``learning/episode_loop.py``).
 """
 
 from __future__ import annotations
