@@ -209,8 +209,7 @@ class QLearner:
 
     def start_pool(self) -> np.ndarray:
         """The via points ``random_start`` draws from: not the goal, and can reach it."""
-        starts = np.flatnonzero(self.tables.reaches_goal)
-        return starts[starts != self.tables.goal]
+        return self.tables.starts
 
     def random_start(self) -> int:
         """A uniformly random via point, other than the goal, that can reach the goal."""

@@ -34,6 +34,8 @@ class TransitionTables:
     """``(S,)`` bool: the goal can be reached from s over admissible actions."""
     goal: int
     """The terminal state."""
+    starts: np.ndarray
+    """Ascending via points other than the goal that can reach it (the random starts)."""
     packed: np.ndarray
     """``(3, S, S)`` float: ``task_reward``, ``discount`` and tau (run time, 0 off A(s))
     stacked, one array for the compiled ``QLearner.update`` (``kernels.update_one``);
@@ -53,7 +55,10 @@ class TransitionTables:
         reward = np.where(adm, goal_reward * into_goal - settings.time_cost * tau, 0.0)
         actions = tuple(np.flatnonzero(row) for row in adm)
         packed = np.stack([reward, discount, tau]).astype(np.float64)
-        for array in (adm, packed):
+        reaches = np.isfinite(cost_to_go(graph, graph.goal))
+        starts = np.flatnonzero(reaches).astype(np.int64)
+        starts = starts[starts != graph.goal]
+        for array in (adm, packed, starts):
             array.setflags(write=False)
         return cls(
             admissible=adm,
@@ -61,7 +66,8 @@ class TransitionTables:
             n_actions=adm.sum(axis=1).astype(np.int64),
             discount=packed[1],
             task_reward=packed[0],
-            reaches_goal=np.isfinite(cost_to_go(graph, graph.goal)),
+            reaches_goal=reaches,
             goal=graph.goal,
+            starts=starts,
             packed=packed,
         )
