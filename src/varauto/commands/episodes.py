@@ -9,8 +9,9 @@ settings says what the learner makes of commanded transitions (``QLearner.update
 Episodes without users run compiled (:func:`run_episodes_compiled`,
 ``learning/episode_loop.py``) whenever the learner allows it: a plain ``QLearner`` with
 unguided epsilon-greedy exploration. The result is bit-equal to the Python loop (same Q,
-episode counter, generator stream, states, durations and update records), about 20x
-faster; subclasses (the baselines), Boltzmann and guided exploration keep the Python loop.
+episode counter, generator stream, states, durations and update records), about 8x
+faster on ``office`` (docs/benchmarks.md, "Learning"); subclasses (the baselines),
+Boltzmann and guided exploration keep the Python loop.
 """
 
 from __future__ import annotations
@@ -128,7 +129,8 @@ class TrainLog:
 
 def run_episodes_compiled(learner: QLearner, episodes: int,
                           starts: int | str | None = None) -> TrainLog:
-    """``episodes`` autonomous episodes in one compiled loop (``learning/episode_loop.py``).
+    """``episodes`` autonomous episodes in one compiled loop (``kernels.autonomous_episodes``
+    through ``learning/episode_loop.py``).
 
     Bit-equal to ``train(learner, episodes, starts=starts)`` without users, which calls it;
     the web app's training job and the experiments get it through ``train``/``run_episode``.
