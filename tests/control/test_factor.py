@@ -128,3 +128,18 @@ def test_without_cholmod_the_solver_falls_back_to_superlu(monkeypatch, office):
     assert solver.backend == "superlu"
     goal = office.via_points["via-a"].cell
     assert solver.field(goal)[goal] == 1.0
+
+
+def test_cholmods_blas_runs_on_one_thread_and_is_restored(monkeypatch):
+    lib = factor._openblas()
+    if lib is None:
+        pytest.skip("CHOLMOD does not run on Debian's OpenBLAS here")
+    monkeypatch.delenv("OPENBLAS_NUM_THREADS", raising=False)
+    lib.openblas_set_num_threads(2)
+    before = lib.openblas_get_num_threads()  # 1 on a one-core machine
+    with factor.one_blas_thread():
+        assert lib.openblas_get_num_threads() == 1
+    assert lib.openblas_get_num_threads() == before
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", str(before))
+    with factor.one_blas_thread():  # the user's setting wins
+        assert lib.openblas_get_num_threads() == before

@@ -32,8 +32,10 @@ first available of :data:`BACKENDS`.
 
 from __future__ import annotations
 
+import ctypes
 import os
 from collections.abc import Iterator
+from contextlib import contextmanager
 from functools import cache
 from typing import Protocol
 
@@ -104,6 +106,38 @@ def check_backend(name: str) -> str:
     return name
 
 
+@cache
+def _openblas() -> ctypes.CDLL | None:
+    """Debian's OpenBLAS, CHOLMOD's BLAS (``None`` when CHOLMOD runs on another one)."""
+    try:
+        lib = ctypes.CDLL("libopenblas.so.0")
+        lib.openblas_get_num_threads, lib.openblas_set_num_threads  # noqa: B018
+    except (OSError, AttributeError):
+        return None
+    return lib
+
+
+@contextmanager
+def one_blas_thread() -> Iterator[None]:
+    """Run CHOLMOD's BLAS on one thread (unless ``$OPENBLAS_NUM_THREADS`` says otherwise).
+
+    The dense blocks of a grid Laplacian's factor are small. On the shared 2-core machine
+    a second thread made the 50 fields of a 50 x 50 map about 2x slower in the median
+    (and up to 88 ms instead of 25 ms), and gained nothing measurable on ``building``
+    (docs/benchmarks.md). numpy's and SciPy's own OpenBLAS are not touched.
+    """
+    lib = None if "OPENBLAS_NUM_THREADS" in os.environ else _openblas()
+    if lib is None:
+        yield
+        return
+    before = lib.openblas_get_num_threads()
+    lib.openblas_set_num_threads(1)
+    try:
+        yield
+    finally:
+        lib.openblas_set_num_threads(before)
+
+
 def unit_rhs(n: int, positions: np.ndarray) -> np.ndarray:
     """``(n, k)`` Fortran-ordered unit vectors: column ``j`` is ``e_{positions[j]}``."""
     rhs = np.zeros((n, len(positions)), order="F")
@@ -143,7 +177,8 @@ class _Cholmod:
         self.rows: np.ndarray | None = None
         self._last = {int(u): k for k, u in enumerate(last)}
         if not len(last):
-            self._factor = cholesky(a, mode="supernodal")
+            with one_blas_thread():
+                self._factor = cholesky(a, mode="supernodal")
             return
         # CHOLMOD's own fill-reducing ordering (AMD, postordered), the goals moved last;
         # "natural" keeps exactly this order (its P is the identity).
@@ -151,18 +186,23 @@ class _Cholmod:
         self.rows = np.concatenate([order[~np.isin(order, last)], last])
         self._position = np.empty_like(self.rows)
         self._position[self.rows] = np.arange(self.size)
-        self._factor = cholesky(
-            a[self.rows][:, self.rows], mode="supernodal", ordering_method="natural"
-        )
+        with one_blas_thread():
+            self._factor = cholesky(
+                a[self.rows][:, self.rows], mode="supernodal", ordering_method="natural"
+            )
         if not np.array_equal(self._factor.P(), np.arange(self.size)):  # reordered anyway:
             self._last = {}  # solve_A stays right, the goals are no longer last
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         if self.rows is None:
-            return self._factor.solve_A(np.asfortranarray(rhs, dtype=np.float64))
+            return self._solve_a(rhs)
         x = np.empty_like(rhs, dtype=np.float64)
-        x[self.rows] = self._factor.solve_A(np.asfortranarray(rhs[self.rows], dtype=np.float64))
+        x[self.rows] = self._solve_a(rhs[self.rows])
         return x
+
+    def _solve_a(self, rhs: np.ndarray) -> np.ndarray:
+        with one_blas_thread():
+            return self._factor.solve_A(np.asfortranarray(rhs, dtype=np.float64))
 
     def columns(self, unknowns: np.ndarray) -> Iterator[Block]:
         unknowns = np.asarray(unknowns, dtype=np.int64)
@@ -175,8 +215,7 @@ class _Cholmod:
         positions = unknowns if self.rows is None else self._position[unknowns]
         size = SOLVE_CHUNK[self.backend]
         for start in range(0, len(positions), size):
-            rhs = unit_rhs(self.size, positions[start : start + size])
-            yield start, self._factor.solve_A(rhs)
+            yield start, self._solve_a(unit_rhs(self.size, positions[start : start + size]))
 
     def _backward(self, goals: np.ndarray) -> Iterator[Block]:
         """``W M`` from the first requested goal's position on (the module docstring)."""
@@ -185,8 +224,9 @@ class _Cholmod:
         n, first = self.size, int(goals.min())
         positions = np.arange(n - len(self._last) + first, n)
         size = max(SOLVE_CHUNK[self.backend], BLOCK_BYTES // (8 * n))
-        parts = [self._factor.solve_Lt(unit_rhs(n, positions[s : s + size]), False)
-                 for s in range(0, len(positions), size)]
+        with one_blas_thread():
+            parts = [self._factor.solve_Lt(unit_rhs(n, positions[s : s + size]), False)
+                     for s in range(0, len(positions), size)]
         w = parts[0] if len(parts) == 1 else np.asfortranarray(np.hstack(parts))
         del parts
         m = np.array(w[positions, :].T, order="F")  # L_QQ^{-1}: lower triangular
