@@ -5,8 +5,9 @@ negative grid Laplacian ``A``, a symmetric positive definite M-matrix. Two backe
 
 * ``"cholmod"``: the supernodal Cholesky ``A = L L^T`` of SuiteSparse's CHOLMOD, through
   scikit-sparse (optional; ``make install`` builds it against Debian's
-  ``libsuitesparse-dev``). About 2x faster than SuperLU on ``building`` and the only one
-  that factorises 4000 x 4000 grids (docs/benchmarks.md). Its supernodal module is GPL:
+  ``libsuitesparse-dev``). 2.1-2.5x faster than SuperLU on ``building`` with 50 goals
+  and the only one that factorises 4000 x 4000 grids (docs/benchmarks.md). Its BLAS runs
+  on one thread (:func:`one_blas_thread`). Its supernodal module is GPL:
   see the README's licence section.
 * ``"superlu"``: SciPy's SuperLU with a symmetric minimum-degree ordering and diagonal
   pivots, always available.
