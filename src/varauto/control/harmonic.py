@@ -171,7 +171,9 @@ class HarmonicSolver:
             self._far_into(cells[k], out[k])
         return out
 
-    def _scatter(self, cells: list[tuple[int, int]], block: np.ndarray, flat: np.ndarray):
+    def _scatter(
+        self, cells: list[tuple[int, int]], block: np.ndarray, flat: np.ndarray
+    ) -> np.ndarray:
         """Normalise the columns ``block`` ``(n, k)`` of ``cells`` into ``flat``
         ``(k, rows * cols)``; return, per goal, whether its field falls below :data:`FAR`
         on the goal's component."""
