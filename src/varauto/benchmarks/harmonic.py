@@ -230,7 +230,7 @@ def backend_rounds(
     The fields' memory is written once before the first round, so that neither backend
     pays for the first touch of fresh pages (about 1 s for 400 MB on this virtual machine).
     """
-    names = (default_backend(), "superlu")
+    names = tuple(dict.fromkeys((default_backend(), "superlu")))  # one, without CHOLMOD
     np.ones((len(goals), *blocked.shape)).sum()
     timings: list[dict[str, Any]] = []
     fields = None
