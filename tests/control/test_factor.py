@@ -131,15 +131,19 @@ def test_without_cholmod_the_solver_falls_back_to_superlu(monkeypatch, office):
 
 
 def test_cholmods_blas_runs_on_one_thread_and_is_restored(monkeypatch):
-    lib = factor._openblas()
-    if lib is None:
-        pytest.skip("CHOLMOD does not run on Debian's OpenBLAS here")
+    threadpoolctl = pytest.importorskip("threadpoolctl")
+    pytest.importorskip("sksparse.cholmod")
+
+    def threads() -> dict[str, int]:
+        return {i["filepath"]: i["num_threads"] for i in threadpoolctl.threadpool_info()
+                if i["user_api"] == "blas"}
+
     monkeypatch.delenv("OPENBLAS_NUM_THREADS", raising=False)
-    lib.openblas_set_num_threads(2)
-    before = lib.openblas_get_num_threads()  # 1 on a one-core machine
+    before = threads()
+    assert any("/usr/lib" in path for path in before), before  # Debian's, under CHOLMOD
     with factor.one_blas_thread():
-        assert lib.openblas_get_num_threads() == 1
-    assert lib.openblas_get_num_threads() == before
-    monkeypatch.setenv("OPENBLAS_NUM_THREADS", str(before))
+        assert set(threads().values()) == {1}
+    assert threads() == before
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "2")
     with factor.one_blas_thread():  # the user's setting wins
-        assert lib.openblas_get_num_threads() == before
+        assert threads() == before

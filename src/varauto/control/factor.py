@@ -33,7 +33,6 @@ first available of :data:`BACKENDS`.
 
 from __future__ import annotations
 
-import ctypes
 import os
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -107,36 +106,25 @@ def check_backend(name: str) -> str:
     return name
 
 
-@cache
-def _openblas() -> ctypes.CDLL | None:
-    """Debian's OpenBLAS, CHOLMOD's BLAS (``None`` when CHOLMOD runs on another one)."""
-    try:
-        lib = ctypes.CDLL("libopenblas.so.0")
-        lib.openblas_get_num_threads, lib.openblas_set_num_threads  # noqa: B018
-    except (OSError, AttributeError):
-        return None
-    return lib
-
-
 @contextmanager
 def one_blas_thread() -> Iterator[None]:
-    """Run CHOLMOD's BLAS on one thread (unless ``$OPENBLAS_NUM_THREADS`` says otherwise).
+    """Run the BLAS libraries on one thread (unless ``$OPENBLAS_NUM_THREADS`` says otherwise).
 
     The dense blocks of a grid Laplacian's factor are small. On the shared 2-core machine
     a second thread made the 50 fields of a 50 x 50 map about 2x slower in the median
     (and up to 88 ms instead of 25 ms), and gained nothing measurable on ``building``
-    (docs/benchmarks.md). numpy's and SciPy's own OpenBLAS are not touched.
+    (docs/benchmarks.md). threadpoolctl (installed with the CHOLMOD backend) finds every
+    loaded BLAS, Debian's OpenBLAS under CHOLMOD included, and restores their threads after.
     """
-    lib = None if "OPENBLAS_NUM_THREADS" in os.environ else _openblas()
-    if lib is None:
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # the SuperLU-only install
+        threadpool_limits = None
+    if threadpool_limits is None or "OPENBLAS_NUM_THREADS" in os.environ:
         yield
         return
-    before = lib.openblas_get_num_threads()
-    lib.openblas_set_num_threads(1)
-    try:
+    with threadpool_limits(limits=1, user_api="blas"):
         yield
-    finally:
-        lib.openblas_set_num_threads(before)
 
 
 def unit_rhs(n: int, positions: np.ndarray) -> np.ndarray:
