@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from varauto.commands import persistence, views
@@ -336,10 +336,14 @@ def test_pushing_into_a_wall_logs_one_stop_however_the_ticks_fall(dts, angle) ->
 
 @given(t=st.floats(0, 100), dt=st.floats(0, 10), dx=st.floats(-1, 1),
        reason=st.sampled_from(["collision-imminent", "forbidden-zone"]))
+@example(t=1.5132010346885942, dt=3.0, dx=0.0, reason="collision-imminent")
 def test_a_stop_repeats_only_for_the_same_reason_soon_and_near(t, dt, dx, reason) -> None:
     last = StopNotice(t, 1.0, 1.0, "collision-imminent")
-    again = last.repeats(t + dt, Pose(1.0 + dx, 1.0, 0.0), reason)
-    expected = reason == "collision-imminent" and dt < STOP_NOTICE_S and abs(dx) < STOP_NOTICE_M
+    now, x = t + dt, 1.0 + dx
+    again = last.repeats(now, Pose(x, 1.0, 0.0), reason)
+    # the elapsed time and distance as floats see them ((t + 3.0) - t can be 2.9999999999999996)
+    expected = (reason == "collision-imminent" and now - t < STOP_NOTICE_S
+                and abs(x - 1.0) < STOP_NOTICE_M)
     assert again == expected
 
 
