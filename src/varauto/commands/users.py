@@ -45,14 +45,26 @@ class User(Protocol):
     def command(self, decision: Decision) -> Command | None: ...
 
 
-class _Budgeted:
-    """Base of the probabilistic users: ``kind:P[:K]`` commands with probability P, K at most."""
+class BudgetedUser:
+    """Base of the probabilistic users: ``kind:P[:K]`` commands with probability P, K at most.
+
+    At a decision the user draws ``rng.random()`` (while budget remains) and, below P,
+    commands one of its :meth:`candidates` for the state: a uniform draw among them
+    (``rng.integers``) where the user draws, else the only one. The candidates are fixed by
+    the graph, so they are computed once (:meth:`table`, which the compiled runs of
+    ``experiments/compiled_runs.py`` read).
+    """
+
+    draws = True
+    """Whether the user draws among its candidates (``False``: there is at most one)."""
 
     def __init__(self, spec: str, graph: SMDPGraph, p: float, budget: int | None,
                  rng: np.random.Generator):
         self.spec, self.graph, self.p, self.remaining, self.rng = spec, graph, p, budget, rng
         self._togo = cost_to_go(graph, graph.goal)
         self._best = optimal_actions(graph, graph.goal)
+        self._candidates = [self.candidates(s) for s in range(graph.n_states)]
+        self._table: tuple[np.ndarray, np.ndarray, bool] | None = None
 
     def command(self, decision: Decision) -> Command | None:
         if self.remaining == 0 or self.rng.random() >= self.p:
@@ -65,33 +77,51 @@ class _Budgeted:
         return ActionCommand(self.graph.names[target])
 
     def _pick(self, s: int) -> int | None:
+        cands = self._candidates[s]
+        if not cands:
+            return None
+        return cands[int(self.rng.integers(len(cands)))] if self.draws else cands[0]
+
+    def candidates(self, s: int) -> list[int]:
+        """The actions the user may command in state ``s``, in the order it draws from."""
         raise NotImplementedError
 
+    def table(self) -> tuple[np.ndarray, np.ndarray, bool]:
+        """``(cand, n_cand, draws)``: ``cand[s, :n_cand[s]]`` are :meth:`candidates` (s)."""
+        if self._table is None:
+            n = self.graph.n_states
+            n_cand = np.array([len(c) for c in self._candidates], dtype=np.int64)
+            cand = np.zeros((n, max(1, int(n_cand.max(initial=0)))), dtype=np.int64)
+            for s, c in enumerate(self._candidates):
+                cand[s, :len(c)] = c
+            self._table = (cand, n_cand, self.draws)
+        return self._table
 
-class OracleUser(_Budgeted):
+
+class OracleUser(BudgetedUser):
     """``oracle:P[:K]``: an optimal action (by run time, ``plans.optimal_actions``)."""
 
-    def _pick(self, s: int) -> int | None:
-        best = sorted(self._best.get(s, ()))
-        return int(best[self.rng.integers(len(best))]) if best else None
+    def candidates(self, s: int) -> list[int]:
+        return sorted(self._best.get(s, ()))
 
 
-class RandomUser(_Budgeted):
+class RandomUser(BudgetedUser):
     """``random:P[:K]``: a uniformly random admissible action."""
 
-    def _pick(self, s: int) -> int | None:
-        acts = self.graph.actions(s)
-        return int(acts[self.rng.integers(len(acts))]) if len(acts) else None
+    def candidates(self, s: int) -> list[int]:
+        return [int(a) for a in self.graph.actions(s)]
 
 
-class AdversaryUser(_Budgeted):
+class AdversaryUser(BudgetedUser):
     """``adversary:P[:K]``: the action leading away from the goal (longest time to goal)."""
 
-    def _pick(self, s: int) -> int | None:
+    draws = False
+
+    def candidates(self, s: int) -> list[int]:
         acts = self.graph.actions(s)
         if not len(acts):
-            return None
-        return int(acts[np.argmax(self.graph.tau[s, acts] + self._togo[acts])])
+            return []
+        return [int(acts[np.argmax(self.graph.tau[s, acts] + self._togo[acts])])]
 
 
 class LoopUser:
@@ -320,7 +350,7 @@ def parse_users(specs: list[str] | tuple[str, ...], graph: SMDPGraph,
                                                                           strict=True))
 
 
-_BUDGETED: dict[str, type[_Budgeted]] = {
+_BUDGETED: dict[str, type[BudgetedUser]] = {
     "oracle": OracleUser, "random": RandomUser, "adversary": AdversaryUser,
 }
 KINDS = ("oracle", "random", "adversary", "loop", "subgoal", "avoid", "script")

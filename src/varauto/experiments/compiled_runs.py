@@ -1,0 +1,274 @@
+"""Learning runs with a budgeted simulated user, compiled whole (issue 8: ``reproduce all``).
+
+The experiments' seeds mostly run one plain :class:`~varauto.learning.qlearning.QLearner`
+for many episodes from the task's start, with at most one budgeted user (``oracle:P``,
+``random:P``, ``adversary:P``; :class:`~varauto.commands.users.BudgetedUser`), and read
+the greedy route from the start after every episode. In Python
+(``commands.episodes.run_episode``) that costs about 100 microseconds per decision: the
+user is asked, its command checked over the graph and logged, the learner chooses and
+updates. :func:`user_episodes` runs the same loop, decision for decision, inside one numba
+kernel:
+
+* the user: ``rng.random() < P`` (while its budget lasts), then one of its candidates for
+  the state (``BudgetedUser.candidates``; drawn by ``rng.integers`` where the user draws).
+  A budgeted user's command is always admissible, so the supervisor accepts it;
+* the learner: the commanded action, or ``kernels.choose_epsilon`` with a draw of the
+  learner's generator; then, by mode, ``add_command`` and ``kernels.raw_user_reward``,
+  and ``kernels.learn`` (the bounded update and the order invariant);
+* after each episode: the greedy route from the start (``QLearner.greedy_route``: the
+  lowest index among tied actions) and what the experiments read off it.
+
+It calls the learner's own kernels (``learning/kernels.py``, one implementation of each
+formula) in the Python loop's order and draws from the learner's and the user's own
+``numpy.random.Generator`` (numba advances their states as numpy would), so Q, the bias,
+the command counts and log, the episode counter and both generators afterwards are those of
+the Python loop, bit for bit (``tests/experiments/test_compiled_runs.py``).
+:func:`applies` says when a run may use it; everything else keeps the Python loop.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from varauto.commands.users import BudgetedUser, User
+from varauto.learning import kernels
+from varauto.learning.qlearning import QLearner
+
+_NJIT = {"cache": True, "nogil": True}
+MODES = ("guidance", "training", "full")
+
+
+@njit(**_NJIT)
+def greedy_action(q: np.ndarray, adm: np.ndarray, s: int) -> int:
+    """``QLearner.greedy``: the admissible action of largest Q, the lowest index among ties."""
+    arg, best = -1, -np.inf
+    for b in range(q.shape[1]):
+        if adm[s, b] and (arg < 0 or q[s, b] > best):
+            arg, best = b, q[s, b]
+    return arg
+
+
+@njit(**_NJIT)
+def greedy_route(q: np.ndarray, adm: np.ndarray, n_actions: np.ndarray, goal: int, start: int,
+                 route: np.ndarray) -> int:
+    """``QLearner.greedy_route`` into ``route`` (length >= S + 1); returns its length."""
+    n = q.shape[0]
+    seen = np.zeros(n, dtype=np.bool_)
+    route[0], seen[start], k = start, True, 1
+    while route[k - 1] != goal and n_actions[route[k - 1]] > 0:
+        nxt = greedy_action(q, adm, route[k - 1])
+        route[k] = nxt
+        k += 1
+        if seen[nxt]:
+            break
+        seen[nxt] = True
+    return k
+
+
+@njit(**_NJIT)
+def _route_time(tau: np.ndarray, route: np.ndarray, k: int, goal: int) -> float:
+    """``common.route_duration``: the route's run time, ``inf`` unless it ends at the goal."""
+    if route[k - 1] != goal:
+        return np.inf
+    total = 0.0
+    for i in range(k - 1):
+        total += tau[route[i], route[i + 1]]
+    return total
+
+
+@njit(**_NJIT)
+def _loop_free(q: np.ndarray, adm: np.ndarray, n_actions: np.ndarray, goal: int,
+               reaches: np.ndarray, route: np.ndarray) -> bool:
+    """``QLearner.loop_free``: the greedy route reaches the goal from every state that can."""
+    for s in range(q.shape[0]):
+        if reaches[s] and s != goal:
+            k = greedy_route(q, adm, n_actions, goal, s, route)
+            if route[k - 1] != goal:
+                return False
+    return True
+
+
+@njit(**_NJIT)
+def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.ndarray,
+                  bias: np.ndarray, counts: np.ndarray, adm: np.ndarray,
+                  n_actions: np.ndarray, task_reward: np.ndarray, discount: np.ndarray,
+                  tau: np.ndarray, reaches: np.ndarray, goal: int, start: int,
+                  epsilons: np.ndarray, limit: int, alpha: float, margin: float,
+                  bounds: bool, kappa: float, r_goal: float, reward_mode: int, mode: int,
+                  has_user: bool, p: float, remaining: int, cand: np.ndarray,
+                  n_cand: np.ndarray, draws: bool, best_time: float, stop_at_optimal: bool,
+                  check_all: bool) -> tuple:
+    """``len(epsilons)`` episodes from ``start`` with the user (if ``has_user``), in place.
+
+    Args:
+        rng, urng: The learner's and the user's generators.
+        q, bias, counts: The learner's Q, bias and command counts, updated in place.
+        adm, n_actions, task_reward, discount: The learner's ``TransitionTables``.
+        tau: The graph's run times; ``reaches``: the tables' ``reaches_goal``.
+        epsilons: Epsilon of each episode (``LearnSettings.epsilon_at``).
+        limit: Decisions per episode; the other scalars are the learner's settings
+            (``reward_mode``: ``kernels.user_reward_mode``; ``mode``: index in ``MODES``).
+        p, remaining, cand, n_cand, draws: The user (``BudgetedUser``; ``remaining < 0``: no
+            budget).
+        best_time: The optimal route's run time (the ``optimal`` flag).
+        stop_at_optimal: Stop after the first episode whose greedy route is optimal.
+        check_all: Also compute ``QLearner.loop_free`` after each episode (else True).
+
+    Returns:
+        ``(ran, remaining, reached, commands, optimal, revisit, reaches_goal, v_start,
+        loop_free, log)``: episodes run, the user's budget left, then per episode the
+        last state was the goal, commands given, and of the greedy route from the start
+        afterwards: optimal, revisits a state, ends at the goal; ``V(start)``; loop-free
+        from every state; ``log`` rows ``(episode offset, s, a)`` of recorded commands.
+    """
+    n_ep, n = len(epsilons), q.shape[0]
+    reached = np.zeros(n_ep, dtype=np.bool_)
+    commands = np.zeros(n_ep, dtype=np.int64)
+    optimal = np.zeros(n_ep, dtype=np.bool_)
+    revisit = np.zeros(n_ep, dtype=np.bool_)
+    ends = np.zeros(n_ep, dtype=np.bool_)
+    v_start = np.zeros(n_ep)
+    free = np.ones(n_ep, dtype=np.bool_)
+    log = np.empty((16, 3), dtype=np.int64)
+    logged, route, ran = 0, np.empty(n + 1, dtype=np.int64), 0
+    for e in range(n_ep):
+        s = start
+        for _ in range(limit):
+            if s == goal or n_actions[s] == 0:
+                break
+            a = -1
+            if has_user and remaining != 0 and urng.random() < p and n_cand[s] > 0:
+                a = cand[s, urng.integers(0, n_cand[s])] if draws else cand[s, 0]
+                if remaining > 0:
+                    remaining -= 1
+                commands[e] += 1
+            if a < 0:
+                a = kernels.choose_epsilon(q[s], adm[s], epsilons[e], rng.random())
+            elif mode == 0:  # guidance: a commanded transition is not learned from
+                s = a
+                continue
+            elif mode == 2:  # full: the command enters the bias (user_reward.add_command)
+                for b in range(n):
+                    if adm[s, b]:
+                        bias[s, b] -= 1
+                bias[s, a] += n_actions[s]
+                counts[s, a] += 1
+                if logged == log.shape[0]:
+                    bigger = np.empty((2 * logged, 3), dtype=np.int64)
+                    bigger[:logged] = log
+                    log = bigger
+                log[logged, 0], log[logged, 1], log[logged, 2] = e, s, a
+                logged += 1
+            raw = 0.0
+            if mode == 2:
+                raw = kernels.raw_user_reward(bias[s, a], n_actions[s], float(counts[s].sum()),
+                                              kappa, r_goal, reward_mode)
+            kernels.learn(q, s, a, raw, 0.0, adm, n_actions, task_reward, discount, goal,
+                          alpha, margin, bounds)
+            s = a
+        reached[e] = s == goal
+        k = greedy_route(q, adm, n_actions, goal, start, route)
+        optimal[e] = _route_time(tau, route, k, goal) <= best_time + 1e-9
+        last = route[k - 1]
+        ends[e] = last == goal
+        for i in range(k - 1):
+            if route[i] == last:
+                revisit[e] = True
+        v_start[e] = kernels.value(q, adm, start, goal)
+        if check_all:
+            free[e] = _loop_free(q, adm, n_actions, goal, reaches, route)
+        ran = e + 1
+        if stop_at_optimal and optimal[e]:
+            break
+    return (ran, remaining, reached[:ran], commands[:ran], optimal[:ran], revisit[:ran],
+            ends[:ran], v_start[:ran], free[:ran], log[:logged])
+
+
+@dataclass(frozen=True)
+class Episodes:
+    """Per episode of :func:`run_episodes` (the greedy route is read after the episode)."""
+
+    reached_goal: np.ndarray
+    """The episode ended at the goal (``EpisodeLog.reached_goal``)."""
+    commands: np.ndarray
+    """Commands the user gave in the episode (``len(EpisodeLog.commands)``)."""
+    optimal: np.ndarray
+    """The greedy route from the start is as fast as the fastest route."""
+    revisit: np.ndarray
+    """The greedy route from the start revisits a state (a greedy loop)."""
+    reaches_goal: np.ndarray
+    """The greedy route from the start ends at the goal."""
+    v_start: np.ndarray
+    """``learner.value(start)``."""
+    loop_free: np.ndarray
+    """``learner.loop_free()`` (all True unless asked for)."""
+
+
+def applies(learner: QLearner, users: Sequence[User]) -> bool:
+    """A run of ``learner`` with ``users`` may use :func:`run_episodes`.
+
+    A plain ``QLearner`` (a baseline overrides ``choose``/``update``), epsilon-greedy and
+    unguided exploration, and no user or one budgeted user whose candidates are admissible.
+    """
+    st = learner.settings
+    if type(learner) is not QLearner or st.exploration != "epsilon" or st.guide_exploration:
+        return False
+    if not users:
+        return True
+    if len(users) > 1 or not isinstance(users[0], BudgetedUser):
+        return False
+    cand, n_cand, _ = users[0].table()
+    mask = np.arange(cand.shape[1])[None, :] < n_cand[:, None]
+    rows = np.broadcast_to(np.arange(len(cand))[:, None], cand.shape)
+    return bool(users[0].graph is learner.graph and
+                np.all(learner.tables.admissible[rows[mask], cand[mask]]))
+
+
+def run_episodes(learner: QLearner, users: Sequence[User], episodes: int, best_time: float,
+                 *, stop_at_optimal: bool = False, check_all: bool = False) -> Episodes:
+    """``episodes`` episodes from the task's start, as ``run_episode(learner, users)`` each.
+
+    The learner (Q, bias, counts, command log, episode counter, generator) and the user
+    (budget, generator) end as the Python loop leaves them. ``stop_at_optimal`` stops after
+    the first episode whose greedy route is optimal (the arrays are then shorter).
+
+    Raises:
+        ValueError: when :func:`applies` is false.
+    """
+    if not applies(learner, users):
+        raise ValueError("run_episodes: this learner or user needs the Python loop")
+    t, st, graph = learner.tables, learner.settings, learner.graph
+    user = users[0] if users else None
+    if user is not None:
+        cand, n_cand, draws = user.table()
+        p, remaining, urng = user.p, -1 if user.remaining is None else user.remaining, user.rng
+    else:
+        cand, n_cand, draws = np.zeros((1, 1), dtype=np.int64), np.zeros(1, np.int64), False
+        p, remaining, urng = 0.0, -1, learner.rng
+    q = learner.q
+    if not (q.dtype == np.float64 and q.flags.c_contiguous and q.flags.writeable):
+        learner.q = q = np.ascontiguousarray(q, dtype=np.float64)
+    for name in ("bias", "counts"):
+        arr, dtype = getattr(learner, name), np.float64 if name == "bias" else np.int64
+        if not (arr.dtype == dtype and arr.flags.c_contiguous and arr.flags.writeable):
+            setattr(learner, name, np.ascontiguousarray(arr, dtype=dtype))
+    first = learner.episodes
+    epsilons = np.array([st.epsilon_at(first + i) for i in range(episodes)], dtype=np.float64)
+    out = user_episodes(
+        learner.rng, urng, q, learner.bias, learner.counts, t.admissible,
+        np.asarray(t.n_actions, dtype=np.int64), t.task_reward, t.discount,
+        np.ascontiguousarray(graph.tau, dtype=np.float64), t.reaches_goal, t.goal, graph.start,
+        epsilons, st.decisions_limit(graph.n_states), st.alpha, st.margin, st.bounds,
+        st.kappa, st.r_goal, kernels.user_reward_mode(st), MODES.index(st.mode),
+        user is not None, p, remaining, cand, n_cand, draws, best_time, stop_at_optimal,
+        check_all)
+    ran, left, *per_episode, log = out
+    learner.episodes += int(ran)
+    learner.command_log.extend((first + int(e), int(s), int(a)) for e, s, a in log.tolist())
+    if user is not None and user.remaining is not None:
+        user.remaining = int(left)
+    return Episodes(*per_episode)

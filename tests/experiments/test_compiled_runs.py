@@ -1,0 +1,110 @@
+"""The compiled runs with a budgeted user equal the Python loop bit for bit.
+
+Reference: ``run_episode(learner, users)`` episode by episode, then the greedy route from
+the start read with ``QLearner`` (as the experiments read it before). Random graphs,
+settings, users and seeds (hypothesis); Q, bias, counts, the command log, the episode
+counter, both generators' states, the user's budget and every per-episode flag must match.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from varauto.commands.episodes import has_revisit, run_episode
+from varauto.commands.users import parse_user
+from varauto.experiments.common import optimal_duration, route_duration, user_seed
+from varauto.experiments.compiled_runs import applies, run_episodes
+from varauto.learning.qlearning import QLearner
+from varauto.learning.settings import LearnSettings
+from varauto.learning.synthetic import random_graph
+
+SETTINGS = st.builds(
+    LearnSettings,
+    q_init=st.sampled_from([0.0, 1.0]),
+    margin=st.sampled_from([0.0, 0.001]),
+    bounds=st.booleans(),
+    user_reward=st.sampled_from(["linear", "normalised", "share"]),
+    kappa=st.sampled_from([1.0, 5.0]),
+    mode=st.sampled_from(["full", "training", "guidance"]),
+    epsilon=st.sampled_from([0.05, 0.3, 1.0]),
+)
+USERS = st.sampled_from(["oracle:0.1", "random:0.3", "adversary:0.3", "random:1.0",
+                         "adversary:1.0:7", "oracle:0.5:3", None])
+
+
+def python_run(learner: QLearner, users: list, episodes: int, best: float) -> dict:
+    rows: dict[str, list] = {k: [] for k in ("reached_goal", "commands", "optimal", "revisit",
+                                             "reaches_goal", "v_start", "loop_free")}
+    start = learner.graph.start
+    for _ in range(episodes):
+        log = run_episode(learner, users)
+        route = learner.greedy_route(start)
+        rows["reached_goal"].append(log.reached_goal)
+        rows["commands"].append(len(log.commands))
+        rows["optimal"].append(route_duration(learner.graph, route) <= best + 1e-9)
+        rows["revisit"].append(has_revisit(route))
+        rows["reaches_goal"].append(route[-1] == learner.graph.goal)
+        rows["v_start"].append(learner.value(start))
+        rows["loop_free"].append(learner.loop_free())
+    return rows
+
+
+def state(learner: QLearner, users: list) -> tuple:
+    user = users[0] if users else None
+    return (learner.q.tobytes(), learner.bias.tobytes(), learner.counts.tobytes(),
+            list(learner.command_log), learner.episodes, learner.rng.bit_generator.state,
+            None if user is None else (user.remaining, user.rng.bit_generator.state))
+
+
+@given(n=st.integers(3, 10), graph_seed=st.integers(0, 10_000),
+       extra=st.floats(0.0, 0.6), lset=SETTINGS, spec=USERS, seed=st.integers(0, 1000),
+       episodes=st.integers(1, 25))
+@settings(max_examples=60, deadline=None)
+def test_compiled_run_equals_the_python_loop(n, graph_seed, extra, lset, spec, seed,
+                                             episodes) -> None:
+    graph = random_graph(n, graph_seed, extra_edges=extra)
+    best = optimal_duration(graph)
+    runs = []
+    for _ in range(2):
+        learner = QLearner(graph, lset, seed)
+        users = [] if spec is None else [parse_user(spec, graph, user_seed(seed))]
+        runs.append((learner, users))
+    (py, py_users), (jit, jit_users) = runs
+    assert applies(jit, jit_users)
+    expected = python_run(py, py_users, episodes, best)
+    got = run_episodes(jit, jit_users, episodes, best, check_all=True)
+    for key, values in expected.items():
+        assert getattr(got, key).tolist() == values, key
+    assert state(jit, jit_users) == state(py, py_users)
+
+
+@given(n=st.integers(3, 9), graph_seed=st.integers(0, 10_000), seed=st.integers(0, 1000),
+       spec=st.sampled_from(["oracle:0.3", "random:0.2"]))
+@settings(max_examples=25, deadline=None)
+def test_stop_at_optimal_is_a_prefix_of_the_whole_run(n, graph_seed, seed, spec) -> None:
+    graph = random_graph(n, graph_seed, extra_edges=0.4)
+    best = optimal_duration(graph)
+    whole, short = (run_episodes(QLearner(graph, LearnSettings(), seed),
+                                 [parse_user(spec, graph, user_seed(seed))], 30, best,
+                                 stop_at_optimal=stop) for stop in (False, True))
+    k = len(short.optimal)
+    assert whole.optimal[:k].tolist() == short.optimal.tolist()
+    assert short.optimal[-1] or k == 30
+    assert not short.optimal[:-1].any()
+
+
+def test_the_python_loop_is_kept_where_the_kernel_does_not_apply() -> None:
+    graph = random_graph(6, 3, extra_edges=0.5)
+    guided = QLearner(graph, LearnSettings(guide_exploration=True))
+    assert not applies(guided, [])
+    plain = QLearner(graph, replace(LearnSettings(), exploration="boltzmann"))
+    assert not applies(plain, [])
+    learner = QLearner(graph)
+    loop = parse_user(f"subgoal:{graph.names[1]}@0", graph)
+    assert not applies(learner, [loop])
+    with pytest.raises(ValueError, match="Python loop"):
+        run_episodes(learner, [loop], 3, optimal_duration(graph))
