@@ -20,9 +20,15 @@ import numpy as np
 
 from varauto.commands.episodes import has_revisit, run_episode
 from varauto.commands.users import parse_user
-from varauto.experiments import plots
+from varauto.experiments import compiled_runs, plots
 from varauto.experiments.backends import SerialBackend
-from varauto.experiments.common import Context, ExperimentResult, user_seed, wilson
+from varauto.experiments.common import (
+    Context,
+    ExperimentResult,
+    optimal_duration,
+    user_seed,
+    wilson,
+)
 from varauto.experiments.generated_maps import generated_maps
 from varauto.learning.qlearning import QLearner
 from varauto.learning.settings import LearnSettings
@@ -84,7 +90,14 @@ def loop_run(graph: SMDPGraph, settings: LearnSettings, spec: str, seed: int,
     learner = QLearner(graph, settings, seed=seed)
     user = parse_user(spec, graph, user_seed(seed))
     loops, reached, v_start = [], [], []
-    for i in range(cfg.episodes_with_user + cfg.episodes_after):
+    if compiled_runs.applies(learner, [user]):  # the same loop, compiled
+        best = optimal_duration(graph)
+        for users, n in (([user], cfg.episodes_with_user), ([], cfg.episodes_after)):
+            out = compiled_runs.run_episodes(learner, users, n, best)
+            loops += out.revisit.tolist()
+            reached += out.reaches_goal.tolist()
+            v_start += out.v_start.tolist()
+    for i in range(len(loops), cfg.episodes_with_user + cfg.episodes_after):
         run_episode(learner, [user] if i < cfg.episodes_with_user else [])
         loops.append(has_greedy_loop(learner))
         reached.append(learner.greedy_route(graph.start)[-1] == graph.goal)

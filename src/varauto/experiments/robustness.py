@@ -23,7 +23,7 @@ import numpy as np
 
 from varauto.commands.episodes import run_episode
 from varauto.commands.users import parse_user
-from varauto.experiments import plots
+from varauto.experiments import compiled_runs, plots
 from varauto.experiments.common import (
     BASE_SETTINGS,
     Context,
@@ -80,6 +80,14 @@ def robust_run(graph: SMDPGraph, settings: LearnSettings, spec: str, seed: int,
     user = parse_user(spec, graph, user_seed(seed))
     rows: dict[str, list[bool]] = {"optimal": [], "loop_free": [], "reached": [],
                                    "reached_after": [], "loop_free_after": []}
+    if compiled_runs.applies(learner, [user]):  # the same loop, compiled
+        with_user = compiled_runs.run_episodes(learner, [user], cfg.episodes, best,
+                                               check_all=True)
+        alone = compiled_runs.run_episodes(learner, [], cfg.after_episodes, best,
+                                           check_all=True)
+        return {"optimal": with_user.optimal, "loop_free": with_user.loop_free,
+                "reached": with_user.reached_goal, "reached_after": alone.reached_goal,
+                "loop_free_after": alone.loop_free}
     for _ in range(cfg.episodes):
         log = run_episode(learner, [user])
         rows["reached"].append(log.reached_goal)

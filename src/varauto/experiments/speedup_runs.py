@@ -21,6 +21,7 @@ import numpy as np
 
 from varauto.commands.episodes import run_episode
 from varauto.commands.users import parse_user
+from varauto.experiments import compiled_runs
 from varauto.experiments.baselines import (
     AdviseLearner,
     AdviseSettings,
@@ -165,6 +166,8 @@ def learning_run(config: Config, graph: SMDPGraph, user: str | None, seed: int,
     best = optimal_duration(graph)
     total = episodes + after
     optimal, loop, reaches = (np.zeros(total, dtype=bool) for _ in range(3))
+    if compiled_runs.applies(learner, users):
+        return _compiled_run(learner, users, best, episodes, total, until_optimal)
     commands, reached = 0, False
     for e in range(total):
         log = run_episode(learner, users if e < episodes else ())
@@ -175,6 +178,24 @@ def learning_run(config: Config, graph: SMDPGraph, user: str | None, seed: int,
         reaches[e] = route[-1] == graph.goal
         if until_optimal and optimal[e]:
             break
+    return RunResult(first_optimal(optimal), loop_after_first_reach(loop, reaches),
+                     bool(reaches[-1] and reached), commands, optimal)
+
+
+def _compiled_run(learner: QLearner, users: list[Any], best: float, episodes: int,
+                  total: int, until_optimal: bool) -> RunResult:
+    """:func:`learning_run` in the compiled loop (``compiled_runs``), the same result."""
+    optimal, loop, reaches = (np.zeros(total, dtype=bool) for _ in range(3))
+    parts = [compiled_runs.run_episodes(learner, users, episodes, best,
+                                        stop_at_optimal=until_optimal)]
+    if total > episodes and not (until_optimal and parts[0].optimal.any()):
+        parts.append(compiled_runs.run_episodes(learner, [], total - episodes, best,
+                                                stop_at_optimal=until_optimal))
+    ran = sum(len(p.optimal) for p in parts)
+    for name, out in (("optimal", optimal), ("revisit", loop), ("reaches_goal", reaches)):
+        out[:ran] = np.concatenate([getattr(p, name) for p in parts])
+    reached = bool(parts[-1].reached_goal[-1]) if ran else False
+    commands = int(sum(int(p.commands.sum()) for p in parts))
     return RunResult(first_optimal(optimal), loop_after_first_reach(loop, reaches),
                      bool(reaches[-1] and reached), commands, optimal)
 
