@@ -7,6 +7,7 @@ runs them, and :mod:`varauto.experiments.report` writes what they return.
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,6 +21,8 @@ from varauto.commands.users import User
 from varauto.experiments.backends import Backend, SerialBackend
 from varauto.learning.qlearning import QLearner, UpdateRecord
 from varauto.learning.settings import LearnSettings
+from varauto.maps.grid import GridMap
+from varauto.smdp.world import World, make_world
 from varauto.supervisor.graph import SMDPGraph
 from varauto.supervisor.plans import shortest_route
 
@@ -86,6 +89,34 @@ class ExperimentResult:
     """``(file name in the output folder, caption)`` of every PNG written."""
     markdown: str = ""
     """The report section's body: setup, numbers, paper vs this run."""
+
+
+# ---------------------------------------------------------------------- worlds
+_WORLDS: dict[tuple[Any, ...], World] = {}
+
+
+def _map_key(source: str | GridMap) -> tuple[Any, ...]:
+    """What a world is built from: a built-in map's name, or a map's content."""
+    if isinstance(source, str):
+        return ("builtin", source)
+    g = source
+    digest = hashlib.sha256(np.ascontiguousarray(g.occupied).tobytes()).hexdigest()
+    return ("grid", g.name, digest, g.occupied.shape, g.resolution, g.origin,
+            repr(sorted(g.via_points.items())), g.start, g.goal, g.robot_radius,
+            repr(g.zones), g.yaw)
+
+
+def shared_world(source: str | GridMap) -> World:
+    """``make_world(source)`` (wheeled robot), built once per process and then shared.
+
+    Building a world simulates every controller's motion (seconds on the larger maps), and
+    ``reproduce all`` uses the same maps in several experiments; they only read the world
+    (its grid, its task graph), so one build serves them all.
+    """
+    key = _map_key(source)
+    if key not in _WORLDS:
+        _WORLDS[key] = make_world(source)
+    return _WORLDS[key]
 
 
 # ---------------------------------------------------------------------- routes

@@ -31,12 +31,13 @@ from varauto.experiments.common import (
     mean_interval,
     optimal_duration,
     ratio_interval,
+    shared_world,
     user_seed,
     wilson,
 )
 from varauto.experiments.report_text import num, table
 from varauto.learning.qlearning import QLearner
-from varauto.smdp.world import World, make_world
+from varauto.smdp.world import World
 from varauto.supervisor.plans import optimal_actions
 from varauto.supervisor.safety import first_unsafe_cell
 
@@ -211,7 +212,7 @@ def run(ctx: Context, cfg: JoystickTeaching | None = None) -> ExperimentResult:
     if ctx.quick:  # a first look: at most QUICK_SEEDS seeds, a short run each
         cfg = replace(cfg, episodes=60)
         ctx = replace(ctx, seeds=min(ctx.seeds, QUICK_SEEDS))
-    world = make_world(cfg.map_name, "wheeled")
+    world = shared_world(cfg.map_name)
     tally = _new_tally()
     curves: dict[str, list[list[bool]]] = {"autonomous": [], "joystick": []}
     for auto, joystick, part in ctx.map(_teach_seed, (world, cfg), range(ctx.seeds)):

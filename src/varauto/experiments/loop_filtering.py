@@ -26,12 +26,12 @@ from varauto.experiments.common import (
     episode,
     learn_task,
     names,
+    shared_world,
 )
 from varauto.experiments.report_text import loop_filtering_text
 from varauto.learning.qlearning import QLearner, UpdateRecord
 from varauto.learning.settings import LearnSettings
 from varauto.rendering.scene import map_scene
-from varauto.smdp.world import make_world
 from varauto.supervisor.graph import SMDPGraph
 
 NAME = "loop-filtering"
@@ -115,7 +115,7 @@ def run(ctx: Context, cfg: LoopFiltering | None = None) -> ExperimentResult:
     cfg = cfg or LoopFiltering()
     if ctx.quick:
         cfg = replace(cfg, learn_episodes=200, after_episodes=150)
-    world = make_world(cfg.map_name)
+    world = shared_world(cfg.map_name)
     graph = world.task()
     unbounded = replace(BASE_SETTINGS, bounds=False)
     traces: dict[str, list[UpdateRecord]] = {"bounded": [], "unbounded": []}

@@ -26,13 +26,13 @@ from varauto.experiments.common import (
     Context,
     ExperimentResult,
     optimal_duration,
+    shared_world,
     user_seed,
     wilson,
 )
 from varauto.experiments.generated_maps import generated_maps
 from varauto.learning.qlearning import QLearner
 from varauto.learning.settings import LearnSettings
-from varauto.smdp.world import make_world
 from varauto.supervisor.graph import SMDPGraph
 from varauto.supervisor.plans import shortest_route
 
@@ -178,8 +178,8 @@ def study_graphs(quick: bool) -> dict[str, SMDPGraph]:
     gens = generated_maps(0)
     if quick:
         gens = dict(list(gens.items())[:1])
-    graphs = {name: make_world(name).task() for name in builtin}
-    graphs.update({name: make_world(grid).task() for name, grid in gens.items()})
+    graphs = {name: shared_world(name).task() for name in builtin}
+    graphs.update({name: shared_world(grid).task() for name, grid in gens.items()})
     return graphs
 
 

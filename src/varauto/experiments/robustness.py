@@ -31,13 +31,13 @@ from varauto.experiments.common import (
     converge,
     is_optimal,
     optimal_duration,
+    shared_world,
     user_seed,
     wilson,
 )
 from varauto.experiments.report_stats import robustness_text
 from varauto.learning.qlearning import QLearner
 from varauto.learning.settings import LearnSettings
-from varauto.smdp.world import make_world
 from varauto.supervisor.graph import SMDPGraph
 
 NAME = "robustness"
@@ -113,7 +113,7 @@ def run(ctx: Context, cfg: Robustness | None = None) -> ExperimentResult:
     cfg = cfg or Robustness()
     if ctx.quick:
         cfg = replace(cfg, episodes=80, after_episodes=20)
-    graph = make_world(cfg.map_name).task()
+    graph = shared_world(cfg.map_name).task()
     raw: dict[str, list[dict[str, np.ndarray]]] = {}
     summary: dict[str, Any] = {}
     items = [(case, seed) for case in CASES for seed in range(ctx.seeds)]

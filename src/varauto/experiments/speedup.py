@@ -31,6 +31,7 @@ from varauto.experiments.common import (
     mean_interval,
     optimal_duration,
     ratio_interval,
+    shared_world,
     wilson,
 )
 from varauto.experiments.generated_maps import generated_maps
@@ -47,7 +48,6 @@ from varauto.experiments.speedup_runs import (
     loop_pair,
 )
 from varauto.learning.settings import LearnSettings
-from varauto.smdp.world import make_world
 from varauto.supervisor.graph import SMDPGraph
 
 NAME = "speedup"
@@ -75,13 +75,13 @@ class Speedup:
 
 def task_graphs(quick: bool) -> dict[str, GraphSource]:
     """The maps of the run: the built-in ones, then the generated ones."""
-    built: dict[str, GraphSource] = {name: (lambda name=name: make_world(name).task())
+    built: dict[str, GraphSource] = {name: (lambda name=name: shared_world(name).task())
                                      for name in (MAPS[:1] if quick else MAPS)}
     if quick:
         return built
     generated = list(generated_maps(GENERATED_SEED).values())[:GENERATED]
     for grid in generated:
-        built[grid.name] = lambda grid=grid: make_world(grid).task()
+        built[grid.name] = lambda grid=grid: shared_world(grid).task()
     return built
 
 

@@ -38,13 +38,13 @@ from varauto.experiments.common import (
     learn_task,
     names,
     route_duration,
+    shared_world,
     wilson,
 )
 from varauto.experiments.report_text import task_modification_text
 from varauto.learning.qlearning import QLearner, UpdateRecord
 from varauto.learning.settings import LearnSettings
 from varauto.rendering.scene import map_scene
-from varauto.smdp.world import make_world
 from varauto.supervisor.graph import SMDPGraph
 from varauto.supervisor.plans import cost_to_go, shortest_route
 
@@ -116,7 +116,7 @@ def run(ctx: Context, cfg: TaskModification | None = None) -> ExperimentResult:
     cfg = cfg or TaskModification()
     if ctx.quick:
         cfg = replace(cfg, learn_episodes=300, after_episodes=200)
-    world = make_world(cfg.map_name)
+    world = shared_world(cfg.map_name)
     graph = world.task()
     sub = graph.index(cfg.subgoal)
     updates: list[UpdateRecord] = []
