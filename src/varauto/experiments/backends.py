@@ -6,8 +6,8 @@ and hands each result to ``on_result(index, result)`` in the calling process as 
 arrives (for progress bars, and for sweeps that save every finished run). A backend is
 opened once (``with open_backend(settings) as backend``) and serves many ``map`` calls: a
 local Ray cluster is started once and stopped at the end. ``shared`` (maps, graphs,
-settings) is shipped to each worker once, not with every task: the process pool hands it to
-each worker's initialiser, Ray puts it in its object store once. A run is a pure function of
+settings) is shipped to each worker once, not with every task: the process pool writes it to
+a file each worker reads once, Ray puts it in its object store once. A run is a pure function of
 ``(shared, item)`` (each carries its own seed), so the results are byte-identical on every
 backend and with any number of workers.
 
@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import pickle
+import tempfile
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -80,7 +82,8 @@ def open_backend(settings: BackendSettings | None = None) -> Iterator[Backend]:
     if settings.kind == "serial" or (settings.kind == "local" and settings.n_workers == 1):
         yield SerialBackend()
     elif settings.kind == "local":
-        yield LocalBackend(settings.n_workers, settings.retries)
+        with LocalBackend(settings.n_workers, settings.retries) as local:
+            yield local
     else:
         with _ray_session(settings) as ray:
             yield RayBackend(ray, settings.retries)
@@ -100,55 +103,98 @@ class SerialBackend:
 
 
 # ------------------------------------------------------------------ process pool
-_WORKER_SHARED: Any = None
+_WORKER_SHARED: dict[str, Any] = {}
+"""In a worker: the ``shared`` value of the map call being served, by its file's path."""
 
 
-def _init_worker(shared: Any) -> None:
-    global _WORKER_SHARED  # one value per worker process, set once by the pool's initialiser
-    _WORKER_SHARED = shared
-
-
-def _call(fn: Callable[[Any, Any], Any], item: Any) -> Any:
-    return fn(_WORKER_SHARED, item)
+def _call(fn: Callable[[Any, Any], Any], token: str, item: Any) -> Any:
+    if token not in _WORKER_SHARED:  # one value per map call: the last one is kept
+        _WORKER_SHARED.clear()
+        with open(token, "rb") as handle:
+            _WORKER_SHARED[token] = pickle.load(handle)
+    return fn(_WORKER_SHARED[token], item)
 
 
 class LocalBackend:
     """A pool of worker processes on this machine.
 
-    Workers come from a fork server that imported the run's module once (``forkserver``):
-    they start at once, with nothing of the caller's state but ``shared``.
+    Workers come from a fork server (``forkserver``): they start at once, with nothing of
+    the caller's state. ``shared`` is pickled once per ``map`` to a file that each worker
+    reads once. Opened by :func:`open_backend` (or used as a context manager) the pool
+    lives until it is closed, so the many ``map`` calls of ``reproduce all`` pay the
+    workers' start-up (imports, the compiled kernels' load from numba's cache: about a
+    second each) once; used bare, each ``map`` has its own pool.
     """
 
     def __init__(self, workers: int, retries: int = 3):
         self.workers, self.retries = workers, retries
+        self._pool: ProcessPoolExecutor | None = None
+        self._keep = False
+        self._dir: tempfile.TemporaryDirectory[str] | None = None
+
+    def __enter__(self) -> LocalBackend:
+        self._keep = True
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Stop the workers and remove the shared values' files."""
+        self._keep = False
+        self._drop_pool()
+        if self._dir is not None:
+            self._dir.cleanup()
+            self._dir = None
 
     def map(self, fn: Callable[[S, T], R], shared: S, items: Sequence[T],
             on_result: OnResult | None = None) -> list[R]:
         results: dict[int, R] = {}
-        for _attempt in range(self.retries + 1):
-            todo = [i for i in range(len(items)) if i not in results]
-            if not todo:
-                break
-            try:
-                self._run(fn, shared, items, todo, results, on_result)
-            except BrokenProcessPool:
-                continue  # a worker died: what is missing runs again in a fresh pool
+        if self._dir is None:
+            self._dir = tempfile.TemporaryDirectory(prefix="varauto-shared-")
+        fd, token = tempfile.mkstemp(dir=self._dir.name, suffix=".pickle")
+        try:
+            with os.fdopen(fd, "wb") as handle:
+                pickle.dump(shared, handle, protocol=pickle.HIGHEST_PROTOCOL)
+            for _attempt in range(self.retries + 1):
+                todo = [i for i in range(len(items)) if i not in results]
+                if not todo:
+                    break
+                try:
+                    self._run(fn, token, items, todo, results, on_result)
+                except BrokenProcessPool:
+                    self._drop_pool()  # a worker died: what is missing runs in a fresh pool
+        finally:
+            os.unlink(token)
+            if not self._keep:
+                self.close()
         return _in_order(results, len(items), self.retries)
 
-    def _run(self, fn: Callable[[S, T], R], shared: S, items: Sequence[T], todo: list[int],
+    def _pool_for(self, fn: Callable[..., Any], todo: int) -> ProcessPoolExecutor:
+        if self._pool is None:
+            context = multiprocessing.get_context("forkserver")
+            context.set_forkserver_preload([fn.__module__])
+            size = self.workers if self._keep else min(self.workers, todo)
+            self._pool = ProcessPoolExecutor(size, mp_context=context)
+        return self._pool
+
+    def _drop_pool(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+    def _run(self, fn: Callable[[S, T], R], token: str, items: Sequence[T], todo: list[int],
              results: dict[int, R], on_result: OnResult | None) -> None:
-        context = multiprocessing.get_context("forkserver")
-        context.set_forkserver_preload([fn.__module__])
-        with ProcessPoolExecutor(min(self.workers, len(todo)), mp_context=context,
-                                 initializer=_init_worker, initargs=(shared,)) as pool:
-            pending: dict[Future[R], int] = {pool.submit(_call, fn, items[i]): i for i in todo}
-            while pending:
-                done, _ = wait(pending, return_when=FIRST_COMPLETED)
-                for future in done:
-                    i = pending.pop(future)
-                    results[i] = future.result()  # raises BrokenProcessPool if a worker died
-                    if on_result is not None:
-                        on_result(i, results[i])
+        pool = self._pool_for(fn, len(todo))
+        pending: dict[Future[R], int] = {pool.submit(_call, fn, token, items[i]): i
+                                         for i in todo}
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for future in done:
+                i = pending.pop(future)
+                results[i] = future.result()  # raises BrokenProcessPool if a worker died
+                if on_result is not None:
+                    on_result(i, results[i])
 
 
 def _in_order(results: dict[int, R], n: int, retries: int) -> list[R]:
