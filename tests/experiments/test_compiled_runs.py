@@ -1,5 +1,7 @@
 """The compiled runs with a budgeted user equal the Python loop bit for bit.
 
+For plain learners and the shaping baseline.
+
 Reference: ``run_episode(learner, users)`` episode by episode, then the greedy route from
 the start read with ``QLearner`` (as the experiments read it before). Random graphs,
 settings, users and seeds (hypothesis); Q, bias, counts, the command log, the episode
@@ -16,6 +18,7 @@ from hypothesis import strategies as st
 
 from varauto.commands.episodes import has_revisit, run_episode
 from varauto.commands.users import parse_user
+from varauto.experiments.baselines import AdviseLearner, ShapingLearner, ShapingSettings
 from varauto.experiments.common import optimal_duration, route_duration, user_seed
 from varauto.experiments.compiled_runs import applies, run_episodes
 from varauto.learning.qlearning import QLearner
@@ -55,22 +58,25 @@ def python_run(learner: QLearner, users: list, episodes: int, best: float) -> di
 
 def state(learner: QLearner, users: list) -> tuple:
     user = users[0] if users else None
-    return (learner.q.tobytes(), learner.bias.tobytes(), learner.counts.tobytes(),
+    shaped = getattr(learner, "advised_into", None)
+    return (None if shaped is None else shaped.tobytes(), learner.q.tobytes(),
+            learner.bias.tobytes(), learner.counts.tobytes(),
             list(learner.command_log), learner.episodes, learner.rng.bit_generator.state,
             None if user is None else (user.remaining, user.rng.bit_generator.state))
 
 
 @given(n=st.integers(3, 10), graph_seed=st.integers(0, 10_000),
        extra=st.floats(0.0, 0.6), lset=SETTINGS, spec=USERS, seed=st.integers(0, 1000),
-       episodes=st.integers(1, 25))
-@settings(max_examples=60, deadline=None)
+       episodes=st.integers(1, 25), scale=st.sampled_from([None, 1.0, 25.0]))
+@settings(max_examples=80, deadline=None)
 def test_compiled_run_equals_the_python_loop(n, graph_seed, extra, lset, spec, seed,
-                                             episodes) -> None:
+                                             episodes, scale) -> None:
     graph = random_graph(n, graph_seed, extra_edges=extra)
     best = optimal_duration(graph)
     runs = []
     for _ in range(2):
-        learner = QLearner(graph, lset, seed)
+        learner = QLearner(graph, lset, seed) if scale is None else ShapingLearner(
+            graph, lset, seed, ShapingSettings(scale))
         users = [] if spec is None else [parse_user(spec, graph, user_seed(seed))]
         runs.append((learner, users))
     (py, py_users), (jit, jit_users) = runs
@@ -103,6 +109,7 @@ def test_the_python_loop_is_kept_where_the_kernel_does_not_apply() -> None:
     assert not applies(guided, [])
     plain = QLearner(graph, replace(LearnSettings(), exploration="boltzmann"))
     assert not applies(plain, [])
+    assert not applies(AdviseLearner(graph), [])
     learner = QLearner(graph)
     loop = parse_user(f"subgoal:{graph.names[1]}@0", graph)
     assert not applies(learner, [loop])

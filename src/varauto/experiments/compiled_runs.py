@@ -35,6 +35,7 @@ import numpy as np
 from numba import njit
 
 from varauto.commands.users import BudgetedUser, User
+from varauto.experiments.baselines.shaping import ShapingLearner
 from varauto.learning import kernels
 from varauto.learning.qlearning import QLearner
 
@@ -93,6 +94,15 @@ def _loop_free(q: np.ndarray, adm: np.ndarray, n_actions: np.ndarray, goal: int,
 
 
 @njit(**_NJIT)
+def _potential(advised_into: np.ndarray, s: int, goal: int, scale: float) -> float:
+    """``ShapingLearner.potential``: ``scale * N_in(s) / (N_in(s) + 1)``, 0 at the goal."""
+    if s == goal:
+        return 0.0
+    n = float(advised_into[s])
+    return scale * n / (n + 1.0)
+
+
+@njit(**_NJIT)
 def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.ndarray,
                   bias: np.ndarray, counts: np.ndarray, adm: np.ndarray,
                   n_actions: np.ndarray, task_reward: np.ndarray, discount: np.ndarray,
@@ -101,7 +111,8 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
                   bounds: bool, kappa: float, r_goal: float, reward_mode: int, mode: int,
                   has_user: bool, p: float, remaining: int, cand: np.ndarray,
                   n_cand: np.ndarray, draws: bool, best_time: float, stop_at_optimal: bool,
-                  check_all: bool) -> tuple:
+                  check_all: bool, shaping: bool, scale: float,
+                  advised_into: np.ndarray) -> tuple:
     """``len(epsilons)`` episodes from ``start`` with the user (if ``has_user``), in place.
 
     Args:
@@ -117,6 +128,9 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
         best_time: The optimal route's run time (the ``optimal`` flag).
         stop_at_optimal: Stop after the first episode whose greedy route is optimal.
         check_all: Also compute ``QLearner.loop_free`` after each episode (else True).
+        shaping, scale, advised_into: The potential-based shaping baseline
+            (``ShapingLearner``: commands counted into ``advised_into`` in place, the
+            shaped reward ``g Phi(s') - Phi(s)`` added to each update).
 
     Returns:
         ``(ran, remaining, reached, commands, optimal, revisit, reaches_goal, v_start,
@@ -140,12 +154,13 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
         for _ in range(limit):
             if s == goal or n_actions[s] == 0:
                 break
-            a = -1
+            a, commanded = -1, False
             if has_user and remaining != 0 and urng.random() < p and n_cand[s] > 0:
                 a = cand[s, urng.integers(0, n_cand[s])] if draws else cand[s, 0]
                 if remaining > 0:
                     remaining -= 1
                 commands[e] += 1
+                commanded = True
             if a < 0:
                 a = kernels.choose_epsilon(q[s], adm[s], epsilons[e], rng.random())
             elif mode == 0:  # guidance: a commanded transition is not learned from
@@ -163,11 +178,16 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
                     log = bigger
                 log[logged, 0], log[logged, 1], log[logged, 2] = e, s, a
                 logged += 1
-            raw = 0.0
+            raw, extra = 0.0, 0.0
             if mode == 2:
                 raw = kernels.raw_user_reward(bias[s, a], n_actions[s], float(counts[s].sum()),
                                               kappa, r_goal, reward_mode)
-            kernels.learn(q, s, a, raw, 0.0, adm, n_actions, task_reward, discount, goal,
+            if shaping:  # ShapingLearner.update
+                if commanded:
+                    advised_into[a] += 1
+                extra = discount[s, a] * _potential(advised_into, a, goal, scale) - \
+                    _potential(advised_into, s, goal, scale)
+            kernels.learn(q, s, a, raw, extra, adm, n_actions, task_reward, discount, goal,
                           alpha, margin, bounds)
             s = a
         reached[e] = s == goal
@@ -211,11 +231,12 @@ class Episodes:
 def applies(learner: QLearner, users: Sequence[User]) -> bool:
     """A run of ``learner`` with ``users`` may use :func:`run_episodes`.
 
-    A plain ``QLearner`` (a baseline overrides ``choose``/``update``), epsilon-greedy and
-    unguided exploration, and no user or one budgeted user whose candidates are admissible.
+    A plain ``QLearner`` or the shaping baseline (Advise overrides ``choose``), epsilon-greedy
+    and unguided exploration, and no user or one budgeted user whose candidates are admissible.
     """
     st = learner.settings
-    if type(learner) is not QLearner or st.exploration != "epsilon" or st.guide_exploration:
+    if type(learner) not in (QLearner, ShapingLearner) or st.exploration != "epsilon" \
+            or st.guide_exploration:
         return False
     if not users:
         return True
@@ -226,6 +247,15 @@ def applies(learner: QLearner, users: Sequence[User]) -> bool:
     rows = np.broadcast_to(np.arange(len(cand))[:, None], cand.shape)
     return bool(users[0].graph is learner.graph and
                 np.all(learner.tables.admissible[rows[mask], cand[mask]]))
+
+
+def _shaping(learner: QLearner) -> tuple[bool, float, np.ndarray]:
+    """The kernel's shaping arguments: the learner's own counts, updated in place."""
+    if not isinstance(learner, ShapingLearner):
+        return False, 0.0, np.zeros(1)
+    if not (learner.advised_into.dtype == np.float64 and learner.advised_into.flags.writeable):
+        learner.advised_into = np.array(learner.advised_into, dtype=np.float64)
+    return True, float(learner.shaping.scale), learner.advised_into
 
 
 def run_episodes(learner: QLearner, users: Sequence[User], episodes: int, best_time: float,
@@ -265,7 +295,7 @@ def run_episodes(learner: QLearner, users: Sequence[User], episodes: int, best_t
         epsilons, st.decisions_limit(graph.n_states), st.alpha, st.margin, st.bounds,
         st.kappa, st.r_goal, kernels.user_reward_mode(st), MODES.index(st.mode),
         user is not None, p, remaining, cand, n_cand, draws, best_time, stop_at_optimal,
-        check_all)
+        check_all, *_shaping(learner))
     ran, left, *per_episode, log = out
     learner.episodes += int(ran)
     learner.command_log.extend((first + int(e), int(s), int(a)) for e, s, a in log.tolist())

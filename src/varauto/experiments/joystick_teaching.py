@@ -114,6 +114,7 @@ class StickUser:
         self.best = optimal_actions(graph, graph.goal)
         self.offset = 0.0
         """The person's aiming error now, radians: it drifts (see ``DRIFT``)."""
+        self._arc: tuple[np.ndarray | None, np.ndarray] = (None, np.zeros(1))
 
     def target(self, here: str) -> str | None:
         """Where the person drives from ``here`` now, or ``None`` (the robot decides)."""
@@ -125,7 +126,10 @@ class StickUser:
     def stick(self, path: np.ndarray, x: float, y: float) -> JoystickCommand:
         """The stick aimed ``lookahead_m`` ahead of the path point nearest to ``(x, y)``."""
         near = int(np.argmin(np.hypot(path[:, 0] - x, path[:, 1] - y)))
-        arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))])
+        if self._arc[0] is not path:  # the arc length along the path, once per path
+            self._arc = (path, np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path,
+                                                                              axis=0).T))]))
+        arc = self._arc[1]
         k = int(np.searchsorted(arc, arc[near] + self.cfg.lookahead_m))
         aim = path[min(k, len(path) - 1)] - (x, y)
         self.offset = DRIFT * self.offset + float(

@@ -144,8 +144,15 @@ class GridMap:
 
     def via_xy(self, name: str) -> tuple[float, float]:
         """World position (cell centre) of a via point."""
-        row, col = self.via_points[name].cell
-        return self.cell_to_world(row, col)
+        if name not in self._via_world:
+            raise KeyError(name)
+        return self._via_world[name]
+
+    @cached_property
+    def _via_world(self) -> dict[str, tuple[float, float]]:
+        """:meth:`via_xy` of every via point, computed once (a live session asks at every
+        joystick sample whether the robot has arrived at one)."""
+        return {name: self.cell_to_world(*via.cell) for name, via in self.via_points.items()}
 
     # ------------------------------------------------------------ safety layers
     @cached_property
