@@ -1,6 +1,6 @@
 """The compiled runs with a budgeted user equal the Python loop bit for bit.
 
-For plain learners and the shaping baseline.
+For plain learners and both baselines (shaping, Advise).
 
 Reference: ``run_episode(learner, users)`` episode by episode, then the greedy route from
 the start read with ``QLearner`` (as the experiments read it before). Random graphs,
@@ -12,15 +12,21 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from varauto.commands.episodes import has_revisit, run_episode
 from varauto.commands.users import parse_user
-from varauto.experiments.baselines import AdviseLearner, ShapingLearner, ShapingSettings
+from varauto.experiments.baselines import (
+    AdviseLearner,
+    AdviseSettings,
+    ShapingLearner,
+    ShapingSettings,
+)
 from varauto.experiments.common import optimal_duration, route_duration, user_seed
-from varauto.experiments.compiled_runs import applies, run_episodes
+from varauto.experiments.compiled_runs import applies, numpy_sum, run_episodes
 from varauto.learning.qlearning import QLearner
 from varauto.learning.settings import LearnSettings
 from varauto.learning.synthetic import random_graph
@@ -58,8 +64,8 @@ def python_run(learner: QLearner, users: list, episodes: int, best: float) -> di
 
 def state(learner: QLearner, users: list) -> tuple:
     user = users[0] if users else None
-    shaped = getattr(learner, "advised_into", None)
-    return (None if shaped is None else shaped.tobytes(), learner.q.tobytes(),
+    peer = getattr(learner, "advised_into", getattr(learner, "delta", None))
+    return (None if peer is None else peer.tobytes(), learner.q.tobytes(),
             learner.bias.tobytes(), learner.counts.tobytes(),
             list(learner.command_log), learner.episodes, learner.rng.bit_generator.state,
             None if user is None else (user.remaining, user.rng.bit_generator.state))
@@ -67,16 +73,22 @@ def state(learner: QLearner, users: list) -> tuple:
 
 @given(n=st.integers(3, 10), graph_seed=st.integers(0, 10_000),
        extra=st.floats(0.0, 0.6), lset=SETTINGS, spec=USERS, seed=st.integers(0, 1000),
-       episodes=st.integers(1, 25), scale=st.sampled_from([None, 1.0, 25.0]))
+       episodes=st.integers(1, 25),
+       peer=st.sampled_from([None, ("shaping", 1.0), ("shaping", 25.0), ("advise", 0.6),
+                             ("advise", 0.95)]))
 @settings(max_examples=80, deadline=None)
 def test_compiled_run_equals_the_python_loop(n, graph_seed, extra, lset, spec, seed,
-                                             episodes, scale) -> None:
+                                             episodes, peer) -> None:
     graph = random_graph(n, graph_seed, extra_edges=extra)
     best = optimal_duration(graph)
     runs = []
     for _ in range(2):
-        learner = QLearner(graph, lset, seed) if scale is None else ShapingLearner(
-            graph, lset, seed, ShapingSettings(scale))
+        if peer is None:
+            learner = QLearner(graph, lset, seed)
+        elif peer[0] == "shaping":
+            learner = ShapingLearner(graph, lset, seed, ShapingSettings(peer[1]))
+        else:
+            learner = AdviseLearner(graph, lset, seed, AdviseSettings(peer[1]))
         users = [] if spec is None else [parse_user(spec, graph, user_seed(seed))]
         runs.append((learner, users))
     (py, py_users), (jit, jit_users) = runs
@@ -109,9 +121,17 @@ def test_the_python_loop_is_kept_where_the_kernel_does_not_apply() -> None:
     assert not applies(guided, [])
     plain = QLearner(graph, replace(LearnSettings(), exploration="boltzmann"))
     assert not applies(plain, [])
-    assert not applies(AdviseLearner(graph), [])
+    assert not applies(AdviseLearner(graph, replace(LearnSettings(), exploration="boltzmann")),
+                       [])
     learner = QLearner(graph)
     loop = parse_user(f"subgoal:{graph.names[1]}@0", graph)
     assert not applies(learner, [loop])
     with pytest.raises(ValueError, match="Python loop"):
         run_episodes(learner, [loop], 3, optimal_duration(graph))
+
+
+@given(st.lists(st.floats(0.0, 1e3), min_size=0, max_size=300))
+@settings(max_examples=60, deadline=None)
+def test_numpy_sum_is_numpys_own_summation(values) -> None:
+    x = np.array(values, dtype=float)
+    assert numpy_sum(x, 0, len(x)) == x.sum()

@@ -28,6 +28,7 @@ the Python loop, bit for bit (``tests/experiments/test_compiled_runs.py``).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -35,6 +36,7 @@ import numpy as np
 from numba import njit
 
 from varauto.commands.users import BudgetedUser, User
+from varauto.experiments.baselines.advise import AdviseLearner
 from varauto.experiments.baselines.shaping import ShapingLearner
 from varauto.learning import kernels
 from varauto.learning.qlearning import QLearner
@@ -44,24 +46,84 @@ MODES = ("guidance", "training", "full")
 
 
 @njit(**_NJIT)
-def greedy_action(q: np.ndarray, adm: np.ndarray, s: int) -> int:
-    """``QLearner.greedy``: the admissible action of largest Q, the lowest index among ties."""
+def numpy_sum(x: np.ndarray, lo: int, n: int) -> float:
+    """``x[lo:lo+n].sum()`` as numpy adds a contiguous float64 vector (pairwise, 8 lanes)."""
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += x[lo + i]
+        return res
+    if n <= 128:
+        r = x[lo:lo + 8].copy()
+        i = 8
+        while i < n - (n % 8):
+            for j in range(8):
+                r[j] += x[lo + i + j]
+            i += 8
+        res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+        while i < n:
+            res += x[lo + i]
+            i += 1
+        return res
+    half = n // 2
+    half -= half % 8
+    return numpy_sum(x, lo, half) + numpy_sum(x, lo + half, n - half)
+
+
+@njit(**_NJIT)
+def advise_row(q: np.ndarray, adm: np.ndarray, s: int, epsilon: float, delta: np.ndarray,
+               lc: float, out: np.ndarray) -> None:
+    """``AdviseLearner.combined(s)`` into ``out``: the epsilon-greedy Q policy times the
+    feedback's ``expit(Delta * log(C / (1 - C)))``, renormalised (``lc`` is the log)."""
+    n = q.shape[1]
+    best, n_adm = -np.inf, 0
+    for b in range(n):
+        if adm[s, b]:
+            n_adm += 1
+            if q[s, b] > best:
+                best = q[s, b]
+    n_greedy = 0
+    for b in range(n):
+        if adm[s, b] and q[s, b] >= best:
+            n_greedy += 1
+    explore = epsilon / float(max(n_adm, 1))
+    exploit = (1.0 - epsilon) / float(max(n_greedy, 1))
+    for b in range(n):
+        p_q = (explore if adm[s, b] else 0.0) + (exploit if adm[s, b] and q[s, b] >= best
+                                                 else 0.0)
+        feedback = 1.0 / (1.0 + np.exp(-(delta[s, b] * lc)))  # scipy's expit
+        out[b] = p_q * feedback * (1.0 if adm[s, b] else 0.0)
+    total = numpy_sum(out, 0, n)
+    for b in range(n):
+        out[b] = out[b] / total
+
+
+@njit(**_NJIT)
+def greedy_action(q: np.ndarray, adm: np.ndarray, s: int, adv: tuple) -> int:
+    """``QLearner.greedy``: the admissible action of largest Q, the lowest index among ties;
+    with ``adv = (True, delta, lc, epsilon, row)``, ``AdviseLearner.greedy`` (the largest
+    combined probability)."""
+    advise, delta, lc, epsilon, row = adv
+    values = q[s]
+    if advise:
+        advise_row(q, adm, s, epsilon, delta, lc, row)
+        values = row
     arg, best = -1, -np.inf
     for b in range(q.shape[1]):
-        if adm[s, b] and (arg < 0 or q[s, b] > best):
-            arg, best = b, q[s, b]
+        if adm[s, b] and (arg < 0 or values[b] > best):
+            arg, best = b, values[b]
     return arg
 
 
 @njit(**_NJIT)
 def greedy_route(q: np.ndarray, adm: np.ndarray, n_actions: np.ndarray, goal: int, start: int,
-                 route: np.ndarray) -> int:
+                 route: np.ndarray, adv: tuple) -> int:
     """``QLearner.greedy_route`` into ``route`` (length >= S + 1); returns its length."""
     n = q.shape[0]
     seen = np.zeros(n, dtype=np.bool_)
     route[0], seen[start], k = start, True, 1
     while route[k - 1] != goal and n_actions[route[k - 1]] > 0:
-        nxt = greedy_action(q, adm, route[k - 1])
+        nxt = greedy_action(q, adm, route[k - 1], adv)
         route[k] = nxt
         k += 1
         if seen[nxt]:
@@ -83,11 +145,11 @@ def _route_time(tau: np.ndarray, route: np.ndarray, k: int, goal: int) -> float:
 
 @njit(**_NJIT)
 def _loop_free(q: np.ndarray, adm: np.ndarray, n_actions: np.ndarray, goal: int,
-               reaches: np.ndarray, route: np.ndarray) -> bool:
+               reaches: np.ndarray, route: np.ndarray, adv: tuple) -> bool:
     """``QLearner.loop_free``: the greedy route reaches the goal from every state that can."""
     for s in range(q.shape[0]):
         if reaches[s] and s != goal:
-            k = greedy_route(q, adm, n_actions, goal, s, route)
+            k = greedy_route(q, adm, n_actions, goal, s, route, adv)
             if route[k - 1] != goal:
                 return False
     return True
@@ -112,7 +174,8 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
                   has_user: bool, p: float, remaining: int, cand: np.ndarray,
                   n_cand: np.ndarray, draws: bool, best_time: float, stop_at_optimal: bool,
                   check_all: bool, shaping: bool, scale: float,
-                  advised_into: np.ndarray) -> tuple:
+                  advised_into: np.ndarray, advise: bool, delta: np.ndarray,
+                  lc: float) -> tuple:
     """``len(epsilons)`` episodes from ``start`` with the user (if ``has_user``), in place.
 
     Args:
@@ -131,6 +194,9 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
         shaping, scale, advised_into: The potential-based shaping baseline
             (``ShapingLearner``: commands counted into ``advised_into`` in place, the
             shaped reward ``g Phi(s') - Phi(s)`` added to each update).
+        advise, delta, lc: The Advise baseline (``AdviseLearner``: labels counted into
+            ``delta`` in place, choice and greedy policy by :func:`advise_row`;
+            ``epsilons`` then has one more entry, the epsilon after the last episode).
 
     Returns:
         ``(ran, remaining, reached, commands, optimal, revisit, reaches_goal, v_start,
@@ -139,7 +205,8 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
         afterwards: optimal, revisits a state, ends at the goal; ``V(start)``; loop-free
         from every state; ``log`` rows ``(episode offset, s, a)`` of recorded commands.
     """
-    n_ep, n = len(epsilons), q.shape[0]
+    n_ep, n = len(epsilons) - 1, q.shape[0]
+    row = np.zeros(n)
     reached = np.zeros(n_ep, dtype=np.bool_)
     commands = np.zeros(n_ep, dtype=np.int64)
     optimal = np.zeros(n_ep, dtype=np.bool_)
@@ -161,12 +228,35 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
                     remaining -= 1
                 commands[e] += 1
                 commanded = True
-            if a < 0:
+            if a < 0 and advise:  # AdviseLearner.choose
+                advise_row(q, adm, s, epsilons[e], delta, lc, row)
+                k = 0
+                for b in range(n):
+                    if adm[s, b]:
+                        route[k] = b
+                        k += 1
+                picks = np.empty(k)
+                for i in range(k):
+                    picks[i] = row[route[i]]
+                x = rng.random() * numpy_sum(picks, 0, k)
+                i, total = 0, 0.0
+                while i < k:  # searchsorted(cumsum(picks), x, "right")
+                    total += picks[i]
+                    if total > x:
+                        break
+                    i += 1
+                a = route[min(i, k - 1)]
+            elif a < 0:
                 a = kernels.choose_epsilon(q[s], adm[s], epsilons[e], rng.random())
             elif mode == 0:  # guidance: a commanded transition is not learned from
                 s = a
                 continue
-            elif mode == 2:  # full: the command enters the bias (user_reward.add_command)
+            elif advise:  # AdviseLearner.update: a right label on a, wrong on the others
+                for b in range(n):
+                    if adm[s, b]:
+                        delta[s, b] -= 1.0
+                delta[s, a] += 2.0
+            if commanded and mode == 2:  # full: the command enters the bias (add_command)
                 for b in range(n):
                     if adm[s, b]:
                         bias[s, b] -= 1
@@ -191,7 +281,8 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
                           alpha, margin, bounds)
             s = a
         reached[e] = s == goal
-        k = greedy_route(q, adm, n_actions, goal, start, route)
+        adv = (advise, delta, lc, epsilons[e + 1], row)
+        k = greedy_route(q, adm, n_actions, goal, start, route, adv)
         optimal[e] = _route_time(tau, route, k, goal) <= best_time + 1e-9
         last = route[k - 1]
         ends[e] = last == goal
@@ -200,7 +291,7 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
                 revisit[e] = True
         v_start[e] = kernels.value(q, adm, start, goal)
         if check_all:
-            free[e] = _loop_free(q, adm, n_actions, goal, reaches, route)
+            free[e] = _loop_free(q, adm, n_actions, goal, reaches, route, adv)
         ran = e + 1
         if stop_at_optimal and optimal[e]:
             break
@@ -231,11 +322,12 @@ class Episodes:
 def applies(learner: QLearner, users: Sequence[User]) -> bool:
     """A run of ``learner`` with ``users`` may use :func:`run_episodes`.
 
-    A plain ``QLearner`` or the shaping baseline (Advise overrides ``choose``), epsilon-greedy
-    and unguided exploration, and no user or one budgeted user whose candidates are admissible.
+    A plain ``QLearner`` or one of the two baselines, epsilon-greedy and unguided
+    exploration, and no user or one budgeted user whose candidates are admissible.
     """
     st = learner.settings
-    if type(learner) not in (QLearner, ShapingLearner) or st.exploration != "epsilon" \
+    if type(learner) not in (QLearner, ShapingLearner, AdviseLearner) \
+            or st.exploration != "epsilon" \
             or st.guide_exploration:
         return False
     if not users:
@@ -256,6 +348,17 @@ def _shaping(learner: QLearner) -> tuple[bool, float, np.ndarray]:
     if not (learner.advised_into.dtype == np.float64 and learner.advised_into.flags.writeable):
         learner.advised_into = np.array(learner.advised_into, dtype=np.float64)
     return True, float(learner.shaping.scale), learner.advised_into
+
+
+def _advise(learner: QLearner) -> tuple[bool, np.ndarray, float]:
+    """The kernel's Advise arguments: the learner's labels (updated in place), log C/(1-C)."""
+    if not isinstance(learner, AdviseLearner):
+        return False, np.zeros((1, 1)), 0.0
+    if not (learner.delta.dtype == np.float64 and learner.delta.flags.c_contiguous
+            and learner.delta.flags.writeable):
+        learner.delta = np.array(learner.delta, dtype=np.float64)
+    c = learner.advise.consistency
+    return True, learner.delta, math.log(c / (1.0 - c))
 
 
 def run_episodes(learner: QLearner, users: Sequence[User], episodes: int, best_time: float,
@@ -287,7 +390,7 @@ def run_episodes(learner: QLearner, users: Sequence[User], episodes: int, best_t
         if not (arr.dtype == dtype and arr.flags.c_contiguous and arr.flags.writeable):
             setattr(learner, name, np.ascontiguousarray(arr, dtype=dtype))
     first = learner.episodes
-    epsilons = np.array([st.epsilon_at(first + i) for i in range(episodes)], dtype=np.float64)
+    epsilons = np.array([st.epsilon_at(first + i) for i in range(episodes + 1)])
     out = user_episodes(
         learner.rng, urng, q, learner.bias, learner.counts, t.admissible,
         np.asarray(t.n_actions, dtype=np.int64), t.task_reward, t.discount,
@@ -295,7 +398,7 @@ def run_episodes(learner: QLearner, users: Sequence[User], episodes: int, best_t
         epsilons, st.decisions_limit(graph.n_states), st.alpha, st.margin, st.bounds,
         st.kappa, st.r_goal, kernels.user_reward_mode(st), MODES.index(st.mode),
         user is not None, p, remaining, cand, n_cand, draws, best_time, stop_at_optimal,
-        check_all, *_shaping(learner))
+        check_all, *_shaping(learner), *_advise(learner))
     ran, left, *per_episode, log = out
     learner.episodes += int(ran)
     learner.command_log.extend((first + int(e), int(s), int(a)) for e, s, a in log.tolist())
