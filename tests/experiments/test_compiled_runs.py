@@ -130,7 +130,7 @@ def test_the_python_loop_is_kept_where_the_kernel_does_not_apply() -> None:
         run_episodes(learner, [loop], 3, optimal_duration(graph))
 
 
-@given(st.lists(st.floats(0.0, 1e3), min_size=0, max_size=300))
+@given(st.lists(st.floats(0.0, 1e3), min_size=0, max_size=1100))
 @settings(max_examples=60, deadline=None)
 def test_numpy_sum_is_numpys_own_summation(values) -> None:
     x = np.array(values, dtype=float)

@@ -46,28 +46,63 @@ MODES = ("guidance", "training", "full")
 
 
 @njit(**_NJIT)
-def numpy_sum(x: np.ndarray, lo: int, n: int) -> float:
-    """``x[lo:lo+n].sum()`` as numpy adds a contiguous float64 vector (pairwise, 8 lanes)."""
+def _block_sum(x: np.ndarray, lo: int, n: int) -> float:
+    """numpy's sum of at most 128 contiguous float64 values: 8 lanes, then the rest."""
     if n < 8:
         res = 0.0
         for i in range(n):
             res += x[lo + i]
         return res
-    if n <= 128:
-        r = x[lo:lo + 8].copy()
-        i = 8
-        while i < n - (n % 8):
-            for j in range(8):
-                r[j] += x[lo + i + j]
-            i += 8
-        res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
-        while i < n:
-            res += x[lo + i]
-            i += 1
-        return res
+    r = x[lo:lo + 8].copy()
+    i = 8
+    while i < n - (n % 8):
+        for j in range(8):
+            r[j] += x[lo + i + j]
+        i += 8
+    res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+    while i < n:
+        res += x[lo + i]
+        i += 1
+    return res
+
+
+@njit(**_NJIT)
+def _half(n: int) -> int:
     half = n // 2
-    half -= half % 8
-    return numpy_sum(x, lo, half) + numpy_sum(x, lo + half, n - half)
+    return half - half % 8
+
+
+@njit(**_NJIT)
+def numpy_sum(x: np.ndarray, lo: int, n: int) -> float:
+    """``x[lo:lo+n].sum()`` as numpy adds a contiguous float64 vector: blocks of 128 by
+    :func:`_block_sum`, longer runs split in two (pairwise) and added left + right.
+
+    numpy recurses; this walks the same tree with an explicit stack (numba cannot load a
+    cached recursive function).
+    """
+    if n <= 128:
+        return _block_sum(x, lo, n)
+    los, ns = np.empty(64, dtype=np.int64), np.empty(64, dtype=np.int64)
+    stage, left = np.zeros(64, dtype=np.int64), np.empty(64)
+    top, los[0], ns[0], result = 0, lo, n, 0.0
+    while top >= 0:
+        if ns[top] > 128 and stage[top] == 0:  # descend into the left half
+            stage[top] = 1
+            los[top + 1], ns[top + 1], stage[top + 1] = los[top], _half(ns[top]), 0
+            top += 1
+            continue
+        result = _block_sum(x, los[top], ns[top])
+        top -= 1
+        while top >= 0:  # hand the result up
+            if stage[top] == 1:  # left done: keep it, go right
+                left[top], stage[top] = result, 2
+                h = _half(ns[top])
+                los[top + 1], ns[top + 1], stage[top + 1] = los[top] + h, ns[top] - h, 0
+                top += 1
+                break
+            result = left[top] + result  # right done
+            top -= 1
+    return result
 
 
 @njit(**_NJIT)
@@ -99,11 +134,11 @@ def advise_row(q: np.ndarray, adm: np.ndarray, s: int, epsilon: float, delta: np
 
 
 @njit(**_NJIT)
-def greedy_action(q: np.ndarray, adm: np.ndarray, s: int, adv: tuple) -> int:
+def greedy_action(q: np.ndarray, adm: np.ndarray, s: int, advise: bool, delta: np.ndarray,
+                  lc: float, epsilon: float, row: np.ndarray) -> int:
     """``QLearner.greedy``: the admissible action of largest Q, the lowest index among ties;
-    with ``adv = (True, delta, lc, epsilon, row)``, ``AdviseLearner.greedy`` (the largest
-    combined probability)."""
-    advise, delta, lc, epsilon, row = adv
+    with ``advise``, ``AdviseLearner.greedy`` (the largest combined probability; ``row`` is
+    scratch)."""
     values = q[s]
     if advise:
         advise_row(q, adm, s, epsilon, delta, lc, row)
@@ -117,13 +152,14 @@ def greedy_action(q: np.ndarray, adm: np.ndarray, s: int, adv: tuple) -> int:
 
 @njit(**_NJIT)
 def greedy_route(q: np.ndarray, adm: np.ndarray, n_actions: np.ndarray, goal: int, start: int,
-                 route: np.ndarray, adv: tuple) -> int:
+                 route: np.ndarray, advise: bool, delta: np.ndarray, lc: float,
+                 epsilon: float, row: np.ndarray) -> int:
     """``QLearner.greedy_route`` into ``route`` (length >= S + 1); returns its length."""
     n = q.shape[0]
     seen = np.zeros(n, dtype=np.bool_)
     route[0], seen[start], k = start, True, 1
     while route[k - 1] != goal and n_actions[route[k - 1]] > 0:
-        nxt = greedy_action(q, adm, route[k - 1], adv)
+        nxt = greedy_action(q, adm, route[k - 1], advise, delta, lc, epsilon, row)
         route[k] = nxt
         k += 1
         if seen[nxt]:
@@ -145,11 +181,12 @@ def _route_time(tau: np.ndarray, route: np.ndarray, k: int, goal: int) -> float:
 
 @njit(**_NJIT)
 def _loop_free(q: np.ndarray, adm: np.ndarray, n_actions: np.ndarray, goal: int,
-               reaches: np.ndarray, route: np.ndarray, adv: tuple) -> bool:
+               reaches: np.ndarray, route: np.ndarray, advise: bool, delta: np.ndarray,
+               lc: float, epsilon: float, row: np.ndarray) -> bool:
     """``QLearner.loop_free``: the greedy route reaches the goal from every state that can."""
     for s in range(q.shape[0]):
         if reaches[s] and s != goal:
-            k = greedy_route(q, adm, n_actions, goal, s, route, adv)
+            k = greedy_route(q, adm, n_actions, goal, s, route, advise, delta, lc, epsilon, row)
             if route[k - 1] != goal:
                 return False
     return True
@@ -281,8 +318,8 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
                           alpha, margin, bounds)
             s = a
         reached[e] = s == goal
-        adv = (advise, delta, lc, epsilons[e + 1], row)
-        k = greedy_route(q, adm, n_actions, goal, start, route, adv)
+        k = greedy_route(q, adm, n_actions, goal, start, route, advise, delta, lc,
+                         epsilons[e + 1], row)
         optimal[e] = _route_time(tau, route, k, goal) <= best_time + 1e-9
         last = route[k - 1]
         ends[e] = last == goal
@@ -291,7 +328,8 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
                 revisit[e] = True
         v_start[e] = kernels.value(q, adm, start, goal)
         if check_all:
-            free[e] = _loop_free(q, adm, n_actions, goal, reaches, route, adv)
+            free[e] = _loop_free(q, adm, n_actions, goal, reaches, route, advise, delta, lc,
+                                 epsilons[e + 1], row)
         ran = e + 1
         if stop_at_optimal and optimal[e]:
             break
