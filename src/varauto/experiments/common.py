@@ -119,6 +119,38 @@ def shared_world(source: str | GridMap) -> World:
     return _WORLDS[key]
 
 
+_GRAPHS: dict[tuple[Any, ...], SMDPGraph] = {}
+
+
+def _task_of(_shared: None, source: str | GridMap) -> SMDPGraph:
+    return make_world(source).task()
+
+
+def shared_graph(source: str | GridMap) -> SMDPGraph:
+    """The task graph of :func:`shared_world` (source), built once per process.
+
+    Only the graph is kept when the world was not built here (:func:`build_graphs`).
+    """
+    key = _map_key(source)
+    if key not in _GRAPHS:
+        _GRAPHS[key] = shared_world(source).task()
+    return _GRAPHS[key]
+
+
+def build_graphs(backend: Backend, sources: Sequence[str | GridMap]) -> int:
+    """Build the task graphs of ``sources`` not built yet, in parallel on ``backend``.
+
+    Each world is built in a worker and only its graph comes back (a world with its
+    controllers' fields is hundreds of MB). A world is a pure function of its map, so
+    the graph equals the one built here. Returns how many were built.
+    """
+    todo = list({_map_key(s): s for s in sources if _map_key(s) not in _GRAPHS}.items())
+    for (key, _), graph in zip(todo, backend.map(_task_of, None, [s for _, s in todo]),
+                               strict=True):
+        _GRAPHS[key] = graph
+    return len(todo)
+
+
 # ---------------------------------------------------------------------- routes
 def names(graph: SMDPGraph, route: Sequence[int]) -> list[str]:
     """Via-point names of a route of state indices."""

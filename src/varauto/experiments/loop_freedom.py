@@ -26,13 +26,14 @@ from varauto.experiments.common import (
     Context,
     ExperimentResult,
     optimal_duration,
-    shared_world,
+    shared_graph,
     user_seed,
     wilson,
 )
 from varauto.experiments.generated_maps import generated_maps
 from varauto.learning.qlearning import QLearner
 from varauto.learning.settings import LearnSettings
+from varauto.maps.grid import GridMap
 from varauto.supervisor.graph import SMDPGraph
 from varauto.supervisor.plans import shortest_route
 
@@ -172,15 +173,17 @@ BUILTIN = ("office", "loop", "mavhome-lab", "building")
 """The built-in maps of the study (the quick run has ``loop`` and one generated map only)."""
 
 
-def study_graphs(quick: bool) -> dict[str, SMDPGraph]:
-    """The built-in maps' and the generated maps' task graphs (wheeled robot)."""
-    builtin = ("loop",) if quick else BUILTIN
+def study_sources(quick: bool) -> dict[str, str | GridMap]:
+    """The built-in maps and the generated maps of the study, by name."""
     gens = generated_maps(0)
     if quick:
         gens = dict(list(gens.items())[:1])
-    graphs = {name: shared_world(name).task() for name in builtin}
-    graphs.update({name: shared_world(grid).task() for name, grid in gens.items()})
-    return graphs
+    return {**{name: name for name in (("loop",) if quick else BUILTIN)}, **gens}
+
+
+def study_graphs(quick: bool) -> dict[str, SMDPGraph]:
+    """The built-in maps' and the generated maps' task graphs (wheeled robot)."""
+    return {name: shared_graph(source) for name, source in study_sources(quick).items()}
 
 
 def run(ctx: Context) -> ExperimentResult:

@@ -31,7 +31,7 @@ from varauto.experiments.common import (
     converge,
     is_optimal,
     optimal_duration,
-    shared_world,
+    shared_graph,
     user_seed,
     wilson,
 )
@@ -113,7 +113,7 @@ def run(ctx: Context, cfg: Robustness | None = None) -> ExperimentResult:
     cfg = cfg or Robustness()
     if ctx.quick:
         cfg = replace(cfg, episodes=80, after_episodes=20)
-    graph = shared_world(cfg.map_name).task()
+    graph = shared_graph(cfg.map_name)
     raw: dict[str, list[dict[str, np.ndarray]]] = {}
     summary: dict[str, Any] = {}
     items = [(case, seed) for case in CASES for seed in range(ctx.seeds)]

@@ -27,7 +27,13 @@ from varauto.experiments import (
     task_modification,
 )
 from varauto.experiments.backends import BackendSettings, open_backend
-from varauto.experiments.common import BASE_SETTINGS, Context, ExperimentResult, rounded
+from varauto.experiments.common import (
+    BASE_SETTINGS,
+    Context,
+    ExperimentResult,
+    build_graphs,
+    rounded,
+)
 from varauto.experiments.report import write_report
 from varauto.maps.writer import atomic_write_bytes
 
@@ -42,6 +48,13 @@ EXPERIMENTS: dict[str, Callable[[Context], ExperimentResult]] = {
     joystick_teaching.NAME: joystick_teaching.run,
 }
 """The experiments by CLI name, in the order ``all`` runs them."""
+MAPS: dict[str, Callable[[bool], dict[str, Any]]] = {
+    speedup.NAME: speedup.map_sources,
+    loop_freedom.NAME: loop_freedom.study_sources,
+    task_modification.SENSITIVITY: loop_freedom.study_sources,
+}
+"""The wheeled maps whose task graphs an experiment uses (by ``quick``): they are built
+first, in parallel on the backend (:func:`~varauto.experiments.common.build_graphs`)."""
 RESULTS_VERSION = 1
 
 ProgressFactory = Callable[[str], Callable[[int, int], None]]
@@ -92,6 +105,11 @@ def reproduce(which: str, out: Path, *, seeds: int = 20, quick: bool = False,
     results, sections, times = {}, [], {}
     with open_backend(backend) as runner:
         base = Context(out=out, seeds=seeds, quick=quick, backend=runner)
+        t0 = time.perf_counter()
+        built = build_graphs(runner, [src for name in names if name in MAPS
+                                      for src in MAPS[name](quick).values()])
+        if log is not None and built:
+            log(f"maps: {built} built in {time.perf_counter() - t0:.1f} s")
         for name in names:
             t0 = time.perf_counter()
             ctx = replace(base, progress=progress(name) if progress else None)

@@ -31,7 +31,7 @@ from varauto.experiments.common import (
     mean_interval,
     optimal_duration,
     ratio_interval,
-    shared_world,
+    shared_graph,
     wilson,
 )
 from varauto.experiments.generated_maps import generated_maps
@@ -48,6 +48,7 @@ from varauto.experiments.speedup_runs import (
     loop_pair,
 )
 from varauto.learning.settings import LearnSettings
+from varauto.maps.grid import GridMap
 from varauto.supervisor.graph import SMDPGraph
 
 NAME = "speedup"
@@ -73,16 +74,19 @@ class Speedup:
     """Episodes without the user afterwards."""
 
 
+def map_sources(quick: bool) -> dict[str, str | GridMap]:
+    """The maps of the run by name: the built-in ones, then the generated ones."""
+    built: dict[str, str | GridMap] = {name: name for name in (MAPS[:1] if quick else MAPS)}
+    if not quick:
+        built.update({grid.name: grid for grid in
+                      list(generated_maps(GENERATED_SEED).values())[:GENERATED]})
+    return built
+
+
 def task_graphs(quick: bool) -> dict[str, GraphSource]:
     """The maps of the run: the built-in ones, then the generated ones."""
-    built: dict[str, GraphSource] = {name: (lambda name=name: shared_world(name).task())
-                                     for name in (MAPS[:1] if quick else MAPS)}
-    if quick:
-        return built
-    generated = list(generated_maps(GENERATED_SEED).values())[:GENERATED]
-    for grid in generated:
-        built[grid.name] = lambda grid=grid: shared_world(grid).task()
-    return built
+    return {name: (lambda source=source: shared_graph(source))
+            for name, source in map_sources(quick).items()}
 
 
 def user_specs(graph: SMDPGraph) -> dict[str, str]:
