@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from varauto.experiments.common import Context
 from varauto.experiments.joystick_teaching import (
@@ -12,9 +14,11 @@ from varauto.experiments.joystick_teaching import (
     TeachingResult,
     run,
     teach,
+    unsafe_steps,
 )
 from varauto.smdp.world import make_world
 from varauto.supervisor.plans import optimal_actions
+from varauto.supervisor.safety import first_unsafe_cell
 
 
 @pytest.fixture(scope="module")
@@ -64,3 +68,21 @@ def test_the_result_has_cis_that_contain_the_means_and_a_figure(tmp_path, office
     assert r["collisions"] == 0 and (tmp_path / "joystick_teaching.png").stat().st_size > 0
     assert "episodes to optimal" in result.markdown
     assert set(TeachingResult.__dataclass_fields__) <= set(r)
+
+
+@given(walk=st.lists(st.tuples(st.floats(-0.4, 0.4), st.floats(-0.4, 0.4)), min_size=0,
+                     max_size=40),
+       start=st.tuples(st.floats(0.0, 12.0), st.floats(0.0, 9.0)), broken=st.booleans())
+@settings(max_examples=60, deadline=None)
+def test_unsafe_steps_counts_each_unsafe_step_like_the_check_of_each_step(office, walk, start,
+                                                                         broken) -> None:
+    points = [start]
+    for dx, dy in walk:
+        points.append((points[-1][0] + dx, points[-1][1] + dy))
+    steps = list(zip(points, points[1:], strict=False))
+    if broken and steps:  # one step that does not start where the last ended
+        (x, y), end = steps[-1]
+        steps[-1] = ((x + 0.05, y), end)
+    expected = sum(first_unsafe_cell(office.grid, np.array(step)) is not None
+                   for step in steps)
+    assert unsafe_steps(office.grid, steps) == expected

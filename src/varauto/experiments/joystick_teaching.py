@@ -189,13 +189,14 @@ def _drive(session: RobotSession, clock: _Clock, user: StickUser, here: str, tar
     path = session.world.supervisor.motion(here, target).path.points
     user.offset = float(user.rng.normal(0.0, cfg.noise_rad))
     counts, t0 = dict(session.joystick_outcomes), session.time
+    steps: list[tuple[tuple[float, float], tuple[float, float]]] = []
     while session.at in (here, None) and session.time - t0 < cfg.stuck_s:
-        before = np.array([session.pose.x, session.pose.y])
+        before = (session.pose.x, session.pose.y)
         session.command(user.stick(path, session.pose.x, session.pose.y))
         session.tick(cfg.dt)
         clock.now += cfg.dt
-        step = np.array([before, [session.pose.x, session.pose.y]])
-        tally["unsafe"] += first_unsafe_cell(grid, step) is not None
+        steps.append((before, (session.pose.x, session.pose.y)))
+    tally["unsafe"] += unsafe_steps(grid, steps)
     for outcome, n in session.joystick_outcomes.items():
         tally[outcome] += n - counts.get(outcome, 0)
     arrived = session.at not in (here, None)
@@ -208,6 +209,22 @@ def _drive(session: RobotSession, clock: _Clock, user: StickUser, here: str, tar
     session.tick(cfg.dt)
     tally["released"] += not arrived
     session.take_journal()
+
+
+def unsafe_steps(grid: Any, steps: list[tuple[tuple[float, float], tuple[float, float]]]) -> int:
+    """How many executed steps ``(before, after)`` touch a cell motion may not enter.
+
+    Each step is checked by ``first_unsafe_cell``; when the steps join up into one
+    polyline (each starts where the last ended) and that polyline is safe, so is every
+    step, and one check of the polyline answers for all of them.
+    """
+    if not steps:
+        return 0
+    joined = all(a[1] == b[0] for a, b in zip(steps, steps[1:], strict=False))
+    if joined and first_unsafe_cell(grid, np.array([steps[0][0], *(s[1] for s in steps)])) \
+            is None:
+        return 0
+    return sum(first_unsafe_cell(grid, np.array(step)) is not None for step in steps)
 
 
 def run(ctx: Context, cfg: JoystickTeaching | None = None) -> ExperimentResult:
