@@ -1,4 +1,4 @@
-"""The compiled runs with a budgeted user equal the Python loop bit for bit.
+"""The compiled runs with a budgeted or a loop user equal the Python loop bit for bit.
 
 For plain learners and both baselines (shaping, Advise).
 
@@ -42,7 +42,21 @@ SETTINGS = st.builds(
     epsilon=st.sampled_from([0.05, 0.3, 1.0]),
 )
 USERS = st.sampled_from(["oracle:0.1", "random:0.3", "adversary:0.3", "random:1.0",
-                         "adversary:1.0:7", "oracle:0.5:3", None])
+                         "adversary:1.0:7", "oracle:0.5:3", "loop:{a},{b}:5",
+                         "loop:{a},{b}:40@0", "loop:{a},{b}:9@3", None])
+
+
+def loop_spec(spec: str | None, graph) -> str | None:
+    """A loop spec on a pair with controllers both ways (``None`` if the graph has none)."""
+    if spec is None or not spec.startswith("loop"):
+        return spec
+    pairs = [(a, b) for a in range(graph.n_states) for b in range(graph.n_states)
+             if a != b and graph.goal not in (a, b) and graph.admissible[a, b]
+             and graph.admissible[b, a]]
+    if not pairs:
+        return None
+    a, b = pairs[0]
+    return spec.format(a=graph.names[a], b=graph.names[b])
 
 
 def python_run(learner: QLearner, users: list, episodes: int, best: float) -> dict:
@@ -64,6 +78,8 @@ def python_run(learner: QLearner, users: list, episodes: int, best: float) -> di
 
 def state(learner: QLearner, users: list) -> tuple:
     user = users[0] if users else None
+    if user is not None and hasattr(user, "active"):
+        return (user.remaining, user.active, *state(learner, []))
     peer = getattr(learner, "advised_into", getattr(learner, "delta", None))
     return (None if peer is None else peer.tobytes(), learner.q.tobytes(),
             learner.bias.tobytes(), learner.counts.tobytes(),
@@ -81,6 +97,7 @@ def test_compiled_run_equals_the_python_loop(n, graph_seed, extra, lset, spec, s
                                              episodes, peer) -> None:
     graph = random_graph(n, graph_seed, extra_edges=extra)
     best = optimal_duration(graph)
+    spec = loop_spec(spec, graph)
     runs = []
     for _ in range(2):
         if peer is None:
@@ -124,7 +141,7 @@ def test_the_python_loop_is_kept_where_the_kernel_does_not_apply() -> None:
     assert not applies(AdviseLearner(graph, replace(LearnSettings(), exploration="boltzmann")),
                        [])
     learner = QLearner(graph)
-    loop = parse_user(f"subgoal:{graph.names[1]}@0", graph)
+    loop = parse_user(f"subgoal:{graph.names[1]}@0", graph)  # subgoal users: Python
     assert not applies(learner, [loop])
     with pytest.raises(ValueError, match="Python loop"):
         run_episodes(learner, [loop], 3, optimal_duration(graph))

@@ -135,6 +135,11 @@ class LoopUser:
         self.start_episode, self.active = start, False
         self._best = optimal_actions(graph, graph.goal)
 
+    @property
+    def optimal_actions(self) -> dict[int, set[int]]:
+        """``plans.optimal_actions`` of the goal: what "the greedy route is optimal" reads."""
+        return self._best
+
     def command(self, decision: Decision) -> Command | None:
         if not self.active:
             self.active = self._learned(decision)

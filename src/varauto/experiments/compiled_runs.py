@@ -35,11 +35,14 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from varauto.commands.users import BudgetedUser, User
+from varauto.commands.episodes import check_command
+from varauto.commands.types import SubgoalCommand
+from varauto.commands.users import BudgetedUser, LoopUser, User
 from varauto.experiments.baselines.advise import AdviseLearner
 from varauto.experiments.baselines.shaping import ShapingLearner
 from varauto.learning import kernels
 from varauto.learning.qlearning import QLearner
+from varauto.supervisor.graph import SMDPGraph
 
 _NJIT = {"cache": True, "nogil": True}
 MODES = ("guidance", "training", "full")
@@ -202,18 +205,34 @@ def _potential(advised_into: np.ndarray, s: int, goal: int, scale: float) -> flo
 
 
 @njit(**_NJIT)
+def _learned(q: np.ndarray, adm: np.ndarray, n_actions: np.ndarray, goal: int, start: int,
+             route: np.ndarray, advise: bool, delta: np.ndarray, lc: float, epsilon: float,
+             row: np.ndarray, best_adm: np.ndarray) -> bool:
+    """``LoopUser._learned``: the greedy route from the start is optimal (optimal actions)."""
+    k = greedy_route(q, adm, n_actions, goal, start, route, advise, delta, lc, epsilon, row)
+    if route[k - 1] != goal:
+        return False
+    for i in range(k - 1):
+        if not best_adm[route[i], route[i + 1]]:
+            return False
+    return True
+
+
+@njit(**_NJIT)
 def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.ndarray,
                   bias: np.ndarray, counts: np.ndarray, adm: np.ndarray,
                   n_actions: np.ndarray, task_reward: np.ndarray, discount: np.ndarray,
                   tau: np.ndarray, reaches: np.ndarray, goal: int, start: int,
                   epsilons: np.ndarray, limit: int, alpha: float, margin: float,
                   bounds: bool, kappa: float, r_goal: float, reward_mode: int, mode: int,
-                  has_user: bool, p: float, remaining: int, cand: np.ndarray,
+                  kind: int, p: float, remaining: int, cand: np.ndarray,
                   n_cand: np.ndarray, draws: bool, best_time: float, stop_at_optimal: bool,
                   check_all: bool, shaping: bool, scale: float,
                   advised_into: np.ndarray, advise: bool, delta: np.ndarray,
-                  lc: float) -> tuple:
-    """``len(epsilons)`` episodes from ``start`` with the user (if ``has_user``), in place.
+                  lc: float, first: int, loop_a: int, loop_b: int, start_episode: int,
+                  active: bool, best_adm: np.ndarray, sub_plan: np.ndarray,
+                  sub_len: np.ndarray) -> tuple:
+    """``len(epsilons) - 1`` episodes from ``start`` with the user (``kind``), in place.
 
     Args:
         rng, urng: The learner's and the user's generators.
@@ -223,8 +242,9 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
         epsilons: Epsilon of each episode (``LearnSettings.epsilon_at``).
         limit: Decisions per episode; the other scalars are the learner's settings
             (``reward_mode``: ``kernels.user_reward_mode``; ``mode``: index in ``MODES``).
-        p, remaining, cand, n_cand, draws: The user (``BudgetedUser``; ``remaining < 0``: no
-            budget).
+        kind: 0 no user, 1 a ``BudgetedUser``, 2 a ``LoopUser``.
+        p, remaining, cand, n_cand, draws: The budgeted user (``remaining < 0``: no budget;
+            for the loop user ``remaining`` is its count K).
         best_time: The optimal route's run time (the ``optimal`` flag).
         stop_at_optimal: Stop after the first episode whose greedy route is optimal.
         check_all: Also compute ``QLearner.loop_free`` after each episode (else True).
@@ -234,6 +254,11 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
         advise, delta, lc: The Advise baseline (``AdviseLearner``: labels counted into
             ``delta`` in place, choice and greedy policy by :func:`advise_row`;
             ``epsilons`` then has one more entry, the epsilon after the last episode).
+        first: The learner's episode counter at the start.
+        loop_a, loop_b, start_episode, active, best_adm, sub_plan, sub_len: The loop user
+            (``LoopUser``): its pair, the episode it starts at (-1: once the greedy route
+            is optimal, by the optimal actions ``best_adm``), whether it has started, and
+            per state the checked route of its subgoal A (``sub_len`` -1: refused).
 
     Returns:
         ``(ran, remaining, reached, commands, optimal, revisit, reaches_goal, v_start,
@@ -253,18 +278,38 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
     free = np.ones(n_ep, dtype=np.bool_)
     log = np.empty((16, 3), dtype=np.int64)
     logged, route, ran = 0, np.empty(n + 1, dtype=np.int64), 0
+    plan, plan_at, plan_end = np.empty(n + 1, dtype=np.int64), 0, 0
     for e in range(n_ep):
-        s = start
+        s, plan_at, plan_end = start, 0, 0
         for _ in range(limit):
             if s == goal or n_actions[s] == 0:
                 break
             a, commanded = -1, False
-            if has_user and remaining != 0 and urng.random() < p and n_cand[s] > 0:
+            if plan_at < plan_end:  # the steps of an accepted subgoal, each a command
+                a, commanded = plan[plan_at], True
+                plan_at += 1
+                commands[e] += 1
+            elif kind == 1 and remaining != 0 and urng.random() < p and n_cand[s] > 0:
                 a = cand[s, urng.integers(0, n_cand[s])] if draws else cand[s, 0]
                 if remaining > 0:
                     remaining -= 1
                 commands[e] += 1
                 commanded = True
+            elif kind == 2:  # LoopUser.command
+                if not active:
+                    active = first + e >= start_episode if start_episode >= 0 else \
+                        _learned(q, adm, n_actions, goal, start, route, advise, delta, lc,
+                                 epsilons[e], row, best_adm)
+                if active and remaining > 0:
+                    commands[e] += 1
+                    if s == loop_a or s == loop_b:
+                        remaining -= 1
+                        a, commanded = loop_b if s == loop_a else loop_a, True
+                    elif sub_len[s] > 0:  # "go via A", accepted: its route, step by step
+                        a, commanded = sub_plan[s, 0], True
+                        plan_end = sub_len[s] - 1
+                        plan[:plan_end] = sub_plan[s, 1:sub_len[s]]
+                        plan_at = 0
             if a < 0 and advise:  # AdviseLearner.choose
                 advise_row(q, adm, s, epsilons[e], delta, lc, row)
                 k = 0
@@ -333,7 +378,7 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
         ran = e + 1
         if stop_at_optimal and optimal[e]:
             break
-    return (ran, remaining, reached[:ran], commands[:ran], optimal[:ran], revisit[:ran],
+    return (ran, remaining, active, reached[:ran], commands[:ran], optimal[:ran], revisit[:ran],
             ends[:ran], v_start[:ran], free[:ran], log[:logged])
 
 
@@ -361,7 +406,8 @@ def applies(learner: QLearner, users: Sequence[User]) -> bool:
     """A run of ``learner`` with ``users`` may use :func:`run_episodes`.
 
     A plain ``QLearner`` or one of the two baselines, epsilon-greedy and unguided
-    exploration, and no user or one budgeted user whose candidates are admissible.
+    exploration, and no user, one budgeted user whose candidates are admissible, or one
+    loop user.
     """
     st = learner.settings
     if type(learner) not in (QLearner, ShapingLearner, AdviseLearner) \
@@ -370,8 +416,10 @@ def applies(learner: QLearner, users: Sequence[User]) -> bool:
         return False
     if not users:
         return True
-    if len(users) > 1 or not isinstance(users[0], BudgetedUser):
+    if len(users) > 1 or not isinstance(users[0], BudgetedUser | LoopUser):
         return False
+    if isinstance(users[0], LoopUser):
+        return users[0].graph is learner.graph
     cand, n_cand, _ = users[0].table()
     mask = np.arange(cand.shape[1])[None, :] < n_cand[:, None]
     rows = np.broadcast_to(np.arange(len(cand))[:, None], cand.shape)
@@ -399,6 +447,28 @@ def _advise(learner: QLearner) -> tuple[bool, np.ndarray, float]:
     return True, learner.delta, math.log(c / (1.0 - c))
 
 
+def _loop(user: User | None, graph: SMDPGraph) -> tuple:
+    """The kernel's loop-user arguments (:class:`~varauto.commands.users.LoopUser`)."""
+    n = graph.n_states
+    if not isinstance(user, LoopUser):
+        return (-1, -1, -1, False, np.zeros((1, 1), dtype=np.bool_),
+                np.zeros((1, 1), dtype=np.int64), np.zeros(1, dtype=np.int64))
+    best = np.zeros((n, n), dtype=np.bool_)
+    for u, targets in user.optimal_actions.items():
+        best[u, list(targets)] = True
+    sub_plan, sub_len = np.zeros((n, n + 1), dtype=np.int64), np.full(n, -1, dtype=np.int64)
+    command = SubgoalCommand(graph.names[user.a])
+    for s in range(n):
+        if s in (user.a, user.b) or s == graph.goal:
+            continue
+        verdict = check_command(graph, s, command)  # the supervisor's check, as run_episode
+        if verdict.accepted:
+            sub_plan[s, :len(verdict.route)] = verdict.route
+            sub_len[s] = len(verdict.route)
+    start = -1 if user.start_episode is None else int(user.start_episode)
+    return user.a, user.b, start, bool(user.active), best, sub_plan, sub_len
+
+
 def run_episodes(learner: QLearner, users: Sequence[User], episodes: int, best_time: float,
                  *, stop_at_optimal: bool = False, check_all: bool = False) -> Episodes:
     """``episodes`` episodes from the task's start, as ``run_episode(learner, users)`` each.
@@ -414,12 +484,14 @@ def run_episodes(learner: QLearner, users: Sequence[User], episodes: int, best_t
         raise ValueError("run_episodes: this learner or user needs the Python loop")
     t, st, graph = learner.tables, learner.settings, learner.graph
     user = users[0] if users else None
-    if user is not None:
+    cand, n_cand, draws = np.zeros((1, 1), dtype=np.int64), np.zeros(1, np.int64), False
+    p, remaining, urng, kind = 0.0, -1, learner.rng, 0
+    if isinstance(user, BudgetedUser):
         cand, n_cand, draws = user.table()
-        p, remaining, urng = user.p, -1 if user.remaining is None else user.remaining, user.rng
-    else:
-        cand, n_cand, draws = np.zeros((1, 1), dtype=np.int64), np.zeros(1, np.int64), False
-        p, remaining, urng = 0.0, -1, learner.rng
+        p, remaining, urng, kind = user.p, -1 if user.remaining is None else user.remaining, \
+            user.rng, 1
+    elif isinstance(user, LoopUser):
+        remaining, kind = user.remaining, 2
     q = learner.q
     if not (q.dtype == np.float64 and q.flags.c_contiguous and q.flags.writeable):
         learner.q = q = np.ascontiguousarray(q, dtype=np.float64)
@@ -435,11 +507,13 @@ def run_episodes(learner: QLearner, users: Sequence[User], episodes: int, best_t
         np.ascontiguousarray(graph.tau, dtype=np.float64), t.reaches_goal, t.goal, graph.start,
         epsilons, st.decisions_limit(graph.n_states), st.alpha, st.margin, st.bounds,
         st.kappa, st.r_goal, kernels.user_reward_mode(st), MODES.index(st.mode),
-        user is not None, p, remaining, cand, n_cand, draws, best_time, stop_at_optimal,
-        check_all, *_shaping(learner), *_advise(learner))
-    ran, left, *per_episode, log = out
+        kind, p, remaining, cand, n_cand, draws, best_time, stop_at_optimal,
+        check_all, *_shaping(learner), *_advise(learner), first, *_loop(user, graph))
+    ran, left, active, *per_episode, log = out
     learner.episodes += int(ran)
     learner.command_log.extend((first + int(e), int(s), int(a)) for e, s, a in log.tolist())
     if user is not None and user.remaining is not None:
         user.remaining = int(left)
+    if isinstance(user, LoopUser):
+        user.active = bool(active)
     return Episodes(*per_episode)
