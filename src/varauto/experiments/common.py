@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-from varauto.commands.episodes import EpisodeLog, run_episode
+from varauto.commands.episodes import EpisodeLog, run_episode, train
 from varauto.commands.users import User
 from varauto.experiments.backends import Backend, SerialBackend
 from varauto.learning.qlearning import QLearner, UpdateRecord
@@ -186,8 +186,16 @@ def learn_task(learner: QLearner, episodes: int, progress: Progress | None = Non
                updates: list[UpdateRecord] | None = None) -> None:
     """Autonomous episodes from random via points, so that every state's policy is learned.
 
-    Appends every Q update to ``updates`` when given (for plots of Q over time).
+    Appends every Q update to ``updates`` when given (for plots of Q over time). Without
+    ``progress`` the episodes run in one ``train`` call (compiled where the learner allows
+    it, bit-equal to one ``run_episode`` per episode).
     """
+    if progress is None:
+        log = train(learner, episodes, starts="random")
+        if updates is not None:
+            for ep in log.episodes:
+                updates.extend(ep.updates)
+        return
     for i in range(episodes):
         log = run_episode(learner, start=learner.random_start())
         if updates is not None:

@@ -256,6 +256,11 @@ def subgoal_sticks(graph: SMDPGraph, settings: LearnSettings, via: int, seed: in
             "episodes_passing": float(np.mean(passes)) if passes else 0.0}
 
 
+def _eligible(count: int, graph: SMDPGraph) -> list[int]:
+    """:func:`eligible_subgoals` (a pure function: it runs on any backend)."""
+    return eligible_subgoals(graph, count)
+
+
 def _sticks(shared: tuple[Mapping[str, SMDPGraph], Mapping[str, LearnSettings], Sensitivity],
             item: tuple[str, str, int, int]) -> dict[str, Any]:
     """One map x variant x subgoal x seed (a pure function: it runs on any backend)."""
@@ -273,10 +278,12 @@ def sensitivity(graphs: Mapping[str, SMDPGraph], variants: Mapping[str, LearnSet
     ``kappa``). Each row has the Wilson 95% interval of the fraction.
     """
     cfg = cfg or Sensitivity()
-    subgoals_of = {m: eligible_subgoals(g, cfg.subgoals_per_map) for m, g in graphs.items()}
+    mapper = ctx.map if ctx is not None else SerialBackend().map
+    # the subgoals of each map, found in parallel (a search over simple routes, seconds)
+    subgoals_of = dict(zip(graphs, mapper(_eligible, cfg.subgoals_per_map, list(graphs.values())),
+                           strict=True))
     items = [(m, label, v, seed) for m in graphs for label in variants
              for v in subgoals_of[m] for seed in seeds]
-    mapper = ctx.map if ctx is not None else SerialBackend().map
     every = iter(mapper(_sticks, (graphs, variants, cfg), items))
     rows, done = [], 0
     for map_name, graph in graphs.items():
