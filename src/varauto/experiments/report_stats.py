@@ -4,6 +4,9 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
+from varauto.experiments.common import wilson
 from varauto.experiments.report_text import num, pct, table
 
 
@@ -119,11 +122,16 @@ best autonomous learner over our method with the 10% oracle: {ratios}.
 def robustness_text(r: dict[str, Any]) -> str:
     """Section of the robustness experiment."""
     c = r["cases"]
+
+    def seeds(fraction: float) -> str:  # a fraction of the seeds, with its Wilson 95% CI
+        lo, hi = wilson(np.array(round(fraction * r["seeds"])), r["seeds"])
+        return f"{pct(fraction)} [{pct(float(lo))}, {pct(float(hi))}]"
+
     rows = [[f"`{k}`", f"`{v['user']}`", ", ".join(f"{a}={b!r}" for a, b in
                                                     v["settings"].items()) or "shared",
-             pct(v["optimal_at_end"]), pct(v["episodes_optimal"]), pct(v["never_a_loop"]),
-             pct(v["loop_free_at_end"]), pct(v["episodes_reaching_goal_with_user"]),
-             pct(v["goal_always_reached_after"])] for k, v in c.items()]
+             seeds(v["optimal_at_end"]), pct(v["episodes_optimal"]), seeds(v["never_a_loop"]),
+             seeds(v["loop_free_at_end"]), pct(v["episodes_reaching_goal_with_user"]),
+             seeds(v["goal_always_reached_after"])] for k, v in c.items()]
     header = ["case", "user", "settings", "seeds optimal at the end of the user's episodes",
               "episodes with an optimal greedy route", "seeds with no loop at any time",
               "seeds loop-free at the end", "episodes reaching the goal with the user",
@@ -153,7 +161,7 @@ the user answers at P = {r['p']} of the decisions for {r['episodes']} episodes w
 learning goes on, then the robot runs {r['after_episodes']} episodes alone. "Loop" means
 that from some via point the greedy policy never reaches the goal, checked after every
 episode. `random:P` commands a uniformly random admissible action; `adversary:P` the action
-leading away from the goal.
+leading away from the goal. Fractions of seeds carry their 95% Wilson interval.
 
 {table(header, rows)}
 

@@ -349,14 +349,18 @@ def run_sensitivity(ctx: Context) -> ExperimentResult:
     lines = []
     for map_name in graphs:
         mine = {r["variant"]: r for r in rows if r["map"] == map_name}
-        cells = [f"{mine[v]['kept']}/{mine[v]['trials']}" for v in variants]
+        cells = [f"{mine[v]['kept']}/{mine[v]['trials']}" + (
+            f" ({mine[v]['ci'][0]:.2f}-{mine[v]['ci'][1]:.2f})" if mine[v]["trials"] else "")
+            for v in variants]
         subs = ", ".join(next(iter(mine.values()))["subgoals"]) or "none (all dead ends)"
         lines.append(f"| {map_name} | {subs} | " + " | ".join(cells) + " |")
     text = (f"\n**Setup.** Per map, up to {cfg.subgoals_per_map} via points off the fastest "
             "route that some loop-free route passes; per subgoal and seed the robot learns for "
             f"{cfg.learn_episodes} episodes, gets one `go via` command from the start, learns "
             f"{cfg.after_episodes} more; kept = the final greedy route passes the subgoal. "
-            f"{len(seeds)} seeds.\n\n" + head + "\n" + "\n".join(lines) + "\n")
+            f"{len(seeds)} seeds. Cells: trials kept of trials (95% Wilson CI of the "
+            "fraction); issue 13's target is >= 90% at the default.\n\n" + head + "\n"
+            + "\n".join(lines) + "\n")
     return ExperimentResult(SENSITIVITY, "One subgoal command: sensitivity to f and kappa",
                             {"rows": rows, "seeds": len(seeds)},
                             [("subgoal_sensitivity.png", "Subgoal kept vs f and kappa")], text)
