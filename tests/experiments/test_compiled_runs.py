@@ -40,6 +40,7 @@ SETTINGS = st.builds(
     kappa=st.sampled_from([1.0, 5.0]),
     mode=st.sampled_from(["full", "training", "guidance"]),
     epsilon=st.sampled_from([0.05, 0.3, 1.0]),
+    guide_exploration=st.booleans(),
 )
 USERS = st.sampled_from(["oracle:0.1", "random:0.3", "adversary:0.3", "random:1.0",
                          "adversary:1.0:7", "oracle:0.5:3", "loop:{a},{b}:5",
@@ -134,8 +135,6 @@ def test_stop_at_optimal_is_a_prefix_of_the_whole_run(n, graph_seed, seed, spec)
 
 def test_the_python_loop_is_kept_where_the_kernel_does_not_apply() -> None:
     graph = random_graph(6, 3, extra_edges=0.5)
-    guided = QLearner(graph, LearnSettings(guide_exploration=True))
-    assert not applies(guided, [])
     plain = QLearner(graph, replace(LearnSettings(), exploration="boltzmann"))
     assert not applies(plain, [])
     assert not applies(AdviseLearner(graph, replace(LearnSettings(), exploration="boltzmann")),

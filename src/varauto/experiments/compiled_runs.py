@@ -41,6 +41,7 @@ from varauto.commands.users import BudgetedUser, LoopUser, User
 from varauto.experiments.baselines.advise import AdviseLearner
 from varauto.experiments.baselines.shaping import ShapingLearner
 from varauto.learning import kernels
+from varauto.learning.policy import GUIDE_CONSISTENCY
 from varauto.learning.qlearning import QLearner
 from varauto.supervisor.graph import SMDPGraph
 
@@ -134,6 +135,43 @@ def advise_row(q: np.ndarray, adm: np.ndarray, s: int, epsilon: float, delta: np
     total = numpy_sum(out, 0, n)
     for b in range(n):
         out[b] = out[b] / total
+
+
+@njit(**_NJIT)
+def guided_choice(q: np.ndarray, adm: np.ndarray, counts: np.ndarray, s: int, epsilon: float,
+                  glc: float, u: float) -> int:
+    """``QLearner.choose`` with guided exploration in a state where commands were given:
+    ``policy.action_probabilities`` with the command prior (``expit(Delta * glc)``, ``glc``
+    the log of ``GUIDE_CONSISTENCY / (1 - GUIDE_CONSISTENCY)``) and ``sample_actions``."""
+    n = q.shape[1]
+    best, n_adm, given = -np.inf, 0, 0.0
+    for b in range(n):
+        given += float(counts[s, b])
+        if adm[s, b]:
+            n_adm += 1
+            if q[s, b] > best:
+                best = q[s, b]
+    n_greedy = 0
+    for b in range(n):
+        if adm[s, b] and q[s, b] >= best:
+            n_greedy += 1
+    explore, ties = np.empty(n), np.empty(n)
+    for b in range(n):
+        prior = 1.0 / (1.0 + np.exp(-((2.0 * float(counts[s, b]) - given) * glc)))
+        explore[b] = (1.0 if adm[s, b] else 0.0) * prior
+        ties[b] = (1.0 if adm[s, b] and q[s, b] >= best else 0.0) * prior
+    total_e, total_t = numpy_sum(explore, 0, n), numpy_sum(ties, 0, n)
+    cdf, total = np.empty(n), 0.0
+    for b in range(n):
+        e = explore[b] / total_e if total_e > 0.0 else 0.0
+        t = ties[b] / total_t if total_t > 0.0 else 0.0
+        total += epsilon * e + (1.0 - epsilon) * t
+        cdf[b] = total
+    threshold = u * cdf[n - 1]
+    for b in range(n):
+        if cdf[b] > threshold:
+            return b
+    return 0
 
 
 @njit(**_NJIT)
@@ -231,7 +269,7 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
                   advised_into: np.ndarray, advise: bool, delta: np.ndarray,
                   lc: float, first: int, loop_a: int, loop_b: int, start_episode: int,
                   active: bool, best_adm: np.ndarray, sub_plan: np.ndarray,
-                  sub_len: np.ndarray) -> tuple:
+                  sub_len: np.ndarray, guide: bool, glc: float) -> tuple:
     """``len(epsilons) - 1`` episodes from ``start`` with the user (``kind``), in place.
 
     Args:
@@ -259,6 +297,7 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
             (``LoopUser``): its pair, the episode it starts at (-1: once the greedy route
             is optimal, by the optimal actions ``best_adm``), whether it has started, and
             per state the checked route of its subgoal A (``sub_len`` -1: refused).
+        guide, glc: Guided exploration (:func:`guided_choice`) where commands were given.
 
     Returns:
         ``(ran, remaining, reached, commands, optimal, revisit, reaches_goal, v_start,
@@ -328,6 +367,8 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
                         break
                     i += 1
                 a = route[min(i, k - 1)]
+            elif a < 0 and guide and counts[s].sum() > 0:
+                a = guided_choice(q, adm, counts, s, epsilons[e], glc, rng.random())
             elif a < 0:
                 a = kernels.choose_epsilon(q[s], adm[s], epsilons[e], rng.random())
             elif mode == 0:  # guidance: a commanded transition is not learned from
@@ -405,14 +446,13 @@ class Episodes:
 def applies(learner: QLearner, users: Sequence[User]) -> bool:
     """A run of ``learner`` with ``users`` may use :func:`run_episodes`.
 
-    A plain ``QLearner`` or one of the two baselines, epsilon-greedy and unguided
-    exploration, and no user, one budgeted user whose candidates are admissible, or one
-    loop user.
+    A plain ``QLearner`` (guided exploration or not) or one of the two baselines,
+    epsilon-greedy exploration, and no user, one budgeted user whose candidates are
+    admissible, or one loop user.
     """
     st = learner.settings
     if type(learner) not in (QLearner, ShapingLearner, AdviseLearner) \
-            or st.exploration != "epsilon" \
-            or st.guide_exploration:
+            or st.exploration != "epsilon":
         return False
     if not users:
         return True
@@ -508,7 +548,8 @@ def run_episodes(learner: QLearner, users: Sequence[User], episodes: int, best_t
         epsilons, st.decisions_limit(graph.n_states), st.alpha, st.margin, st.bounds,
         st.kappa, st.r_goal, kernels.user_reward_mode(st), MODES.index(st.mode),
         kind, p, remaining, cand, n_cand, draws, best_time, stop_at_optimal,
-        check_all, *_shaping(learner), *_advise(learner), first, *_loop(user, graph))
+        check_all, *_shaping(learner), *_advise(learner), first, *_loop(user, graph),
+        st.guide_exploration, math.log(GUIDE_CONSISTENCY / (1.0 - GUIDE_CONSISTENCY)))
     ran, left, active, *per_episode, log = out
     learner.episodes += int(ran)
     learner.command_log.extend((first + int(e), int(s), int(a)) for e, s, a in log.tolist())
