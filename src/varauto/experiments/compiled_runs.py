@@ -31,6 +31,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -496,17 +497,34 @@ def _loop(user: User | None, graph: SMDPGraph) -> tuple:
     best = np.zeros((n, n), dtype=np.bool_)
     for u, targets in user.optimal_actions.items():
         best[u, list(targets)] = True
-    sub_plan, sub_len = np.zeros((n, n + 1), dtype=np.int64), np.full(n, -1, dtype=np.int64)
-    command = SubgoalCommand(graph.names[user.a])
-    for s in range(n):
-        if s in (user.a, user.b) or s == graph.goal:
-            continue
-        verdict = check_command(graph, s, command)  # the supervisor's check, as run_episode
-        if verdict.accepted:
-            sub_plan[s, :len(verdict.route)] = verdict.route
-            sub_len[s] = len(verdict.route)
+    sub_plan, sub_len = _subgoal_routes(graph, user.a, user.b)
     start = -1 if user.start_episode is None else int(user.start_episode)
     return user.a, user.b, start, bool(user.active), best, sub_plan, sub_len
+
+
+_ROUTES: dict[tuple[Any, ...], tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _subgoal_routes(graph: SMDPGraph, a: int, b: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per state, the supervisor's checked route of ``go via a`` (``check_command``, as
+    ``run_episode`` runs it); a search over simple routes, so kept per graph and pair."""
+    key = (tuple(graph.names), graph.admissible.tobytes(), graph.tau.tobytes(), graph.start,
+           graph.goal, a, b)
+    if key not in _ROUTES:
+        n = graph.n_states
+        plan, length = np.zeros((n, n + 1), dtype=np.int64), np.full(n, -1, dtype=np.int64)
+        command = SubgoalCommand(graph.names[a])
+        for s in range(n):
+            if s in (a, b) or s == graph.goal:
+                continue
+            verdict = check_command(graph, s, command)
+            if verdict.accepted:
+                plan[s, :len(verdict.route)] = verdict.route
+                length[s] = len(verdict.route)
+        if len(_ROUTES) > 64:
+            _ROUTES.clear()
+        _ROUTES[key] = (plan, length)
+    return _ROUTES[key]
 
 
 def run_episodes(learner: QLearner, users: Sequence[User], episodes: int, best_time: float,
