@@ -222,21 +222,41 @@ class Sensitivity:
     """Subgoals tried per map (off the fastest route, on some loop-free route)."""
 
 
-def eligible_subgoals(graph: SMDPGraph, count: int) -> list[int]:
+def eligible_subgoals(graph: SMDPGraph, count: int,
+                      passable: Sequence[bool] | None = None) -> list[int]:
     """Up to ``count`` via points off the fastest route that a loop-free route can pass.
 
-    Spread evenly over the candidates sorted by the detour they cost.
+    Spread evenly over the candidates sorted by the detour they cost. ``passable[k]`` may
+    give, for the k-th of :func:`off_route` (graph), whether a loop-free route passes it
+    (``simple_route_through``; computed here if not given).
     """
-    best = shortest_route(graph, graph.start, graph.goal) or []
+    off = off_route(graph)
+    if passable is None:
+        passable = [_passable(graph, v) for v in off]
     back = SMDPGraph(graph.names, graph.admissible.T, graph.tau.T, graph.length.T,
                      graph.goal, graph.start)
     togo, come = cost_to_go(graph, graph.goal), cost_to_go(back, graph.start)
-    cands = sorted((float(come[v] + togo[v]), v) for v in range(graph.n_states)
-                   if v not in best and simple_route_through(graph, graph.start, v) is not None)
+    cands = sorted((float(come[v] + togo[v]), v) for v, ok in zip(off, passable, strict=True)
+                   if ok)
     if len(cands) <= count:
         return [v for _, v in cands]
     picks = np.linspace(0, len(cands) - 1, count).round().astype(int)
     return [cands[i][1] for i in dict.fromkeys(picks)]
+
+
+def off_route(graph: SMDPGraph) -> list[int]:
+    """The via points off the fastest route from the start, in index order."""
+    best = shortest_route(graph, graph.start, graph.goal) or []
+    return [v for v in range(graph.n_states) if v not in best]
+
+
+def _passable(graph: SMDPGraph, v: int) -> bool:
+    return simple_route_through(graph, graph.start, v) is not None
+
+
+def _passable_item(graphs: Mapping[str, SMDPGraph], item: tuple[str, int]) -> bool:
+    """Whether a loop-free route passes via point ``v`` of a map (pure: any backend)."""
+    return _passable(graphs[item[0]], item[1])
 
 
 def subgoal_sticks(graph: SMDPGraph, settings: LearnSettings, via: int, seed: int,
@@ -254,11 +274,6 @@ def subgoal_sticks(graph: SMDPGraph, settings: LearnSettings, via: int, seed: in
     return {"kept": bool(passes[-1]) if passes else False,
             "loop_free": route[-1] == graph.goal and not has_revisit(route),
             "episodes_passing": float(np.mean(passes)) if passes else 0.0}
-
-
-def _eligible(count: int, graph: SMDPGraph) -> list[int]:
-    """:func:`eligible_subgoals` (a pure function: it runs on any backend)."""
-    return eligible_subgoals(graph, count)
 
 
 def _sticks(shared: tuple[Mapping[str, SMDPGraph], Mapping[str, LearnSettings], Sensitivity],
@@ -279,9 +294,11 @@ def sensitivity(graphs: Mapping[str, SMDPGraph], variants: Mapping[str, LearnSet
     """
     cfg = cfg or Sensitivity()
     mapper = ctx.map if ctx is not None else SerialBackend().map
-    # the subgoals of each map, found in parallel (a search over simple routes, seconds)
-    subgoals_of = dict(zip(graphs, mapper(_eligible, cfg.subgoals_per_map, list(graphs.values())),
-                           strict=True))
+    # which via points a loop-free route passes, in parallel (a search over simple routes)
+    offs = {m: off_route(g) for m, g in graphs.items()}
+    checks = iter(mapper(_passable_item, graphs, [(m, v) for m in graphs for v in offs[m]]))
+    subgoals_of = {m: eligible_subgoals(g, cfg.subgoals_per_map, [next(checks) for _ in offs[m]])
+                   for m, g in graphs.items()}
     items = [(m, label, v, seed) for m in graphs for label in variants
              for v in subgoals_of[m] for seed in seeds]
     every = iter(mapper(_sticks, (graphs, variants, cfg), items))
