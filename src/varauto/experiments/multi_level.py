@@ -308,6 +308,11 @@ def _steer(run: Run, s: int, target: int, way: Pattern, number: int) -> float | 
     return float(walk["time_s"])
 
 
+def _load(_shared: None, name: str) -> World:
+    """:func:`load_world` (a pure function: it runs on any backend)."""
+    return load_world(name)
+
+
 def _both_arms(shared: tuple[World, MultiLevel], seed: int) -> tuple[Run, Run]:
     """One seed with the joystick and, as the control arm, with subgoal commands only."""
     world, cfg = shared
@@ -320,8 +325,8 @@ def run(ctx: Context, cfg: MultiLevel | None = None) -> ExperimentResult:
     if ctx.quick:
         cfg = replace(cfg, learn_episodes=150, repetitions=5)
     per_map, first, total = {}, None, len(cfg.maps) * ctx.seeds
-    for m, name in enumerate(cfg.maps):
-        world = load_world(name)
+    worlds = ctx.backend.map(_load, None, list(cfg.maps))  # built in parallel
+    for m, (name, world) in enumerate(zip(cfg.maps, worlds, strict=True)):
         pairs = ctx.map(_both_arms, (world, cfg), range(ctx.seeds), m * ctx.seeds, total)
         joystick, subgoals = [j for j, _ in pairs], [s for _, s in pairs]
         per_map[name] = multi_level_text.summarise(joystick, subgoals)
