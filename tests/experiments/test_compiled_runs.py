@@ -60,13 +60,16 @@ def loop_spec(spec: str | None, graph) -> str | None:
     return spec.format(a=graph.names[a], b=graph.names[b])
 
 
-def python_run(learner: QLearner, users: list, episodes: int, best: float) -> dict:
+def python_run(learner: QLearner, users: list, episodes: int, best: float,
+               random_starts: bool = False, watch: int = -1) -> dict:
     rows: dict[str, list] = {k: [] for k in ("reached_goal", "commands", "optimal", "revisit",
-                                             "reaches_goal", "v_start", "loop_free")}
+                                             "reaches_goal", "v_start", "loop_free", "passes")}
     start = learner.graph.start
     for _ in range(episodes):
-        log = run_episode(learner, users)
+        log = run_episode(learner, users,
+                          start=learner.random_start() if random_starts else None)
         route = learner.greedy_route(start)
+        rows["passes"].append(watch in route)
         rows["reached_goal"].append(log.reached_goal)
         rows["commands"].append(len(log.commands))
         rows["optimal"].append(route_duration(learner.graph, route) <= best + 1e-9)
@@ -92,10 +95,11 @@ def state(learner: QLearner, users: list) -> tuple:
        extra=st.floats(0.0, 0.6), lset=SETTINGS, spec=USERS, seed=st.integers(0, 1000),
        episodes=st.integers(1, 25),
        peer=st.sampled_from([None, ("shaping", 1.0), ("shaping", 25.0), ("advise", 0.6),
-                             ("advise", 0.95)]))
+                             ("advise", 0.95)]),
+       random_starts=st.booleans(), watch=st.integers(-1, 9))
 @settings(max_examples=80, deadline=None)
 def test_compiled_run_equals_the_python_loop(n, graph_seed, extra, lset, spec, seed,
-                                             episodes, peer) -> None:
+                                             episodes, peer, random_starts, watch) -> None:
     graph = random_graph(n, graph_seed, extra_edges=extra)
     best = optimal_duration(graph)
     spec = loop_spec(spec, graph)
@@ -111,8 +115,9 @@ def test_compiled_run_equals_the_python_loop(n, graph_seed, extra, lset, spec, s
         runs.append((learner, users))
     (py, py_users), (jit, jit_users) = runs
     assert applies(jit, jit_users)
-    expected = python_run(py, py_users, episodes, best)
-    got = run_episodes(jit, jit_users, episodes, best, check_all=True)
+    expected = python_run(py, py_users, episodes, best, random_starts, watch)
+    got = run_episodes(jit, jit_users, episodes, best, check_all=True,
+                       random_starts=random_starts, watch=watch)
     for key, values in expected.items():
         assert getattr(got, key).tolist() == values, key
     assert state(jit, jit_users) == state(py, py_users)

@@ -73,7 +73,8 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
                   advised_into: np.ndarray, advise: bool, delta: np.ndarray,
                   lc: float, first: int, loop_a: int, loop_b: int, start_episode: int,
                   active: bool, best_adm: np.ndarray, sub_plan: np.ndarray,
-                  sub_len: np.ndarray, guide: bool, glc: float) -> tuple:
+                  sub_len: np.ndarray, guide: bool, glc: float, pool: np.ndarray,
+                  watch: int) -> tuple:
     """``len(epsilons) - 1`` episodes from ``start`` with the user (``kind``), in place.
 
     Args:
@@ -102,6 +103,10 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
             is optimal, by the optimal actions ``best_adm``), whether it has started, and
             per state the checked route of its subgoal A (``sub_len`` -1: refused).
         guide, glc: Guided exploration (:func:`guided_choice`) where commands were given.
+        pool: Random starts (``QLearner.random_start``: ``pool[rng.integers(0, len)]`` per
+            episode); empty: every episode from ``start``. The greedy route is read from
+            ``start`` either way.
+        watch: A via point: ``passes`` says whether the greedy route passes it (-1: none).
 
     Returns:
         ``(ran, remaining, reached, commands, optimal, revisit, reaches_goal, v_start,
@@ -119,11 +124,14 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
     ends = np.zeros(n_ep, dtype=np.bool_)
     v_start = np.zeros(n_ep)
     free = np.ones(n_ep, dtype=np.bool_)
+    passes = np.zeros(n_ep, dtype=np.bool_)
     log = np.empty((16, 3), dtype=np.int64)
     logged, route, ran = 0, np.empty(n + 1, dtype=np.int64), 0
     plan, plan_at, plan_end = np.empty(n + 1, dtype=np.int64), 0, 0
     for e in range(n_ep):
         s, plan_at, plan_end = start, 0, 0
+        if len(pool):
+            s = pool[rng.integers(0, len(pool))]
         for _ in range(limit):
             if s == goal or n_actions[s] == 0:
                 break
@@ -213,9 +221,11 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
         optimal[e] = route_time(tau, route, k, goal) <= best_time + 1e-9
         last = route[k - 1]
         ends[e] = last == goal
-        for i in range(k - 1):
-            if route[i] == last:
+        for i in range(k):
+            if i < k - 1 and route[i] == last:
                 revisit[e] = True
+            if route[i] == watch:
+                passes[e] = True
         v_start[e] = kernels.value(q, adm, start, goal)
         if check_all:
             free[e] = loop_free(q, adm, n_actions, goal, reaches, route, advise, delta, lc,
@@ -224,7 +234,7 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
         if stop_at_optimal and optimal[e]:
             break
     return (ran, remaining, active, reached[:ran], commands[:ran], optimal[:ran], revisit[:ran],
-            ends[:ran], v_start[:ran], free[:ran], log[:logged])
+            ends[:ran], v_start[:ran], free[:ran], passes[:ran], log[:logged])
 
 
 @dataclass(frozen=True)
@@ -245,6 +255,8 @@ class Episodes:
     """``learner.value(start)``."""
     loop_free: np.ndarray
     """``learner.loop_free()`` (all True unless asked for)."""
+    passes: np.ndarray
+    """The greedy route from the start passes the ``watch`` via point."""
 
 
 def applies(learner: QLearner, users: Sequence[User]) -> bool:
@@ -331,18 +343,26 @@ def _subgoal_routes(graph: SMDPGraph, a: int, b: int) -> tuple[np.ndarray, np.nd
 
 
 def run_episodes(learner: QLearner, users: Sequence[User], episodes: int, best_time: float,
-                 *, stop_at_optimal: bool = False, check_all: bool = False) -> Episodes:
-    """``episodes`` episodes from the task's start, as ``run_episode(learner, users)`` each.
+                 *, stop_at_optimal: bool = False, check_all: bool = False,
+                 random_starts: bool = False, watch: int = -1) -> Episodes:
+    """``episodes`` episodes, as ``run_episode(learner, users)`` each: from the task's start,
+    or with ``random_starts`` from ``learner.random_start()``; the greedy route is read from
+    the task's start after each (``watch``: whether it passes that via point).
 
     The learner (Q, bias, counts, command log, episode counter, generator) and the user
     (budget, generator) end as the Python loop leaves them. ``stop_at_optimal`` stops after
     the first episode whose greedy route is optimal (the arrays are then shorter).
 
     Raises:
-        ValueError: when :func:`applies` is false.
+        ValueError: when :func:`applies` is false, or no via point can be a random start.
     """
     if not applies(learner, users):
         raise ValueError("run_episodes: this learner or user needs the Python loop")
+    pool = np.zeros(0, dtype=np.int64)
+    if random_starts:
+        pool = np.asarray(learner.start_pool(), dtype=np.int64)
+        if not len(pool):
+            raise ValueError("no via point other than the goal can reach the goal")
     t, st, graph = learner.tables, learner.settings, learner.graph
     user = users[0] if users else None
     cand, n_cand, draws = np.zeros((1, 1), dtype=np.int64), np.zeros(1, np.int64), False
@@ -370,7 +390,8 @@ def run_episodes(learner: QLearner, users: Sequence[User], episodes: int, best_t
         st.kappa, st.r_goal, kernels.user_reward_mode(st), MODES.index(st.mode),
         kind, p, remaining, cand, n_cand, draws, best_time, stop_at_optimal,
         check_all, *_shaping(learner), *_advise(learner), first, *_loop(user, graph),
-        st.guide_exploration, math.log(GUIDE_CONSISTENCY / (1.0 - GUIDE_CONSISTENCY)))
+        st.guide_exploration, math.log(GUIDE_CONSISTENCY / (1.0 - GUIDE_CONSISTENCY)), pool,
+        int(watch))
     ran, left, active, *per_episode, log = out
     learner.episodes += int(ran)
     learner.command_log.extend((first + int(e), int(s), int(a)) for e, s, a in log.tolist())

@@ -27,7 +27,7 @@ import numpy as np
 from varauto.commands.episodes import has_revisit, run_episode
 from varauto.commands.subgoals import simple_route_through
 from varauto.commands.users import parse_user
-from varauto.experiments import plots
+from varauto.experiments import compiled_runs, plots
 from varauto.experiments.backends import SerialBackend
 from varauto.experiments.common import (
     BASE_SETTINGS,
@@ -267,7 +267,10 @@ def subgoal_sticks(graph: SMDPGraph, settings: LearnSettings, via: int, seed: in
     user = parse_user(f"subgoal:{graph.names[via]}@{learner.episodes}", graph)
     run_episode(learner, [user], start=graph.start)
     passes = []
-    for _ in range(cfg.after_episodes):
+    if compiled_runs.applies(learner, []):  # the loop below, compiled
+        passes = compiled_runs.run_episodes(learner, [], cfg.after_episodes, np.inf,
+                                            random_starts=True, watch=via).passes.tolist()
+    for _ in range(len(passes), cfg.after_episodes):
         learn_task(learner, 1)
         passes.append(via in learner.greedy_route(graph.start))
     route = learner.greedy_route(graph.start)
