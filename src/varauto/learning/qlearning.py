@@ -180,6 +180,7 @@ class QLearner:
             kernels.user_reward_mode(st))
         if fields[0] < 0:
             self._check(s, a)  # raises, naming the via points
+            raise ValueError(f"state {s} -> action {a} is not a transition of the graph")
         return UpdateRecord._make(fields)
 
     def _learn(self, s: int, a: int, raw: float, commanded: bool,
@@ -208,8 +209,7 @@ class QLearner:
 
     def start_pool(self) -> np.ndarray:
         """The via points ``random_start`` draws from: not the goal, and can reach it."""
-        starts = np.flatnonzero(self.tables.reaches_goal)
-        return starts[starts != self.tables.goal]
+        return self.tables.starts
 
     def random_start(self) -> int:
         """A uniformly random via point, other than the goal, that can reach the goal."""

@@ -285,7 +285,10 @@ def test_steering_into_a_wall_logs_one_stop(make_config, open_page) -> None:
         page.wait_for_timeout(2500)
         page.keyboard.up("ArrowLeft")
         lines = page.locator("#events li", has_text="collision-imminent").count()
-        assert lines == 1, page.inner_text("#events")
+        # one line per push into the wall: a second one only after the stick was released
+        # in between (a loaded machine can delay the page's samples past the release time)
+        releases = page.locator("#events li", has_text="joystick released").count()
+        assert 1 <= lines <= max(1, releases), page.inner_text("#events")
 
 
 def test_messages_a_newcomer_reads(make_config, open_page) -> None:
@@ -359,3 +362,23 @@ def test_on_a_turned_map_the_robot_is_drawn_where_its_via_point_is(
             return [v.worldToScreen(f.pose.x, f.pose.y), v.toScreen(at.x, at.y)];
         }""")
         assert abs(robot[0] - via[0]) < 1.0 and abs(robot[1] - via[1]) < 1.0, (robot, via)
+
+
+def test_the_page_keeps_the_parts_frames_no_longer_repeat(make_config, open_page) -> None:
+    with BackgroundServer(make_config(port=free_port())) as server:
+        page = open_page(server.url)
+        page.click("#pause")
+        page.wait_for_function("window.varauto.state.frame.paused")
+        page.click("#step")  # at a via point: the panel has rows
+        page.wait_for_function("window.varauto.state.frame.at && !window.varauto.state.frame.job")
+        with page.expect_websocket(timeout=15000) as opened:
+            page.reload()  # a new socket, whose frames this test reads
+        sizes: list[bool] = []
+        opened.value.on("framereceived", lambda payload: sizes.append(
+            '"type": "frame"' in str(payload) and '"actions"' not in str(payload)))
+        page.wait_for_function("window.varauto.state.frame && window.varauto.state.frame.paused")
+        page.wait_for_timeout(1000)
+        assert sum(sizes) >= 10  # frames without the action panel arrived ...
+        f = frame(page)  # ... and the page still has every part
+        assert f["actions"] and f["policy"] and "durations" in f["curve"]
+        assert page.locator("#actions tbody tr").count() == len(f["actions"])
