@@ -24,6 +24,11 @@ formula) in the Python loop's order and draws from the learner's and the user's 
 the command counts and log, the episode counter and both generators afterwards are those of
 the Python loop, bit for bit (``tests/experiments/test_compiled_runs.py``).
 :func:`applies` says when a run may use it; everything else keeps the Python loop.
+
+Compiled on first use and cached on disk (``cache=True``). numba checks a cached kernel
+against its own source file only: after a change to ``learning/kernels.py`` alone, delete
+``src/varauto/experiments/__pycache__/compiled_*.nb*`` (the bit-equality test fails on a
+stale cache, it never passes silently).
 """
 
 from __future__ import annotations
