@@ -27,8 +27,8 @@ the Python loop, bit for bit (``tests/experiments/test_compiled_runs.py``).
 
 Compiled on first use and cached on disk (``cache=True``). numba checks a cached kernel
 against its own source file only: after a change to ``learning/kernels.py`` alone, delete
-``src/varauto/experiments/__pycache__/compiled_*.nb*`` (the bit-equality test fails on a
-stale cache, it never passes silently).
+``src/varauto/experiments/__pycache__/compiled_*.nb*`` (with a stale cache the
+bit-equality test fails wherever the change matters).
 """
 
 from __future__ import annotations
