@@ -7,6 +7,7 @@ runs them, and :mod:`varauto.experiments.report` writes what they return.
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -15,11 +16,13 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-from varauto.commands.episodes import EpisodeLog, run_episode
+from varauto.commands.episodes import EpisodeLog, run_episode, train
 from varauto.commands.users import User
 from varauto.experiments.backends import Backend, SerialBackend
 from varauto.learning.qlearning import QLearner, UpdateRecord
 from varauto.learning.settings import LearnSettings
+from varauto.maps.grid import GridMap
+from varauto.smdp.world import World, make_world
 from varauto.supervisor.graph import SMDPGraph
 from varauto.supervisor.plans import shortest_route
 
@@ -88,6 +91,66 @@ class ExperimentResult:
     """The report section's body: setup, numbers, paper vs this run."""
 
 
+# ---------------------------------------------------------------------- worlds
+_WORLDS: dict[tuple[Any, ...], World] = {}
+
+
+def _map_key(source: str | GridMap) -> tuple[Any, ...]:
+    """What a world is built from: a built-in map's name, or a map's content."""
+    if isinstance(source, str):
+        return ("builtin", source)
+    g = source
+    digest = hashlib.sha256(np.ascontiguousarray(g.occupied).tobytes()).hexdigest()
+    return ("grid", g.name, digest, g.occupied.shape, g.resolution, g.origin,
+            repr(sorted(g.via_points.items())), g.start, g.goal, g.robot_radius,
+            repr(g.zones), g.yaw)
+
+
+def shared_world(source: str | GridMap) -> World:
+    """``make_world(source)`` (wheeled robot), built once per process and then shared.
+
+    Building a world simulates every controller's motion (seconds on the larger maps), and
+    ``reproduce all`` uses the same maps in several experiments; they only read the world
+    (its grid, its task graph), so one build serves them all.
+    """
+    key = _map_key(source)
+    if key not in _WORLDS:
+        _WORLDS[key] = make_world(source)
+    return _WORLDS[key]
+
+
+_GRAPHS: dict[tuple[Any, ...], SMDPGraph] = {}
+
+
+def _task_of(_shared: None, source: str | GridMap) -> SMDPGraph:
+    return make_world(source).task()
+
+
+def shared_graph(source: str | GridMap) -> SMDPGraph:
+    """The task graph of :func:`shared_world` (source), built once per process.
+
+    Only the graph is kept when the world was not built here (:func:`build_graphs`).
+    """
+    key = _map_key(source)
+    if key not in _GRAPHS:
+        _GRAPHS[key] = shared_world(source).task()
+    return _GRAPHS[key]
+
+
+def build_graphs(backend: Backend, sources: Sequence[str | GridMap]) -> int:
+    """Build the task graphs of ``sources`` not built yet, in parallel on ``backend``.
+
+    Each world is built in a worker and only its graph comes back (a world with its
+    controllers' fields is hundreds of MB). A world is a pure function of its map, so
+    the graph equals the one built here. Returns how many were built.
+    """
+    todo = list({_map_key(s): s for s in sources if _map_key(s) not in _GRAPHS}.items())
+    for (key, _), graph in zip(todo, backend.map(_task_of, None, [s for _, s in todo]),
+                               strict=True):
+        _GRAPHS[key] = graph
+    return len(todo)
+
+
 # ---------------------------------------------------------------------- routes
 def names(graph: SMDPGraph, route: Sequence[int]) -> list[str]:
     """Via-point names of a route of state indices."""
@@ -123,8 +186,16 @@ def learn_task(learner: QLearner, episodes: int, progress: Progress | None = Non
                updates: list[UpdateRecord] | None = None) -> None:
     """Autonomous episodes from random via points, so that every state's policy is learned.
 
-    Appends every Q update to ``updates`` when given (for plots of Q over time).
+    Appends every Q update to ``updates`` when given (for plots of Q over time). Without
+    ``progress`` the episodes run in one ``train`` call (compiled where the learner allows
+    it, bit-equal to one ``run_episode`` per episode).
     """
+    if progress is None:
+        log = train(learner, episodes, starts="random")
+        if updates is not None:
+            for ep in log.episodes:
+                updates.extend(ep.updates)
+        return
     for i in range(episodes):
         log = run_episode(learner, start=learner.random_start())
         if updates is not None:

@@ -31,12 +31,13 @@ from varauto.experiments.common import (
     mean_interval,
     optimal_duration,
     ratio_interval,
+    shared_world,
     user_seed,
     wilson,
 )
 from varauto.experiments.report_text import num, table
 from varauto.learning.qlearning import QLearner
-from varauto.smdp.world import World, make_world
+from varauto.smdp.world import World
 from varauto.supervisor.plans import optimal_actions
 from varauto.supervisor.safety import first_unsafe_cell
 
@@ -113,6 +114,7 @@ class StickUser:
         self.best = optimal_actions(graph, graph.goal)
         self.offset = 0.0
         """The person's aiming error now, radians: it drifts (see ``DRIFT``)."""
+        self._arc: tuple[np.ndarray | None, np.ndarray] = (None, np.zeros(1))
 
     def target(self, here: str) -> str | None:
         """Where the person drives from ``here`` now, or ``None`` (the robot decides)."""
@@ -124,7 +126,10 @@ class StickUser:
     def stick(self, path: np.ndarray, x: float, y: float) -> JoystickCommand:
         """The stick aimed ``lookahead_m`` ahead of the path point nearest to ``(x, y)``."""
         near = int(np.argmin(np.hypot(path[:, 0] - x, path[:, 1] - y)))
-        arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))])
+        if self._arc[0] is not path:  # the arc length along the path, once per path
+            self._arc = (path, np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path,
+                                                                              axis=0).T))]))
+        arc = self._arc[1]
         k = int(np.searchsorted(arc, arc[near] + self.cfg.lookahead_m))
         aim = path[min(k, len(path) - 1)] - (x, y)
         self.offset = DRIFT * self.offset + float(
@@ -184,13 +189,14 @@ def _drive(session: RobotSession, clock: _Clock, user: StickUser, here: str, tar
     path = session.world.supervisor.motion(here, target).path.points
     user.offset = float(user.rng.normal(0.0, cfg.noise_rad))
     counts, t0 = dict(session.joystick_outcomes), session.time
+    steps: list[tuple[tuple[float, float], tuple[float, float]]] = []
     while session.at in (here, None) and session.time - t0 < cfg.stuck_s:
-        before = np.array([session.pose.x, session.pose.y])
+        before = (session.pose.x, session.pose.y)
         session.command(user.stick(path, session.pose.x, session.pose.y))
         session.tick(cfg.dt)
         clock.now += cfg.dt
-        step = np.array([before, [session.pose.x, session.pose.y]])
-        tally["unsafe"] += first_unsafe_cell(grid, step) is not None
+        steps.append((before, (session.pose.x, session.pose.y)))
+    tally["unsafe"] += unsafe_steps(grid, steps)
     for outcome, n in session.joystick_outcomes.items():
         tally[outcome] += n - counts.get(outcome, 0)
     arrived = session.at not in (here, None)
@@ -205,13 +211,29 @@ def _drive(session: RobotSession, clock: _Clock, user: StickUser, here: str, tar
     session.take_journal()
 
 
+def unsafe_steps(grid: Any, steps: list[tuple[tuple[float, float], tuple[float, float]]]) -> int:
+    """How many executed steps ``(before, after)`` touch a cell motion may not enter.
+
+    Each step is checked by ``first_unsafe_cell``; when the steps join up into one
+    polyline (each starts where the last ended) and that polyline is safe, so is every
+    step, and one check of the polyline answers for all of them.
+    """
+    if not steps:
+        return 0
+    joined = all(a[1] == b[0] for a, b in zip(steps, steps[1:], strict=False))
+    if joined and first_unsafe_cell(grid, np.array([steps[0][0], *(s[1] for s in steps)])) \
+            is None:
+        return 0
+    return sum(first_unsafe_cell(grid, np.array(step)) is not None for step in steps)
+
+
 def run(ctx: Context, cfg: JoystickTeaching | None = None) -> ExperimentResult:
     """Every seed with and without the person; episodes to optimal, speed-up, safety."""
     cfg = cfg or JoystickTeaching()
     if ctx.quick:  # a first look: at most QUICK_SEEDS seeds, a short run each
         cfg = replace(cfg, episodes=60)
         ctx = replace(ctx, seeds=min(ctx.seeds, QUICK_SEEDS))
-    world = make_world(cfg.map_name, "wheeled")
+    world = shared_world(cfg.map_name)
     tally = _new_tally()
     curves: dict[str, list[list[bool]]] = {"autonomous": [], "joystick": []}
     for auto, joystick, part in ctx.map(_teach_seed, (world, cfg), range(ctx.seeds)):

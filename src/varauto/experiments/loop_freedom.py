@@ -20,13 +20,20 @@ import numpy as np
 
 from varauto.commands.episodes import has_revisit, run_episode
 from varauto.commands.users import parse_user
-from varauto.experiments import plots
+from varauto.experiments import compiled_runs, plots
 from varauto.experiments.backends import SerialBackend
-from varauto.experiments.common import Context, ExperimentResult, user_seed, wilson
+from varauto.experiments.common import (
+    Context,
+    ExperimentResult,
+    optimal_duration,
+    shared_graph,
+    user_seed,
+    wilson,
+)
 from varauto.experiments.generated_maps import generated_maps
 from varauto.learning.qlearning import QLearner
 from varauto.learning.settings import LearnSettings
-from varauto.smdp.world import make_world
+from varauto.maps.grid import GridMap
 from varauto.supervisor.graph import SMDPGraph
 from varauto.supervisor.plans import shortest_route
 
@@ -84,7 +91,14 @@ def loop_run(graph: SMDPGraph, settings: LearnSettings, spec: str, seed: int,
     learner = QLearner(graph, settings, seed=seed)
     user = parse_user(spec, graph, user_seed(seed))
     loops, reached, v_start = [], [], []
-    for i in range(cfg.episodes_with_user + cfg.episodes_after):
+    if compiled_runs.applies(learner, [user]):  # the same loop, compiled
+        best = optimal_duration(graph)
+        for users, n in (([user], cfg.episodes_with_user), ([], cfg.episodes_after)):
+            out = compiled_runs.run_episodes(learner, users, n, best)
+            loops += out.revisit.tolist()
+            reached += out.reaches_goal.tolist()
+            v_start += out.v_start.tolist()
+    for i in range(len(loops), cfg.episodes_with_user + cfg.episodes_after):
         run_episode(learner, [user] if i < cfg.episodes_with_user else [])
         loops.append(has_greedy_loop(learner))
         reached.append(learner.greedy_route(graph.start)[-1] == graph.goal)
@@ -159,15 +173,17 @@ BUILTIN = ("office", "loop", "mavhome-lab", "building")
 """The built-in maps of the study (the quick run has ``loop`` and one generated map only)."""
 
 
-def study_graphs(quick: bool) -> dict[str, SMDPGraph]:
-    """The built-in maps' and the generated maps' task graphs (wheeled robot)."""
-    builtin = ("loop",) if quick else BUILTIN
+def study_sources(quick: bool) -> dict[str, str | GridMap]:
+    """The built-in maps and the generated maps of the study, by name."""
     gens = generated_maps(0)
     if quick:
         gens = dict(list(gens.items())[:1])
-    graphs = {name: make_world(name).task() for name in builtin}
-    graphs.update({name: make_world(grid).task() for name, grid in gens.items()})
-    return graphs
+    return {**{name: name for name in (("loop",) if quick else BUILTIN)}, **gens}
+
+
+def study_graphs(quick: bool) -> dict[str, SMDPGraph]:
+    """The built-in maps' and the generated maps' task graphs (wheeled robot)."""
+    return {name: shared_graph(source) for name, source in study_sources(quick).items()}
 
 
 def run(ctx: Context) -> ExperimentResult:

@@ -23,7 +23,7 @@ import numpy as np
 
 from varauto.commands.episodes import run_episode
 from varauto.commands.users import parse_user
-from varauto.experiments import plots
+from varauto.experiments import compiled_runs, plots
 from varauto.experiments.common import (
     BASE_SETTINGS,
     Context,
@@ -31,13 +31,13 @@ from varauto.experiments.common import (
     converge,
     is_optimal,
     optimal_duration,
+    shared_graph,
     user_seed,
     wilson,
 )
 from varauto.experiments.report_stats import robustness_text
 from varauto.learning.qlearning import QLearner
 from varauto.learning.settings import LearnSettings
-from varauto.smdp.world import make_world
 from varauto.supervisor.graph import SMDPGraph
 
 NAME = "robustness"
@@ -80,6 +80,14 @@ def robust_run(graph: SMDPGraph, settings: LearnSettings, spec: str, seed: int,
     user = parse_user(spec, graph, user_seed(seed))
     rows: dict[str, list[bool]] = {"optimal": [], "loop_free": [], "reached": [],
                                    "reached_after": [], "loop_free_after": []}
+    if compiled_runs.applies(learner, [user]):  # the same loop, compiled
+        with_user = compiled_runs.run_episodes(learner, [user], cfg.episodes, best,
+                                               check_all=True)
+        alone = compiled_runs.run_episodes(learner, [], cfg.after_episodes, best,
+                                           check_all=True)
+        return {"optimal": with_user.optimal, "loop_free": with_user.loop_free,
+                "reached": with_user.reached_goal, "reached_after": alone.reached_goal,
+                "loop_free_after": alone.loop_free}
     for _ in range(cfg.episodes):
         log = run_episode(learner, [user])
         rows["reached"].append(log.reached_goal)
@@ -105,7 +113,7 @@ def run(ctx: Context, cfg: Robustness | None = None) -> ExperimentResult:
     cfg = cfg or Robustness()
     if ctx.quick:
         cfg = replace(cfg, episodes=80, after_episodes=20)
-    graph = make_world(cfg.map_name).task()
+    graph = shared_graph(cfg.map_name)
     raw: dict[str, list[dict[str, np.ndarray]]] = {}
     summary: dict[str, Any] = {}
     items = [(case, seed) for case in CASES for seed in range(ctx.seeds)]

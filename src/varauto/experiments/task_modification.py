@@ -27,7 +27,7 @@ import numpy as np
 from varauto.commands.episodes import has_revisit, run_episode
 from varauto.commands.subgoals import simple_route_through
 from varauto.commands.users import parse_user
-from varauto.experiments import plots
+from varauto.experiments import compiled_runs, plots
 from varauto.experiments.backends import SerialBackend
 from varauto.experiments.common import (
     BASE_SETTINGS,
@@ -38,13 +38,13 @@ from varauto.experiments.common import (
     learn_task,
     names,
     route_duration,
+    shared_world,
     wilson,
 )
 from varauto.experiments.report_text import task_modification_text
 from varauto.learning.qlearning import QLearner, UpdateRecord
 from varauto.learning.settings import LearnSettings
 from varauto.rendering.scene import map_scene
-from varauto.smdp.world import make_world
 from varauto.supervisor.graph import SMDPGraph
 from varauto.supervisor.plans import cost_to_go, shortest_route
 
@@ -116,7 +116,7 @@ def run(ctx: Context, cfg: TaskModification | None = None) -> ExperimentResult:
     cfg = cfg or TaskModification()
     if ctx.quick:
         cfg = replace(cfg, learn_episodes=300, after_episodes=200)
-    world = make_world(cfg.map_name)
+    world = shared_world(cfg.map_name)
     graph = world.task()
     sub = graph.index(cfg.subgoal)
     updates: list[UpdateRecord] = []
@@ -222,21 +222,41 @@ class Sensitivity:
     """Subgoals tried per map (off the fastest route, on some loop-free route)."""
 
 
-def eligible_subgoals(graph: SMDPGraph, count: int) -> list[int]:
+def eligible_subgoals(graph: SMDPGraph, count: int,
+                      passable: Sequence[bool] | None = None) -> list[int]:
     """Up to ``count`` via points off the fastest route that a loop-free route can pass.
 
-    Spread evenly over the candidates sorted by the detour they cost.
+    Spread evenly over the candidates sorted by the detour they cost. ``passable[k]`` may
+    give, for the k-th of :func:`off_route` (graph), whether a loop-free route passes it
+    (``simple_route_through``; computed here if not given).
     """
-    best = shortest_route(graph, graph.start, graph.goal) or []
+    off = off_route(graph)
+    if passable is None:
+        passable = [_passable(graph, v) for v in off]
     back = SMDPGraph(graph.names, graph.admissible.T, graph.tau.T, graph.length.T,
                      graph.goal, graph.start)
     togo, come = cost_to_go(graph, graph.goal), cost_to_go(back, graph.start)
-    cands = sorted((float(come[v] + togo[v]), v) for v in range(graph.n_states)
-                   if v not in best and simple_route_through(graph, graph.start, v) is not None)
+    cands = sorted((float(come[v] + togo[v]), v) for v, ok in zip(off, passable, strict=True)
+                   if ok)
     if len(cands) <= count:
         return [v for _, v in cands]
     picks = np.linspace(0, len(cands) - 1, count).round().astype(int)
     return [cands[i][1] for i in dict.fromkeys(picks)]
+
+
+def off_route(graph: SMDPGraph) -> list[int]:
+    """The via points off the fastest route from the start, in index order."""
+    best = shortest_route(graph, graph.start, graph.goal) or []
+    return [v for v in range(graph.n_states) if v not in best]
+
+
+def _passable(graph: SMDPGraph, v: int) -> bool:
+    return simple_route_through(graph, graph.start, v) is not None
+
+
+def _passable_item(graphs: Mapping[str, SMDPGraph], item: tuple[str, int]) -> bool:
+    """Whether a loop-free route passes via point ``v`` of a map (pure: any backend)."""
+    return _passable(graphs[item[0]], item[1])
 
 
 def subgoal_sticks(graph: SMDPGraph, settings: LearnSettings, via: int, seed: int,
@@ -247,7 +267,10 @@ def subgoal_sticks(graph: SMDPGraph, settings: LearnSettings, via: int, seed: in
     user = parse_user(f"subgoal:{graph.names[via]}@{learner.episodes}", graph)
     run_episode(learner, [user], start=graph.start)
     passes = []
-    for _ in range(cfg.after_episodes):
+    if compiled_runs.applies(learner, []):  # the loop below, compiled
+        passes = compiled_runs.run_episodes(learner, [], cfg.after_episodes, np.inf,
+                                            random_starts=True, watch=via).passes.tolist()
+    for _ in range(len(passes), cfg.after_episodes):
         learn_task(learner, 1)
         passes.append(via in learner.greedy_route(graph.start))
     route = learner.greedy_route(graph.start)
@@ -273,10 +296,14 @@ def sensitivity(graphs: Mapping[str, SMDPGraph], variants: Mapping[str, LearnSet
     ``kappa``). Each row has the Wilson 95% interval of the fraction.
     """
     cfg = cfg or Sensitivity()
-    subgoals_of = {m: eligible_subgoals(g, cfg.subgoals_per_map) for m, g in graphs.items()}
+    mapper = ctx.map if ctx is not None else SerialBackend().map
+    # which via points a loop-free route passes, in parallel (a search over simple routes)
+    offs = {m: off_route(g) for m, g in graphs.items()}
+    checks = iter(mapper(_passable_item, graphs, [(m, v) for m in graphs for v in offs[m]]))
+    subgoals_of = {m: eligible_subgoals(g, cfg.subgoals_per_map, [next(checks) for _ in offs[m]])
+                   for m, g in graphs.items()}
     items = [(m, label, v, seed) for m in graphs for label in variants
              for v in subgoals_of[m] for seed in seeds]
-    mapper = ctx.map if ctx is not None else SerialBackend().map
     every = iter(mapper(_sticks, (graphs, variants, cfg), items))
     rows, done = [], 0
     for map_name, graph in graphs.items():
@@ -342,14 +369,18 @@ def run_sensitivity(ctx: Context) -> ExperimentResult:
     lines = []
     for map_name in graphs:
         mine = {r["variant"]: r for r in rows if r["map"] == map_name}
-        cells = [f"{mine[v]['kept']}/{mine[v]['trials']}" for v in variants]
+        cells = [f"{mine[v]['kept']}/{mine[v]['trials']}" + (
+            f" ({mine[v]['ci'][0]:.2f}-{mine[v]['ci'][1]:.2f})" if mine[v]["trials"] else "")
+            for v in variants]
         subs = ", ".join(next(iter(mine.values()))["subgoals"]) or "none (all dead ends)"
         lines.append(f"| {map_name} | {subs} | " + " | ".join(cells) + " |")
     text = (f"\n**Setup.** Per map, up to {cfg.subgoals_per_map} via points off the fastest "
             "route that some loop-free route passes; per subgoal and seed the robot learns for "
             f"{cfg.learn_episodes} episodes, gets one `go via` command from the start, learns "
             f"{cfg.after_episodes} more; kept = the final greedy route passes the subgoal. "
-            f"{len(seeds)} seeds.\n\n" + head + "\n" + "\n".join(lines) + "\n")
+            f"{len(seeds)} seeds. Cells: trials kept of trials (95% Wilson CI of the "
+            "fraction); issue 13's target is >= 90% at the default.\n\n" + head + "\n"
+            + "\n".join(lines) + "\n")
     return ExperimentResult(SENSITIVITY, "One subgoal command: sensitivity to f and kappa",
                             {"rows": rows, "seeds": len(seeds)},
                             [("subgoal_sensitivity.png", "Subgoal kept vs f and kappa")], text)
