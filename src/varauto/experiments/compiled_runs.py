@@ -26,9 +26,9 @@ the Python loop, bit for bit (``tests/experiments/test_compiled_runs.py``).
 :func:`applies` says when a run may use it; everything else keeps the Python loop.
 
 Compiled on first use and cached on disk (``cache=True``). numba checks a cached kernel
-against its own source file only: after a change to ``learning/kernels.py`` alone, delete
-``src/varauto/experiments/__pycache__/compiled_*.nb*`` (with a stale cache the
-bit-equality test fails wherever the change matters).
+against its own source file only, so this module drops its cache at import when
+``learning/kernels.py`` or ``compiled_policy.py`` changed since it was written
+(:func:`~varauto.learning.jit_cache.drop_if_stale`).
 """
 
 from __future__ import annotations
@@ -44,6 +44,7 @@ from numba import njit
 from varauto.commands.episodes import check_command
 from varauto.commands.types import SubgoalCommand
 from varauto.commands.users import BudgetedUser, LoopUser, User
+from varauto.experiments import compiled_policy
 from varauto.experiments.baselines.advise import AdviseLearner
 from varauto.experiments.baselines.shaping import ShapingLearner
 from varauto.experiments.compiled_policy import (
@@ -57,11 +58,13 @@ from varauto.experiments.compiled_policy import (
     route_time,
 )
 from varauto.learning import kernels
+from varauto.learning.jit_cache import drop_if_stale
 from varauto.learning.policy import GUIDE_CONSISTENCY
 from varauto.learning.qlearning import QLearner
 from varauto.supervisor.graph import SMDPGraph
 
 _NJIT = {"cache": True, "nogil": True}
+drop_if_stale(__file__, [kernels.__file__, compiled_policy.__file__])
 MODES = ("guidance", "training", "full")
 
 
