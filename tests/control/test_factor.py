@@ -128,22 +128,3 @@ def test_without_cholmod_the_solver_falls_back_to_superlu(monkeypatch, office):
     assert solver.backend == "superlu"
     goal = office.via_points["via-a"].cell
     assert solver.field(goal)[goal] == 1.0
-
-
-def test_cholmods_blas_runs_on_one_thread_and_is_restored(monkeypatch):
-    threadpoolctl = pytest.importorskip("threadpoolctl")
-    pytest.importorskip("sksparse.cholmod")
-
-    def threads() -> dict[str, int]:
-        return {i["filepath"]: i["num_threads"] for i in threadpoolctl.threadpool_info()
-                if i["user_api"] == "blas"}
-
-    monkeypatch.delenv("OPENBLAS_NUM_THREADS", raising=False)
-    before = threads()
-    assert any("/usr/lib" in path for path in before), before  # Debian's, under CHOLMOD
-    with factor.one_blas_thread():
-        assert set(threads().values()) == {1}
-    assert threads() == before
-    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "2")
-    with factor.one_blas_thread():  # the user's setting wins
-        assert threads() == before

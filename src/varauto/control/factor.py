@@ -6,8 +6,8 @@ negative grid Laplacian ``A``, a symmetric positive definite M-matrix. Two backe
 * ``"cholmod"``: the supernodal Cholesky ``A = L L^T`` of SuiteSparse's CHOLMOD, through
   scikit-sparse (optional; ``make install`` builds it against Debian's
   ``libsuitesparse-dev``). 2.1-2.5x faster than SuperLU on ``building`` with 50 goals
-  and the only one that factorises 4000 x 4000 grids (docs/benchmarks.md). Its BLAS runs
-  on one thread (:func:`one_blas_thread`). Its supernodal module is GPL:
+  and the only one that factorises 4000 x 4000 grids (docs/benchmarks.md). Its supernodal
+  module is GPL:
   see the README's licence section.
 * ``"superlu"``: SciPy's SuperLU with a symmetric minimum-degree ordering and diagonal
   pivots, always available.
@@ -35,7 +35,6 @@ from __future__ import annotations
 
 import os
 from collections.abc import Iterator
-from contextlib import contextmanager
 from functools import cache
 from typing import Protocol
 
@@ -106,27 +105,6 @@ def check_backend(name: str) -> str:
     return name
 
 
-@contextmanager
-def one_blas_thread() -> Iterator[None]:
-    """Run the BLAS libraries on one thread (unless ``$OPENBLAS_NUM_THREADS`` says otherwise).
-
-    The dense blocks of a grid Laplacian's factor are small. On the shared 2-core machine
-    a second thread made the 50 fields of a 50 x 50 map about 2x slower in the median
-    (and up to 88 ms instead of 25 ms), and gained nothing measurable on ``building``
-    (docs/benchmarks.md). threadpoolctl (installed with the CHOLMOD backend) finds every
-    loaded BLAS, Debian's OpenBLAS under CHOLMOD included, and restores their threads after.
-    """
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # the SuperLU-only install
-        threadpool_limits = None
-    if threadpool_limits is None or "OPENBLAS_NUM_THREADS" in os.environ:
-        yield
-        return
-    with threadpool_limits(limits=1, user_api="blas"):
-        yield
-
-
 def unit_rhs(n: int, positions: np.ndarray) -> np.ndarray:
     """``(n, k)`` Fortran-ordered unit vectors: column ``j`` is ``e_{positions[j]}``."""
     rhs = np.zeros((n, len(positions)), order="F")
@@ -166,8 +144,7 @@ class _Cholmod:
         self.rows: np.ndarray | None = None
         self._last = {int(u): k for k, u in enumerate(last)}
         if not len(last):
-            with one_blas_thread():
-                self._factor = cholesky(a, mode="supernodal")
+            self._factor = cholesky(a, mode="supernodal")
             return
         # CHOLMOD's own fill-reducing ordering (AMD, postordered), the goals moved last;
         # "natural" keeps exactly this order (its P is the identity).
@@ -175,10 +152,9 @@ class _Cholmod:
         self.rows = np.concatenate([order[~np.isin(order, last)], last])
         self._position = np.empty_like(self.rows)
         self._position[self.rows] = np.arange(self.size)
-        with one_blas_thread():
-            self._factor = cholesky(
-                a[self.rows][:, self.rows], mode="supernodal", ordering_method="natural"
-            )
+        self._factor = cholesky(
+            a[self.rows][:, self.rows], mode="supernodal", ordering_method="natural"
+        )
         if not np.array_equal(self._factor.P(), np.arange(self.size)):  # reordered anyway:
             self._last = {}  # solve_A stays right, the goals are no longer last
 
@@ -190,8 +166,7 @@ class _Cholmod:
         return x
 
     def _solve_a(self, rhs: np.ndarray) -> np.ndarray:
-        with one_blas_thread():
-            return self._factor.solve_A(np.asfortranarray(rhs, dtype=np.float64))
+        return self._factor.solve_A(np.asfortranarray(rhs, dtype=np.float64))
 
     def columns(self, unknowns: np.ndarray) -> Iterator[Block]:
         unknowns = np.asarray(unknowns, dtype=np.int64)
@@ -213,9 +188,8 @@ class _Cholmod:
         n, first = self.size, int(goals.min())
         positions = np.arange(n - len(self._last) + first, n)
         size = max(SOLVE_CHUNK[self.backend], BLOCK_BYTES // (8 * n))
-        with one_blas_thread():
-            parts = [self._factor.solve_Lt(unit_rhs(n, positions[s : s + size]), False)
-                     for s in range(0, len(positions), size)]
+        parts = [self._factor.solve_Lt(unit_rhs(n, positions[s : s + size]), False)
+                 for s in range(0, len(positions), size)]
         w = parts[0] if len(parts) == 1 else np.asfortranarray(np.hstack(parts))
         del parts
         m = np.array(w[positions, :].T, order="F")  # L_QQ^{-1}: lower triangular
