@@ -14,7 +14,12 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from varauto.learning import kernels
+from varauto.learning.jit_cache import drop_if_stale
+from varauto.learning.kernels import greedy_counts
+
 _NJIT = {"cache": True, "nogil": True}
+drop_if_stale(__file__, [kernels.__file__])  # its kernels call greedy_counts
 
 
 @njit(**_NJIT)
@@ -83,16 +88,7 @@ def advise_row(q: np.ndarray, adm: np.ndarray, s: int, epsilon: float, delta: np
     """``AdviseLearner.combined(s)`` into ``out``: the epsilon-greedy Q policy times the
     feedback's ``expit(Delta * log(C / (1 - C)))``, renormalised (``lc`` is the log)."""
     n = q.shape[1]
-    best, n_adm = -np.inf, 0
-    for b in range(n):
-        if adm[s, b]:
-            n_adm += 1
-            if q[s, b] > best:
-                best = q[s, b]
-    n_greedy = 0
-    for b in range(n):
-        if adm[s, b] and q[s, b] >= best:
-            n_greedy += 1
+    best, n_adm, n_greedy = greedy_counts(q[s], adm[s])
     explore = epsilon / float(max(n_adm, 1))
     exploit = (1.0 - epsilon) / float(max(n_greedy, 1))
     for b in range(n):
@@ -112,17 +108,10 @@ def guided_choice(q: np.ndarray, adm: np.ndarray, counts: np.ndarray, s: int, ep
     ``policy.action_probabilities`` with the command prior (``expit(Delta * glc)``, ``glc``
     the log of ``GUIDE_CONSISTENCY / (1 - GUIDE_CONSISTENCY)``) and ``sample_actions``."""
     n = q.shape[1]
-    best, n_adm, given = -np.inf, 0, 0.0
+    best, _, _ = greedy_counts(q[s], adm[s])
+    given = 0.0
     for b in range(n):
         given += float(counts[s, b])
-        if adm[s, b]:
-            n_adm += 1
-            if q[s, b] > best:
-                best = q[s, b]
-    n_greedy = 0
-    for b in range(n):
-        if adm[s, b] and q[s, b] >= best:
-            n_greedy += 1
     explore, ties = np.empty(n), np.empty(n)
     for b in range(n):
         prior = 1.0 / (1.0 + np.exp(-((2.0 * float(counts[s, b]) - given) * glc)))

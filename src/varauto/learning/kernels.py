@@ -349,20 +349,28 @@ def batch_step(q: np.ndarray, bias: np.ndarray, n_commands: np.ndarray, s: np.nd
 
 
 @njit(**_NJIT)
-def choose_epsilon(q_s: np.ndarray, adm_s: np.ndarray, epsilon: float, u: float) -> int:
-    """:func:`~varauto.learning.policy.action_probabilities` (epsilon-greedy) of one state
-    and :func:`~varauto.learning.policy.sample_actions` with the uniform draw ``u``."""
-    n = q_s.shape[0]
+def greedy_counts(q_s: np.ndarray, adm_s: np.ndarray) -> tuple[float, int, int]:
+    """Of one state's row: the largest admissible Q, the admissible actions, and those
+    tied at the largest (the greedy ones), as every epsilon-greedy policy here reads them."""
     best, n_adm = -np.inf, 0
-    for b in range(n):
+    for b in range(q_s.shape[0]):
         if adm_s[b]:
             n_adm += 1
             if q_s[b] > best:
                 best = q_s[b]
     n_greedy = 0
-    for b in range(n):
+    for b in range(q_s.shape[0]):
         if adm_s[b] and q_s[b] >= best:
             n_greedy += 1
+    return best, n_adm, n_greedy
+
+
+@njit(**_NJIT)
+def choose_epsilon(q_s: np.ndarray, adm_s: np.ndarray, epsilon: float, u: float) -> int:
+    """:func:`~varauto.learning.policy.action_probabilities` (epsilon-greedy) of one state
+    and :func:`~varauto.learning.policy.sample_actions` with the uniform draw ``u``."""
+    n = q_s.shape[0]
+    best, n_adm, n_greedy = greedy_counts(q_s, adm_s)
     explore = epsilon / float(max(n_adm, 1))
     exploit = (1.0 - epsilon) / float(max(n_greedy, 1))
     cdf = np.empty(n)
