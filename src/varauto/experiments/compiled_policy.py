@@ -16,10 +16,10 @@ from numba import njit
 
 from varauto.learning import kernels
 from varauto.learning.jit_cache import drop_if_stale
-from varauto.learning.kernels import greedy_counts
+from varauto.learning.kernels import greedy_counts, sample_cdf
 
 _NJIT = {"cache": True, "nogil": True}
-drop_if_stale(__file__, [kernels.__file__])  # its kernels call greedy_counts
+drop_if_stale(__file__, [kernels.__file__])  # its kernels call kernels.py's
 
 
 @njit(**_NJIT)
@@ -124,11 +124,7 @@ def guided_choice(q: np.ndarray, adm: np.ndarray, counts: np.ndarray, s: int, ep
         t = ties[b] / total_t if total_t > 0.0 else 0.0
         total += epsilon * e + (1.0 - epsilon) * t
         cdf[b] = total
-    threshold = u * cdf[n - 1]
-    for b in range(n):
-        if cdf[b] > threshold:
-            return b
-    return 0
+    return sample_cdf(cdf, u)
 
 
 @njit(**_NJIT)

@@ -379,8 +379,15 @@ def choose_epsilon(q_s: np.ndarray, adm_s: np.ndarray, epsilon: float, u: float)
         p = (explore if adm_s[b] else 0.0) + (exploit if adm_s[b] and q_s[b] >= best else 0.0)
         total += p
         cdf[b] = total
-    threshold = u * cdf[n - 1]
-    for b in range(n):
+    return sample_cdf(cdf, u)
+
+
+@njit(**_NJIT)
+def sample_cdf(cdf: np.ndarray, u: float) -> int:
+    """:func:`~varauto.learning.policy.sample_actions` of one row: the first action whose
+    cumulative probability exceeds ``u`` times the row's total."""
+    threshold = u * cdf[len(cdf) - 1]
+    for b in range(len(cdf)):
         if cdf[b] > threshold:
             return b
     return 0
