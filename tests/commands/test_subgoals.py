@@ -75,3 +75,17 @@ def test_the_session_says_when_a_subgoal_cannot_stick() -> None:
             "without a loop") in texts
     assert session.command(SubgoalCommand("b")).accepted
     assert sum("cannot keep it" in e.text for e in session.events) == 1
+
+
+@settings(max_examples=40, deadline=None)
+@given(n=st.integers(3, 10), seed=st.integers(0, 2**32 - 1), via=st.integers(0, 9))
+def test_the_first_route_found_answers_whether_one_exists(n, seed, via) -> None:
+    graph = random_graph(n, seed)
+    via = via % n
+    best = simple_route_through(graph, graph.start, via)
+    first = simple_route_through(graph, graph.start, via, first=True)
+    assert (first is None) == (best is None)
+    if first is not None:
+        assert first[0] == graph.start and first[-1] == graph.goal and via in first
+        assert len(set(first)) == len(first)
+        assert all(graph.admissible[a, b] for a, b in zip(first, first[1:], strict=False))

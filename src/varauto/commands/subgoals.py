@@ -33,14 +33,16 @@ def _head(graph: SMDPGraph, at: int, via: int, avoid: set[int]) -> list[int] | N
     return list(route) if route is not None else None
 
 
-def simple_route_through(graph: SMDPGraph, at: int, via: int,
-                         budget: int = 2000) -> list[int] | None:
+def simple_route_through(graph: SMDPGraph, at: int, via: int, budget: int = 2000,
+                         first: bool = False) -> list[int] | None:
     """The fastest found route ``at -> ... -> via -> ... -> goal`` with no via point twice.
 
     Depth-first over the routes from ``via`` to the goal that repeat no via point, fastest
     continuation first; each gets the fastest way from ``at`` to ``via`` avoiding it, and the
     fastest whole route wins. At most ``budget`` continuations are tried (the maps' graphs
     have tens of via points: in practice all of them). ``None`` when there is none.
+    ``first``: the first route found, in the same order (whether one exists is then the
+    same answer, found without trying the rest).
     """
     goal = graph.goal
     if via in (goal, at):
@@ -63,7 +65,7 @@ def simple_route_through(graph: SMDPGraph, at: int, via: int,
             return
         for v in sorted(np.flatnonzero(graph.admissible[s]),
                         key=lambda v: graph.tau[s, v] + togo[v]):
-            if tried >= budget:
+            if tried >= budget or (first and best is not None):
                 return
             if int(v) not in path and np.isfinite(togo[v]):
                 path.append(int(v))
@@ -99,7 +101,7 @@ def dead_end_note(graph: SMDPGraph, at: int, via: int) -> str | None:
     that only a route coming back through some via point can pass is executed but not kept.
     The message names the via point the shortest such route passes twice.
     """
-    if simple_route_through(graph, at, via) is not None:
+    if simple_route_through(graph, at, via, first=True) is not None:
         return None
     there, back = shortest_route(graph, at, via), shortest_route(graph, via, graph.goal)
     if there is None or back is None:

@@ -251,7 +251,7 @@ def off_route(graph: SMDPGraph) -> list[int]:
 
 
 def _passable(graph: SMDPGraph, v: int) -> bool:
-    return simple_route_through(graph, graph.start, v) is not None
+    return simple_route_through(graph, graph.start, v, first=True) is not None
 
 
 def _passable_item(graphs: Mapping[str, SMDPGraph], item: tuple[str, int]) -> bool:
