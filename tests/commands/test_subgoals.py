@@ -37,10 +37,14 @@ def test_routes_through_a_subgoal_repeat_no_via_point(n, seed, pick) -> None:
     graph = random_graph(n, seed)
     via = pick % n
     route = simple_route_through(graph, graph.start, via)
+    first = simple_route_through(graph, graph.start, via, first=True)
+    assert (first is None) == (route is None)  # the first route found answers "is there one"
+    for found in (route, first):
+        if found is not None:
+            assert found[0] == graph.start and found[-1] == graph.goal and via in found
+            assert len(set(found)) == len(found)
+            assert all(graph.admissible[u, v] for u, v in zip(found, found[1:], strict=False))
     if route is not None:
-        assert route[0] == graph.start and route[-1] == graph.goal and via in route
-        assert len(set(route)) == len(route)
-        assert all(graph.admissible[u, v] for u, v in zip(route, route[1:], strict=False))
         assert dead_end_note(graph, graph.start, via) is None
     lead = subgoal_route(graph, graph.start, via)
     if shortest_route(graph, graph.start, via) is None:
@@ -76,16 +80,3 @@ def test_the_session_says_when_a_subgoal_cannot_stick() -> None:
     assert session.command(SubgoalCommand("b")).accepted
     assert sum("cannot keep it" in e.text for e in session.events) == 1
 
-
-@settings(max_examples=40, deadline=None)
-@given(n=st.integers(3, 10), seed=st.integers(0, 2**32 - 1), via=st.integers(0, 9))
-def test_the_first_route_found_answers_whether_one_exists(n, seed, via) -> None:
-    graph = random_graph(n, seed)
-    via = via % n
-    best = simple_route_through(graph, graph.start, via)
-    first = simple_route_through(graph, graph.start, via, first=True)
-    assert (first is None) == (best is None)
-    if first is not None:
-        assert first[0] == graph.start and first[-1] == graph.goal and via in first
-        assert len(set(first)) == len(first)
-        assert all(graph.admissible[a, b] for a, b in zip(first, first[1:], strict=False))

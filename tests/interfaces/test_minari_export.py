@@ -47,6 +47,16 @@ def _transitions(records) -> list[dict]:
     return out
 
 
+def _export_session(db: Path, tmp_path: Path, monkeypatch):
+    """``varauto export minari loop-wheeled``, checked to succeed, and the dataset loaded."""
+    out = tmp_path / "datasets"
+    out.mkdir()
+    result = CliRunner().invoke(app, ["export", "minari", "loop-wheeled", "--db", str(db),
+                                      "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    return _load(out, "varauto/loop/session-loop-wheeled-v0", monkeypatch)
+
+
 def _check_layout(dataset) -> None:
     for ep in dataset.iterate_episodes():
         n = len(ep.actions)
@@ -82,12 +92,7 @@ def session_db(tmp_path: Path):
 def test_a_session_becomes_a_dataset_with_every_transition(session_db, tmp_path, monkeypatch):
     db, live = session_db
     records = Store(db).records("loop-wheeled")
-    out = tmp_path / "datasets"
-    out.mkdir()
-    result = CliRunner().invoke(app, ["export", "minari", "loop-wheeled", "--db", str(db),
-                                      "--out", str(out)])
-    assert result.exit_code == 0, result.output
-    data = _load(out, "varauto/loop/session-loop-wheeled-v0", monkeypatch)
+    data = _export_session(db, tmp_path, monkeypatch)
     transitions = _transitions(records)
     assert any(r["kind"] == "train" for r in records)
     assert data.total_steps == len(transitions)
@@ -201,12 +206,7 @@ def test_a_compacted_session_starts_from_its_base_snapshot(tmp_path, monkeypatch
     store.save("loop-wheeled", later, [], snapshot(s))
     assert store.base("loop-wheeled") is not None  # the first batch was folded away
     store.close()
-    out = tmp_path / "datasets"
-    out.mkdir()
-    result = CliRunner().invoke(app, ["export", "minari", "loop-wheeled", "--db", str(db),
-                                      "--out", str(out)])
-    assert result.exit_code == 0, result.output
-    data = _load(out, "varauto/loop/session-loop-wheeled-v0", monkeypatch)
+    data = _export_session(db, tmp_path, monkeypatch)
     assert data.total_steps == len(_transitions(later))
     assert data.total_episodes == 3
     from varauto.commands.persistence import restore
