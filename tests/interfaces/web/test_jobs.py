@@ -30,14 +30,23 @@ def test_pause_or_steer_interrupts_a_long_training(make_config, takeover: dict) 
         ws.receive_json()
         ws.send_json({"type": "train", "episodes": MAX_TRAIN_EPISODES})
         until(ws, lambda m: m["type"] == "frame" and (m["job"] or {}).get("done", 0) > 0)
+        events: list[str] = []  # a tab gets each event once, in whichever frame is next
+
+        def seen(pred):
+            def check(m: dict) -> bool:
+                if m["type"] == "frame":
+                    events.extend(e["text"] for e in m["events"])
+                return pred(m)
+            return check
+
         sent = time.monotonic()
         ws.send_json(takeover)
-        end = until(ws, lambda m: m["type"] == "progress" and m["finished"])
+        end = until(ws, seen(lambda m: m["type"] == "progress" and m["finished"]))
         took = time.monotonic() - sent
         assert end["interrupted"] and 0 < end["done"] < MAX_TRAIN_EPISODES, (end, took)
-        frame = until(ws, lambda m: m["type"] == "frame" and m["job"] is None)
+        frame = until(ws, seen(lambda m: m["type"] == "frame" and m["job"] is None))
         assert frame["episode"] < MAX_TRAIN_EPISODES
-        assert any("interrupted" in e["text"] for e in frame["events"])
+        assert any("interrupted" in text for text in events)
         if takeover["type"] == "pause":
             assert until(ws, lambda m: m["type"] == "frame")["paused"]
         ws.send_json({"type": "train", "episodes": 3})  # the next job runs normally
