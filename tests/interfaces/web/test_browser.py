@@ -258,9 +258,23 @@ def test_the_field_overlay_follows_a_zone_toggle(make_config, open_page) -> None
 def test_rows_and_boxes_are_updated_in_place(make_config, open_page) -> None:
     with BackgroundServer(make_config(port=free_port(), speed=16.0)) as server:
         page = open_page(server.url)
-        page.wait_for_function("window.varauto.state.frame.actions.length > 0")
-        go = page.query_selector("#actions tbody button")
+        # the panel follows the frames at 8 Hz: wait for its rows, not for the frame
+        go = page.wait_for_selector("#actions tbody button")
         box = page.query_selector("input[data-zone=hazard]")
+        # Every change of the table's rows, as the browser saw it: a table drawn again
+        # would remove and add rows in the same update; one updated in place only grows
+        # or shrinks (to none when the robot heads into the goal, where it has no action).
+        page.evaluate("""() => {
+          const body = document.querySelector('#actions tbody');
+          window.rowLog = { redrawn: 0, emptied: 0, changed: 0 };
+          new MutationObserver((records) => {
+            const added = records.some((r) => r.addedNodes.length);
+            const removed = records.some((r) => r.removedNodes.length);
+            window.rowLog.changed += 1;
+            if (added && removed) window.rowLog.redrawn += 1;
+            if (body.rows.length === 0) window.rowLog.emptied += 1;
+          }).observe(body, { childList: true });
+        }""")
         seen = {frame(page)["decision_at"]}
         for _ in range(300):  # the robot drives on: the table shows other via points
             page.wait_for_timeout(100)
@@ -268,7 +282,10 @@ def test_rows_and_boxes_are_updated_in_place(make_config, open_page) -> None:
             if len(seen) >= 3:
                 break
         assert len(seen) >= 3, seen
-        assert go.evaluate("el => el.isConnected") and box.evaluate("el => el.isConnected")
+        log = page.evaluate("window.rowLog")
+        assert log["redrawn"] == 0, log
+        assert go.evaluate("el => el.isConnected") or log["emptied"] > 0, log
+        assert box.evaluate("el => el.isConnected")
         box.click()  # switched on, or refused if the robot is in or heading into the zone
         page.wait_for_function("window.varauto.state.frame.zones[0].active"
                                " || window.varauto.state.lastError !== null", timeout=20000)
