@@ -93,19 +93,21 @@ def test_every_agent_of_a_batch_is_bit_equal_to_a_single_learner(n, graph_seed, 
 
 
 def step_by_kernels(batch: BatchQLearner) -> None:
-    """``BatchQLearner.step`` as written before ``kernels.batch_step``: the choice and the
-    update as two compiled passes, the episode bookkeeping in numpy."""
+    """One decision of every agent, agent after agent per decision: the choice and the
+    update as two compiled passes, the episode bookkeeping in numpy (``BatchQLearner.run``
+    runs each agent's decisions at once)."""
     t, s, lset = batch.tables, batch.state, batch.settings
     eps = np.maximum(lset.epsilon_min, lset.epsilon * lset.epsilon_decay**batch.episodes)
     u = batch.rng.random(batch.agents)
-    a = kernels.batch_choose(batch.q, s, t.admissible, eps, u)
+    starts = batch._start(batch.agents)  # where each agent restarts if its episode ends
+    a = kernels.batch_choose(batch.q, s, t.links, eps, u)
     batch.update(s, a)
     batch.decisions += 1
     done = (a == t.goal) | (batch.decisions >= lset.decisions_limit(batch.graph.n_states)) \
         | (t.n_actions[a] == 0)
     batch.episodes += done
     batch.decisions[done] = 0
-    a[done] = batch._start(int(done.sum()))
+    a[done] = starts[done]
     batch.state = a
 
 
@@ -119,10 +121,29 @@ def test_the_one_pass_step_equals_the_step_by_step_one(n, graph_seed, lset, seed
         return
     fast = BatchQLearner(graph, lset, seed, agents, random_starts)
     slow = BatchQLearner(graph, lset, seed, agents, random_starts)
-    for _ in range(25):
-        fast.step()
-        step_by_kernels(slow)
+    for steps in (1, 7, 1, 16):  # one decision, and blocks of decisions run agent by agent
+        fast.run(steps)
+        for _ in range(steps):
+            step_by_kernels(slow)
         np.testing.assert_array_equal(fast.q, slow.q)
         for name in ("state", "episodes", "decisions"):
             np.testing.assert_array_equal(getattr(fast, name), getattr(slow, name))
     assert fast.rng.bit_generator.state == slow.rng.bit_generator.state
+
+
+def test_a_batch_does_not_depend_on_its_split_into_parallel_blocks(monkeypatch) -> None:
+    """Blocks of agents run in parallel (numba threads); every agent's Q, state and counters
+    are the same with one block, with several, and with one agent a block."""
+    graph = random_graph(9, 3, extra_edges=0.5)
+    lset = LearnSettings(max_decisions=5)  # episodes that end in the goal and at the limit
+    runs = []
+    for blocks in (1, 3, 130):
+        monkeypatch.setattr(BatchQLearner, "_blocks", lambda self, b=blocks: b)
+        batch = BatchQLearner(graph, lset, seed=4, agents=130, random_starts=True)
+        batch.run(40)
+        runs.append(batch)
+    for other in runs[1:]:
+        np.testing.assert_array_equal(other.q, runs[0].q)
+        for name in ("state", "episodes", "decisions"):
+            np.testing.assert_array_equal(getattr(other, name), getattr(runs[0], name))
+    assert runs[0].episodes.min() >= 1

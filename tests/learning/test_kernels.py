@@ -67,7 +67,7 @@ def test_enforce_order_kernel_equals_numpy(case):
     keep = invariant.keep_factor(lset)
     expected, got = q.copy(), q.copy()
     n_numpy = invariant.enforce_order(expected, t, keep)
-    n_kernel = kernels.enforce_order(got, t.admissible, t.n_actions, t.goal, keep)
+    n_kernel = kernels.enforce_order(got, t.links, t.goal, keep)
     np.testing.assert_array_equal(got, expected)
     assert n_kernel == n_numpy
 
@@ -91,7 +91,7 @@ def test_batch_update_kernel_equals_the_numpy_update(case, agents, steps):
         s, a = pick[:, 0].copy(), pick[:, 1].copy()
         td_numpy = numpy_batch_update(expected, bias, n_commands, s, a, t, lset)
         td_kernel = kernels.batch_update(
-            got, bias, n_commands, s, a, t.admissible, t.n_actions, t.task_reward, t.discount,
+            got, bias, n_commands, s, a, t.links, t.n_actions, t.task_reward, t.discount,
             t.goal, lset.alpha, lset.margin, lset.bounds, lset.kappa, lset.r_goal,
             kernels.user_reward_mode(lset))
         np.testing.assert_array_equal(td_kernel, td_numpy)
@@ -160,7 +160,7 @@ def test_epsilon_greedy_choice_kernel_equals_numpy(case, epsilon, draws):
         u = rng.random(1)
         p = action_probabilities(q[s][None], t.admissible[s][None], epsilon, lset)
         expected = int(sample_actions(p, u)[0])
-        assert kernels.choose_epsilon(q[s], t.admissible[s], epsilon, u[0]) == expected
+        assert kernels.choose_epsilon(q[s], t.actions[s], epsilon, u[0]) == expected
 
 
 @given(st.floats(-50, 50), st.floats(-10, 110), st.floats(0, 110), st.floats(-5, 100),
@@ -187,7 +187,7 @@ def test_the_batch_choice_kernel_equals_numpy(case, agents):
     eps, u = rng.random(agents), rng.random(agents)
     p = action_probabilities(q[np.arange(agents), s], t.admissible[s], eps, lset)
     expected = sample_actions(p, u)
-    np.testing.assert_array_equal(kernels.batch_choose(q, s, t.admissible, eps, u), expected)
+    np.testing.assert_array_equal(kernels.batch_choose(q, s, t.links, eps, u), expected)
 
 
 @given(cases(), st.integers(1, 12), st.floats(-1.5, 1.5), st.floats(0.0, 1.0))
@@ -215,7 +215,7 @@ def test_the_local_restore_equals_the_whole_sweep(case, updates, scale, tie):
         expected = q.copy()
         n_numpy = invariant.restore_after_update(expected[None], t, np.array([s]),
                                                  np.array([a]), lset)
-        n_kernel = kernels.restore_after_update(q, t.admissible, t.n_actions, t.goal, s, a,
+        n_kernel = kernels.restore_after_update(q, t.links, t.goal, s, a,
                                                 keep)
         np.testing.assert_array_equal(q, expected)
         assert n_kernel == n_numpy[0]

@@ -83,12 +83,12 @@ def numpy_sum(x: np.ndarray, lo: int, n: int) -> float:
 
 
 @njit(**_NJIT)
-def advise_row(q: np.ndarray, adm: np.ndarray, s: int, epsilon: float, delta: np.ndarray,
-               lc: float, out: np.ndarray) -> None:
+def advise_row(q: np.ndarray, adm: np.ndarray, links: np.ndarray, s: int, epsilon: float,
+               delta: np.ndarray, lc: float, out: np.ndarray) -> None:
     """``AdviseLearner.combined(s)`` into ``out``: the epsilon-greedy Q policy times the
     feedback's ``expit(Delta * log(C / (1 - C)))``, renormalised (``lc`` is the log)."""
     n = q.shape[1]
-    best, n_adm, n_greedy = greedy_counts(q[s], adm[s])
+    best, n_adm, n_greedy = greedy_counts(q[s], kernels.successors(links, s))
     explore = epsilon / float(max(n_adm, 1))
     exploit = (1.0 - epsilon) / float(max(n_greedy, 1))
     for b in range(n):
@@ -102,13 +102,13 @@ def advise_row(q: np.ndarray, adm: np.ndarray, s: int, epsilon: float, delta: np
 
 
 @njit(**_NJIT)
-def guided_choice(q: np.ndarray, adm: np.ndarray, counts: np.ndarray, s: int, epsilon: float,
-                  glc: float, u: float) -> int:
+def guided_choice(q: np.ndarray, adm: np.ndarray, links: np.ndarray, counts: np.ndarray,
+                  s: int, epsilon: float, glc: float, u: float) -> int:
     """``QLearner.choose`` with guided exploration in a state where commands were given:
     ``policy.action_probabilities`` with the command prior (``expit(Delta * glc)``, ``glc``
     the log of ``GUIDE_CONSISTENCY / (1 - GUIDE_CONSISTENCY)``) and ``sample_actions``."""
     n = q.shape[1]
-    best, _, _ = greedy_counts(q[s], adm[s])
+    best, _, _ = greedy_counts(q[s], kernels.successors(links, s))
     given = 0.0
     for b in range(n):
         given += float(counts[s, b])
@@ -128,14 +128,14 @@ def guided_choice(q: np.ndarray, adm: np.ndarray, counts: np.ndarray, s: int, ep
 
 
 @njit(**_NJIT)
-def greedy_action(q: np.ndarray, adm: np.ndarray, s: int, advise: bool, delta: np.ndarray,
-                  lc: float, epsilon: float, row: np.ndarray) -> int:
+def greedy_action(q: np.ndarray, adm: np.ndarray, links: np.ndarray, s: int, advise: bool,
+                  delta: np.ndarray, lc: float, epsilon: float, row: np.ndarray) -> int:
     """``QLearner.greedy``: the admissible action of largest Q, the lowest index among ties;
     with ``advise``, ``AdviseLearner.greedy`` (the largest combined probability; ``row`` is
     scratch)."""
     values = q[s]
     if advise:
-        advise_row(q, adm, s, epsilon, delta, lc, row)
+        advise_row(q, adm, links, s, epsilon, delta, lc, row)
         values = row
     arg, best = -1, -np.inf
     for b in range(q.shape[1]):
@@ -145,15 +145,15 @@ def greedy_action(q: np.ndarray, adm: np.ndarray, s: int, advise: bool, delta: n
 
 
 @njit(**_NJIT)
-def greedy_route(q: np.ndarray, adm: np.ndarray, n_actions: np.ndarray, goal: int, start: int,
-                 route: np.ndarray, advise: bool, delta: np.ndarray, lc: float,
-                 epsilon: float, row: np.ndarray) -> int:
+def greedy_route(q: np.ndarray, adm: np.ndarray, links: np.ndarray, n_actions: np.ndarray,
+                 goal: int, start: int, route: np.ndarray, advise: bool, delta: np.ndarray,
+                 lc: float, epsilon: float, row: np.ndarray) -> int:
     """``QLearner.greedy_route`` into ``route`` (length >= S + 1); returns its length."""
     n = q.shape[0]
     seen = np.zeros(n, dtype=np.bool_)
     route[0], seen[start], k = start, True, 1
     while route[k - 1] != goal and n_actions[route[k - 1]] > 0:
-        nxt = greedy_action(q, adm, route[k - 1], advise, delta, lc, epsilon, row)
+        nxt = greedy_action(q, adm, links, route[k - 1], advise, delta, lc, epsilon, row)
         route[k] = nxt
         k += 1
         if seen[nxt]:
@@ -174,13 +174,14 @@ def route_time(tau: np.ndarray, route: np.ndarray, k: int, goal: int) -> float:
 
 
 @njit(**_NJIT)
-def loop_free(q: np.ndarray, adm: np.ndarray, n_actions: np.ndarray, goal: int,
-               reaches: np.ndarray, route: np.ndarray, advise: bool, delta: np.ndarray,
-               lc: float, epsilon: float, row: np.ndarray) -> bool:
+def loop_free(q: np.ndarray, adm: np.ndarray, links: np.ndarray, n_actions: np.ndarray,
+              goal: int, reaches: np.ndarray, route: np.ndarray, advise: bool,
+              delta: np.ndarray, lc: float, epsilon: float, row: np.ndarray) -> bool:
     """``QLearner.loop_free``: the greedy route reaches the goal from every state that can."""
     for s in range(q.shape[0]):
         if reaches[s] and s != goal:
-            k = greedy_route(q, adm, n_actions, goal, s, route, advise, delta, lc, epsilon, row)
+            k = greedy_route(q, adm, links, n_actions, goal, s, route, advise, delta, lc,
+                             epsilon, row)
             if route[k - 1] != goal:
                 return False
     return True
@@ -196,11 +197,12 @@ def potential(advised_into: np.ndarray, s: int, goal: int, scale: float) -> floa
 
 
 @njit(**_NJIT)
-def loop_user_started(q: np.ndarray, adm: np.ndarray, n_actions: np.ndarray, goal: int, start: int,
-             route: np.ndarray, advise: bool, delta: np.ndarray, lc: float, epsilon: float,
-             row: np.ndarray, best_adm: np.ndarray) -> bool:
+def loop_user_started(q: np.ndarray, adm: np.ndarray, links: np.ndarray,
+                      n_actions: np.ndarray, goal: int, start: int, route: np.ndarray,
+                      advise: bool, delta: np.ndarray, lc: float, epsilon: float,
+                      row: np.ndarray, best_adm: np.ndarray) -> bool:
     """``LoopUser._learned``: the greedy route from the start is optimal (optimal actions)."""
-    k = greedy_route(q, adm, n_actions, goal, start, route, advise, delta, lc, epsilon, row)
+    k = greedy_route(q, adm, links, n_actions, goal, start, route, advise, delta, lc, epsilon, row)
     if route[k - 1] != goal:
         return False
     for i in range(k - 1):

@@ -71,7 +71,8 @@ MODES = ("guidance", "training", "full")
 @njit(**_NJIT)
 def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.ndarray,
                   bias: np.ndarray, counts: np.ndarray, adm: np.ndarray,
-                  n_actions: np.ndarray, task_reward: np.ndarray, discount: np.ndarray,
+                  links: np.ndarray, n_actions: np.ndarray, task_reward: np.ndarray,
+                  discount: np.ndarray,
                   tau: np.ndarray, reaches: np.ndarray, goal: int, start: int,
                   epsilons: np.ndarray, limit: int, alpha: float, margin: float,
                   bounds: bool, kappa: float, r_goal: float, reward_mode: int, mode: int,
@@ -88,7 +89,7 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
     Args:
         rng, urng: The learner's and the user's generators.
         q, bias, counts: The learner's Q, bias and command counts, updated in place.
-        adm, n_actions, task_reward, discount: The learner's ``TransitionTables``.
+        adm, links, n_actions, task_reward, discount: The learner's ``TransitionTables``.
         tau: The graph's run times; ``reaches``: the tables' ``reaches_goal``.
         epsilons: Epsilon of each episode (``LearnSettings.epsilon_at``).
         limit: Decisions per episode; the other scalars are the learner's settings
@@ -125,6 +126,7 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
     """
     n_ep, n = len(epsilons) - 1, q.shape[0]
     row = np.zeros(n)
+    work = kernels.workspace(n)
     reached = np.zeros(n_ep, dtype=np.bool_)
     commands = np.zeros(n_ep, dtype=np.int64)
     optimal = np.zeros(n_ep, dtype=np.bool_)
@@ -157,8 +159,8 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
             elif kind == 2:  # LoopUser.command
                 if not active:
                     active = first + e >= start_episode if start_episode >= 0 else \
-                        loop_user_started(q, adm, n_actions, goal, start, route, advise, delta, lc,
-                                 epsilons[e], row, best_adm)
+                        loop_user_started(q, adm, links, n_actions, goal, start, route, advise,
+                                          delta, lc, epsilons[e], row, best_adm)
                 if active and remaining > 0:
                     commands[e] += 1
                     if s == loop_a or s == loop_b:
@@ -170,7 +172,7 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
                         plan[:plan_end] = sub_plan[s, 1:sub_len[s]]
                         plan_at = 0
             if a < 0 and advise:  # AdviseLearner.choose
-                advise_row(q, adm, s, epsilons[e], delta, lc, row)
+                advise_row(q, adm, links, s, epsilons[e], delta, lc, row)
                 k = 0
                 for b in range(n):
                     if adm[s, b]:
@@ -188,9 +190,10 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
                     i += 1
                 a = route[min(i, k - 1)]
             elif a < 0 and guide and counts[s].sum() > 0:
-                a = guided_choice(q, adm, counts, s, epsilons[e], glc, rng.random())
+                a = guided_choice(q, adm, links, counts, s, epsilons[e], glc, rng.random())
             elif a < 0:
-                a = kernels.choose_epsilon(q[s], adm[s], epsilons[e], rng.random())
+                a = kernels.choose_epsilon(q[s], kernels.successors(links, s), epsilons[e],
+                                           rng.random())
             elif mode == 0:  # guidance: a commanded transition is not learned from
                 s = a
                 continue
@@ -220,11 +223,11 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
                     advised_into[a] += 1
                 extra = discount[s, a] * potential(advised_into, a, goal, scale) - \
                     potential(advised_into, s, goal, scale)
-            kernels.learn(q, s, a, raw, extra, adm, n_actions, task_reward, discount, goal,
-                          alpha, margin, bounds)
+            kernels.learn(q, s, a, raw, extra, links, task_reward, discount, goal,
+                          alpha, margin, bounds, work)
             s = a
         reached[e] = s == goal
-        k = greedy_route(q, adm, n_actions, goal, start, route, advise, delta, lc,
+        k = greedy_route(q, adm, links, n_actions, goal, start, route, advise, delta, lc,
                          epsilons[e + 1], row)
         optimal[e] = route_time(tau, route, k, goal) <= best_time + 1e-9
         last = route[k - 1]
@@ -234,9 +237,9 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
                 revisit[e] = True
             if route[i] == watch:
                 passes[e] = True
-        v_start[e] = kernels.value(q, adm, start, goal)
+        v_start[e] = kernels.value(q, links, start, goal)
         if check_all:
-            free[e] = loop_free(q, adm, n_actions, goal, reaches, route, advise, delta, lc,
+            free[e] = loop_free(q, adm, links, n_actions, goal, reaches, route, advise, delta, lc,
                                  epsilons[e + 1], row)
         ran = e + 1
         if stop_at_optimal and optimal[e]:
@@ -391,7 +394,7 @@ def run_episodes(learner: QLearner, users: Sequence[User], episodes: int, best_t
     first = learner.episodes
     epsilons = np.array([st.epsilon_at(first + i) for i in range(episodes + 1)])
     out = user_episodes(
-        learner.rng, urng, q, learner.bias, learner.counts, t.admissible,
+        learner.rng, urng, q, learner.bias, learner.counts, t.admissible, t.links,
         np.asarray(t.n_actions, dtype=np.int64), t.task_reward, t.discount,
         np.ascontiguousarray(graph.tau, dtype=np.float64), t.reaches_goal, t.goal, graph.start,
         epsilons, st.decisions_limit(graph.n_states), st.alpha, st.margin, st.bounds,

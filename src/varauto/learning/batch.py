@@ -1,14 +1,15 @@
-"""Many independent autonomous learners on one graph, stepped together with numpy.
+"""Many independent autonomous learners on one graph, stepped together.
 
 The agents share nothing but the graph: each has its own Q, state, decision and episode
-counters. Every step applies the same functions as ``QLearner`` (``action_probabilities``,
-``bounded_user_reward``, ``smdp_update``) to all agents at once, so a batch is the fast way
-to run many seeds (benchmarks, ablations), not a second implementation of the update.
-There are no users in a batch; the bias stays zero unless set by the caller.
+counters. Every decision applies the learner's own compiled formulas (``kernels.learn``,
+``kernels.choose_epsilon``: the functions ``QLearner`` runs) to every agent, so a batch is
+the fast way to run many seeds (benchmarks, ablations), not a second implementation of
+the update. There are no users in a batch; the bias stays zero unless set by the caller.
 """
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from varauto.learning import kernels
@@ -18,6 +19,9 @@ from varauto.learning.settings import LearnSettings
 from varauto.learning.tables import TransitionTables
 from varauto.supervisor.graph import SMDPGraph
 from varauto.supervisor.plans import optimal_actions
+
+_DRAWS = 1 << 18
+"""Draws made at a time by ``BatchQLearner.run`` (decisions times agents): 4 MiB."""
 
 
 class BatchQLearner:
@@ -55,6 +59,15 @@ class BatchQLearner:
             return np.full(count, self.graph.start, dtype=np.int64)
         return self._starts[self.rng.integers(len(self._starts), size=count)]
 
+    def _blocks(self) -> int:
+        """Blocks of agents stepped in parallel: one per numba thread, >= 64 agents each."""
+        return max(min(numba.get_num_threads(), self.agents // 64), 1)
+
+    def _epsilon(self, episodes: np.ndarray) -> np.ndarray:
+        """Each agent's exploration probability after ``episodes`` episodes."""
+        st = self.settings
+        return np.maximum(st.epsilon_min, st.epsilon * st.epsilon_decay**episodes)
+
     def update(self, s: np.ndarray, a: np.ndarray) -> np.ndarray:
         """One transition ``s[i] -> a[i]`` per agent (docs/model.md §2, §4); returns the TD
         errors."""
@@ -63,40 +76,66 @@ class BatchQLearner:
         # agent, compiled and bit-equal (learning/kernels.py).
         return kernels.batch_update(
             self.q, self.bias, self.n_commands, np.asarray(s, dtype=np.int64),
-            np.asarray(a, dtype=np.int64), t.admissible, t.n_actions, t.task_reward,
+            np.asarray(a, dtype=np.int64), t.links, t.n_actions, t.task_reward,
             t.discount, t.goal, st.alpha, st.margin, st.bounds, st.kappa, st.r_goal,
             kernels.user_reward_mode(st))
 
     def step(self) -> None:
         """One decision of every agent: explore, act, learn; finished episodes restart."""
-        t, s = self.tables, self.state
-        eps = np.maximum(self.settings.epsilon_min,
-                         self.settings.epsilon * self.settings.epsilon_decay**self.episodes)
-        u = self.rng.random(self.agents)
-        limit = self.settings.decisions_limit(self.graph.n_states)
-        if self.settings.exploration == "epsilon":
-            # choose, update and count in one compiled pass, bit-equal (learning/kernels.py)
-            st = self.settings
-            a, done = kernels.batch_step(
-                self.q, self.bias, self.n_commands, np.asarray(s, dtype=np.int64),
-                t.admissible, t.n_actions, t.task_reward, t.discount, t.goal, st.alpha,
-                st.margin, st.bounds, st.kappa, st.r_goal, kernels.user_reward_mode(st),
-                np.asarray(eps, dtype=np.float64), u, self.decisions, limit)
-        else:
-            p = action_probabilities(self.q[self._agents, s], t.admissible[s], eps, self.settings)
-            a = sample_actions(p, u)
-            self.update(s, a)
-            self.decisions += 1
-            done = (a == t.goal) | (self.decisions >= limit) | (t.n_actions[a] == 0)
-        self.episodes += done
-        self.decisions[done] = 0
-        a[done] = self._start(int(done.sum()))
-        self.state = a
+        self.run(1)
 
     def run(self, steps: int) -> None:
-        """``steps`` decisions of every agent (``steps * agents`` Q updates)."""
-        for _ in range(steps):
-            self.step()
+        """``steps`` decisions of every agent (``steps * agents`` Q updates).
+
+        Each decision draws from the batch's generator, in this order, a uniform per agent
+        (its choice) and, with random starts, a start per agent (where it restarts if this
+        decision ends its episode). Epsilon-greedy batches run compiled, each agent all
+        its decisions of a block at once (``kernels.batch_run``), bit-equal to stepping
+        the agents together.
+        """
+        st, t = self.settings, self.tables
+        limit = st.decisions_limit(self.graph.n_states)
+        while steps > 0:
+            k = min(steps, max(1, _DRAWS // self.agents))
+            u, starts = self._draws(k)
+            if st.exploration == "epsilon":
+                kernels.batch_run(
+                    self.q, self.bias, self.n_commands, self.state, self.episodes,
+                    self.decisions, t.links, t.n_actions, t.task_reward, t.discount, t.goal,
+                    st.alpha, st.margin, st.bounds, st.kappa, st.r_goal,
+                    kernels.user_reward_mode(st),
+                    self._epsilon(np.arange(int(self.episodes.max()) + k + 1)), u, starts,
+                    -1 if self.random_starts else self.graph.start, limit, self._blocks())
+            else:
+                for j in range(k):
+                    self._step_numpy(u[:, j], starts[:, j] if self.random_starts else None, limit)
+            steps -= k
+
+    def _draws(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """The draws of ``k`` decisions, ``[i, j]`` agent i's at decision j (each agent's
+        draws contiguous): uniforms, and starts (random starts; else an unused
+        ``(1, 1)``)."""
+        u = np.empty((k, self.agents))
+        starts = np.empty((k, self.agents) if self.random_starts else (1, 1), dtype=np.int64)
+        for j in range(k):
+            self.rng.random(out=u[j])
+            if self.random_starts:
+                starts[j] = self._starts[self.rng.integers(len(self._starts), size=self.agents)]
+        return np.ascontiguousarray(u.T), np.ascontiguousarray(starts.T)
+
+    def _step_numpy(self, u: np.ndarray, starts: np.ndarray | None, limit: int) -> None:
+        """One decision of every agent with the numpy policy functions (Boltzmann)."""
+        t, s = self.tables, self.state
+        p = action_probabilities(self.q[self._agents, s], t.admissible[s],
+                                 self._epsilon(self.episodes), self.settings)
+        a = sample_actions(p, u)
+        self.update(s, a)
+        self.decisions += 1
+        done = (a == t.goal) | (self.decisions >= limit) | (t.n_actions[a] == 0)
+        self.episodes += done
+        self.decisions[done] = 0
+        a[done] = self.graph.start if starts is None else starts[done]
+        self.state[:] = a
 
     def greedy_route_optimal(self) -> np.ndarray:
         """``(agents,)`` bool: the agent's greedy route from the start is a fastest route."""

@@ -122,7 +122,7 @@ def run_compiled(learner: QLearner, episodes: int, start: int | None) -> tuple:
     tau = np.ascontiguousarray(learner.graph.tau, dtype=np.float64)
     states, ends, durations, records, clipped = autonomous_episodes(
         learner.rng, q, np.ascontiguousarray(learner.bias, dtype=np.float64),
-        np.ascontiguousarray(learner.counts, dtype=np.int64), t.admissible,
+        np.ascontiguousarray(learner.counts, dtype=np.int64), t.links,
         np.asarray(t.n_actions, dtype=np.int64), t.task_reward, t.discount, tau, t.goal, first,
         np.asarray(pool, dtype=np.int64), epsilons, st.decisions_limit(n), st.alpha, st.margin,
         st.bounds, st.kappa, st.r_goal, kernels.user_reward_mode(st), st.mode == "full")

@@ -14,18 +14,19 @@ Compiled on first use and cached on disk (``cache=True``): about a second once p
 Every kernel is in this one file on purpose: numba invalidates a cached kernel when its own
 source file changes, not when a kernel it calls (from another file) does, so kernels that
 call each other must share a file. The loops over many transitions are here too:
-``batch_step`` (``BatchQLearner.step``) and ``autonomous_episodes`` (whole episodes without
+``batch_run`` (``BatchQLearner.run``) and ``autonomous_episodes`` (whole episodes without
 users, ``learning/episode_loop.py``).
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from varauto.learning.settings import USER_REWARDS, LearnSettings
 
 _NJIT = {"cache": True, "nogil": True}
+_INLINE = {**_NJIT, "inline": "always"}  # small helpers: inlined into their callers
 
 
 def user_reward_mode(settings: LearnSettings) -> int:
@@ -33,21 +34,32 @@ def user_reward_mode(settings: LearnSettings) -> int:
     return USER_REWARDS.index(settings.user_reward)
 
 
-@njit(**_NJIT)
-def value(q: np.ndarray, adm: np.ndarray, s: int, goal: int) -> float:
+@njit(**_INLINE)
+def successors(links: np.ndarray, s: int) -> np.ndarray:
+    """A(s), ascending: the admissible actions of s (``TransitionTables.links``)."""
+    return links[links[s]:links[s + 1]]
+
+
+@njit(**_INLINE)
+def predecessors(links: np.ndarray, n: int, s: int) -> np.ndarray:
+    """The states p with ``s`` in A(p), ascending, of a graph of ``n`` states."""
+    return links[links[n + 1 + s]:links[n + 2 + s]]
+
+
+@njit(**_INLINE)
+def value(q: np.ndarray, links: np.ndarray, s: int, goal: int) -> float:
     """``V(s) = max_{b in A(s)} Q(s,b)``; 0 at the goal and where A(s) is empty."""
-    if s == goal:
+    lo, hi = links[s], links[s + 1]
+    if s == goal or lo == hi:
         return 0.0
-    best, found = -np.inf, False
-    for b in range(q.shape[1]):
-        if adm[s, b]:
-            found = True
-            if q[s, b] > best:
-                best = q[s, b]
-    return best if found else 0.0
+    best = -np.inf
+    for k in range(lo, hi):
+        if q[s, links[k]] > best:
+            best = q[s, links[k]]
+    return best
 
 
-@njit(**_NJIT)
+@njit(**_INLINE)
 def raw_user_reward(bias: float, n_actions: int, n_commands: float, kappa: float,
                     r_goal: float, mode: int) -> float:
     """:func:`~varauto.learning.user_reward.raw_user_reward` of one transition; ``mode`` is
@@ -60,7 +72,7 @@ def raw_user_reward(bias: float, n_actions: int, n_commands: float, kappa: float
     return kappa * bias / denom if denom > 0.0 else 0.0
 
 
-@njit(**_NJIT)
+@njit(**_INLINE)
 def bounded_user_reward(raw: float, q_sa: float, v_s: float, r_task: float, g: float,
                         terminal: bool, margin: float, bounds: bool,
                         v_next: float) -> tuple[float, float, float]:
@@ -78,69 +90,93 @@ def bounded_user_reward(raw: float, q_sa: float, v_s: float, r_task: float, g: f
 
 
 @njit(**_NJIT)
-def enforce_order(q: np.ndarray, adm: np.ndarray, n_actions: np.ndarray, goal: int,
-                  keep: float) -> int:
-    """:func:`~varauto.learning.invariant.enforce_order` of one ``(S, S)`` Q, in place.
-
-    The same widest-path sweep; the heap is a scan for the queued state of largest value
-    (smallest index among ties, the heap's order), which is faster for the few dozen via
-    points of a map and settles the same values.
-    """
-    n = q.shape[0]
-    positive = np.zeros((n, n), dtype=np.bool_)  # the entries the invariant constrains
-    best = np.empty(n)
-    for p in range(n):
-        exempt = -np.inf
-        for s in range(n):
-            if adm[p, s]:
-                if q[p, s] > 0.0 and s != goal:
-                    positive[p, s] = True
-                elif q[p, s] > exempt:
-                    exempt = q[p, s]
-        best[p] = exempt if n_actions[p] > 0 else 0.0
-    settled = np.zeros(n, dtype=np.bool_)
-    queued = np.zeros(n, dtype=np.bool_)
-    for s in range(n):
-        if s != goal and np.isfinite(best[s]):
-            queued[s] = True
-    while True:
-        s, top = -1, -np.inf
-        for k in range(n):
-            if queued[k] and not settled[k] and (s < 0 or best[k] > top):
-                s, top = k, best[k]
-        if s < 0:
-            break
-        settled[s] = True
-        if top <= 0.0:
-            continue
-        for p in range(n):
-            if positive[p, s]:
-                through = min(q[p, s], keep * top)
-                if through > best[p] and not settled[p]:
-                    best[p] = through
-                    queued[p] = True
-    clipped = 0
-    for s in range(n):
-        if s != goal:
-            clipped += _clip_into(q, adm, s, keep * max(best[s] if settled[s] else 0.0, 0.0))
-    return clipped
+def workspace(n: int) -> np.ndarray:
+    """Scratch of the invariant's restore for ``n`` states, made once per learner or per
+    loop so that no update allocates: ``3 n`` floats, a flag per state (all 0 between
+    calls), a list of states, and a value per state (one array: each array a kernel passes
+    on costs every update a little, even where the call is not made)."""
+    return np.zeros(3 * n)
 
 
 @njit(**_NJIT)
-def _clip_into(q: np.ndarray, adm: np.ndarray, x: int, cap: float) -> int:
-    """Clip every guarded ``Q(p,x) > cap`` to ``cap`` (x not the goal); returns how many."""
+def enforce_order(q: np.ndarray, links: np.ndarray, goal: int, keep: float) -> int:
+    """:func:`~varauto.learning.invariant.enforce_order` of one ``(S, S)`` Q, in place."""
+    return _enforce_order(q, links, goal, keep, workspace(q.shape[0]))
+
+
+@njit(**_NJIT)
+def _enforce_order(q: np.ndarray, links: np.ndarray, goal: int, keep: float,
+                   work: np.ndarray) -> int:
+    """:func:`enforce_order` in the scratch ``work`` (:func:`workspace`).
+
+    The same widest-path sweep; the heap is a scan for the queued state of largest value
+    (smallest index among ties, the heap's order), which is faster for the few dozen via
+    points of a map and settles the same values. An entry is guarded (``positive`` there)
+    when s is in A(p), ``Q(p,s) > 0`` and s is not the goal: read from Q, which the sweep
+    does not change.
+    """
+    n = q.shape[0]
+    state, best = work[:n], work[2 * n:]  # state: 0 not queued, 1 queued, 2 settled
+    for p in range(n):
+        exempt = -np.inf
+        for k in range(links[p], links[p + 1]):
+            s = links[k]
+            if not (q[p, s] > 0.0 and s != goal) and q[p, s] > exempt:
+                exempt = q[p, s]
+        best[p] = exempt if links[p + 1] > links[p] else 0.0
+    for s in range(n):
+        if s != goal and np.isfinite(best[s]):
+            state[s] = 1.0
+    while True:
+        s, top = -1, -np.inf
+        for k in range(n):
+            if state[k] == 1.0 and (s < 0 or best[k] > top):
+                s, top = k, best[k]
+        if s < 0:
+            break
+        state[s] = 2.0
+        if top <= 0.0 or s == goal:
+            continue
+        for k in range(links[n + 1 + s], links[n + 2 + s]):
+            p = links[k]
+            if q[p, s] > 0.0:
+                through = min(q[p, s], keep * top)
+                if through > best[p] and state[p] != 2.0:
+                    best[p] = through
+                    state[p] = 1.0
     clipped = 0
-    for p in range(q.shape[0]):
-        if adm[p, x] and q[p, x] > 0.0 and q[p, x] > cap:
+    for s in range(n):
+        if s != goal:
+            clipped += _clip_into(q, links, s, keep * max(best[s] if state[s] == 2.0 else 0.0,
+                                                          0.0))
+        state[s] = 0.0
+    return clipped
+
+
+@njit(**_INLINE)
+def _clip_into(q: np.ndarray, links: np.ndarray, x: int, cap: float) -> int:
+    """Clip every guarded ``Q(p,x) > cap`` to ``cap`` (x not the goal); returns how many."""
+    clipped, n = 0, q.shape[0]
+    for k in range(links[n + 1 + x], links[n + 2 + x]):
+        p = links[k]
+        if q[p, x] > 0.0 and q[p, x] > cap:
             q[p, x] = cap
             clipped += 1
     return clipped
 
 
 @njit(**_NJIT)
-def restore_after_update(q: np.ndarray, adm: np.ndarray, n_actions: np.ndarray, goal: int,
-                         s: int, a: int, keep: float) -> int:
-    """:func:`~varauto.learning.invariant.restore_after_update` of one agent's update.
+def restore_after_update(q: np.ndarray, links: np.ndarray, goal: int, s: int, a: int,
+                         keep: float) -> int:
+    """:func:`~varauto.learning.invariant.restore_after_update` of one agent's update (see
+    :func:`_restore`, which runs it in a given scratch)."""
+    return _restore(q, links, goal, s, a, keep, workspace(q.shape[0]))
+
+
+@njit(**_INLINE)
+def _restore(q: np.ndarray, links: np.ndarray, goal: int, s: int, a: int, keep: float,
+             work: np.ndarray) -> int:
+    """:func:`restore_after_update` in the scratch ``work`` (:func:`workspace`).
 
     The same Q and count as :func:`enforce_order` run when the update broke the
     invariant, computed on the states it can affect. The invariant held before the update
@@ -152,120 +188,154 @@ def restore_after_update(q: np.ndarray, adm: np.ndarray, n_actions: np.ndarray, 
     to the affected states, with the others as fixed sources, settles the same values
     (:func:`_sweep_affected`). With ``keep = 1`` (no margin: a positive cycle may hold
     itself up, so only the whole sweep is right) the whole sweep runs, as it always did.
+    The checks are inlined into the update; the sweeps are calls, made only when needed.
     """
     if keep >= 1.0 or s == a:
-        return _check_then_sweep(q, adm, n_actions, goal, s, a, keep)
+        return _check_then_sweep(q, links, goal, s, a, keep, work)
     q_sa = q[s, a]
     if q_sa > 0.0 and a != goal:
-        cap = keep * max(value(q, adm, a, goal), 0.0)
+        cap = keep * max(value(q, links, a, goal), 0.0)
         if q_sa > cap:
             q[s, a] = cap
             return 1
     if s == goal:
         return 0
-    cap = keep * value(q, adm, s, goal)
-    for p in range(q.shape[0]):
-        if adm[p, s] and q[p, s] > 0.0 and q[p, s] > cap:
-            flags = np.zeros(q.shape[0], dtype=np.int8)  # 1: affected, 2: and settled
-            members = np.empty(q.shape[0], dtype=np.int64)
-            count = _affected(q, adm, goal, s, flags, members)
-            if 2 * count > q.shape[0]:  # most of the graph: the whole sweep is cheaper
-                return enforce_order(q, adm, n_actions, goal, keep)
-            return _sweep_affected(q, adm, goal, keep, members, count, flags)
+    n = q.shape[0]
+    cap = keep * value(q, links, s, goal)
+    for k in range(links[n + 1 + s], links[n + 2 + s]):
+        p = links[k]
+        if q[p, s] > 0.0 and q[p, s] > cap:
+            return _restore_lowered(q, links, goal, s, keep, work)
     return 0
 
 
 @njit(**_NJIT)
-def _support(q: np.ndarray, adm: np.ndarray, goal: int, p: int, flags: np.ndarray) -> float:
+def _restore_lowered(q: np.ndarray, links: np.ndarray, goal: int, s: int, keep: float,
+                     work: np.ndarray) -> int:
+    """:func:`_restore` once ``V(s)`` fell below a predecessor's guarded entry: the affected
+    states and their sweep (or the whole sweep, when most states are affected)."""
+    n = q.shape[0]
+    flags, members, best = work[:n], work[n:2 * n], work[2 * n:]  # flags 1: affected
+    count = _affected(q, links, goal, s, flags, members)
+    if 2 * count > n:  # most of the graph: the whole sweep is cheaper
+        for i in range(count):
+            flags[int(members[i])] = 0.0
+        return _enforce_order(q, links, goal, keep, work)
+    return _sweep_affected(q, links, goal, keep, members, count, flags, best)
+
+
+@njit(**_INLINE)
+def _support(q: np.ndarray, links: np.ndarray, goal: int, p: int, flags: np.ndarray) -> float:
     """Best entry of row p that no restore can change: exempt, or into an unaffected state
     (``flags`` 0)."""
     best = -np.inf
-    for z in range(q.shape[1]):
-        if adm[p, z] and (q[p, z] <= 0.0 or z == goal or flags[z] == 0) and q[p, z] > best:
+    for k in range(links[p], links[p + 1]):
+        z = links[k]
+        if (q[p, z] <= 0.0 or z == goal or flags[z] == 0.0) and q[p, z] > best:
             best = q[p, z]
     return best
 
 
 @njit(**_NJIT)
-def _affected(q: np.ndarray, adm: np.ndarray, goal: int, s: int, flags: np.ndarray,
+def _affected(q: np.ndarray, links: np.ndarray, goal: int, s: int, flags: np.ndarray,
               members: np.ndarray) -> int:
     """The states whose value may fall after V(s) fell, into ``members`` (``flags`` 1);
     returns how many."""
     n = q.shape[0]
-    flags[s], members[0], count, i = 1, s, 1, 0
+    flags[s], members[0], count, i = 1.0, s, 1, 0
     while i < count:
-        x = members[i]
+        x = int(members[i])
         i += 1
-        for p in range(n):
+        for k in range(links[n + 1 + x], links[n + 2 + x]):
+            p = links[k]
             # p's value can fall only through an entry that attains it (x is re-checked
             # as a way into the set when another attaining state joins it).
-            if (flags[p] == 0 and p != goal and adm[p, x] and q[p, x] > 0.0
-                    and q[p, x] >= value(q, adm, p, goal)
-                    and _support(q, adm, goal, p, flags) < q[p, x]):
-                flags[p], members[count] = 1, p
+            if (flags[p] == 0.0 and p != goal and q[p, x] > 0.0
+                    and _falls(q, links, goal, p, x, flags)):
+                flags[p], members[count] = 1.0, p
                 count += 1
     return count
 
 
+@njit(**_INLINE)
+def _falls(q: np.ndarray, links: np.ndarray, goal: int, p: int, x: int,
+           flags: np.ndarray) -> bool:
+    """``Q(p,x) >= V(p)`` and ``_support(p) < Q(p,x)``: the positive ``Q(p,x)`` attains p's
+    value and no entry that a restore cannot change reaches it (one pass over the row)."""
+    qx = q[p, x]
+    for k in range(links[p], links[p + 1]):
+        z = links[k]
+        v = q[p, z]
+        if v > qx or (v >= qx and (z == goal or flags[z] == 0.0)):  # (v > 0: not exempt)
+            return False
+    return True
+
+
 @njit(**_NJIT)
-def _sweep_affected(q: np.ndarray, adm: np.ndarray, goal: int, keep: float,
-                    members: np.ndarray, count: int, flags: np.ndarray) -> int:
+def _sweep_affected(q: np.ndarray, links: np.ndarray, goal: int, keep: float,
+                    members: np.ndarray, count: int, flags: np.ndarray,
+                    best: np.ndarray) -> int:
     """:func:`enforce_order`'s sweep and clip over the affected ``members[:count]``
-    (``flags`` 1; set to 2 as each is settled)."""
-    best = np.full(q.shape[0], -np.inf)
+    (``flags`` 1; set to 2 as each is settled, and back to 0 at the end); ``best`` is
+    scratch."""
+    n = q.shape[0]
     for i in range(count):
-        x = members[i]
-        best[x] = _support(q, adm, goal, x, flags)
+        x = int(members[i])
+        best[x] = _support(q, links, goal, x, flags)
     while True:
         x, top = -1, -np.inf
         for i in range(count):
-            k = members[i]
-            if flags[k] == 1 and np.isfinite(best[k]) and (x < 0 or best[k] > top):
+            k = int(members[i])
+            if flags[k] == 1.0 and np.isfinite(best[k]) and (x < 0 or best[k] > top):
                 x, top = k, best[k]
         if x < 0:
             break
-        flags[x] = 2
+        flags[x] = 2.0
         if top <= 0.0:
             continue
-        for i in range(count):
-            p = members[i]
-            if adm[p, x] and q[p, x] > 0.0:
+        for k in range(links[n + 1 + x], links[n + 2 + x]):  # members: flags 1 or 2
+            p = links[k]
+            if flags[p] == 1.0 and q[p, x] > 0.0:
                 through = min(q[p, x], keep * top)
-                if through > best[p] and flags[p] != 2:
+                if through > best[p]:
                     best[p] = through
     clipped = 0
     for i in range(count):
-        x = members[i]
-        settled = flags[x] == 2
-        clipped += _clip_into(q, adm, x, keep * max(best[x] if settled else 0.0, 0.0))
+        x = int(members[i])
+        settled = flags[x] == 2.0
+        clipped += _clip_into(q, links, x, keep * max(best[x] if settled else 0.0, 0.0))
+    for i in range(count):
+        flags[int(members[i])] = 0.0
     return clipped
 
 
 @njit(**_NJIT)
-def _check_then_sweep(q: np.ndarray, adm: np.ndarray, n_actions: np.ndarray, goal: int,
-                      s: int, a: int, keep: float) -> int:
+def _check_then_sweep(q: np.ndarray, links: np.ndarray, goal: int, s: int, a: int,
+                      keep: float, work: np.ndarray) -> int:
     """:func:`enforce_order` when the update of ``Q(s,a)`` broke the invariant."""
     q_sa = q[s, a]
     raised = False
     if q_sa > 0.0 and a != goal:
-        raised = q_sa > keep * value(q, adm, a, goal)
+        raised = q_sa > keep * value(q, links, a, goal)
     lowered = False
     if s != goal:
-        cap = keep * value(q, adm, s, goal)
-        for p in range(q.shape[0]):
-            if adm[p, s] and q[p, s] > 0.0 and q[p, s] > cap:
+        cap, n = keep * value(q, links, s, goal), q.shape[0]
+        for k in range(links[n + 1 + s], links[n + 2 + s]):
+            p = links[k]
+            if q[p, s] > 0.0 and q[p, s] > cap:
                 lowered = True
                 break
     if raised or lowered:
-        return enforce_order(q, adm, n_actions, goal, keep)
+        return _enforce_order(q, links, goal, keep, work)
     return 0
 
 
-@njit(**_NJIT)
-def learn(q: np.ndarray, s: int, a: int, raw: float, extra: float, adm: np.ndarray,
-          n_actions: np.ndarray, task_reward: np.ndarray, discount: np.ndarray, goal: int,
-          alpha: float, margin: float, bounds: bool) -> tuple:
-    """One bounded SMDP update of ``Q(s,a)`` in place, then the invariant restored.
+@njit(**_INLINE)
+def learn(q: np.ndarray, s: int, a: int, raw: float, extra: float, links: np.ndarray,
+          task_reward: np.ndarray, discount: np.ndarray, goal: int, alpha: float,
+          margin: float, bounds: bool, work: np.ndarray) -> tuple:
+    """One bounded SMDP update of ``Q(s,a)`` in place, then the invariant restored (in the
+    scratch ``work``, :func:`workspace`).
 
     ``Q(s,a) <- Q(s,a) + alpha (r_T + r_u + extra + g V(s') - Q(s,a))`` with r_u the bounded
     ``raw`` (``QLearner._learn``). Returns ``(r_u, lower, upper, td, q_before, q_after,
@@ -273,23 +343,25 @@ def learn(q: np.ndarray, s: int, a: int, raw: float, extra: float, adm: np.ndarr
     """
     q_sa, r_task, g = q[s, a], task_reward[s, a], discount[s, a]
     terminal = a == goal
-    v_next = 0.0 if terminal else value(q, adm, a, goal)
-    r_u, lower, upper = bounded_user_reward(raw, q_sa, value(q, adm, s, goal), r_task, g,
+    v_next = 0.0 if terminal else value(q, links, a, goal)
+    r_u, lower, upper = bounded_user_reward(raw, q_sa, value(q, links, s, goal), r_task, g,
                                             terminal, margin, bounds, v_next)
     td = r_task + r_u + extra + g * v_next - q_sa
     q_new = q_sa + alpha * td
     q[s, a] = q_new
-    clipped = restore_after_update(q, adm, n_actions, goal, s, a, 1.0 - margin) if bounds else 0
+    clipped = _restore(q, links, goal, s, a, 1.0 - margin, work) if bounds else 0
     return r_u, lower, upper, td, q_sa, q_new, clipped
 
 
 @njit(**_NJIT)
 def update_one(q: np.ndarray, bias: np.ndarray, counts: np.ndarray, adm: np.ndarray,
-               n_actions: np.ndarray, packed: np.ndarray, goal: int, s: int, a: int,
-               commanded: bool, full: bool, alpha: float, margin: float, bounds: bool,
-               kappa: float, r_goal: float, mode: int) -> tuple:
+               links: np.ndarray, n_actions: np.ndarray, packed: np.ndarray, goal: int,
+               s: int, a: int, commanded: bool, full: bool, alpha: float, margin: float,
+               bounds: bool, kappa: float, r_goal: float, mode: int,
+               work: np.ndarray) -> tuple:
     """``QLearner.update`` of ``s -> a`` in one call: raw r_u (mode ``"full"``), then
-    :func:`learn`. ``packed`` is ``TransitionTables.packed``.
+    :func:`learn`. ``packed`` is ``TransitionTables.packed``; ``work`` the learner's
+    :func:`workspace`.
 
     Returns the fields of the ``UpdateRecord``, in order; its state is -1 (and Q is left
     alone) when ``s -> a`` is not an admissible transition of the graph.
@@ -302,84 +374,109 @@ def update_one(q: np.ndarray, bias: np.ndarray, counts: np.ndarray, adm: np.ndar
         raw = raw_user_reward(bias[s, a], n_actions[s], float(counts[s].sum()), kappa, r_goal,
                               mode)
     r_u, lower, upper, td, q_sa, q_new, clipped = learn(
-        q, s, a, raw, 0.0, adm, n_actions, packed[0], packed[1], goal, alpha, margin, bounds)
+        q, s, a, raw, 0.0, links, packed[0], packed[1], goal, alpha, margin, bounds,
+        work)
     return (s, a, packed[2, s, a], packed[0, s, a], raw, r_u, lower, upper, td, q_sa, q_new,
             commanded, clipped)
 
 
 @njit(**_NJIT)
 def batch_update(q: np.ndarray, bias: np.ndarray, n_commands: np.ndarray, s: np.ndarray,
-                 a: np.ndarray, adm: np.ndarray, n_actions: np.ndarray,
+                 a: np.ndarray, links: np.ndarray, n_actions: np.ndarray,
                  task_reward: np.ndarray, discount: np.ndarray, goal: int, alpha: float,
                  margin: float, bounds: bool, kappa: float, r_goal: float,
                  mode: int) -> np.ndarray:
     """``BatchQLearner.update``: agent ``i`` learns ``s[i] -> a[i]``; returns the TD errors."""
-    td = np.empty(len(s))
+    td, work = np.empty(len(s)), workspace(q.shape[1])
     for i in range(len(s)):
         si, ai = s[i], a[i]
         raw = raw_user_reward(bias[i, si, ai], n_actions[si], n_commands[i, si], kappa, r_goal,
                               mode)
-        td[i] = learn(q[i], si, ai, raw, 0.0, adm, n_actions, task_reward, discount, goal,
-                      alpha, margin, bounds)[3]
+        td[i] = learn(q[i], si, ai, raw, 0.0, links, task_reward, discount, goal,
+                      alpha, margin, bounds, work)[3]
     return td
 
 
-@njit(**_NJIT)
-def batch_step(q: np.ndarray, bias: np.ndarray, n_commands: np.ndarray, s: np.ndarray,
-               adm: np.ndarray, n_actions: np.ndarray, task_reward: np.ndarray,
-               discount: np.ndarray, goal: int, alpha: float, margin: float, bounds: bool,
-               kappa: float, r_goal: float, mode: int, epsilon: np.ndarray, u: np.ndarray,
-               decisions: np.ndarray, limit: int) -> tuple[np.ndarray, np.ndarray]:
-    """``BatchQLearner.step`` but the restarts, in one pass over the agents: agent ``i``
-    chooses (:func:`choose_epsilon` with ``u[i]``), learns (as :func:`batch_update`) and
-    counts the decision; returns ``(actions, done)``, done where the episode ended."""
-    a = np.empty(len(s), dtype=np.int64)
-    done = np.empty(len(s), dtype=np.bool_)
-    for i in range(len(s)):
-        si = s[i]
-        ai = choose_epsilon(q[i, si], adm[si], epsilon[i], u[i])
-        raw = raw_user_reward(bias[i, si, ai], n_actions[si], n_commands[i, si], kappa, r_goal,
-                              mode)
-        learn(q[i], si, ai, raw, 0.0, adm, n_actions, task_reward, discount, goal, alpha,
-              margin, bounds)
-        decisions[i] += 1
-        a[i] = ai
-        done[i] = ai == goal or decisions[i] >= limit or n_actions[ai] == 0
-    return a, done
+@njit(cache=True, nogil=True, parallel=True)
+def batch_run(q: np.ndarray, bias: np.ndarray, n_commands: np.ndarray, state: np.ndarray,
+              episodes: np.ndarray, decisions: np.ndarray, links: np.ndarray,
+              n_actions: np.ndarray, task_reward: np.ndarray, discount: np.ndarray, goal: int,
+              alpha: float, margin: float, bounds: bool, kappa: float, r_goal: float,
+              mode: int, epsilons: np.ndarray, u: np.ndarray, starts: np.ndarray, start: int,
+              limit: int, blocks: int) -> None:
+    """``BatchQLearner.run``: ``u.shape[1]`` decisions of every agent, all in place.
+
+    At decision ``k`` agent ``i`` in ``state[i]`` chooses (:func:`choose_epsilon` with
+    ``epsilons[episodes[i]]`` and the draw ``u[i, k]``), learns (as :func:`batch_update`)
+    and counts the decision; when its episode ends (the goal, a dead end or ``limit``
+    decisions) it counts the episode and restarts at ``start``, or at ``starts[i, k]`` when
+    ``start`` is -1.
+
+    The agents share nothing, so each runs all its decisions at once (its Q stays in the
+    cache), and they are split into ``blocks`` contiguous blocks run in parallel (numba's
+    ``prange``, at most ``numba.get_num_threads()`` at once): no value depends on the order
+    of the agents or on the split.
+    """
+    agents = len(state)
+    for block in prange(blocks):
+        work = workspace(q.shape[1])
+        for i in range(block * agents // blocks, (block + 1) * agents // blocks):
+            s = state[i]
+            for k in range(u.shape[1]):
+                a = choose_epsilon(q[i, s], successors(links, s), epsilons[episodes[i]],
+                                   u[i, k])
+                raw = raw_user_reward(bias[i, s, a], n_actions[s], n_commands[i, s], kappa,
+                                      r_goal, mode)
+                learn(q[i], s, a, raw, 0.0, links, task_reward, discount, goal,
+                      alpha, margin, bounds, work)
+                decisions[i] += 1
+                if a == goal or decisions[i] >= limit or n_actions[a] == 0:
+                    episodes[i] += 1
+                    decisions[i] = 0
+                    a = start if start >= 0 else starts[i, k]
+                s = a
+            state[i] = s
 
 
-@njit(**_NJIT)
-def greedy_counts(q_s: np.ndarray, adm_s: np.ndarray) -> tuple[float, int, int]:
-    """Of one state's row: the largest admissible Q, the admissible actions, and those
-    tied at the largest (the greedy ones), as every epsilon-greedy policy here reads them."""
-    best, n_adm = -np.inf, 0
-    for b in range(q_s.shape[0]):
-        if adm_s[b]:
-            n_adm += 1
-            if q_s[b] > best:
-                best = q_s[b]
+@njit(**_INLINE)
+def greedy_counts(q_s: np.ndarray, acts: np.ndarray) -> tuple[float, int, int]:
+    """Of one state's row ``q_s`` and its admissible actions ``acts``: the largest Q, how many
+    actions, and how many tie at the largest (the greedy ones), as every epsilon-greedy
+    policy here reads them."""
+    best = -np.inf
+    for k in range(len(acts)):
+        b = acts[k]
+        if q_s[b] > best:
+            best = q_s[b]
     n_greedy = 0
-    for b in range(q_s.shape[0]):
-        if adm_s[b] and q_s[b] >= best:
+    for k in range(len(acts)):
+        b = acts[k]
+        if q_s[b] >= best:
             n_greedy += 1
-    return best, n_adm, n_greedy
+    return best, len(acts), n_greedy
 
 
-@njit(**_NJIT)
-def choose_epsilon(q_s: np.ndarray, adm_s: np.ndarray, epsilon: float, u: float) -> int:
+@njit(**_INLINE)
+def choose_epsilon(q_s: np.ndarray, acts: np.ndarray, epsilon: float, u: float) -> int:
     """:func:`~varauto.learning.policy.action_probabilities` (epsilon-greedy) of one state
-    and :func:`~varauto.learning.policy.sample_actions` with the uniform draw ``u``."""
-    n = q_s.shape[0]
-    best, n_adm, n_greedy = greedy_counts(q_s, adm_s)
+    (row ``q_s``, admissible actions ``acts`` ascending) and
+    :func:`~varauto.learning.policy.sample_actions` with the uniform draw ``u``."""
+    best, n_adm, n_greedy = greedy_counts(q_s, acts)
     explore = epsilon / float(max(n_adm, 1))
     exploit = (1.0 - epsilon) / float(max(n_greedy, 1))
-    cdf = np.empty(n)
+    # The cumulative sum of the probabilities twice, not stored (the same sums, no
+    # allocation); the actions off A(s) add 0.0 to it, which changes no bit.
     total = 0.0
-    for b in range(n):
-        p = (explore if adm_s[b] else 0.0) + (exploit if adm_s[b] and q_s[b] >= best else 0.0)
-        total += p
-        cdf[b] = total
-    return sample_cdf(cdf, u)
+    for k in range(len(acts)):
+        b = acts[k]
+        total += explore + (exploit if q_s[b] >= best else 0.0)
+    threshold, cum = u * total, 0.0
+    for k in range(len(acts)):  # sample_cdf of that cumulative sum
+        b = acts[k]
+        cum += explore + (exploit if q_s[b] >= best else 0.0)
+        if cum > threshold:
+            return b
+    return 0
 
 
 @njit(**_NJIT)
@@ -394,13 +491,13 @@ def sample_cdf(cdf: np.ndarray, u: float) -> int:
 
 
 @njit(**_NJIT)
-def batch_choose(q: np.ndarray, s: np.ndarray, adm: np.ndarray, epsilon: np.ndarray,
+def batch_choose(q: np.ndarray, s: np.ndarray, links: np.ndarray, epsilon: np.ndarray,
                  u: np.ndarray) -> np.ndarray:
     """The epsilon-greedy choice of every agent, :func:`choose_epsilon` per agent (the choice
     that :func:`batch_step` makes; tested against the numpy policy functions)."""
     a = np.empty(len(s), dtype=np.int64)
     for i in range(len(s)):
-        a[i] = choose_epsilon(q[i, s[i]], adm[s[i]], epsilon[i], u[i])
+        a[i] = choose_epsilon(q[i, s[i]], successors(links, s[i]), epsilon[i], u[i])
     return a
 
 
@@ -416,7 +513,7 @@ def _grown(array: np.ndarray, need: int) -> np.ndarray:
 
 @njit(**_NJIT)
 def autonomous_episodes(rng: np.random.Generator, q: np.ndarray, bias: np.ndarray,
-                        counts: np.ndarray, adm: np.ndarray, n_actions: np.ndarray,
+                        counts: np.ndarray, links: np.ndarray, n_actions: np.ndarray,
                         task_reward: np.ndarray, discount: np.ndarray, tau: np.ndarray,
                         goal: int, start: int, pool: np.ndarray, epsilons: np.ndarray,
                         limit: int, alpha: float, margin: float, bounds: bool, kappa: float,
@@ -427,7 +524,7 @@ def autonomous_episodes(rng: np.random.Generator, q: np.ndarray, bias: np.ndarra
         rng: The learner's generator (advanced as the Python loop advances it).
         q: ``(S, S)`` float64 C-contiguous Q, updated in place.
         bias, counts: The learner's user bias and command counts (read only).
-        adm, n_actions, task_reward, discount: The learner's ``TransitionTables``.
+        links, n_actions, task_reward, discount: The learner's ``TransitionTables``.
         tau: The graph's run times (the episode durations).
         goal: The terminal state.
         start: Start of every episode, or -1: a start drawn per episode from ``pool``
@@ -452,7 +549,7 @@ def autonomous_episodes(rng: np.random.Generator, q: np.ndarray, bias: np.ndarra
     clipped = np.empty(64, dtype=np.int64)
     ends = np.empty(n_episodes, dtype=np.int64)
     durations = np.empty(n_episodes)
-    m = 0  # updates so far
+    m, work = 0, workspace(q.shape[0])  # updates so far, the restore's scratch
     for e in range(n_episodes):
         s = start if start >= 0 else pool[rng.integers(0, len(pool))]
         states = _grown(states, m + e + limit + 1)
@@ -461,7 +558,7 @@ def autonomous_episodes(rng: np.random.Generator, q: np.ndarray, bias: np.ndarra
         for _ in range(limit):
             if s == goal or n_actions[s] == 0:
                 break
-            a = choose_epsilon(q[s], adm[s], epsilons[e], rng.random())
+            a = choose_epsilon(q[s], successors(links, s), epsilons[e], rng.random())
             raw = 0.0
             if full:
                 raw = raw_user_reward(bias[s, a], n_actions[s], float(counts[s].sum()),
@@ -469,8 +566,8 @@ def autonomous_episodes(rng: np.random.Generator, q: np.ndarray, bias: np.ndarra
             records = _grown(records, m + 1)
             clipped = _grown(clipped, m + 1)
             r_u, lower, upper, td, q_sa, q_new, n_clipped = learn(
-                q, s, a, raw, 0.0, adm, n_actions, task_reward, discount, goal, alpha, margin,
-                bounds)
+                q, s, a, raw, 0.0, links, task_reward, discount, goal, alpha, margin,
+                bounds, work)
             row = records[m]
             row[0], row[1], row[2], row[3] = raw, r_u, lower, upper
             row[4], row[5], row[6] = td, q_sa, q_new

@@ -105,6 +105,7 @@ class QLearner:
     def _set_tables(self, graph: SMDPGraph) -> None:
         self.graph = graph
         self.tables = TransitionTables.from_graph(graph, self.settings)
+        self._work = kernels.workspace(graph.n_states)  # the invariant's scratch arrays
 
     @property
     def epsilon(self) -> float:
@@ -137,7 +138,7 @@ class QLearner:
         guide = self.counts[s][None] if self.settings.guide_exploration else None
         if self.settings.exploration == "epsilon" and (guide is None or not guide.any()):
             u = self.rng.random(1)[0]  # compiled, bit-equal (learning/kernels.py)
-            return kernels.choose_epsilon(self.q[s], self.tables.admissible[s], self.epsilon, u)
+            return kernels.choose_epsilon(self.q[s], self.tables.actions[s], self.epsilon, u)
         p = action_probabilities(self.q[s][None], self.tables.admissible[s][None],
                                  self.epsilon, self.settings, guide)
         return int(sample_actions(p, self.rng.random(1))[0])
@@ -175,9 +176,10 @@ class QLearner:
         # user_reward, then _learn, in one compiled call that also checks s -> a
         # (kernels.update_one; bit-equal, learning/kernels.py).
         fields = kernels.update_one(
-            self._q, self.bias, self.counts, t.admissible, t.n_actions, t.packed, t.goal, s, a,
+            self._q, self.bias, self.counts, t.admissible, t.links, t.n_actions, t.packed, t.goal,
+            s, a,
             commanded, st.mode == "full", st.alpha, st.margin, st.bounds, st.kappa, st.r_goal,
-            kernels.user_reward_mode(st))
+            kernels.user_reward_mode(st), self._work)
         if fields[0] < 0:
             self._check(s, a)  # raises, naming the via points
             raise ValueError(f"state {s} -> action {a} is not a transition of the graph")
@@ -193,8 +195,8 @@ class QLearner:
         # smdp_update with bounded_user_reward, then the order invariant restored
         # (restore_after_update): compiled, bit-equal (learning/kernels.py).
         r_u, lower, upper, td, q_sa, q_new, clipped = kernels.learn(
-            self._q, s, a, raw, extra, t.admissible, t.n_actions, t.task_reward, t.discount, t.goal,
-            st.alpha, st.margin, st.bounds)
+            self._q, s, a, raw, extra, t.links, t.task_reward, t.discount, t.goal,
+            st.alpha, st.margin, st.bounds, self._work)
         return UpdateRecord(s, a, float(self.graph.tau[s, a]), float(t.task_reward[s, a]), raw,
                             r_u, lower, upper, td, q_sa, q_new, commanded, clipped)
 

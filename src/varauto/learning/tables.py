@@ -40,6 +40,11 @@ class TransitionTables:
     """``(3, S, S)`` float: ``task_reward``, ``discount`` and tau (run time, 0 off A(s))
     stacked, one array for the compiled ``QLearner.update`` (``kernels.update_one``);
     ``task_reward`` and ``discount`` are views of it."""
+    links: np.ndarray
+    """int64 adjacency of A for the compiled kernels (``kernels.successors`` and
+    ``kernels.predecessors``): the offsets of each state's actions (``S + 1``), of each
+    state's predecessors (``S + 1``), then the actions of every state and the predecessors
+    of every state, each list ascending."""
 
     @classmethod
     def from_graph(cls, graph: SMDPGraph, settings: LearnSettings) -> TransitionTables:
@@ -58,7 +63,8 @@ class TransitionTables:
         reaches = np.isfinite(cost_to_go(graph, graph.goal))
         starts = np.flatnonzero(reaches).astype(np.int64)
         starts = starts[starts != graph.goal]
-        for array in (adm, packed, starts):
+        links = _links(adm)
+        for array in (adm, packed, starts, links):
             array.setflags(write=False)
         return cls(
             admissible=adm,
@@ -70,4 +76,16 @@ class TransitionTables:
             goal=graph.goal,
             starts=starts,
             packed=packed,
+            links=links,
         )
+
+
+def _links(adm: np.ndarray) -> np.ndarray:
+    """:attr:`TransitionTables.links` of the admissible sets ``adm``."""
+    n = adm.shape[0]
+    succ = np.flatnonzero(adm) % n  # row-major: by state, actions ascending
+    pred = np.flatnonzero(adm.T) % n  # by target, predecessors ascending
+    start = 2 * (n + 1)
+    succ_ptr = start + np.concatenate([[0], np.cumsum(adm.sum(axis=1))])
+    pred_ptr = start + len(succ) + np.concatenate([[0], np.cumsum(adm.sum(axis=0))])
+    return np.concatenate([succ_ptr, pred_ptr, succ, pred]).astype(np.int64)
