@@ -7,6 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from varauto.benchmarks.reference import PlainLearner, _transitions, reference_rates
+from varauto.learning.batch import BatchQLearner
 from varauto.learning.qlearning import QLearner
 from varauto.learning.settings import LearnSettings
 from varauto.learning.synthetic import random_graph
@@ -27,3 +28,17 @@ def test_reference_rates_reports_the_three_rates():
     rates = reference_rates(random_graph(6, 1), seconds=0.05, agents=16, steps=3)
     assert set(rates) >= {"python_updates_per_s", "qlearner_updates_per_s", "batch_updates_per_s"}
     assert all(v > 0 for v in rates.values())
+
+
+def test_every_agent_of_the_benchmarked_batch_learns_what_the_reference_learns():
+    """The batch's figure is like for like: each agent learns the reference's transitions,
+    in its order, and ends with the reference's Q, bit for bit."""
+    graph = random_graph(8, 2, extra_edges=0.4)
+    picks = _transitions(graph, 300)
+    plain = PlainLearner(graph)
+    for s, a in picks:
+        plain.update(s, a)
+    batch = BatchQLearner(graph, agents=3)
+    batch.update(np.array([[s for s, _ in picks]] * 3), np.array([[a for _, a in picks]] * 3))
+    for i in range(3):
+        np.testing.assert_array_equal(batch.q[i], np.array(plain.q))

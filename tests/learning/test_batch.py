@@ -131,19 +131,43 @@ def test_the_one_pass_step_equals_the_step_by_step_one(n, graph_seed, lset, seed
     assert fast.rng.bit_generator.state == slow.rng.bit_generator.state
 
 
-def test_a_batch_does_not_depend_on_its_split_into_parallel_blocks(monkeypatch) -> None:
-    """Blocks of agents run in parallel (numba threads); every agent's Q, state and counters
-    are the same with one block, with several, and with one agent a block."""
+def test_an_agent_of_a_batch_does_not_depend_on_the_others() -> None:
+    """Each agent makes its decisions alone: an agent of a batch of 130 equals the same
+    agent run in a batch of its own, given the same draws (tested through the kernel)."""
     graph = random_graph(9, 3, extra_edges=0.5)
     lset = LearnSettings(max_decisions=5)  # episodes that end in the goal and at the limit
-    runs = []
-    for blocks in (1, 3, 130):
-        monkeypatch.setattr(BatchQLearner, "_blocks", lambda self, b=blocks: b)
-        batch = BatchQLearner(graph, lset, seed=4, agents=130, random_starts=True)
-        batch.run(40)
-        runs.append(batch)
-    for other in runs[1:]:
-        np.testing.assert_array_equal(other.q, runs[0].q)
-        for name in ("state", "episodes", "decisions"):
-            np.testing.assert_array_equal(getattr(other, name), getattr(runs[0], name))
-    assert runs[0].episodes.min() >= 1
+    batch = BatchQLearner(graph, lset, seed=4, agents=130, random_starts=True)
+    batch.run(3)
+    u, starts = batch._draws(40)
+    t, st = batch.tables, batch.settings
+    epsilons = batch._epsilon(np.arange(int(batch.episodes.max()) + 41))
+    alone = [(batch.q[i:i + 1].copy(), batch.state[i:i + 1].copy(),
+              batch.episodes[i:i + 1].copy(), batch.decisions[i:i + 1].copy())
+             for i in (0, 64, 129)]
+    args = (t.links, t.n_actions, t.task_reward, t.discount, t.goal, st.alpha, st.margin,
+            st.bounds, st.kappa, st.r_goal, kernels.user_reward_mode(st), epsilons)
+    limit = st.decisions_limit(graph.n_states)
+    kernels.batch_run(batch.q, batch.bias, batch.n_commands, batch.state, batch.episodes,
+                      batch.decisions, *args, u, starts, -1, limit)
+    for (q, state, episodes, decisions), i in zip(alone, (0, 64, 129), strict=True):
+        kernels.batch_run(q, batch.bias[i:i + 1], batch.n_commands[i:i + 1], state, episodes,
+                          decisions, *args, u[i:i + 1].copy(), starts[i:i + 1].copy(), -1,
+                          limit)
+        np.testing.assert_array_equal(q[0], batch.q[i])
+        assert (state[0], episodes[0], decisions[0]) == (
+            batch.state[i], batch.episodes[i], batch.decisions[i])
+    assert batch.episodes.min() >= 1
+
+
+def test_a_sequence_of_transitions_per_agent_equals_them_one_at_a_time() -> None:
+    graph = random_graph(8, 6, extra_edges=0.5)
+    rng = np.random.default_rng(3)
+    pairs = np.argwhere(graph.admissible)
+    picks = pairs[rng.integers(len(pairs), size=(70, 30))]  # 70 agents, 30 transitions
+    many, one = BatchQLearner(graph, agents=70), BatchQLearner(graph, agents=70)
+    td = many.update(picks[..., 0], picks[..., 1])
+    for k in range(30):
+        np.testing.assert_array_equal(one.update(picks[:, k, 0], picks[:, k, 1]), td[:, k])
+    np.testing.assert_array_equal(many.q, one.q)
+    with pytest.raises(ValueError, match=r"\(70,\) or \(70, k\)"):
+        many.update(picks[:5, 0, 0], picks[:5, 0, 1])

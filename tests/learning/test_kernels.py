@@ -91,9 +91,9 @@ def test_batch_update_kernel_equals_the_numpy_update(case, agents, steps):
         s, a = pick[:, 0].copy(), pick[:, 1].copy()
         td_numpy = numpy_batch_update(expected, bias, n_commands, s, a, t, lset)
         td_kernel = kernels.batch_update(
-            got, bias, n_commands, s, a, t.links, t.n_actions, t.task_reward, t.discount,
-            t.goal, lset.alpha, lset.margin, lset.bounds, lset.kappa, lset.r_goal,
-            kernels.user_reward_mode(lset))
+            got, bias, n_commands, s[:, None], a[:, None], t.links, t.n_actions, t.task_reward,
+            t.discount, t.goal, lset.alpha, lset.margin, lset.bounds, lset.kappa, lset.r_goal,
+            kernels.user_reward_mode(lset))[:, 0]
         np.testing.assert_array_equal(td_kernel, td_numpy)
         np.testing.assert_array_equal(got, expected)
 

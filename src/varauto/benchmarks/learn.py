@@ -5,16 +5,18 @@ Sections per graph (docs/benchmarks.md, "Learning"):
 
 * ``learner``: Q updates per second of one ``QLearner`` (``update`` alone, and whole
   decisions: explore + update + log inside ``train``);
-* ``batch``: Q updates per second of a ``BatchQLearner`` (many seeds stepped together by
-  the same update functions);
+* ``batch``: whole decisions (each one Q update) per second of a ``BatchQLearner`` of
+  ``agents`` learners learning from scratch (many seeds stepped together by the same
+  update functions);
 * ``learn``: episodes and wall time until the greedy route from the start is a fastest
   route for good (``window`` episodes in a row), learning autonomously from scratch from
   the graph's start, per seed; also the first episode it was one;
 * ``reference`` (from :func:`~varauto.benchmarks.reference.reference_rates`, on the first
-  graph): the plain-Python loop of the same bounded update against one ``QLearner`` and
-  the batch, and whole decisions per second in ``train``, in the same run (targets: the
-  learner >= 1x, the batch >= 20x, ``train`` >= 300k decisions/s; ``targets_met`` says
-  which were met);
+  graph): the plain-Python loop of the bounded update against one ``QLearner`` and every
+  agent of a batch, all on the same transitions, and whole decisions per second in
+  ``train`` and of a batch learning from scratch, in the same run (targets: the learner
+  >= 1x, the batch >= 20x, ``train`` >= 300k decisions/s; ``targets_met`` says which were
+  met);
 * ``loops`` (from :func:`loop_ablation`): share of start states that cannot reach the goal
   after a user commanded a two-state loop, without bounds, with bounds but no margin, and
   with the default margin (docs/model.md §4).
@@ -30,10 +32,13 @@ from typing import Any
 import numpy as np
 
 from varauto.benchmarks import machine_info
-from varauto.benchmarks.reference import reference_rates, train_decision_rate
+from varauto.benchmarks.reference import (
+    batch_decision_rate,
+    reference_rates,
+    train_decision_rate,
+)
 from varauto.commands.episodes import run_episode, train
 from varauto.commands.users import parse_user
-from varauto.learning.batch import BatchQLearner
 from varauto.learning.qlearning import QLearner
 from varauto.learning.settings import LearnSettings
 from varauto.learning.synthetic import grid_graph, random_graph, with_two_way
@@ -63,14 +68,6 @@ def _learner_rates(graph: SMDPGraph, seconds: float) -> dict[str, float]:
         done += 2000
     update_rate = done / (time.perf_counter() - start)
     return {"update_per_s": update_rate, "decision_per_s": train_decision_rate(graph, seconds)}
-
-
-def _batch_rate(graph: SMDPGraph, agents: int, steps: int) -> float:
-    batch = BatchQLearner(graph, agents=agents, random_starts=True)
-    batch.run(2)
-    start = time.perf_counter()
-    batch.run(steps)
-    return steps * agents / (time.perf_counter() - start)
 
 
 def _learn_from_scratch(
@@ -128,7 +125,7 @@ def bench_learn(
     }
     for name, graph in graphs.items():
         rates = _learner_rates(graph, seconds)
-        batch = _batch_rate(graph, agents, steps)
+        batch = batch_decision_rate(graph, agents, steps)
         runs = [_learn_from_scratch(graph, seed, max_episodes, window) for seed in seeds]
         episodes = [e for _, e, _ in runs]
         learned = [e for e in episodes if e is not None]

@@ -5,7 +5,9 @@ doing what ``QLearner.update`` does for an autonomous transition: the SMDP updat
 bounded user reward (raw ``r_u = 0``), then the order invariant restored (docs/model.md
 §4.2, §4.3). It is written for speed in plain Python (no numpy in the loop) and checked
 bit-equal to ``QLearner`` in ``tests/benchmarks/test_reference.py``, so the benchmark
-compares like with like. It is a measuring stick, not used by the learners.
+compares like with like: the reference, one ``QLearner`` and every agent of a
+``BatchQLearner`` learn the same transitions in the same order. It is a measuring stick,
+not used by the learners.
 """
 
 from __future__ import annotations
@@ -128,27 +130,54 @@ def train_decision_rate(graph: SMDPGraph, seconds: float) -> float:
     return done / (time.perf_counter() - start)
 
 
+def batch_update_rate(graph: SMDPGraph, picks: list[tuple[int, int]], seconds: float,
+                      agents: int = 256) -> float:
+    """Updates per second of a ``BatchQLearner`` whose every agent learns ``picks`` in
+    order, over and over for ``seconds``: ``agents`` copies of the reference's learner,
+    updated with its transitions (``BatchQLearner.update`` of ``(agents, len(picks))``)."""
+    batch = BatchQLearner(graph, agents=agents)
+    s = np.ascontiguousarray(np.broadcast_to([p[0] for p in picks], (agents, len(picks))))
+    a = np.ascontiguousarray(np.broadcast_to([p[1] for p in picks], (agents, len(picks))))
+    batch.update(s[:, :1], a[:, :1])  # compiles the kernel (cached on disk) outside the timing
+    done, start = 0, time.perf_counter()
+    while True:
+        batch.update(s, a)
+        done += s.size
+        elapsed = time.perf_counter() - start
+        if elapsed >= seconds:
+            return done / elapsed
+
+
+def batch_decision_rate(graph: SMDPGraph, agents: int, steps: int) -> float:
+    """Whole decisions per second of a ``BatchQLearner`` learning from scratch (random
+    starts): ``steps`` decisions of every agent after two untimed ones."""
+    batch = BatchQLearner(graph, agents=agents, random_starts=True)
+    batch.run(2)
+    start = time.perf_counter()
+    batch.run(steps)
+    return steps * agents / (time.perf_counter() - start)
+
+
 def reference_rates(graph: SMDPGraph, seconds: float = 1.0, agents: int = 4096,
                     steps: int = 50) -> dict[str, float]:
-    """Updates per second, measured one after the other in this run: the plain-Python
-    reference, one ``QLearner.update``, and the batch learner; and whole decisions per
-    second in ``train`` (:func:`train_decision_rate`)."""
+    """Measured one after the other in this run: updates per second of the plain-Python
+    reference, of one ``QLearner.update`` and of the batch learner, all three on the same
+    transitions; whole decisions per second in ``train`` (:func:`train_decision_rate`) and
+    of a batch of ``agents`` learning from scratch for ``steps`` decisions
+    (:func:`batch_decision_rate`)."""
     picks = _transitions(graph, 2000)
     python = _rate(PlainLearner(graph).update, picks, seconds)
     learner = QLearner(graph)
     learner.update(*picks[0])  # compiles the kernels (cached on disk) outside the timing
     qlearner = _rate(lambda s, a: learner.update(s, a), picks, seconds)
-    batch = BatchQLearner(graph, agents=agents, random_starts=True)
-    batch.run(2)
-    start = time.perf_counter()
-    batch.run(steps)
-    batch_rate = steps * agents / (time.perf_counter() - start)
+    batch = batch_update_rate(graph, picks, seconds)
     train_decision_rate(graph, min(seconds, 0.05))  # compiles outside the timing
     return {
         "train_decisions_per_s": train_decision_rate(graph, seconds),
         "python_updates_per_s": python,
         "qlearner_updates_per_s": qlearner,
-        "batch_updates_per_s": batch_rate,
+        "batch_updates_per_s": batch,
+        "batch_decisions_per_s": batch_decision_rate(graph, agents, steps),
         "qlearner_vs_python": qlearner / python,
-        "batch_vs_python": batch_rate / python,
+        "batch_vs_python": batch / python,
     }

@@ -9,7 +9,6 @@ the update. There are no users in a batch; the bias stays zero unless set by the
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
 from varauto.learning import kernels
@@ -59,26 +58,28 @@ class BatchQLearner:
             return np.full(count, self.graph.start, dtype=np.int64)
         return self._starts[self.rng.integers(len(self._starts), size=count)]
 
-    def _blocks(self) -> int:
-        """Blocks of agents stepped in parallel: one per numba thread, >= 64 agents each."""
-        return max(min(numba.get_num_threads(), self.agents // 64), 1)
-
     def _epsilon(self, episodes: np.ndarray) -> np.ndarray:
         """Each agent's exploration probability after ``episodes`` episodes."""
         st = self.settings
         return np.maximum(st.epsilon_min, st.epsilon * st.epsilon_decay**episodes)
 
     def update(self, s: np.ndarray, a: np.ndarray) -> np.ndarray:
-        """One transition ``s[i] -> a[i]`` per agent (docs/model.md §2, §4); returns the TD
-        errors."""
+        """Agent ``i`` learns the transition ``s[i] -> a[i]`` (docs/model.md §2, §4), or the
+        transitions ``s[i, k] -> a[i, k]`` for k = 0, 1, ... in turn; returns the TD errors,
+        shaped as ``s``."""
         t, st = self.tables, self.settings
+        s, a = np.asarray(s, dtype=np.int64), np.asarray(a, dtype=np.int64)
+        if s.shape != a.shape or s.ndim not in (1, 2) or s.shape[0] != self.agents:
+            raise ValueError(f"BatchQLearner.update: s and a must both be ({self.agents},) or "
+                             f"({self.agents}, k), not {s.shape} and {a.shape}")
         # raw_user_reward, bounded_user_reward, smdp_update and restore_after_update per
         # agent, compiled and bit-equal (learning/kernels.py).
-        return kernels.batch_update(
-            self.q, self.bias, self.n_commands, np.asarray(s, dtype=np.int64),
-            np.asarray(a, dtype=np.int64), t.links, t.n_actions, t.task_reward,
-            t.discount, t.goal, st.alpha, st.margin, st.bounds, st.kappa, st.r_goal,
+        td = kernels.batch_update(
+            self.q, self.bias, self.n_commands, s.reshape(self.agents, -1),
+            a.reshape(self.agents, -1), t.links, t.n_actions, t.task_reward, t.discount,
+            t.goal, st.alpha, st.margin, st.bounds, st.kappa, st.r_goal,
             kernels.user_reward_mode(st))
+        return td.reshape(s.shape)
 
     def step(self) -> None:
         """One decision of every agent: explore, act, learn; finished episodes restart."""
@@ -105,7 +106,7 @@ class BatchQLearner:
                     st.alpha, st.margin, st.bounds, st.kappa, st.r_goal,
                     kernels.user_reward_mode(st),
                     self._epsilon(np.arange(int(self.episodes.max()) + k + 1)), u, starts,
-                    -1 if self.random_starts else self.graph.start, limit, self._blocks())
+                    -1 if self.random_starts else self.graph.start, limit)
             else:
                 for j in range(k):
                     self._step_numpy(u[:, j], starts[:, j] if self.random_starts else None, limit)

@@ -21,7 +21,7 @@ users, ``learning/episode_loop.py``).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from varauto.learning.settings import USER_REWARDS, LearnSettings
 
@@ -386,56 +386,52 @@ def batch_update(q: np.ndarray, bias: np.ndarray, n_commands: np.ndarray, s: np.
                  task_reward: np.ndarray, discount: np.ndarray, goal: int, alpha: float,
                  margin: float, bounds: bool, kappa: float, r_goal: float,
                  mode: int) -> np.ndarray:
-    """``BatchQLearner.update``: agent ``i`` learns ``s[i] -> a[i]``; returns the TD errors."""
-    td, work = np.empty(len(s)), workspace(q.shape[1])
-    for i in range(len(s)):
-        si, ai = s[i], a[i]
-        raw = raw_user_reward(bias[i, si, ai], n_actions[si], n_commands[i, si], kappa, r_goal,
-                              mode)
-        td[i] = learn(q[i], si, ai, raw, 0.0, links, task_reward, discount, goal,
-                      alpha, margin, bounds, work)[3]
+    """``BatchQLearner.update``: agent ``i`` learns ``s[i, k] -> a[i, k]`` for k = 0, 1, ...
+    in turn (all of an agent's transitions at once, as :func:`batch_run`); returns the
+    ``(agents, k)`` TD errors."""
+    td, work = np.empty(s.shape), workspace(q.shape[1])
+    for i in range(s.shape[0]):
+        for k in range(s.shape[1]):
+            si, ai = s[i, k], a[i, k]
+            raw = raw_user_reward(bias[i, si, ai], n_actions[si], n_commands[i, si], kappa,
+                                  r_goal, mode)
+            td[i, k] = learn(q[i], si, ai, raw, 0.0, links, task_reward, discount, goal,
+                             alpha, margin, bounds, work)[3]
     return td
 
 
-@njit(cache=True, nogil=True, parallel=True)
+@njit(**_NJIT)
 def batch_run(q: np.ndarray, bias: np.ndarray, n_commands: np.ndarray, state: np.ndarray,
               episodes: np.ndarray, decisions: np.ndarray, links: np.ndarray,
               n_actions: np.ndarray, task_reward: np.ndarray, discount: np.ndarray, goal: int,
               alpha: float, margin: float, bounds: bool, kappa: float, r_goal: float,
               mode: int, epsilons: np.ndarray, u: np.ndarray, starts: np.ndarray, start: int,
-              limit: int, blocks: int) -> None:
+              limit: int) -> None:
     """``BatchQLearner.run``: ``u.shape[1]`` decisions of every agent, all in place.
 
     At decision ``k`` agent ``i`` in ``state[i]`` chooses (:func:`choose_epsilon` with
     ``epsilons[episodes[i]]`` and the draw ``u[i, k]``), learns (as :func:`batch_update`)
     and counts the decision; when its episode ends (the goal, a dead end or ``limit``
     decisions) it counts the episode and restarts at ``start``, or at ``starts[i, k]`` when
-    ``start`` is -1.
-
-    The agents share nothing, so each runs all its decisions at once (its Q stays in the
-    cache), and they are split into ``blocks`` contiguous blocks run in parallel (numba's
-    ``prange``, at most ``numba.get_num_threads()`` at once): no value depends on the order
-    of the agents or on the split.
+    ``start`` is -1. The agents share nothing, so each makes all its decisions at once:
+    its Q stays in the cache, and no value depends on the order of the agents.
     """
-    agents = len(state)
-    for block in prange(blocks):
-        work = workspace(q.shape[1])
-        for i in range(block * agents // blocks, (block + 1) * agents // blocks):
-            s = state[i]
-            for k in range(u.shape[1]):
-                a = choose_epsilon(q[i, s], successors(links, s), epsilons[episodes[i]],
-                                   u[i, k])
-                raw = raw_user_reward(bias[i, s, a], n_actions[s], n_commands[i, s], kappa,
-                                      r_goal, mode)
-                learn(q[i], s, a, raw, 0.0, links, task_reward, discount, goal,
-                      alpha, margin, bounds, work)
-                decisions[i] += 1
-                if a == goal or decisions[i] >= limit or n_actions[a] == 0:
-                    episodes[i] += 1
-                    decisions[i] = 0
-                    a = start if start >= 0 else starts[i, k]
-                s = a
-            state[i] = s
+    work = workspace(q.shape[1])
+    for i in range(len(state)):
+        s = state[i]
+        for k in range(u.shape[1]):
+            a = choose_epsilon(q[i, s], successors(links, s), epsilons[episodes[i]], u[i, k])
+            raw = raw_user_reward(bias[i, s, a], n_actions[s], n_commands[i, s], kappa,
+                                  r_goal, mode)
+            learn(q[i], s, a, raw, 0.0, links, task_reward, discount, goal, alpha, margin,
+                  bounds, work)
+            decisions[i] += 1
+            if a == goal or decisions[i] >= limit or n_actions[a] == 0:
+                episodes[i] += 1
+                decisions[i] = 0
+                a = start if start >= 0 else starts[i, k]
+            s = a
+        state[i] = s
 
 
 @njit(**_INLINE)

@@ -183,6 +183,11 @@ def learn_rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
         rows.append((f"{ref['graph']}: {label}, same run",
                      f"{ref[f'{key}_updates_per_s']:,.0f} /s ({ratio:.1f}x reference)",
                      met(ratio >= goal, f">= {goal:g}x")))
+    if "batch_decisions_per_s" in ref:
+        rows.append((f"{ref['graph']}: BatchQLearner from scratch, decisions, same run",
+                     f"{ref['batch_decisions_per_s']:,.0f} /s "
+                     f"({ref['batch_decisions_per_s'] / ref['python_updates_per_s']:.1f}x "
+                     "reference)", ""))
     if "train_decisions_per_s" in ref:
         rate = ref["train_decisions_per_s"]
         rows.append((f"{ref['graph']}: whole decisions in train, same run", f"{rate:,.0f} /s",
@@ -195,7 +200,7 @@ def learn_rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
                      met(decisions >= targets["decision_per_s"], ">= 300k/s")))
         rows.append(
             (
-                f"{name}: BatchQLearner ({g['batch']['agents']} agents)",
+                f"{name}: BatchQLearner from scratch ({g['batch']['agents']} agents), decisions",
                 f"{g['batch']['update_per_s']:,.0f} /s",
                 "",
             )
