@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from typing import Any
 
 from fastapi.testclient import TestClient
@@ -58,3 +59,43 @@ def test_an_error_in_a_tick_pauses_the_session_and_the_frames_go_on(make_config)
         assert msg["error"] == "internal" and "a bug" in msg["detail"]
         frame = next(m for m in iter(ws.receive_json, None) if m["type"] == "frame")
         assert frame["paused"]
+
+
+def test_a_tab_switched_to_another_session_gets_no_frame_of_the_one_it_left(
+    make_config, room_map
+) -> None:
+    """A frame of the old session still waiting to be sent when the tab switches (``choose``)
+    would follow the new session's hello: the page would draw it on the new map."""
+    import asyncio
+
+    from varauto.interfaces.web.viewers import Client
+
+    config, store = make_config(), Store(":memory:")
+    old, new = (LiveSession(f"room-{robot}", "room", robot,
+                            new_session(str(room_map), robot, {}), store, config)
+                for robot in ("wheeled", "legged"))
+    sent: list[dict] = []
+
+    async def send(text: str) -> None:
+        sent.append(json.loads(text))
+
+    async def switch() -> None:
+        client = Client(send)
+        old.attach(client, [])
+        old._tick(0.05)  # its frame waits for the pump, which has not run yet
+        old.detach(client)  # what LiveSession._choose does, in one step of the loop
+        new.attach(client, [])
+        pump = asyncio.create_task(client.pump())
+        await settle()  # the pump sends what waits ...
+        new._tick(0.05)
+        await settle()  # ... then the new session's next frame
+        pump.cancel()
+
+    async def settle() -> None:
+        for _ in range(5):
+            await asyncio.sleep(0)
+
+    asyncio.run(switch())
+    kinds = [(m["type"], m["session"]) for m in sent]
+    assert kinds[:2] == [("hello", "room-wheeled"), ("hello", "room-legged")], kinds
+    assert kinds[2:] == [("frame", "room-legged")], kinds

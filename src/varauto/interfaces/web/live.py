@@ -80,6 +80,7 @@ class LiveSession:
             recent = views.events_after(self.session, 0)
             client.events.extend(e for e in recent if e["seq"] <= self._sent_seq)
             client.have.clear()  # its first frame of this session carries every part
+        client.frame = None  # a frame of the session it watched until now would follow hello
         self.clients.add(client)
         client.watching = self
         client.post(self.hello(maps))
