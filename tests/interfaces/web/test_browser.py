@@ -74,7 +74,15 @@ def click_via(page: Any, name: str) -> None:
 
 
 def click_nook_in_the_active_zone(page: Any) -> Any:
-    """Switch the zone ``hazard`` on, click ``nook`` inside it; the refusal's toast."""
+    """Switch the zone ``hazard`` on, click ``nook`` inside it; the refusal's toast.
+
+    The robot is paused back at the start first: driving on, it reaches the zone (at x3 from
+    about 11 s after the server started; a loaded machine gets here later), and switching
+    the zone on under it is refused. It stays paused: resume it with ``#pause``."""
+    page.click("#pause")
+    page.wait_for_function("window.varauto.state.frame.paused")
+    page.click("#reset")
+    page.wait_for_function("window.varauto.state.frame.at === 'a'")
     page.check("input[data-zone=hazard]")
     page.wait_for_function("window.varauto.state.frame.zones[0].active")
     click_via(page, "nook")
@@ -106,19 +114,26 @@ def test_a_subgoal_in_a_forbidden_zone_is_shown_refused_and_not_executed(
         toast = click_nook_in_the_active_zone(page)
         assert "forbidden-zone" in toast.inner_text() and "hazard" in toast.inner_text()
         shot(page, "web-refused")
+        page.click("#pause")  # run: the robot drives on, never to nook
+        page.wait_for_function("!window.varauto.state.frame.paused")
         for _ in range(10):
             f = frame(page)
             assert "nook" not in f["route"] and f["heading_to"] != "nook"
             page.wait_for_timeout(100)
-        assert "forbidden-zone" in page.inner_text("#events")
+        # the refusal's event comes in a frame after the verdict (each event once)
+        page.wait_for_selector("#events li:has-text('forbidden-zone')", timeout=10000)
 
 
+# Each change of the job's text, and the hello of the next session, with the number of the
+# last frame the page had then (frames come at 32 Hz, so a gap between the two shows as
+# frames, whatever the machine's load does to the time between them).
 WATCH_JOB_TEXT = """() => {
   const job = document.getElementById("job-text"), sid = document.getElementById("session-id");
+  const last = () => window.varauto.state.frame.frame;
   window.jobText = { changes: [], hello: null };
-  new MutationObserver(() => window.jobText.changes.push([performance.now(), job.textContent]))
+  new MutationObserver(() => window.jobText.changes.push([last(), job.textContent]))
     .observe(job, { childList: true, characterData: true, subtree: true });
-  new MutationObserver(() => { window.jobText.hello ??= performance.now(); })
+  new MutationObserver(() => { window.jobText.hello ??= last(); })
     .observe(sid, { childList: true, characterData: true, subtree: true });
 }"""
 
@@ -141,8 +156,8 @@ def test_choosing_another_robot_or_map_shows_its_progress_then_its_session(
         texts = [text for _, text in seen["changes"]]
         assert texts[0].startswith("opening map office for the legged robot"), seen
         assert texts[-1] == "", seen
-        cleared = next(t for t, text in seen["changes"] if text == "")
-        assert seen["hello"] - cleared < 150, f"the progress went before the session came: {seen}"
+        cleared = next(n for n, text in seen["changes"] if text == "")
+        assert seen["hello"] == cleared, f"the progress went before the session came: {seen}"
 
 
 def test_arrow_keys_steer_the_robot_even_when_a_control_has_the_focus(
@@ -155,7 +170,10 @@ def test_arrow_keys_steer_the_robot_even_when_a_control_has_the_focus(
         page.keyboard.down("ArrowUp")
         page.wait_for_function("window.varauto.state.frame.steering", timeout=5000)
         page.wait_for_function(f"window.varauto.state.frame.pose.y > {y0} + 0.3", timeout=10000)
-        assert page.inner_text("#status-heading") == "steered by you"
+        # the panel follows the frames at 8 Hz: wait for its text, still steering
+        page.wait_for_function("document.getElementById('status-heading').textContent"
+                               " === 'steered by you'", timeout=10000)
+        assert frame(page)["steering"]
         page.keyboard.up("ArrowUp")
         page.wait_for_function("!window.varauto.state.frame.steering", timeout=5000)
         assert frame(page)["speed"] == 1.0 and page.input_value("#speed") == "0"
@@ -174,8 +192,10 @@ def test_a_restarted_server_resumes_the_session_in_the_page(tmp_path, open_page)
     with BackgroundServer(config):
         page.wait_for_selector("#connection.good", timeout=15000)
         page.wait_for_selector("#events li:has-text('session resumed')", timeout=10000)
-        episode = int(page.inner_text("#status-episode"))
-        assert episode >= before
+        assert frame(page)["episode"] >= before  # the resumed session's frame, not a fresh one
+        # the panel follows at 8 Hz (until then it shows the last frame before the restart)
+        page.wait_for_function("document.getElementById('status-episode').textContent"
+                               " === String(window.varauto.state.frame.episode)", timeout=10000)
         page.select_option("#field-select", "room-se")
         page.wait_for_function("window.varauto.view.field !== null")
         click_via(page, "cubicle")
@@ -232,7 +252,7 @@ def test_opening_a_map_shows_its_progress_and_choosing_again_cancels_it(
             timeout=60000)
         assert page.is_disabled("#train")
         page.select_option("#map-select", "room")  # changed my mind: back to this one
-        page.wait_for_function("window.varauto.state.opening === null", timeout=5000)
+        page.wait_for_function("window.varauto.state.opening === null", timeout=30000)
         assert page.is_enabled("#train") and page.inner_text("#job-text") == ""
         page.wait_for_function("""async () => (await (await fetch('/api/maps')).json())
             .running.includes('office-wheeled')""", polling=200, timeout=60000)
@@ -394,8 +414,13 @@ def test_the_page_keeps_the_parts_frames_no_longer_repeat(make_config, open_page
         opened.value.on("framereceived", lambda payload: sizes.append(
             '"type": "frame"' in str(payload) and '"actions"' not in str(payload)))
         page.wait_for_function("window.varauto.state.frame && window.varauto.state.frame.paused")
-        page.wait_for_timeout(1000)
+        for _ in range(300):  # 10 frames take 0.3 s at 32 Hz, longer on a loaded machine
+            if sum(sizes) >= 10:
+                break
+            page.wait_for_timeout(100)
         assert sum(sizes) >= 10  # frames without the action panel arrived ...
         f = frame(page)  # ... and the page still has every part
         assert f["actions"] and f["policy"] and "durations" in f["curve"]
-        assert page.locator("#actions tbody tr").count() == len(f["actions"])
+        page.wait_for_function(  # the panel (drawn at 8 Hz) shows them
+            "document.querySelectorAll('#actions tbody tr').length"
+            " === window.varauto.state.frame.actions.length", timeout=10000)
