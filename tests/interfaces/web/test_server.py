@@ -112,9 +112,10 @@ def test_a_subgoal_in_an_active_zone_is_refused_with_its_reason(client) -> None:
         ws.send_json({"type": "subgoal", "via": "nook"})
         verdict = reply(ws, "verdict")
         assert not verdict["accepted"] and verdict["reason"] == "forbidden-zone"
-        f = frame(ws)
+        # each event comes once, in the next frame sent after it was logged: a frame that was
+        # waiting when the command came still goes out after the verdict, without it
+        f = frame(ws, lambda f: any(e["reason"] == "forbidden-zone" for e in f["events"]))
         assert "nook" not in f["route"] and f["heading_to"] != "nook"
-        assert any(e["reason"] == "forbidden-zone" for e in f["events"])
 
 
 def test_several_tabs_watch_and_command_the_same_session(client) -> None:
