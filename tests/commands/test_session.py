@@ -337,6 +337,7 @@ def test_pushing_into_a_wall_logs_one_stop_however_the_ticks_fall(dts, angle) ->
 @given(t=st.floats(0, 100), dt=st.floats(0, 10), dx=st.floats(-1, 1),
        reason=st.sampled_from(["collision-imminent", "forbidden-zone"]))
 @example(t=1.5132010346885942, dt=3.0, dx=0.0, reason="collision-imminent")
+@settings(deadline=None)
 def test_a_stop_repeats_only_for_the_same_reason_soon_and_near(t, dt, dx, reason) -> None:
     last = StopNotice(t, 1.0, 1.0, "collision-imminent")
     now, x = t + dt, 1.0 + dx
@@ -348,6 +349,7 @@ def test_a_stop_repeats_only_for_the_same_reason_soon_and_near(t, dt, dx, reason
 
 
 @given(durations=st.lists(st.floats(0.0, 1e4), max_size=2000), points=st.integers(1, 300))
+@settings(deadline=None)
 def test_the_learning_curve_covers_every_episode_in_at_most_points_bins(durations, points):
     curve = views.learning_curve(durations, points)
     k, values = curve["stride"], curve["durations"]

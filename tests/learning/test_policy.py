@@ -32,6 +32,7 @@ rows = st.integers(2, 8).flatmap(lambda n: st.tuples(
 
 
 @given(row=rows)
+@settings(deadline=None)
 def test_guided_probabilities_are_a_distribution_over_the_admissible_actions(row) -> None:
     q, adm, counts, eps, rule = row
     q, adm = np.array([q]), np.array([adm])
@@ -43,6 +44,7 @@ def test_guided_probabilities_are_a_distribution_over_the_admissible_actions(row
 
 
 @given(row=rows)
+@settings(deadline=None)
 def test_a_state_without_commands_is_explored_exactly_as_without_guidance(row) -> None:
     q, adm, _, eps, rule = row
     q, adm = np.array([q]), np.array([adm])

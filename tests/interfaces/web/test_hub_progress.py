@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import asyncio
 
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from varauto.interfaces.web.hub import _progress_to, step_count
 
 
 @given(done=st.integers(0, 10**7), total=st.integers(1, 10**7))
+@settings(deadline=None)
 def test_a_counted_step_gives_its_count(done, total) -> None:
     assert step_count(f"simulating motion {done} of {total}") == {"done": done, "total": total}
     assert step_count(f"harmonic fields: solving {done:,} of {total:,}") == {

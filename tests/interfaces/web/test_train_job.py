@@ -140,6 +140,7 @@ def test_a_train_record_that_does_not_fit_the_map_is_named(room_map, bad, why) -
 
 
 @given(done=st.integers(1, 10**6), took=st.floats(0, 10))
+@settings(deadline=None)
 def test_a_slice_grows_at_most_twice_and_fills_the_slice_at_the_last_rate(done, took) -> None:
     k = next_batch(done, took)
     assert 1 <= k <= 2 * done

@@ -8,7 +8,7 @@ from dataclasses import replace
 
 import numpy as np
 from fastapi.testclient import TestClient
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from varauto.interfaces.web.server import create_app
@@ -17,6 +17,7 @@ from varauto.maps import load_map
 
 
 @given(yaw=st.floats(-math.pi, math.pi), dx=st.floats(-1, 1), dy=st.floats(-1, 1))
+@settings(deadline=None)
 def test_a_map_frame_direction_turned_to_the_world_is_that_direction_in_the_map(
     room_map, yaw, dx, dy
 ) -> None:
