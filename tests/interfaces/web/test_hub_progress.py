@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+from types import SimpleNamespace
 
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -22,23 +23,28 @@ def test_a_step_without_a_count_is_zero_of_zero() -> None:
     assert step_count("harmonic fields: factorising 1,234 free cells") == {"done": 0, "total": 0}
 
 
-def test_every_new_step_is_told_and_a_fast_count_is_thinned() -> None:
+def test_every_new_step_is_told_and_a_fast_count_is_thinned(monkeypatch) -> None:
+    import varauto.interfaces.web.hub as hub
+
     told: list[dict] = []
+    calls = iter(range(10**6))  # a clock of its own, whatever the machine's load: each call
+    # takes 1/1024 s (about 1 ms, exact in binary), so a count is told every 103 calls
+    monkeypatch.setattr(hub, "time", SimpleNamespace(monotonic=lambda: 100 + next(calls) / 1024))
 
     async def run() -> None:
         progress = _progress_to(asyncio.get_running_loop(), told.append, "opening map m")
         progress("harmonic fields: factorising 10 free cells")
-        for k in range(1, 501):  # much faster than 10 a second
+        for k in range(1, 501):  # ~1000 a second: told at most every 0.1 s
             progress(f"simulating motion {k} of 500")
         progress("controller paths between 3 via points")
         await asyncio.sleep(0)
 
     asyncio.run(run())
-    texts = [m["text"] for m in told]
-    assert texts[0] == "opening map m: harmonic fields: factorising 10 free cells"
-    assert texts[1] == "opening map m: simulating motion 1 of 500"
-    assert texts[-1] == "opening map m: controller paths between 3 via points"
-    assert len(told) < 10 and all(m["type"] == "progress" and m["kind"] == "open" for m in told)
+    assert [m["text"].removeprefix("opening map m: ") for m in told] == [
+        "harmonic fields: factorising 10 free cells",
+        *(f"simulating motion {k} of 500" for k in (1, 104, 207, 310, 413)),
+        "controller paths between 3 via points"]
+    assert all(m["type"] == "progress" and m["kind"] == "open" for m in told)
 
 
 def test_a_later_choice_wins_and_the_tab_stays_where_it_chose(make_config) -> None:
