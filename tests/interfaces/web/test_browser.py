@@ -7,6 +7,7 @@ Screenshots go to ``artifacts/`` (git-ignored).
 
 from __future__ import annotations
 
+import itertools
 import re
 from collections.abc import Callable, Iterator
 from dataclasses import replace
@@ -15,6 +16,7 @@ from typing import Any
 
 import pytest
 
+from varauto.commands.joystick import STOP_NOTICE_S
 from varauto.interfaces.web.background import BackgroundServer, free_port
 from varauto.interfaces.web.config import ServerConfig
 
@@ -321,11 +323,17 @@ def test_steering_into_a_wall_logs_one_stop(make_config, open_page) -> None:
         page.wait_for_selector("#events li:has-text('collision-imminent')", timeout=10000)
         page.wait_for_timeout(2500)
         page.keyboard.up("ArrowLeft")
-        lines = page.locator("#events li", has_text="collision-imminent").count()
-        # one line per push into the wall: a second one only after the stick was released
-        # in between (a loaded machine can delay the page's samples past the release time)
-        releases = page.locator("#events li", has_text="joystick released").count()
-        assert 1 <= lines <= max(1, releases), page.inner_text("#events")
+        log = page.evaluate("""() => [...document.querySelectorAll('#events li')].reverse()
+            .map((li) => [Number(li.querySelector('.t').textContent), li.textContent])""")
+        stops = [i for i, (_, text) in enumerate(log) if "collision-imminent" in text]
+        assert stops, log
+        # One line per push into the wall: the same stop again only after the stick was
+        # released in between (a loaded machine can delay the page's samples past the
+        # release time), or STOP_NOTICE_S later (a loaded machine holds the stick longer
+        # than 2.5 s of simulated time); the log shows times to 0.1 s.
+        for a, b in itertools.pairwise(stops):
+            released = any("joystick released" in text for _, text in log[a:b])
+            assert released or log[b][0] - log[a][0] >= STOP_NOTICE_S - 0.1, log
 
 
 def test_messages_a_newcomer_reads(make_config, open_page) -> None:
