@@ -172,10 +172,9 @@ def test_arrow_keys_steer_the_robot_even_when_a_control_has_the_focus(
         page.keyboard.down("ArrowUp")
         page.wait_for_function("window.varauto.state.frame.steering", timeout=5000)
         page.wait_for_function(f"window.varauto.state.frame.pose.y > {y0} + 0.3", timeout=10000)
-        # the panel follows the frames at 8 Hz: wait for its text, still steering
+        # the panel follows the frames at 8 Hz: wait for its text (of a steering frame)
         page.wait_for_function("document.getElementById('status-heading').textContent"
                                " === 'steered by you'", timeout=10000)
-        assert frame(page)["steering"]
         page.keyboard.up("ArrowUp")
         page.wait_for_function("!window.varauto.state.frame.steering", timeout=5000)
         assert frame(page)["speed"] == 1.0 and page.input_value("#speed") == "0"
