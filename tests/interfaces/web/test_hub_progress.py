@@ -59,13 +59,17 @@ def test_a_later_choice_wins_and_the_tab_stays_where_it_chose(make_config) -> No
         ws.send_json({"type": "choose", "robot": "legged"})  # built in a worker thread...
         ws.send_json({"type": "choose", "robot": "wheeled"})  # ...while the tab goes back
         seen: list[dict] = []
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:
+        deadline, frames_after = time.monotonic() + 60, None
+        while time.monotonic() < deadline and frames_after != 0:
             msg = ws.receive_json()
             if msg["type"] != "frame":
                 seen.append(msg)
-            elif "room-legged" in http.get("/api/maps").json()["running"] and len(seen) > 2:
-                break  # the abandoned session is open: had the tab followed it, it would have
+            elif frames_after is not None:
+                frames_after -= 1
+            elif (any(m["type"] == "hello" for m in seen)  # the second choice's ...
+                  and "room-legged" in http.get("/api/maps").json()["running"]):
+                frames_after = 5  # ... and the abandoned session is open: had the tab
+                # followed it, its hello would come before the next frames
         hellos = [m["session"] for m in seen if m["type"] == "hello"]
         assert hellos == ["room-wheeled"], seen
         opening = [m for m in seen if m["type"] == "progress" and m["kind"] == "open"]
