@@ -74,10 +74,11 @@ class BatchQLearner:
                              f"({self.agents}, k), not {s.shape} and {a.shape}")
         # raw_user_reward, bounded_user_reward, smdp_update and restore_after_update per
         # agent, compiled and bit-equal (learning/kernels.py).
+        # (agents, k), C-contiguous: one compiled signature whatever the caller passed
+        s_k, a_k = (np.ascontiguousarray(x.reshape(self.agents, -1)) for x in (s, a))
         td = kernels.batch_update(
-            self.q, self.bias, self.n_commands, s.reshape(self.agents, -1),
-            a.reshape(self.agents, -1), t.links, t.n_actions, t.task_reward, t.discount,
-            t.goal, st.alpha, st.margin, st.bounds, st.kappa, st.r_goal,
+            self.q, self.bias, self.n_commands, s_k, a_k, t.links, t.n_actions, t.task_reward,
+            t.discount, t.goal, st.alpha, st.margin, st.bounds, st.kappa, st.r_goal,
             kernels.user_reward_mode(st))
         return td.reshape(s.shape)
 
