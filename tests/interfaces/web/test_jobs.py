@@ -8,8 +8,18 @@ import time
 import pytest
 from fastapi.testclient import TestClient
 
+from varauto.interfaces.web import live
 from varauto.interfaces.web.messages import MAX_TRAIN_EPISODES
 from varauto.interfaces.web.server import create_app
+
+
+@pytest.fixture(autouse=True)
+def _one_episode_a_slice(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A training job that lasts seconds on any machine: one episode a slice. Sliced as the
+    server does it (live.next_batch), the compiled loop trains the room's 100,000 episodes
+    in ~0.1 s: the first frame with the job came at 12,000-40,000 done and the takeover
+    within ~2x of the end; faster kernels or a late frame would end it first."""
+    monkeypatch.setattr(live, "next_batch", lambda done, took: 1)
 
 
 def until(ws, pred, limit: int = 5000) -> dict:
