@@ -8,7 +8,7 @@ from dataclasses import replace
 
 import numpy as np
 from fastapi.testclient import TestClient
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from varauto.interfaces.web.server import create_app
@@ -17,6 +17,7 @@ from varauto.maps import load_map
 
 
 @given(yaw=st.floats(-math.pi, math.pi), dx=st.floats(-1, 1), dy=st.floats(-1, 1))
+@example(yaw=2.0, dx=2.2250738585e-313, dy=2.2250738585e-313)  # subnormal: 1e-12 absolute
 @settings(deadline=None)
 def test_a_map_frame_direction_turned_to_the_world_is_that_direction_in_the_map(
     room_map, yaw, dx, dy
@@ -25,8 +26,9 @@ def test_a_map_frame_direction_turned_to_the_world_is_that_direction_in_the_map(
     wx, wy = world_direction(grid, dx, dy)
     back = grid.to_map_frame(np.array([[2.0 + wx, -3.0 + wy]]))[0]
     assert np.allclose(back, [dx, dy], atol=1e-9)
-    assert math.hypot(wx, wy) == math.hypot(dx, dy) or math.isclose(
-        math.hypot(wx, wy), math.hypot(dx, dy), rel_tol=1e-12)
+    # the same length: to 1e-12 of it, or 1e-12 absolute where a tiny (subnormal) stick's
+    # rounding has no relative precision left (hypothesis found one in a suite run)
+    assert math.isclose(math.hypot(wx, wy), math.hypot(dx, dy), rel_tol=1e-12, abs_tol=1e-12)
 
 
 def test_the_joystick_up_drives_the_robot_up_the_page_on_a_turned_map(
