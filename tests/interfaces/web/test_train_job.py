@@ -7,7 +7,7 @@ import functools
 
 import pytest
 from fastapi.testclient import TestClient
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from varauto.commands import persistence, training, views
@@ -140,12 +140,13 @@ def test_a_train_record_that_does_not_fit_the_map_is_named(room_map, bad, why) -
 
 
 @given(done=st.integers(1, 10**6), took=st.floats(0, 10))
+@example(done=453790, took=0.007124465810288471)  # k * took / done is 0.010000000000000002
 @settings(deadline=None)
 def test_a_slice_grows_at_most_twice_and_fills_the_slice_at_the_last_rate(done, took) -> None:
     k = next_batch(done, took)
     assert 1 <= k <= 2 * done
-    if took > 0 and 1 < k < 2 * done:
-        assert k * took / done <= TRAIN_SLICE_S  # it would fill at most the slice
+    if took > 0 and 1 < k < 2 * done:  # it would fill at most the slice (up to rounding)
+        assert k * took / done <= TRAIN_SLICE_S * (1 + 1e-12)
 
 
 def test_a_training_job_journals_one_record_per_slice_and_frames_flow(make_config) -> None:
