@@ -171,3 +171,17 @@ def test_a_sequence_of_transitions_per_agent_equals_them_one_at_a_time() -> None
     np.testing.assert_array_equal(many.q, one.q)
     with pytest.raises(ValueError, match=r"\(70,\) or \(70, k\)"):
         many.update(picks[:5, 0, 0], picks[:5, 0, 1])
+
+
+def test_a_boltzmann_batch_learns_with_the_same_draws() -> None:
+    """Boltzmann exploration runs the numpy policy per decision, from the same draws as the
+    compiled epsilon-greedy run: one decision at a time or a block gives the same batch."""
+    graph = grid_graph(3, 4, seed=2)
+    lset = LearnSettings(exploration="boltzmann")
+    block = BatchQLearner(graph, lset, seed=3, agents=32, random_starts=True)
+    block.run(2000)
+    stepped = BatchQLearner(graph, lset, seed=3, agents=32, random_starts=True)
+    for _ in range(2000):
+        stepped.step()
+    np.testing.assert_array_equal(block.q, stepped.q)
+    assert block.greedy_route_optimal().mean() >= 0.9
