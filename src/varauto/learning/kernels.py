@@ -7,10 +7,15 @@ order invariant of :mod:`varauto.learning.invariant` (docs/model.md §4.3). The 
 versions take whole arrays and say what is computed; the kernels here compute the same
 values, operation for operation in the same order (no ``fastmath``), one transition at a
 time, so ``QLearner`` (one agent) and ``BatchQLearner`` (a loop over agents inside the
-kernel) spend no time in the interpreter. ``tests/learning/test_kernels.py`` checks them
-bit-equal to the numpy versions on random graphs, Q tables and commands.
+kernel) spend no time in the interpreter. They read the graph as adjacency lists
+(``TransitionTables.links``: the predecessors of s are
+``links[links[S + 1 + s]:links[S + 2 + s]]``), so a value, a choice and the invariant's
+checks touch a state's few actions, not a row of the graph.
+``tests/learning/test_kernels.py`` checks them bit-equal to the numpy versions on random
+graphs, Q tables and commands.
 
-Compiled on first use and cached on disk (``cache=True``): about a second once per machine.
+Compiled on first use and cached on disk (``cache=True``): about 15 s once per machine
+(the 2-core machine of docs/benchmarks.md), then about a second per process to load.
 Every kernel is in this one file on purpose: numba invalidates a cached kernel when its own
 source file changes, not when a kernel it calls (from another file) does, so kernels that
 call each other must share a file. The loops over many transitions are here too:
@@ -38,12 +43,6 @@ def user_reward_mode(settings: LearnSettings) -> int:
 def successors(links: np.ndarray, s: int) -> np.ndarray:
     """A(s), ascending: the admissible actions of s (``TransitionTables.links``)."""
     return links[links[s]:links[s + 1]]
-
-
-@njit(**_INLINE)
-def predecessors(links: np.ndarray, n: int, s: int) -> np.ndarray:
-    """The states p with ``s`` in A(p), ascending, of a graph of ``n`` states."""
-    return links[links[n + 1 + s]:links[n + 2 + s]]
 
 
 @njit(**_INLINE)
