@@ -61,7 +61,10 @@ def _learner_rates(graph: SMDPGraph, seconds: float) -> dict[str, float]:
     rng = np.random.default_rng(0)
     pairs = np.argwhere(graph.admissible & (np.arange(graph.n_states) != graph.goal)[:, None])
     picks = [tuple(int(x) for x in pairs[i]) for i in rng.integers(len(pairs), size=20_000)]
-    learner, done, start = QLearner(graph), 0, time.perf_counter()
+    learner = QLearner(graph)
+    learner.update(*picks[0])  # numba compiles (or loads) the kernels outside the timing
+    train(QLearner(graph), 1, starts="random")
+    done, start = 0, time.perf_counter()
     while time.perf_counter() - start < seconds:
         for s, a in picks[:2000]:
             learner.update(s, a)
