@@ -265,7 +265,9 @@ def _falls(q: np.ndarray, links: np.ndarray, goal: int, p: int, x: int,
     for k in range(links[p], links[p + 1]):
         z = links[k]
         v = q[p, z]
-        if v > qx or (v >= qx and (z == goal or flags[z] == 0.0)):  # (v > 0: not exempt)
+        # an entry above Q(p,x), or one as high that no restore changes (v >= qx > 0: it
+        # is exempt only as an entry into the goal or into an unaffected state)
+        if v > qx or (v >= qx and (z == goal or flags[z] == 0.0)):
             return False
     return True
 
