@@ -4,6 +4,7 @@ replays (and exports) as the transitions and episodes it stands for."""
 from __future__ import annotations
 
 import functools
+import time
 
 import pytest
 from fastapi.testclient import TestClient
@@ -149,7 +150,19 @@ def test_a_slice_grows_at_most_twice_and_fills_the_slice_at_the_last_rate(done, 
         assert k * took / done <= TRAIN_SLICE_S * (1 + 1e-12)
 
 
-def test_a_training_job_journals_one_record_per_slice_and_frames_flow(make_config) -> None:
+def test_a_training_job_journals_one_record_per_slice_and_frames_flow(make_config,
+                                                                     monkeypatch) -> None:
+    # Every slice also sleeps 0.4 of a slice: slices start at one episode and double while
+    # they take at most half a slice, so the job lasts >= 17 slices x 4 ms (two frame
+    # periods) on a machine of any speed (100,000 episodes alone take about 0.1 s here),
+    # and frames must flow between them.
+    real_train = RobotSession.train
+
+    def slow_train(self: RobotSession, episodes: int) -> int:
+        time.sleep(0.4 * TRAIN_SLICE_S)
+        return real_train(self, episodes)
+
+    monkeypatch.setattr(RobotSession, "train", slow_train)
     app = create_app(make_config(save_every_s=3600))  # the journal stays in the session
     with TestClient(app) as c, c.websocket_connect("/ws") as ws:
         ws.receive_json()
@@ -165,5 +178,7 @@ def test_a_training_job_journals_one_record_per_slice_and_frames_flow(make_confi
         with live.lock:
             jobs = [r for r in live.session.journal if r["kind"] == "train"]
             assert sum(len(r["lengths"]) for r in jobs) == MAX_TRAIN_EPISODES
-            assert 1 < len(jobs) < 1000  # slices, not one record per episode
+            # slices of at most about TRAIN_SLICE_S (from one episode, at most doubling:
+            # >= 17 for 100,000), not one record per episode
+            assert 17 <= len(jobs) < 1000
             assert live.session.learner.episodes >= MAX_TRAIN_EPISODES
