@@ -491,7 +491,8 @@ def sample_cdf(cdf: np.ndarray, u: float) -> int:
 def batch_choose(q: np.ndarray, s: np.ndarray, links: np.ndarray, epsilon: np.ndarray,
                  u: np.ndarray) -> np.ndarray:
     """The epsilon-greedy choice of every agent, :func:`choose_epsilon` per agent (the choice
-    that :func:`batch_step` makes; tested against the numpy policy functions)."""
+    that :func:`batch_run` makes at each decision; tested against the numpy policy
+    functions, and the tests' step-by-step reference of ``BatchQLearner.run``)."""
     a = np.empty(len(s), dtype=np.int64)
     for i in range(len(s)):
         a[i] = choose_epsilon(q[i, s[i]], successors(links, s[i]), epsilon[i], u[i])

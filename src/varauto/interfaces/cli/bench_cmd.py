@@ -178,7 +178,8 @@ def learn_rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
     ref = report["reference"]
     rows.append((f"{ref['graph']}: plain-Python bounded update (reference)",
                  f"{ref['python_updates_per_s']:,.0f} /s", ""))
-    for key, label in (("qlearner", "QLearner.update"), ("batch", "BatchQLearner")):
+    for key, label in (("qlearner", "QLearner.update"),
+                       ("batch", "BatchQLearner, every agent the reference's transitions")):
         ratio, goal = ref[f"{key}_vs_python"], targets[f"{key}_vs_python"]
         rows.append((f"{ref['graph']}: {label}, same run",
                      f"{ref[f'{key}_updates_per_s']:,.0f} /s ({ratio:.1f}x reference)",
