@@ -71,7 +71,18 @@ def frame(page: Any) -> dict[str, Any]:
 
 
 def click_via(page: Any, name: str) -> None:
-    xy = page.evaluate(f"window.varauto.view.screenOf({name!r})")
+    """Click the via point ``name`` on the map, where it is once the layout has settled.
+
+    The view lays the map out again at its next draw when the page's layout changed (a
+    field's scale shown, a banner): the via point is clicked where two animation frames in
+    a row put it, not where it was a frame before its move."""
+    xy = page.evaluate("""async (name) => {
+      const at = () => new Promise((done) => requestAnimationFrame(
+        () => done(JSON.stringify(window.varauto.view.screenOf(name)))));
+      for (let last = await at(), now = await at(); ; last = now, now = await at()) {
+        if (now === last) return JSON.parse(now);
+      }
+    }""", name)
     page.mouse.click(xy["x"], xy["y"])
 
 
@@ -199,7 +210,11 @@ def test_a_restarted_server_resumes_the_session_in_the_page(tmp_path, open_page)
                                " === String(window.varauto.state.frame.episode)", timeout=10000)
         page.select_option("#field-select", "room-se")
         page.wait_for_function("window.varauto.view.field !== null")
+        page.evaluate("window.varauto.state.lastVerdict = null")
         click_via(page, "cubicle")
+        page.wait_for_function("window.varauto.state.lastVerdict !== null", timeout=10000)
+        verdict = page.evaluate("window.varauto.state.lastVerdict")
+        assert verdict["accepted"], verdict
         page.wait_for_selector("#toast.accepted")
         page.wait_for_timeout(1500)
         shot(page, "web")
