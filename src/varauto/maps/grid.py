@@ -43,6 +43,9 @@ class ViaPoint:
     name: str
     cell: tuple[int, int]
     """``(row from the top, column from the left)``."""
+    derived: bool = False
+    """Placed by :func:`varauto.maps.topology.derive_via_points` from the free space's
+    topology, not given by the map file."""
 
 
 @dataclass(frozen=True)
@@ -86,6 +89,8 @@ class GridMap:
     """Where the map came from (a file path or ``builtin:NAME``), for messages."""
     yaw: float = 0.0
     """Radians, counter-clockwise: how the map frame is turned in the world (ROS origin yaw)."""
+    task_derived: bool = False
+    """Start and goal were chosen by :func:`varauto.maps.topology.default_task`, not given."""
 
     # ----------------------------------------------------------------- geometry
     @property
