@@ -12,6 +12,7 @@ import math
 from dataclasses import dataclass, replace
 
 from varauto.maps.grid import GridMap
+from varauto.maps.topology import rederived
 
 
 @dataclass(frozen=True)
@@ -143,6 +144,8 @@ def fit_robot(grid: GridMap, robot: Robot, radius: float | None = None) -> tuple
         radius = robot.radius if grid.robot_radius is None else grid.robot_radius
     radius = float(radius)
     fitted_grid = grid if grid.robot_radius == radius else replace(grid, robot_radius=radius)
+    if fitted_grid.radius != grid.radius:
+        fitted_grid = rederived(fitted_grid)  # derived via points fit the footprint they had
     fitted_robot = robot if robot.radius == radius else replace(robot, radius=radius)
     return fitted_grid, fitted_robot
 

@@ -44,6 +44,9 @@ def check_map(grid: GridMap) -> list[str]:
     problems.extend(
         name_problems(grid.source, list(grid.via_points), grid.start, grid.goal, zone_names)
     )
+    if not grid.via_points:
+        problems.add("via_points", "the map has none (a map file that gives none gets them "
+                                   "from varauto.maps.topology.with_topology)")
     _check_via_cells(grid, problems)
     _check_zones(grid, problems)
     problems.raise_if_any()
@@ -71,8 +74,9 @@ def name_problems(
 ) -> list[MapProblem]:
     """The checks that need only names (so they run even when the grid is broken)."""
     out = ProblemList(file)
-    if len(vias) < 2:
-        out.add("via_points", f"needs at least two via points, found {len(vias)}")
+    if len(vias) == 1:
+        out.add("via_points", "needs at least two via points (or none, to derive them from "
+                              "the map's free space), found 1")
     first: dict[str, str] = {}
     for name in vias:
         if not name.strip() or name != name.strip():
@@ -222,6 +226,17 @@ def summarize(grid: GridMap) -> str:
     free = 100.0 * float((~grid.occupied).mean())
     usable = 100.0 * float((~grid.inflated).mean())
     task = f"start {grid.start or '-'}, goal {grid.goal or '-'}"
+    if grid.task_derived:
+        task += " (the map names no task: the two via points farthest apart)"
+    kinds: dict[str, int] = {}
+    for name, via in grid.via_points.items():
+        if via.derived:
+            kind = name.split("-")[0]
+            kinds[kind] = kinds.get(kind, 0) + 1
+    derived = (
+        " derived from the free space (" + ", ".join(f"{n} {k}" for k, n in kinds.items()) + ")"
+        if kinds else ""
+    )
     zones = ", ".join(f"{z.name} ({'active' if z.active else 'inactive'})" for z in grid.zones)
     warnings = map_warnings(grid)
     radius_from = "" if grid.robot_radius is not None else (
@@ -232,7 +247,7 @@ def summarize(grid: GridMap) -> str:
         f"{grid.resolution:g} m per cell, origin ({grid.origin[0]:g}, {grid.origin[1]:g})"
         f"{f', yaw {grid.yaw:g} rad' if grid.yaw else ''}; "
         f"{free:.0f}% free, {usable:.0f}% free after inflating by the robot radius "
-        f"{grid.radius:g} m{radius_from}. {len(grid.via_points)} via points: "
+        f"{grid.radius:g} m{radius_from}. {len(grid.via_points)} via points{derived}: "
         f"{_listing(list(grid.via_points), limit=3 * _MAX_LISTED)}; {task}. "
         f"Forbidden zones: {zones or 'none'}. "
         f"{len(warnings) or 'No'} warning{'' if len(warnings) == 1 else 's'}."

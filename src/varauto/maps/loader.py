@@ -23,6 +23,7 @@ from varauto.maps.check import check_map, name_problems
 from varauto.maps.errors import MapError, MapProblem, ProblemList
 from varauto.maps.grid import GridMap, ViaPoint, Zone
 from varauto.maps.schema import IMAGE_KEYS, MapSpec, PointSpec, RectSpec, ZoneSpec, parse_spec
+from varauto.maps.topology import with_topology
 
 _MAX_GRID_PROBLEMS = 5
 """At most this many bad rows are listed one by one; the rest are counted."""
@@ -257,12 +258,31 @@ def _build(spec: MapSpec, occupied: np.ndarray, path: Path, problems: ProblemLis
         zones=tuple(z for z in zones if z is not None),
         source=problems.file,
     )
+    if not problems.items:
+        grid = _with_topology(grid, problems)
     try:
         check_map(grid)
     except MapError as exc:
         problems.extend(exc.problems)
     problems.raise_if_any()
     return grid
+
+
+def _with_topology(grid: GridMap, problems: ProblemList) -> GridMap:
+    """Derived via points for a map that gives none, and the default task (docs/maps.md,
+    "Via points from the map itself")."""
+    if grid.via_points and grid.start is not None and grid.goal is not None:
+        return grid
+    if grid.start is not None and grid.start not in grid.via_points:
+        return grid  # check_map names the bad start
+    if grid.goal is not None and grid.goal not in grid.via_points:
+        return grid
+    derived = with_topology(grid)
+    if len(derived.via_points) < 2:
+        problems.add("via_points", f"the map gives none, and its free space has room for "
+                                   f"{len(derived.via_points)} (at least two are needed for a "
+                                   f"robot of radius {grid.radius:g} m)")
+    return derived
 
 
 def _cell(frame: GridMap, point: PointSpec) -> tuple[int, int]:
