@@ -2,11 +2,16 @@
 
 The paper's controllers "are only applicable from a limited number of states, making it
 necessary to construct navigation strategies as a sequence of via points". The rule here
-(docs/control.md, "Domains"):
+(docs/control.md, "Domains"; docs/model.md §1) depends on where the walls and the via points
+are, never on a length in metres, so it means the same on a 50 x 50 map at 0.1 m and on a
+warehouse of two million cells at 0.03 m:
 
-1. the controller to ``v`` is applicable from ``u`` when its harmonic path ``u -> v``
-   reaches ``v`` with a length of at most ``max_path_m`` (and, if ``line_of_sight``, the
-   straight segment ``u -> v`` is free as well);
+1. the controller to ``v`` is applicable from ``u`` when ``u`` and ``v`` are **neighbours**
+   (their regions of the free space's geodesic Voronoi partition touch,
+   :mod:`varauto.maps.topology.voronoi`) and the harmonic path ``u -> v`` reaches ``v``
+   **without passing through another via point** (coming within the robot's radius, or one
+   cell, of it: the robot would be there, and that is a decision point). Optional settings
+   add a longest path (``max_path_m``) and a free straight segment (``line_of_sight``);
 2. if, among via points that are mutually reachable on the grid, this graph is not
    strongly connected, the cheapest missing connections are added in both directions:
    the minimum spanning tree, over the strongly connected components, of the undirected
@@ -27,10 +32,12 @@ import numpy as np
 from scipy import ndimage
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
 
 from varauto.control.geometry import segment_free
-from varauto.control.paths import Path, descend
+from varauto.control.paths import Path, densify, descend
 from varauto.maps.grid import GridMap
+from varauto.maps.topology import voronoi_of
 
 
 @dataclass(frozen=True)
@@ -38,9 +45,9 @@ class DomainSettings:
     """Which controllers apply where (docs/model.md §1: "controllers ... limited number of
     states")."""
 
-    max_path_m: float = 5.0
-    """Longest harmonic path (metres) of an applicable controller; on the 12.5 m built-in
-    maps a typical route then takes 3-5 decisions."""
+    max_path_m: float | None = None
+    """Longest harmonic path (metres) of an applicable controller; ``None``: no limit (the
+    neighbour rule alone decides)."""
     line_of_sight: bool = False
     """Also require a free straight segment between the two via points."""
     connect: bool = True
@@ -54,9 +61,30 @@ def _descent(grid: GridMap, fields: dict[str, np.ndarray], u: str, v: str, limit
     return descend(grid, fields[v], grid.via_xy(u), grid.via_points[v].cell, max_length_m=limit)
 
 
+def passes_through(path: Path, grid: GridMap, u: str, v: str) -> str | None:
+    """The first other via point that the path ``u -> v`` comes within the robot's radius
+    (at least one cell) of, or ``None``. Via points that close to ``u`` or ``v`` themselves
+    are not counted: the path cannot avoid them."""
+    reach = max(grid.radius, grid.resolution)
+    ends = np.array([grid.via_xy(u), grid.via_xy(v)])
+    others = [
+        n for n in grid.via_points
+        if n not in (u, v) and np.hypot(*(ends - grid.via_xy(n)).T).min() >= reach
+    ]
+    if not others or len(path.points) == 0:
+        return None
+    tree = cKDTree(np.array([grid.via_xy(n) for n in others]))
+    samples = densify(path.points, grid.resolution / 2)
+    hits = tree.query_ball_point(samples, reach)
+    first = next((h for h in hits if h), None)
+    return None if first is None else others[min(first)]
+
+
 def applicable(path: Path, grid: GridMap, u: str, v: str, settings: DomainSettings) -> bool:
-    """Rule 1 for one harmonic path ``u -> v``."""
-    if not path.reached or path.length_m > settings.max_path_m:
+    """Rule 1 for the harmonic path ``u -> v`` of two neighbours."""
+    if not path.reached or passes_through(path, grid, u, v) is not None:
+        return False
+    if settings.max_path_m is not None and path.length_m > settings.max_path_m:
         return False
     return not settings.line_of_sight or segment_free(grid, grid.via_xy(u), grid.via_xy(v))
 
@@ -64,16 +92,15 @@ def applicable(path: Path, grid: GridMap, u: str, v: str, settings: DomainSettin
 def limited_paths(
     grid: GridMap, fields: dict[str, np.ndarray], settings: DomainSettings
 ) -> dict[Pair, Path]:
-    """Rule 1: every applicable pair within ``max_path_m``."""
-    names = list(grid.via_points)
+    """Rule 1: every applicable pair of neighbours."""
     out: dict[Pair, Path] = {}
-    for u in names:
-        for v in names:
-            if u == v or _distance(grid, u, v) > settings.max_path_m:
-                continue  # a path is never shorter than the straight line
-            path = _descent(grid, fields, u, v, settings.max_path_m)
-            if applicable(path, grid, u, v, settings):
-                out[(u, v)] = path
+    limit = settings.max_path_m
+    for u, v in sorted(voronoi_of(grid).neighbours()):
+        if limit is not None and _distance(grid, u, v) > limit:
+            continue  # a path is never shorter than the straight line
+        path = _descent(grid, fields, u, v, limit)
+        if applicable(path, grid, u, v, settings):
+            out[(u, v)] = path
     return out
 
 
@@ -115,20 +142,26 @@ class _UnionFind:
 def connecting_paths(
     grid: GridMap, fields: dict[str, np.ndarray], pairs: dict[Pair, Path]
 ) -> dict[Pair, Path]:
-    """Rule 2: the minimum-spanning-tree controllers (both directions) to add to ``pairs``."""
+    """Rule 2: the minimum-spanning-tree controllers (both directions) to add to ``pairs``.
+
+    Neighbours come first (any tree over them keeps every path inside two Voronoi regions);
+    other pairs only where neighbours cannot connect the graph.
+    """
     names = list(grid.via_points)
     comp = _components(grid, names)
     sets = _UnionFind(_strong_components(names, pairs))
-    heap: list[tuple[float, int, int, int]] = []  # (weight, exact?, a, b)
+    near = voronoi_of(grid).neighbours()
+    heap: list[tuple[int, float, int, int, int]] = []  # (tier, weight, exact?, a, b)
     for a in range(len(names)):
         for b in range(a + 1, len(names)):
             if comp[a] and comp[a] == comp[b] and sets.find(a) != sets.find(b):
-                heap.append((_distance(grid, names[a], names[b]), 0, a, b))
+                tier = 0 if (names[a], names[b]) in near else 1
+                heap.append((tier, _distance(grid, names[a], names[b]), 0, a, b))
     heapq.heapify(heap)
     measured: dict[tuple[int, int], tuple[Path, Path]] = {}
     added: dict[Pair, Path] = {}
     while heap:
-        _, exact, a, b = heapq.heappop(heap)
+        tier, _, exact, a, b = heapq.heappop(heap)
         if sets.find(a) == sets.find(b):
             continue
         u, v = names[a], names[b]
@@ -140,7 +173,7 @@ def connecting_paths(
         back = pairs.get((v, u)) or _descent(grid, fields, v, u, None)
         if there.reached and back.reached:
             measured[(a, b)] = (there, back)
-            heapq.heappush(heap, (max(there.length_m, back.length_m), 1, a, b))
+            heapq.heappush(heap, (tier, max(there.length_m, back.length_m), 1, a, b))
     return added
 
 

@@ -16,7 +16,12 @@ from typing import Annotated, Any
 import numpy as np
 import typer
 
-from varauto.control.domains import DomainSettings, applicable, controller_paths
+from varauto.control.domains import (
+    DomainSettings,
+    applicable,
+    controller_paths,
+    passes_through,
+)
 from varauto.control.follow import Trajectory, follow_path
 from varauto.control.harmonic import controller_fields
 from varauto.control.paths import Path, descend
@@ -32,6 +37,7 @@ from varauto.interfaces.cli.common import (
 from varauto.maps import GridMap, load_map
 from varauto.maps.budget import check_budget
 from varauto.maps.reach import cell_reason, unreachable_reason
+from varauto.maps.topology import voronoi_of
 from varauto.supervisor.deds import Supervisor
 
 NOT_APPLICABLE = 1
@@ -78,15 +84,24 @@ def _why_not(
     if not full.reached:
         cut = unreachable_reason(grid, grid.via_points[src].cell, grid.via_points[dst].cell)
         return f"{dst} cannot be reached: {cut or 'no safe path'}"
-    if full.length_m > settings.max_path_m:
-        verdict = Supervisor(grid, body, settings).check_subgoal(src, dst)
-        way = (
-            f"; the supervisor's route: {' -> '.join(verdict.route)} (run it with --route)"
-            if verdict.accepted
-            else f"; {verdict.detail}"
-        )
+    if (src, dst) not in voronoi_of(grid).neighbours():
+        return (f"{src} and {dst} are not neighbours: other via points' regions of the free "
+                f"space lie between them{_route_hint(grid, body, settings, src, dst)}")
+    through = passes_through(full, grid, src, dst)
+    if through is not None:
+        return (f"its path passes through {through}"
+                f"{_route_hint(grid, body, settings, src, dst)}")
+    if settings.max_path_m is not None and full.length_m > settings.max_path_m:
+        way = _route_hint(grid, body, settings, src, dst)
         return f"path {full.length_m:.1f} m > max {settings.max_path_m:.1f} m{way}"
     return "no line of sight"
+
+
+def _route_hint(grid: GridMap, body: Robot, settings: DomainSettings, src: str, dst: str) -> str:
+    verdict = Supervisor(grid, body, settings).check_subgoal(src, dst)
+    if verdict.accepted:
+        return f"; the supervisor's route: {' -> '.join(verdict.route)} (run it with --route)"
+    return f"; {verdict.detail}"
 
 
 def query_path(
@@ -98,7 +113,8 @@ def query_path(
     computed, since rule 2 (the connecting tree) depends on the whole graph.
     """
     cell = grid.via_points[dst].cell
-    if not grid.blocked[grid.via_points[src].cell] and not grid.blocked[cell]:
+    free = not grid.blocked[grid.via_points[src].cell] and not grid.blocked[cell]
+    if free and (src, dst) in voronoi_of(grid).neighbours():
         path = descend(grid, fields[dst], grid.via_xy(src), cell, max_length_m=settings.max_path_m)
         if applicable(path, grid, src, dst, settings):
             return path
@@ -137,8 +153,10 @@ def plan(
     ] = None,
     png: Annotated[FilePath | None, typer.Option(help="Draw the field and path here.")] = None,
     max_path: Annotated[
-        float, typer.Option("--max-path", min=0.01, help="Longest applicable controller path, m.")
-    ] = DomainSettings().max_path_m,
+        float | None,
+        typer.Option("--max-path", min=0.01, help="Longest applicable controller path, m "
+                     "(default: no limit; neighbours in the free space decide)."),
+    ] = None,
     radius: Annotated[
         float | None,
         typer.Option(help="Footprint radius, m (default: the map's robot.radius).", min=0.0),
