@@ -31,6 +31,7 @@ _PATH_STYLES: dict[str, dict[str, Any]] = {
     "executed": {"color": "#d62728", "lw": 1.8},
     "user": {"color": "#9467bd", "lw": 1.8},
     "field": {"color": "#084594", "lw": 1.0, "alpha": 0.8},
+    "controller": {"color": "#2a9d8f", "lw": 0.9, "alpha": 0.85},
 }
 _HALO = [pe.withStroke(linewidth=2.5, foreground="white")]
 
@@ -40,8 +41,10 @@ _AXES = {"left": 0.1, "right": 0.97, "bottom": 0.08, "top": 0.93}
 
 
 def figure_size(scene: Mapping[str, Any], width_in: float = WIDTH_IN) -> tuple[float, float]:
-    """Figure size in inches, fitted to the map; the PNG is ``round(size * dpi)`` pixels."""
-    aspect = float(np.clip(scene["size"]["height"] / scene["size"]["width"], 0.4, 2.5))
+    """Figure size in inches, fitted to the map's known area; the PNG is ``round(size *
+    dpi)`` pixels."""
+    x0, x1, y0, y1 = _view(scene)
+    aspect = float(np.clip((y1 - y0) / (x1 - x0), 0.4, 2.5))
     axes_w = width_in * (_AXES["right"] - _AXES["left"])
     return (width_in, round(axes_w * aspect / (_AXES["top"] - _AXES["bottom"]), 2))
 
@@ -89,15 +92,23 @@ def draw_scene(ax: Any, scene: Mapping[str, Any]) -> None:
         ax.plot(xy[:, 0], xy[:, 1], color="#ff7f0e", lw=1.2, ls=":")
     for arrow in scene["arrows"]:
         _draw_arrow(ax, arrow)
+    view = _view(scene)
+    ax.set_xlim(view[0], view[1])
+    ax.set_ylim(view[2], view[3])
+    ax.set_aspect("equal")
     _draw_vias(ax, scene)
     if scene.get("robot"):
         _draw_robot(ax, scene["robot"])
-    ax.set_xlim(extent[0], extent[1])
-    ax.set_ylim(extent[2], extent[3])
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_title(scene.get("title") or scene["name"])
+
+
+def _view(scene: Mapping[str, Any]) -> tuple[float, float, float, float]:
+    """What to show: the known area of the map (scene ``view``), else all of it."""
+    view = scene.get("view")
+    return tuple(float(v) for v in view) if view else _extent(scene)  # type: ignore[return-value]
 
 
 def _extent(scene: Mapping[str, Any]) -> tuple[float, float, float, float]:
@@ -176,7 +187,6 @@ def _draw_vias(ax: Any, scene: Mapping[str, Any]) -> None:
         return
     xy = np.array([[v["x"], v["y"]] for v in vias])
     ax.scatter(xy[:, 0], xy[:, 1], s=22, c="#1f77b4", edgecolors="white", zorder=5)
-    fontsize = 8 if len(vias) <= 16 else 6
     for v in vias:
         if v["highlight"]:
             ax.scatter([v["x"]], [v["y"]], s=160, facecolors="none", edgecolors="#ff7f0e",
@@ -187,10 +197,37 @@ def _draw_vias(ax: Any, scene: Mapping[str, Any]) -> None:
         if v["goal"]:
             ax.scatter([v["x"]], [v["y"]], s=150, marker="x", c="#d62728", linewidths=3.0,
                        zorder=6)  # fmt: skip
-        ax.annotate(
-            v["name"], (v["x"], v["y"]), xytext=(5, 4), textcoords="offset points",
-            fontsize=fontsize, zorder=7, path_effects=_HALO,
-        )  # fmt: skip
+    _place_labels(ax, vias, fontsize=8 if len(vias) <= 16 else 6)
+
+
+_LABEL_OFFSETS = [(5, 4), (5, -11), (-5, 4), (-5, -11), (0, 9), (0, -15), (9, -3), (-9, -3)]
+"""Points from a via point where its label may go, tried in turn (right and up first)."""
+
+
+def _place_labels(ax: Any, vias: list[Mapping[str, Any]], fontsize: int) -> None:
+    """Label each via point at the first offset where the label overlaps no label placed
+    before it nor another via point's marker; a label with no such place is left out (the
+    start and the goal first, so they always keep theirs)."""
+    renderer = ax.figure.canvas.get_renderer()
+    marks = ax.transData.transform(np.array([[v["x"], v["y"]] for v in vias]))
+    taken: list[Any] = []
+    order = sorted(range(len(vias)), key=lambda k: not (vias[k]["start"] or vias[k]["goal"]))
+    for k in order:
+        v = vias[k]
+        for dx, dy in _LABEL_OFFSETS:
+            ha = "left" if dx > 0 else "right" if dx < 0 else "center"
+            text = ax.annotate(
+                v["name"], (v["x"], v["y"]), xytext=(dx, dy), textcoords="offset points",
+                fontsize=fontsize, zorder=7, path_effects=_HALO, ha=ha,
+            )  # fmt: skip
+            box = text.get_window_extent(renderer).expanded(1.05, 1.1)
+            hits_mark = any(
+                box.contains(*marks[m]) for m in range(len(vias)) if m != k
+            )
+            if not hits_mark and not any(box.overlaps(b) for b in taken):
+                taken.append(box)
+                break
+            text.remove()
 
 
 def _draw_robot(ax: Any, robot: Mapping[str, Any]) -> None:

@@ -62,6 +62,7 @@ def map_scene(
         "source": grid.source,
         "title": title if title is not None else grid.name,
         "size": {"rows": rows, "cols": cols, "width": width, "height": height},
+        "view": known_area(grid),
         "resolution": float(grid.resolution),
         "origin": [float(grid.origin[0]), float(grid.origin[1])],
         "yaw": float(grid.yaw),
@@ -78,6 +79,24 @@ def map_scene(
         "robot": None if robot is None else _robot(grid, robot),
         "trail": None if trail is None else _points(grid, trail),
     }
+
+
+def known_area(grid: GridMap) -> list[float]:
+    """``[x0, x1, y0, y1]`` in the drawing frame: the box round the free cells plus a metre
+    (a SLAM map is mostly unknown space round the building), within the map."""
+    free = ~grid.occupied
+    rows, cols = grid.shape
+    res = grid.resolution
+    if not free.any():
+        r0, r1, c0, c1 = 0, rows - 1, 0, cols - 1
+    else:
+        used_r, used_c = np.nonzero(free.any(axis=1))[0], np.nonzero(free.any(axis=0))[0]
+        pad = max(1, int(round(1.0 / res)))
+        r0, r1 = max(used_r[0] - pad, 0), min(used_r[-1] + pad, rows - 1)
+        c0, c1 = max(used_c[0] - pad, 0), min(used_c[-1] + pad, cols - 1)
+    x0, y0 = grid.origin
+    box = (x0 + c0 * res, x0 + (c1 + 1) * res, y0 + (rows - 1 - r1) * res, y0 + (rows - r0) * res)
+    return [round(float(v), _DECIMALS) for v in box]
 
 
 # ------------------------------------------------------------------------ masks

@@ -6,6 +6,7 @@ SMDP from, so that they all drive the same core.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,6 +17,7 @@ from varauto.maps import load_map
 from varauto.maps.budget import check_budget
 from varauto.maps.grid import GridMap
 from varauto.maps.reach import task_reason
+from varauto.maps.topology import voronoi_of
 from varauto.supervisor.deds import Supervisor
 from varauto.supervisor.graph import SMDPGraph
 
@@ -46,11 +48,29 @@ class World:
         return graph.with_task(s, g)
 
     def _state(self, field: str, name: str) -> int:
-        """The state of via point ``name``; ``ValueError`` naming the map, field and choices."""
-        if name not in self.graph.names:
+        """The state of ``name``: a via point's name, or ``X,Y`` in metres for the via point
+        nearest to that spot along the free space (its geodesic Voronoi region); a
+        ``ValueError`` naming the map, field and choices otherwise."""
+        if name in self.graph.names:
+            return self.graph.index(name)
+        xy = _parse_xy(name)
+        if xy is None:
             raise ValueError(f"{self.grid.source}: {field}: no via point named {name!r} "
-                             f"(via points: {', '.join(self.graph.names)})")
-        return self.graph.index(name)
+                             f"(via points: {', '.join(self.graph.names)}; or give X,Y in "
+                             f"metres)")
+        return self.graph.index(self._nearest_via(field, *xy))
+
+    def _nearest_via(self, field: str, x: float, y: float) -> str:
+        grid = self.grid
+        row, col = grid.world_to_cell(x, y)
+        where = f"{field}: {x:g},{y:g}"
+        if not grid.in_bounds(row, col):
+            raise ValueError(f"{grid.source}: {where} is outside the map")
+        label = int(voronoi_of(grid).labels[row, col])
+        if label == 0:
+            raise ValueError(f"{grid.source}: {where} is not free for a robot of radius "
+                             f"{grid.radius:g} m, or no via point can be reached from there")
+        return tuple(grid.via_points)[label - 1]
 
     def task_problem(self, start: str | None = None, goal: str | None = None) -> str | None:
         """Why the task cannot be done (docs/model.md §5.1), or ``None``: the goal cannot be
@@ -63,9 +83,19 @@ class World:
         if reason is None and not self.supervisor.check_subgoal(s, g).accepted:
             reason = (
                 f"the goal {g} cannot be reached from the start {s}: no safe route of "
-                f"controllers leads there (raise --max-path?)"
+                f"controllers leads there"
             )
         return reason
+
+
+def _parse_xy(text: str) -> tuple[float, float] | None:
+    """``"X,Y"`` (metres) as two finite numbers, else ``None``."""
+    parts = text.split(",")
+    try:
+        x, y = (float(p) for p in parts) if len(parts) == 2 else (math.nan, math.nan)
+    except ValueError:
+        return None
+    return (x, y) if math.isfinite(x) and math.isfinite(y) else None
 
 
 def make_world(
