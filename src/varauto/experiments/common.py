@@ -53,6 +53,9 @@ class Context:
     """Progress callback of the experiment being run."""
     backend: Backend = field(default_factory=SerialBackend)
     """Where the independent runs (one per seed) execute; results are the same on every one."""
+    maps: tuple[str, ...] = ()
+    """The user's own map files (``reproduce --map``), studied beside the built-in and the
+    generated maps by task modification's sensitivity study, loop freedom and the speed-up."""
 
     def advance(self, done: int, total: int) -> None:
         if self.progress is not None:
@@ -124,6 +127,19 @@ _GRAPHS: dict[tuple[Any, ...], SMDPGraph] = {}
 
 def _task_of(_shared: None, source: str | GridMap) -> SMDPGraph:
     return make_world(source).task()
+
+
+def user_map_sources(paths: Sequence[str]) -> dict[str, str]:
+    """``reproduce --map`` files by a readable, unique name (the file's stem, or its folder
+    and stem where stems repeat: ROS maps are often all ``map.yaml``)."""
+    out: dict[str, str] = {}
+    for path in paths:
+        p = Path(path)
+        name = p.stem if p.stem != "map" else f"{p.parent.name}-{p.stem}"
+        while name in out:
+            name += "+"
+        out[name] = str(path)
+    return out
 
 
 def shared_graph(source: str | GridMap) -> SMDPGraph:

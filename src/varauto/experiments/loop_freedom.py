@@ -27,6 +27,7 @@ from varauto.experiments.common import (
     ExperimentResult,
     optimal_duration,
     shared_graph,
+    user_map_sources,
     user_seed,
     wilson,
 )
@@ -173,24 +174,26 @@ BUILTIN = ("office", "loop", "mavhome-lab", "building")
 """The built-in maps of the study (the quick run has ``loop`` and one generated map only)."""
 
 
-def study_sources(quick: bool) -> dict[str, str | GridMap]:
-    """The built-in maps and the generated maps of the study, by name."""
+def study_sources(quick: bool, extra: Sequence[str] = ()) -> dict[str, str | GridMap]:
+    """The built-in maps, the generated maps and ``extra`` (``reproduce --map`` files) of
+    the study, by name."""
     gens = generated_maps(0)
     if quick:
         gens = dict(list(gens.items())[:1])
-    return {**{name: name for name in (("loop",) if quick else BUILTIN)}, **gens}
+    builtin = {name: name for name in (("loop",) if quick else BUILTIN)}
+    return {**builtin, **gens, **user_map_sources(extra)}
 
 
-def study_graphs(quick: bool) -> dict[str, SMDPGraph]:
-    """The built-in maps' and the generated maps' task graphs (wheeled robot)."""
-    return {name: shared_graph(source) for name, source in study_sources(quick).items()}
+def study_graphs(quick: bool, extra: Sequence[str] = ()) -> dict[str, SMDPGraph]:
+    """The task graphs of :func:`study_sources` (wheeled robot)."""
+    return {name: shared_graph(source) for name, source in study_sources(quick, extra).items()}
 
 
 def run(ctx: Context) -> ExperimentResult:
     """Default settings and the unbounded ablation, every map x user x ``ctx.seeds`` seeds."""
     cfg = LoopStudy(episodes_with_user=15, episodes_after=15) if ctx.quick else LoopStudy(
         episodes_with_user=40, episodes_after=40)
-    graphs = study_graphs(ctx.quick)
+    graphs = study_graphs(ctx.quick, ctx.maps)
     settings = {"default": LearnSettings(), "no-bounds": LearnSettings(bounds=False)}
     seeds = range(min(ctx.seeds, 3) if ctx.quick else ctx.seeds)
     rows = loop_study(graphs, settings, seeds, cfg, ctx=ctx)

@@ -35,6 +35,7 @@ from varauto.experiments.common import (
     rounded,
 )
 from varauto.experiments.report import write_report
+from varauto.maps import load_map
 from varauto.maps.writer import atomic_write_bytes
 
 EXPERIMENTS: dict[str, Callable[[Context], ExperimentResult]] = {
@@ -48,12 +49,13 @@ EXPERIMENTS: dict[str, Callable[[Context], ExperimentResult]] = {
     joystick_teaching.NAME: joystick_teaching.run,
 }
 """The experiments by CLI name, in the order ``all`` runs them."""
-MAPS: dict[str, Callable[[bool], dict[str, Any]]] = {
+MAPS: dict[str, Callable[[bool, tuple[str, ...]], dict[str, Any]]] = {
     speedup.NAME: speedup.map_sources,
     loop_freedom.NAME: loop_freedom.study_sources,
     task_modification.SENSITIVITY: loop_freedom.study_sources,
 }
-"""The wheeled maps whose task graphs an experiment uses (by ``quick``): they are built
+"""The wheeled maps whose task graphs an experiment uses (by ``quick`` and the user's
+``--map`` files): they are built
 first, in parallel on the backend (:func:`~varauto.experiments.common.build_graphs`)."""
 RESULTS_VERSION = 1
 
@@ -88,26 +90,30 @@ def prepare_output(out: Path) -> Path:
 def reproduce(which: str, out: Path, *, seeds: int = 20, quick: bool = False,
               progress: ProgressFactory | None = None,
               log: Callable[[str], None] | None = None,
-              backend: BackendSettings | None = None) -> dict[str, Any]:
+              backend: BackendSettings | None = None,
+              maps: tuple[str, ...] = ()) -> dict[str, Any]:
     """Run ``which`` (``all`` or one experiment) into ``out``; returns what results.json holds.
 
     ``backend`` says where the runs of each seed execute (default: in this process); the
-    results are byte-identical on every backend and with any number of workers.
+    results are byte-identical on every backend and with any number of workers. ``maps``
+    are the user's map files, studied beside the project's maps (:class:`Context`).
 
     Raises:
         ValueError: for an unknown experiment, ``seeds < 1`` or a folder that cannot be
             written; nothing is run then.
     """
     names = selected(which)
+    for path in maps:
+        load_map(path)  # a bad file: MapError (a ValueError) before any work
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
         raise ValueError(f"--seeds {seeds!r}: must be an integer >= 1")
     out = prepare_output(out)
     results, sections, times = {}, [], {}
     with open_backend(backend) as runner:
-        base = Context(out=out, seeds=seeds, quick=quick, backend=runner)
+        base = Context(out=out, seeds=seeds, quick=quick, backend=runner, maps=tuple(maps))
         t0 = time.perf_counter()
         built = build_graphs(runner, [src for name in names if name in MAPS
-                                      for src in MAPS[name](quick).values()])
+                                      for src in MAPS[name](quick, tuple(maps)).values()])
         if log is not None and built:
             log(f"maps: {built} built in {time.perf_counter() - t0:.1f} s")
         for name in names:
@@ -120,6 +126,7 @@ def reproduce(which: str, out: Path, *, seeds: int = 20, quick: bool = False,
             results[name.replace("-", "_")] = rounded(result.results)
             sections.append(result)
     data = {"version": RESULTS_VERSION, "experiments": names, "seeds": seeds, "quick": quick,
+            "maps": list(maps),
             "settings": rounded(BASE_SETTINGS.to_dict()), **results}
     write_report(out / "report.md", sections, data, times)
     text = json.dumps(data, indent=2, sort_keys=False, allow_nan=False) + "\n"

@@ -18,7 +18,7 @@ final success (greedy route and last episode reach the goal; Wilson CI).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -32,6 +32,7 @@ from varauto.experiments.common import (
     optimal_duration,
     ratio_interval,
     shared_graph,
+    user_map_sources,
     wilson,
 )
 from varauto.experiments.generated_maps import generated_maps
@@ -74,19 +75,21 @@ class Speedup:
     """Episodes without the user afterwards."""
 
 
-def map_sources(quick: bool) -> dict[str, str | GridMap]:
-    """The maps of the run by name: the built-in ones, then the generated ones."""
+def map_sources(quick: bool, extra: Sequence[str] = ()) -> dict[str, str | GridMap]:
+    """The maps of the run by name: the built-in ones, the generated ones, then ``extra``
+    (``reproduce --map`` files)."""
     built: dict[str, str | GridMap] = {name: name for name in (MAPS[:1] if quick else MAPS)}
     if not quick:
         built.update({grid.name: grid for grid in
                       list(generated_maps(GENERATED_SEED).values())[:GENERATED]})
+    built.update(user_map_sources(extra))
     return built
 
 
-def task_graphs(quick: bool) -> dict[str, GraphSource]:
-    """The maps of the run: the built-in ones, then the generated ones."""
+def task_graphs(quick: bool, extra: Sequence[str] = ()) -> dict[str, GraphSource]:
+    """The task graphs of :func:`map_sources`, each built when first asked for."""
     return {name: (lambda source=source: shared_graph(source))
-            for name, source in map_sources(quick).items()}
+            for name, source in map_sources(quick, extra).items()}
 
 
 def user_specs(graph: SMDPGraph) -> dict[str, str]:
@@ -238,7 +241,7 @@ def run(ctx: Context, cfg: Speedup | None = None) -> ExperimentResult:
                                                                                QUICK_SEEDS))
     defaults = LearnSettings()
     grid = configurations(defaults, quick=ctx.quick)
-    sources = task_graphs(ctx.quick)
+    sources = task_graphs(ctx.quick, ctx.maps)
     tuning = sum(len(c) for c in grid.values() if len(c) > 1)
     per_map = tuning + len(USERS) * (len(grid) - 1) + 1 + len(Q_STARTS) * 2
     counter = _Counter(ctx, len(sources) * per_map * ctx.seeds)

@@ -115,7 +115,7 @@ def run(ctx: Context, cfg: TaskModification | None = None) -> ExperimentResult:
     """Run the experiment on seed ``ctx.seed`` (figures), then summarise over ``ctx.seeds``."""
     cfg = cfg or TaskModification()
     if ctx.quick:
-        cfg = replace(cfg, learn_episodes=300, after_episodes=200)
+        cfg = replace(cfg, learn_episodes=500, after_episodes=300)
     world = shared_world(cfg.map_name)
     graph = world.task()
     sub = graph.index(cfg.subgoal)
@@ -360,7 +360,7 @@ def run_sensitivity(ctx: Context) -> ExperimentResult:
     cfg = Sensitivity(learn_episodes=80, after_episodes=40, subgoals_per_map=1) if ctx.quick \
         else Sensitivity()
     seeds = range(min(ctx.seeds, 1 if ctx.quick else 10))
-    graphs = study_graphs(ctx.quick)
+    graphs = study_graphs(ctx.quick, ctx.maps)
     variants = {label: replace(LearnSettings(), user_reward=f, kappa=k)
                 for label, (f, k) in VARIANTS.items()}
     rows = sensitivity(graphs, variants, seeds, cfg, ctx=ctx)

@@ -98,6 +98,9 @@ def reproduce(
     quick: bool = typer.Option(
         False, "--quick", help="Small episode budgets, same code paths: a quick look, not the "
         "paper-scale numbers (19 s on the idle 2-core machine of docs/benchmarks.md)."),
+    maps: list[str] = typer.Option(
+        [], "--map", metavar="FILE", help="Your own map file, studied beside the project's "
+        "maps by task-modification-sensitivity, loop-freedom and speedup (repeatable)."),
     backend: BackendKind = BACKEND,
     workers: int = WORKERS,
     address: str = ADDRESS,
@@ -116,7 +119,7 @@ def reproduce(
     with _progress() as factory:
         data = run_all(experiment, out, seeds=seeds, quick=quick, progress=factory,
                        log=None if factory else lambda line: typer.echo(line, err=True),
-                       backend=settings)
+                       backend=settings, maps=tuple(maps))
     for line in _summary(data):
         typer.echo(line)
     typer.echo(f"wrote {out / 'report.md'} and {out / 'results.json'} "
