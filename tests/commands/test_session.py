@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -209,15 +210,15 @@ def test_frame_and_status_are_json_for_viewers(grid: GridMap) -> None:
 def test_a_subgoal_whose_route_passes_the_goal_is_carried_into_the_next_episode(
     grid: GridMap,
 ) -> None:
-    s = new_session(grid)
+    s = new_session(replace(grid, start="b"))  # a - b - c: the task is b -> c
     assert s.command(ActionCommand("c")).accepted
     s.tick(0.05)
     assert s.leg is not None and s.leg.motion.target == "c"
-    assert s.command(SubgoalCommand("b")).route == ("c", "b")
+    assert s.command(SubgoalCommand("a")).route == ("c", "b", "a")
     run_until(s, lambda: s.learner.episodes == 1)
-    assert s.at == "a" and s.route[-1] == "b"
-    run_until(s, lambda: s.at == "b")
-    assert s.at == "b" and s.learner.episodes == 1
+    assert s.at == "b" and s.route[-1] == "a"
+    run_until(s, lambda: s.at == "a")
+    assert s.at == "a" and s.learner.episodes == 1
 
 
 def test_the_walking_robot_learns_the_pattern_closest_to_the_users_steering(

@@ -3,15 +3,25 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from control_testmaps import maps_with_vias
 from hypothesis import given, settings
 from scipy import ndimage
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
+from topology_testmaps import courtyard
 
-from varauto.control.domains import DomainSettings, controller_paths, limited_paths
+from varauto.control.domains import (
+    DomainSettings,
+    controller_paths,
+    limited_paths,
+    passes_through,
+)
 from varauto.control.geometry import polyline_free
 from varauto.control.harmonic import controller_fields
+from varauto.control.paths import descend
+from varauto.maps.topology import voronoi_of, with_topology
+from varauto.maps.topology.voronoi import cycle_rank
 
 
 def strongly_connected(names: list[str], pairs) -> bool:
@@ -74,3 +84,33 @@ def test_mutually_reachable_via_points_are_strongly_connected(grid):
         assert len(names) == 1 or strongly_connected(names, inside)
     for u, v in pairs:  # never across components
         assert labels[grid.via_points[u].cell] == labels[grid.via_points[v].cell]
+
+
+@settings(max_examples=25, deadline=None)
+@given(grid=maps_with_vias(n_vias=5))
+def test_a_controller_joins_neighbours_and_passes_through_no_other_via_point(grid):
+    fields = controller_fields(grid, cache=False)
+    near = voronoi_of(grid).neighbours()
+    for (u, v), path in limited_paths(grid, fields, DomainSettings()).items():
+        assert (u, v) in near
+        assert passes_through(path, grid, u, v) is None
+
+
+@pytest.mark.parametrize("res", [0.05, 0.1])
+def test_a_building_keeps_its_loops_at_every_resolution(res):
+    grid = with_topology(courtyard(res))
+    pairs = controller_paths(grid, controller_fields(grid, cache=False))
+    natural = {tuple(sorted(p)) for p in voronoi_of(grid).boundary}
+    undirected = {tuple(sorted(p)) for p in pairs}
+    assert len(undirected & natural) >= 0.8 * len(natural)
+    assert cycle_rank(undirected) >= cycle_rank(natural) >= 3  # round the courtyard, doors
+    for (u, v), path in pairs.items():
+        assert passes_through(path, grid, u, v) is None
+
+
+def test_a_path_through_another_via_point_is_named():
+    grid = with_topology(courtyard())
+    fields = controller_fields(grid, cache=False)
+    u, v = "room-2", "room-3"  # two rooms off the corridor: the way runs by their doors
+    path = descend(grid, fields[v], grid.via_xy(u), grid.via_points[v].cell)
+    assert path.reached and passes_through(path, grid, u, v) is not None

@@ -40,8 +40,9 @@ def test_plan_writes_the_path_when_the_controller_applies(tmp_path, robot, patte
 def test_plan_exits_1_with_the_reason_when_no_controller_applies():
     result = runner.invoke(app, ["plan", *FAR])
     assert result.exit_code == 1
-    assert "no controller to room-se is applicable from room-nw: path" in result.output
-    assert "> max 5.0 m" in result.output
+    assert "no controller to room-se is applicable from room-nw: room-nw and room-se are " \
+        "not neighbours" in result.output
+    assert "the supervisor's route: room-nw -> hall-w" in result.output
 
 
 def test_plan_exits_1_when_the_straight_line_is_blocked():
@@ -59,8 +60,9 @@ def test_plan_exits_1_for_a_two_segment_path_where_the_line_is_free():
     assert "straight line free" in result.output
 
 
-def test_max_path_option_widens_the_domain():
-    assert runner.invoke(app, ["plan", *FAR, "--max-path", "30"]).exit_code == 0
+def test_max_path_cannot_widen_the_domain_past_the_neighbours():
+    wide = runner.invoke(app, ["plan", *FAR, "--max-path", "30"])
+    assert wide.exit_code == 1 and "not neighbours" in wide.output
 
 
 @pytest.mark.parametrize(

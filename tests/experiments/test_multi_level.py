@@ -76,7 +76,9 @@ def test_no_pattern_motion_or_steered_motion_enters_an_obstacles_footprint(grid,
 
 @pytest.fixture(scope="module")
 def rooms_world():
-    return make_world(ring_map(3, 0), "legged")
+    # a ring whose fastest patterns make the other way round the quicker one (seeds 0, 1
+    # and 3 have the same route either way since controllers join Voronoi neighbours)
+    return make_world(ring_map(3, 2), "legged")
 
 
 def test_a_learned_faster_pattern_is_the_tau_the_route_learner_sees_and_changes_its_route(

@@ -37,7 +37,8 @@ def test_defaults_name_source_radius_and_task(map_file):
     assert grid.source == str(path)
     assert grid.robot_radius is None  # no robot.radius: the robot kind's radius is used
     assert grid.radius == 0.25
-    assert grid.start is None and grid.goal is None
+    # no task named: the two via points farthest apart (here the only two), and it says so
+    assert grid.task_derived and (grid.start, grid.goal) == ("a", "b")
     assert list(grid.via_points) == ["a", "b"]
 
 

@@ -65,7 +65,11 @@ def test_write_then_load_gives_the_same_map(grid):
     assert back.resolution == grid.resolution and back.origin == grid.origin
     assert back.robot_radius == grid.robot_radius
     assert dict(back.via_points) == dict(grid.via_points)
-    assert (back.start, back.goal) == (grid.start, grid.goal)
+    assert back.start == grid.start
+    if grid.goal is not None:
+        assert back.goal == grid.goal and not back.task_derived
+    else:  # a start alone: the via point farthest from it becomes the goal, if any
+        assert back.goal is None or (back.task_derived and back.goal != back.start)
     assert back.zones == grid.zones
     assert back.content_key == grid.content_key
 

@@ -44,6 +44,7 @@ SEPARATION = 6.0
 """Robot radii: two derived via points are at least this far apart (1.5 m for the wheeled
 robot), so that each decision moves the robot somewhere else."""
 _MAX_WAYS = 16
+_ROUNDS = 3
 Cell = tuple[int, int]
 Saddle = tuple[float, Cell]
 
@@ -63,6 +64,7 @@ def derive_via_points(grid: GridMap) -> dict[str, ViaPoint]:
     origin = np.array([box[0].start, box[1].start])
     separation = SEPARATION * grid.radius / grid.resolution
     places = _Places(part[box], separation)
+
     def partition(points: dict[str, Cell]) -> VoronoiPartition:
         whole = geodesic_voronoi(_with(grid, points, origin), free)
         return replace(whole, labels=whole.labels[box], distance_m=whole.distance_m[box])
@@ -107,30 +109,32 @@ class _Places:
 
     def add_ways_round(self, partition: Callable[[dict[str, Cell]], VoronoiPartition]) -> None:
         """A ``way-K`` point on every way round a large obstacle that the via points' Voronoi
-        graph does not go round yet (at most :data:`_MAX_WAYS` in all)."""
+        graph does not go round yet: one per such obstacle and round, for at most
+        :data:`_ROUNDS` rounds and :data:`_MAX_WAYS` points in all."""
         holes = _large_holes(self.open, self.separation)
         if not holes:
             return
         _, (near_r, near_c) = ndimage.distance_transform_edt(self.open, return_indices=True)
         nearest = ndimage.label(~self.open, structure=np.ones((3, 3)))[0][near_r, near_c]
         axis = np.argwhere(self.axis.pixels & self.free)
+        rings = [(axis[nearest[axis[:, 0], axis[:, 1]] == hole], centre) for hole, centre in holes]
+        rings = [(ring, centre) for ring, centre in rings if len(ring) >= 3]
         added = 0
-        for hole, centre in holes:
-            ring = axis[nearest[axis[:, 0], axis[:, 1]] == hole]
-            for _ in range(3):
-                if len(ring) < 3 or added >= _MAX_WAYS:
-                    break
-                voronoi = partition(self.points)
-                labels = voronoi.labels[ring[:, 0], ring[:, 1]]
-                if _goes_round(ring, labels, centre):
-                    break
+        for _ in range(_ROUNDS):
+            voronoi = partition(self.points)
+            short = [
+                ring for ring, centre in rings
+                if not _goes_round(ring, voronoi.labels[ring[:, 0], ring[:, 1]], centre)
+            ]
+            for ring in short[: _MAX_WAYS - added]:
                 far = voronoi.distance_m[ring[:, 0], ring[:, 1]]
                 far = np.where(np.isfinite(far), far, -1.0)
-                if far.max() <= 0.0:
-                    break
-                added += 1
-                r, c = ring[int(np.argmax(far))]
-                self.points[f"way-{added}"] = (int(r), int(c))
+                if far.max() > 0.0:
+                    added += 1
+                    r, c = ring[int(np.argmax(far))]
+                    self.points[f"way-{added}"] = (int(r), int(c))
+            if not short or added >= _MAX_WAYS:
+                break
 
 
 def _large_holes(open_space: np.ndarray, separation: float) -> list[tuple[int, np.ndarray]]:
