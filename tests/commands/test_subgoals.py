@@ -80,3 +80,40 @@ def test_the_session_says_when_a_subgoal_cannot_stick() -> None:
     assert session.command(SubgoalCommand("b")).accepted
     assert sum("cannot keep it" in e.text for e in session.events) == 1
 
+
+
+@settings(max_examples=60, deadline=None)
+@given(n=st.integers(3, 9), seed=st.integers(0, 2**32 - 1), pick=st.integers(0, 100))
+def test_the_flow_finds_a_route_exactly_when_the_search_does_on_two_way_graphs(n, seed, pick):
+    from varauto.commands.subgoals import _disjoint_route, _search_route
+
+    graph = random_graph(n, seed)
+    both = graph.admissible & graph.admissible.T
+    graph = SMDPGraph(graph.names, both, np.where(both, graph.tau, np.inf),
+                      np.where(both, graph.length, np.inf), graph.start, graph.goal)
+    via = pick % n
+    if via in (graph.start, graph.goal):
+        return
+    flow = _disjoint_route(graph, graph.start, via)
+    search = _search_route(graph, graph.start, via, budget=10**6, first=False)
+    assert (flow is None) == (search is None)
+    if flow is not None:
+        assert flow[0] == graph.start and flow[-1] == graph.goal and via in flow
+        assert len(set(flow)) == len(flow)  # no via point twice
+        assert all(graph.admissible[a, b] for a, b in zip(flow, flow[1:], strict=False))
+
+
+def test_a_subgoal_on_a_building_with_many_loops_is_planned_at_once() -> None:
+    # a 12 x 12 grid of corridors: far too many simple routes to search one by one
+    k, edges = 12, {}
+    for r in range(k):
+        for c in range(k):
+            s = r * k + c
+            for t in ((s + 1) if c + 1 < k else None, (s + k) if r + 1 < k else None):
+                if t is not None:
+                    edges[(s, t)] = edges[(t, s)] = 1.0
+    graph = SMDPGraph.from_edges([f"x{i}" for i in range(k * k)], edges, start=0,
+                                 goal=k * k - 1)
+    route = simple_route_through(graph, 0, k * (k - 1))  # the far corner, then the goal
+    assert route is not None and route[0] == 0 and route[-1] == k * k - 1
+    assert len(set(route)) == len(route) and k * (k - 1) in route

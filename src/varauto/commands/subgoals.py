@@ -10,6 +10,7 @@ sentence that says why the subgoal will not stick (``dead_end_note``).
 
 from __future__ import annotations
 
+import networkx as nx
 import numpy as np
 
 from varauto.supervisor.graph import SMDPGraph
@@ -33,30 +34,82 @@ def _head(graph: SMDPGraph, at: int, via: int, avoid: set[int]) -> list[int] | N
     return list(route) if route is not None else None
 
 
-def simple_route_through(graph: SMDPGraph, at: int, via: int, budget: int = 2000,
+def simple_route_through(graph: SMDPGraph, at: int, via: int, budget: int = 500,
                          first: bool = False) -> list[int] | None:
     """The fastest found route ``at -> ... -> via -> ... -> goal`` with no via point twice.
 
-    Depth-first over the routes from ``via`` to the goal that repeat no via point, fastest
-    continuation first; each gets the fastest way from ``at`` to ``via`` avoiding it, and the
-    fastest whole route wins. At most ``budget`` continuations are tried (the maps' graphs
-    have tens of via points: in practice all of them). ``None`` when there is none.
-    ``first``: the first route found, in the same order (whether one exists is then the
-    same answer, found without trying the rest).
+    When the fastest way to ``via`` and the fastest way on from it share no via point, they
+    are the route. Otherwise such a route is two paths out of ``via`` that share no via
+    point: one back to ``at``,
+    one on to the goal. Over the controllers that run both ways (a building's graph, nearly
+    always all of them) the cheapest such pair is one min-cost flow of two units out of
+    ``via`` (Suurballe's construction, each via point split into an in- and an out-node of
+    capacity one; :func:`_disjoint_route`), found in milliseconds on graphs of hundreds of
+    via points; on a graph whose controllers all run both ways its answer is exact. Where
+    some run one way only and the flow finds none, a depth-first search over the directed
+    graph, fastest continuation first, takes at most ``budget`` steps (so on a building's
+    graph it may miss a route that uses a one-way controller).
+    ``first``: the first route found (whether one exists is the same answer).
+    ``None`` when there is none.
     """
     goal = graph.goal
     if via in (goal, at):
         route = shortest_route(graph, at, goal)
         return list(route) if route is not None else None
+    there, on = shortest_route(graph, at, via), shortest_route(graph, via, goal)
+    if there is None or on is None:
+        return None
+    if not set(there) & set(on[1:]):
+        return list(there) + list(on[1:])  # the two fastest legs share no via point
+    route = _disjoint_route(graph, at, via)
+    if route is not None or (graph.admissible == graph.admissible.T).all():
+        return route  # on a two-way graph the flow's answer is exact
+    return _search_route(graph, at, via, budget, first)
+
+
+def _disjoint_route(graph: SMDPGraph, at: int, via: int) -> list[int] | None:
+    """The cheapest pair of via-point-disjoint paths ``via -> at`` and ``via -> goal`` over
+    the controllers admissible both ways, as the route ``at -> via -> goal``; ``None``
+    when there is no such pair (there may still be one using one-way controllers)."""
+    both = graph.admissible & graph.admissible.T
+    cost = np.maximum(graph.tau, graph.tau.T)
+    flow_graph = nx.DiGraph()
+    for s in range(len(graph.names)):
+        flow_graph.add_edge(("in", s), ("out", s), capacity=2 if s == via else 1, weight=0)
+    for u, v in zip(*np.nonzero(both), strict=True):
+        weight = int(round(1000 * float(cost[u, v])))
+        flow_graph.add_edge(("out", int(u)), ("in", int(v)), capacity=1, weight=weight)
+    for end in (at, graph.goal):
+        flow_graph.add_edge(("out", end), "sink", capacity=1, weight=0)
+    flow = nx.max_flow_min_cost(flow_graph, ("in", via), "sink")
+    if sum(flow[("in", via)].values()) < 2:
+        return None
+    paths = {}
+    for first_hop in [n for n, f in flow[("out", via)].items() if f > 0]:
+        path, node = [via], first_hop
+        while node != "sink":
+            _, s = node
+            if path[-1] != s:
+                path.append(s)
+            node = next(n for n, f in flow[("out", s)].items() if f > 0)
+            flow[("out", s)][node] -= 1
+        paths[path[-1]] = path
+    return paths[at][::-1] + paths[graph.goal][1:]
+
+
+def _search_route(graph: SMDPGraph, at: int, via: int, budget: int,
+                  first: bool) -> list[int] | None:
+    """:func:`simple_route_through` by depth-first search over the directed graph."""
+    goal = graph.goal
     togo = cost_to_go(graph, goal)
     best: list[int] | None = None
-    tried, path = 0, [via]
+    steps, path = 0, [via]
 
     def dfs() -> None:
-        nonlocal tried, best
+        nonlocal steps, best
         s = path[-1]
+        steps += 1
         if s == goal:
-            tried += 1
             head = _head(graph, at, via, set(path))
             if head is not None:
                 route = head[:-1] + path
@@ -65,7 +118,7 @@ def simple_route_through(graph: SMDPGraph, at: int, via: int, budget: int = 2000
             return
         for v in sorted(np.flatnonzero(graph.admissible[s]),
                         key=lambda v: graph.tau[s, v] + togo[v]):
-            if tried >= budget or (first and best is not None):
+            if steps >= budget or (first and best is not None):
                 return
             if int(v) not in path and np.isfinite(togo[v]):
                 path.append(int(v))
