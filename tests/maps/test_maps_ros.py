@@ -68,13 +68,49 @@ def test_rgb_pixels_use_the_mean_of_the_channels(tmp_path):
     assert middle(occ, 2) == [True, False]
 
 
-def test_trinary_averages_alpha_in_and_scale_leaves_it_out(tmp_path):
-    # As map_server: a transparent white pixel has mean (255*3 + 0) / 4 in trinary mode.
-    img = np.stack([padded([255])] * 3 + [np.full(padded([255]).shape, 255)], axis=2)
-    img[4, 4] = (255, 255, 255, 0)
-    trinary = occupancy_of(tmp_path, img, mode_name="RGBA")
-    scale = occupancy_of(tmp_path, img, mode_name="RGBA", mode="scale")
-    assert trinary[4, 4] and not scale[4, 4]
+# These tests replace one that encoded ROS 1's rule (alpha averaged in as a fourth channel in
+# trinary mode, left out in scale mode): varauto now reads alpha as ROS 2's map_io does
+# (nav2 since Jazzy), where a pixel that is not fully opaque is unknown. Under the old rule
+# a half-transparent white pixel was free in trinary mode and a fully transparent one in
+# scale mode: the unsafe direction (docs/maps.md, "ROS 1 and ROS 2").
+def rgba(values, alphas):
+    """A free opaque RGBA frame with grey ``values`` at the given ``alphas`` in row 4."""
+    grey = padded(values)
+    alpha = np.full(grey.shape, 255, dtype=np.uint8)
+    alpha[4, 4 : 4 + len(alphas)] = alphas
+    return np.stack([grey] * 3 + [alpha], axis=2)
+
+
+@pytest.mark.parametrize("mode", ["trinary", "scale"])
+def test_a_pixel_not_fully_opaque_is_unknown_hence_occupied(tmp_path, mode):
+    img = rgba([255, 255, 255, 255, 0], [0, 128, 254, 255, 0])
+    occ = occupancy_of(tmp_path, img, mode_name="RGBA", mode=mode)
+    # ROS 1 trinary: means 191.25, 223.25 and 254.75: unknown, free, free; scale: all free.
+    assert middle(occ, 5) == [True, True, True, False, True]
+    assert not occ[0, 0]  # opaque white stays free
+
+
+def test_alpha_is_not_averaged_into_an_opaque_pixel(tmp_path):
+    # Grey 200 at alpha 255: p = 0.216, unknown. ROS 1's trinary mean (3 * 200 + 255) / 4 =
+    # 213.75 gave p = 0.162: free. nav2 since Jazzy averages only the colour.
+    occ = occupancy_of(tmp_path, rgba([200, 210], [255, 255]), mode_name="RGBA")
+    assert middle(occ, 2) == [True, False]  # 210: p = 0.176, free
+
+
+def test_grey_with_alpha_and_palette_transparency(tmp_path):
+    grey = padded([255, 255])
+    alpha = np.full(grey.shape, 255, dtype=np.uint8)
+    alpha[4, 4] = 0
+    occ = occupancy_of(tmp_path, np.stack([grey, alpha], axis=2), mode_name="LA")
+    assert middle(occ, 2) == [True, False]
+    pal = Image.fromarray(np.where(padded([1, 0]) == 1, 1, 0).astype(np.uint8), mode="P")
+    pal.putpalette([255, 255, 255, 255, 255, 255])
+    pal.info["transparency"] = 1  # palette entry 1 (white) is transparent
+    pal.save(tmp_path / "pal.png", transparency=1)
+    yaml_path = ros_map(tmp_path, padded([0]), name="ignored.png")
+    yaml_path.write_text(yaml_path.read_text().replace("ignored.png", "pal.png"))
+    occ = load_map(yaml_path).occupied
+    assert occ[4, 4] and not occ[4, 5] and not occ[0, 0]
 
 
 def test_first_image_row_is_the_top_and_origin_is_the_lower_left(tmp_path):

@@ -1,11 +1,17 @@
-"""ROS map_server images: pixels to occupancy, exactly as map_server reads them.
+"""ROS map_server images: pixels to occupancy, as ROS 2's map_server (nav2 map_io) reads them.
 
-map_server (``image_loader.cpp``) averages the channels of each pixel (in ``trinary`` mode
-the alpha channel is averaged in too; in ``scale`` mode it is left out), turns the mean
-into an occupancy probability ``p = (255 - mean) / 255`` (``mean / 255`` with
-``negate: 1``), and classifies ``p > occupied_thresh`` as occupied, ``p < free_thresh`` as
-free and anything else as unknown (or, in scale mode, as a graded cost). varauto plans
-only through cells known to be free, so **everything that is not free is occupied**.
+Each pixel's colour channels are averaged (the alpha channel is not a colour), the mean
+turned into an occupancy probability ``p = (255 - mean) / 255`` (``mean / 255`` with
+``negate: 1``), and ``p < free_thresh`` is free, ``p > occupied_thresh`` occupied and
+anything else unknown (or, in scale mode, a graded cost). **A pixel that is not fully
+opaque (alpha below 255) is unknown**, in both modes, as nav2's map_io has read it since
+Jazzy; ROS 1's map_server averaged alpha in as a fourth channel in trinary mode, so a
+half-transparent white pixel was free there (docs/maps.md, "ROS 1 and ROS 2").
+
+varauto plans only through cells known to be free, so **everything that is not free is
+occupied** (:func:`occupancy`). A keepout mask is read the other way round, as nav2's
+keepout filter reads it: only its occupied pixels keep the robot out, unknown ones carry no
+information (:func:`keepout`).
 
 The image's first row is the top of the map. map_server flips it so that its cell (0, 0)
 is the lower-left corner; :class:`~varauto.maps.grid.GridMap` counts rows from the top, so
@@ -72,19 +78,46 @@ def occupancy(
     free_thresh: float = DEFAULT_FREE_THRESH,
     mode: str = "trinary",
 ) -> np.ndarray:
-    """Occupied cells (bool, row 0 = the image's top row) by map_server's rule.
+    """Cells that are not free (bool, row 0 = the image's top row): occupied or unknown.
 
-    Occupied (``p > occupied_thresh``) and unknown cells are both "not free", so only
-    ``free_thresh`` decides: a cell is free exactly when ``p < free_thresh``.
+    Free means opaque and ``p < free_thresh`` (a pixel exactly at the threshold stays
+    unknown, as in ROS 1 and nav2 up to Humble; nav2 since Jazzy counts it free). ``mode``
+    changes nothing here: scale mode's graded cells are not free either.
     """
-    channels = pixels.shape[2]
-    averaged = channels - 1 if (mode == "scale" and has_alpha) else channels
+    del mode  # both modes give the same free cells
+    p, opaque = _probability(pixels, has_alpha, negate)
+    return ~(opaque & (p < free_thresh))
+
+
+def keepout(
+    pixels: np.ndarray,
+    has_alpha: bool,
+    *,
+    negate: bool = False,
+    occupied_thresh: float = DEFAULT_OCCUPIED_THRESH,
+) -> np.ndarray:
+    """The occupied pixels of a keepout mask: opaque and ``p >= occupied_thresh``.
+
+    nav2's keepout filter keeps the robot out of the mask's occupied cells only; unknown
+    cells (not opaque, or between the thresholds) carry no information and graded cells of
+    scale mode are a cost, not a keepout. A pixel exactly at the threshold counts as
+    occupied (nav2 since Jazzy; ROS 1 compares strictly), the side that keeps the robot out.
+    """
+    p, opaque = _probability(pixels, has_alpha, negate)
+    return opaque & (p >= occupied_thresh)
+
+
+def _probability(
+    pixels: np.ndarray, has_alpha: bool, negate: bool
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each pixel's occupancy probability ``p`` and whether it is fully opaque."""
+    colour = pixels[:, :, :-1] if has_alpha else pixels
     # Same operations, in the same order, as image_loader.cpp, so thresholds match bit for bit.
-    color_avg = pixels[:, :, :averaged].astype(np.int64).sum(axis=2) / float(averaged)
+    color_avg = colour.astype(np.int64).sum(axis=2) / float(colour.shape[2])
     if negate:
         color_avg = 255 - color_avg
-    p = (255 - color_avg) / 255.0
-    return ~(p < free_thresh)
+    opaque = pixels[:, :, -1] == 255 if has_alpha else np.ones(pixels.shape[:2], dtype=bool)
+    return (255 - color_avg) / 255.0, opaque
 
 
 def pgm_bytes(occupied: np.ndarray) -> bytes:
