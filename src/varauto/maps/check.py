@@ -39,6 +39,7 @@ def check_map(grid: GridMap) -> list[str]:
     """
     problems = ProblemList(grid.source)
     _check_frame(grid, problems)
+    _check_zone_masks(grid, problems)
     problems.raise_if_any()
     zone_names = [z.name for z in grid.zones]
     problems.extend(
@@ -59,6 +60,20 @@ def _check_frame(grid: GridMap, problems: ProblemList) -> None:
     radius = grid.robot_radius
     if radius is not None and not (np.isfinite(radius) and radius >= 0):
         problems.add("robot.radius", f"must be >= 0 metres, got {radius}")
+
+
+def _check_zone_masks(grid: GridMap, problems: ProblemList) -> None:
+    """A mask zone's mask fills its bounding box's shape and has a cell (else it has no area)."""
+    for i, zone in enumerate(grid.zones):
+        if zone.mask is None:
+            continue
+        r0, c0, r1, c1 = zone.cells
+        box = (r1 - r0 + 1, c1 - c0 + 1)
+        if zone.mask.ndim != 2 or zone.mask.shape != box:
+            problems.add(f"forbidden[{i}]", f"zone {zone.name!r}: its mask has shape "
+                         f"{zone.mask.shape}, its cells {zone.cells} need {box}")
+        elif not zone.mask.any():
+            problems.add(f"forbidden[{i}]", f"zone {zone.name!r} has no area: its mask is empty")
 
 
 def name_key(name: str) -> str:

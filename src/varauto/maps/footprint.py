@@ -30,6 +30,8 @@ TOLERANCE_M = 1e-9
 """A clearance this much below the radius (a nanometre) still counts as keeping it."""
 
 _SQUARE = np.ones((3, 3), dtype=bool)
+_PAIRS = 1 << 20
+"""Point-rectangle pairs :func:`distance_to_rects` measures at once."""
 
 
 def square_distance_cells(mask: np.ndarray, *, outside: bool) -> np.ndarray:
@@ -67,6 +69,10 @@ def distance_to_rects(points: np.ndarray, rects: np.ndarray) -> np.ndarray:
     if len(rects) == 0:
         return np.full(len(points), np.inf)
     rects = np.asarray(rects, dtype=float).reshape(-1, 4)
-    p = points[:, None, :]
-    gap = np.maximum(np.maximum(rects[None, :, :2] - p, p - rects[None, :, 2:]), 0.0)
-    return np.sqrt((gap**2).sum(axis=2)).min(axis=1)
+    out = np.empty(len(points))
+    step = max(1, _PAIRS // len(rects))  # a mask zone has many rectangles: bound the memory
+    for first in range(0, len(points), step):
+        p = points[first : first + step, None, :]
+        gap = np.maximum(np.maximum(rects[None, :, :2] - p, p - rects[None, :, 2:]), 0.0)
+        out[first : first + step] = np.sqrt((gap**2).sum(axis=2)).min(axis=1)
+    return out

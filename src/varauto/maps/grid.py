@@ -11,8 +11,9 @@ This is the one place where world metres and grid cells meet (MAP_FORMAT.md, "Co
 Footprint (docs/model.md §5.1, :mod:`varauto.maps.footprint`): a cell is *blocked* for a
 robot of radius ``r`` iff some point of it is closer than ``r`` to an occupied cell (the
 grid's outside counts as occupied), by the exact square-to-square distance. Active
-forbidden zones are inflated the same way (§5.2). Every point of a free cell of
-:attr:`GridMap.blocked` therefore keeps ``r`` from every obstacle and every active zone.
+forbidden zones (rectangles of cells, or any set of cells from a keepout mask) are
+inflated the same way (§5.2). Every point of a free cell of :attr:`GridMap.blocked`
+therefore keeps ``r`` from every obstacle and every active zone.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ import numpy as np
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
-from varauto.maps import footprint
+from varauto.maps import footprint, masks
 
 DEFAULT_RADIUS = 0.25
 """Metres: the footprint of a map that gives no ``robot.radius`` until a robot is fitted to
@@ -47,17 +48,56 @@ class ViaPoint:
 
 @dataclass(frozen=True)
 class Zone:
-    """A named forbidden region that the robot must never enter while it is active."""
+    """A named forbidden region that the robot must never enter while it is active.
+
+    A rectangle of cells, or any set of cells (a nav2 keepout mask, :mod:`varauto.maps.masks`):
+    then :attr:`mask` says which cells of the bounding box :attr:`cells` belong to it.
+    """
 
     name: str
     cells: tuple[int, int, int, int]
-    """Inclusive cell rectangle ``(r0, c0, r1, c1)`` with ``r0 <= r1`` and ``c0 <= c1``."""
+    """Inclusive cell rectangle ``(r0, c0, r1, c1)`` with ``r0 <= r1`` and ``c0 <= c1``; of a
+    mask zone, the bounding box of its cells."""
     active: bool = True
     """Whether the zone is enforced now; toggled at run time by the supervisor."""
+    mask: np.ndarray | None = field(default=None, compare=False, repr=False)
+    """``None`` for a rectangle; else ``(r1 - r0 + 1, c1 - c0 + 1)`` bools, the cells of the
+    box that belong to the zone (kept as a read-only copy)."""
+    mask_digest: str = field(init=False, default="")
+    """A hash of :attr:`mask` (``""`` for a rectangle): equality, hashing and ``repr`` see
+    the mask's cells through it, so no cache keyed by zones goes stale."""
+
+    def __post_init__(self) -> None:
+        if self.mask is not None:
+            mask = np.array(self.mask, dtype=bool)
+            mask.setflags(write=False)
+            object.__setattr__(self, "mask", mask)
+            object.__setattr__(self, "mask_digest", masks.digest(mask))
 
     def contains(self, row: int, col: int) -> bool:
         r0, c0, r1, c1 = self.cells
-        return r0 <= row <= r1 and c0 <= col <= c1
+        inside = r0 <= row <= r1 and c0 <= col <= c1
+        return inside and (self.mask is None or bool(self.mask[row - r0, col - c0]))
+
+    @cached_property
+    def rects(self) -> np.ndarray:
+        """Disjoint inclusive cell rectangles ``(K, 4)`` whose union is the zone (one for a
+        rectangle): exact distances to the zone are distances to the nearest of them."""
+        if self.mask is None:
+            return np.array([self.cells], dtype=np.int64)
+        return masks.tile(self.mask) + np.array(self.cells[:2] * 2, dtype=np.int64)
+
+    def paint(self, target: np.ndarray) -> None:
+        """Set the zone's cells in ``target`` (the grid's shape; cells beyond it are cut)."""
+        r0, c0, r1, c1 = self.cells
+        ra, ca = max(r0, 0), max(c0, 0)
+        rb, cb = min(r1 + 1, target.shape[0]), min(c1 + 1, target.shape[1])
+        if ra >= rb or ca >= cb:
+            return
+        if self.mask is None:
+            target[ra:rb, ca:cb] = True
+        else:
+            target[ra:rb, ca:cb] |= self.mask[ra - r0 : rb - r0, ca - c0 : cb - c0]
 
 
 @dataclass(frozen=True, eq=False)
@@ -178,8 +218,7 @@ class GridMap:
         mask = np.zeros(self.shape, dtype=bool)
         for zone in self.zones:
             if zone.active or not active_only:
-                r0, c0, r1, c1 = zone.cells
-                mask[max(r0, 0) : r1 + 1, max(c0, 0) : c1 + 1] = True
+                zone.paint(mask)
         return mask
 
     @cached_property
@@ -198,18 +237,20 @@ class GridMap:
         return self.inflated | self.zone_blocked
 
     def zone_rects(self, active_only: bool = True) -> list[tuple[str, tuple[float, ...]]]:
-        """Each (active) zone's name and rectangle ``(u0, v0, u1, v1)`` in map-frame metres."""
+        """Each (active) zone's name and rectangle ``(u0, v0, u1, v1)`` in map-frame metres; a
+        mask zone gives one entry per rectangle of :attr:`Zone.rects`, which tile it."""
         rows, res = self.shape[0], self.resolution
         return [
             (z.name, (c0 * res, (rows - 1 - r1) * res, (c1 + 1) * res, (rows - r0) * res))
             for z in self.zones
             if z.active or not active_only
-            for r0, c0, r1, c1 in [z.cells]
+            for r0, c0, r1, c1 in z.rects.tolist()
         ]
 
     def zone_overlap(self, xy: np.ndarray) -> np.ndarray:
         """Whether a disc of :attr:`radius` at each world point ``(N, 2)`` overlaps an active
-        zone (exact distance to the zone's rectangle below the radius; inside counts)."""
+        zone (exact distance to the nearest of the zones' rectangles below the radius;
+        inside counts)."""
         rects = [rect for _, rect in self.zone_rects()]
         distance = footprint.distance_to_rects(self.to_map_frame(xy), np.array(rects))
         return distance + footprint.TOLERANCE_M < self.radius if self.radius > 0 else distance <= 0
@@ -278,10 +319,12 @@ class GridMap:
         overlap: the zones whose inflation (:attr:`zone_blocked`) covers the cell."""
         out = []
         for zone in self.zones:
-            r0, c0, r1, c1 = zone.cells
-            gap_r, gap_c = max(r0 - row - 1, row - r1 - 1, 0), max(c0 - col - 1, col - c1 - 1, 0)
+            r0, c0, r1, c1 = zone.rects.T
+            gap_r = np.maximum(np.maximum(r0 - row - 1, row - r1 - 1), 0)
+            gap_c = np.maximum(np.maximum(c0 - col - 1, col - c1 - 1), 0)
+            gap = float(np.hypot(gap_r, gap_c).min())
             inside = zone.contains(row, col)
-            near = np.hypot(gap_r, gap_c) * self.resolution + footprint.TOLERANCE_M < self.radius
+            near = gap * self.resolution + footprint.TOLERANCE_M < self.radius
             if zone.active and (inside or near):
                 out.append(zone.name)
         return out
@@ -293,5 +336,12 @@ class GridMap:
         h = hashlib.sha256()
         h.update(np.packbits(self.occupied).tobytes())
         h.update(repr((FOOTPRINT_VERSION, self.shape, self.resolution, self.radius)).encode())
-        h.update(repr(sorted((z.cells, z.active) for z in self.zones)).encode())
+        h.update(repr(sorted(_zone_key(z) for z in self.zones)).encode())
         return h.hexdigest()[:24]
+
+
+def _zone_key(zone: Zone) -> tuple[object, ...]:
+    """What :attr:`GridMap.content_key` knows of a zone: its cells and whether it is on."""
+    if zone.mask is None:
+        return (zone.cells, zone.active)
+    return (zone.cells, zone.active, zone.mask_digest)
