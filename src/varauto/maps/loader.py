@@ -17,12 +17,21 @@ from typing import Any, cast
 import numpy as np
 import yaml
 
-from varauto.maps import ros
+from varauto.maps import masks, ros
 from varauto.maps.builtin import builtin_names, builtin_path
 from varauto.maps.check import check_map, name_problems
 from varauto.maps.errors import MapError, MapProblem, ProblemList
 from varauto.maps.grid import GridMap, ViaPoint, Zone
-from varauto.maps.schema import IMAGE_KEYS, MapSpec, PointSpec, RectSpec, ZoneSpec, parse_spec
+from varauto.maps.schema import (
+    IMAGE_KEYS,
+    MapSpec,
+    MaskSpec,
+    PointSpec,
+    RectSpec,
+    ZoneSpec,
+    parse_mask,
+    parse_spec,
+)
 
 _MAX_GRID_PROBLEMS = 5
 """At most this many bad rows are listed one by one; the rest are counted."""
@@ -218,7 +227,11 @@ def _ascii_grid(text: str, problems: ProblemList) -> np.ndarray | None:
     return np.array([[ch == "#" for ch in row] for row in rows], dtype=bool)
 
 
-def _image_grid(spec: MapSpec, path: Path, problems: ProblemList) -> np.ndarray | None:
+def _image_grid(
+    spec: MapSpec | MaskSpec, path: Path, problems: ProblemList, *, keepout: bool = False
+) -> np.ndarray | None:
+    """The cells of a map_server image that are not free, or of a keepout mask (``keepout``)
+    its occupied cells (:mod:`varauto.maps.ros`); ``None`` after a problem."""
     occ = ros.DEFAULT_OCCUPIED_THRESH if spec.occupied_thresh is None else spec.occupied_thresh
     free = ros.DEFAULT_FREE_THRESH if spec.free_thresh is None else spec.free_thresh
     if free >= occ:
@@ -232,6 +245,8 @@ def _image_grid(spec: MapSpec, path: Path, problems: ProblemList) -> np.ndarray 
     except ros.ImageReadError as exc:
         problems.add("image", str(exc))
         return None
+    if keepout:
+        return ros.keepout(pixels, alpha, negate=spec.negate == 1, occupied_thresh=occ)
     mode = spec.mode or "trinary"
     return ros.occupancy(pixels, alpha, negate=spec.negate == 1, free_thresh=free, mode=mode)
 
@@ -241,7 +256,9 @@ def _build(spec: MapSpec, occupied: np.ndarray, path: Path, problems: ProblemLis
     origin, yaw = (spec.origin[0], spec.origin[1]), spec.origin[2]
     frame = GridMap("frame", occupied, spec.resolution, origin, yaw=yaw)
     vias = {name: ViaPoint(name, _cell(frame, p)) for name, p in spec.via_points.items()}
-    zones = [_zone(frame, z, f"forbidden[{i}]", problems) for i, z in enumerate(spec.forbidden)]
+    zones = [
+        _zone(frame, z, f"forbidden[{i}]", path, problems) for i, z in enumerate(spec.forbidden)
+    ]
     if spec.name is not None and not spec.name.strip():
         problems.add("name", "must not be empty")
     grid = GridMap(
@@ -272,7 +289,11 @@ def _cell(frame: GridMap, point: PointSpec) -> tuple[int, int]:
     return frame.world_to_cell(x, y)
 
 
-def _zone(frame: GridMap, spec: ZoneSpec, field: str, problems: ProblemList) -> Zone | None:
+def _zone(
+    frame: GridMap, spec: ZoneSpec, field: str, path: Path, problems: ProblemList
+) -> Zone | None:
+    if spec.mask is not None:
+        return _mask_zone(frame, spec, field, path, problems)
     corners = spec.cell if spec.rect is None else spec.rect.cell
     if corners is not None:
         (ra, ca), (rb, cb) = corners
@@ -293,3 +314,64 @@ def _span(a: float, b: float, origin: float, resolution: float) -> tuple[int, in
     lo, hi = (min(a, b) - origin) / resolution, (max(a, b) - origin) / resolution
     first, last = math.floor(lo + _EPS), math.ceil(hi - _EPS) - 1
     return (first, last) if last >= first else None
+
+
+# --------------------------------------------------------------------- keepout masks
+def _mask_zone(
+    frame: GridMap, spec: ZoneSpec, field: str, path: Path, problems: ProblemList
+) -> Zone | None:
+    """A zone from a nav2 keepout mask (docs/maps.md, "Keepout masks"): its occupied cells
+    resampled onto the map's grid (:func:`varauto.maps.masks.resample`). Every problem of
+    the mask file becomes one problem of ``FIELD.mask`` naming the mask file and its field."""
+    mask_path = path.parent / str(spec.mask)
+    found = ProblemList(str(mask_path))
+    try:
+        cells = _mask_cells(frame, mask_path, found)
+    except MapError:
+        cells = None
+    for p in found.items:
+        where = p.file if p.field == "(file)" else f"{p.file}: {p.field}"
+        problems.add(f"{field}.mask", f"{where}: {p.reason}")
+    if cells is None or found:
+        return None
+    box, inside = cells
+    return Zone(spec.name, box, spec.active, inside)
+
+
+def _mask_cells(
+    frame: GridMap, mask_path: Path, found: ProblemList
+) -> tuple[tuple[int, int, int, int], np.ndarray] | None:
+    """The mask's zone on the map: bounding box and cells, or ``None`` after a problem."""
+    if not mask_path.is_file():
+        found.add("(file)", "no such mask file" if not mask_path.is_dir() else "is a folder")
+        return None
+    header, structural = parse_mask(_read_yaml(mask_path, found), found.file)
+    found.extend(structural)
+    if header is None:
+        return None
+    keepout = _image_grid(header, mask_path, found, keepout=True)
+    (x, y, yaw), res = header.origin, header.resolution
+    if not math.isclose(yaw, frame.yaw, abs_tol=1e-9):
+        found.add("origin", f"yaw {yaw:g} rad: a mask must lie on the map's axes, so its yaw "
+                            f"must be the map's ({frame.yaw:g} rad)")
+    if keepout is None or found:
+        return None
+    (u, v), (rows, cols) = frame.to_map_frame(np.array([[x, y]]))[0], keepout.shape
+    height, width = frame.shape[0] * frame.resolution, frame.shape[1] * frame.resolution
+    if u >= width or v >= height or u + cols * res <= 0 or v + rows * res <= 0:
+        found.add("origin", f"the mask ({cols} x {rows} pixels of {res:g} m from x {x:g} m, "
+                            f"y {y:g} m) does not overlap the map ({_extent_m(frame)})")
+        return None
+    zone = masks.crop(masks.resample(keepout, res, (u, v), frame.shape, frame.resolution))
+    if zone is None:
+        count = int(keepout.sum())
+        what = (f"its {count} keepout pixels all lie outside the map" if count else
+                f"none of its {keepout.size} pixels is a keepout pixel (opaque, with "
+                f"p = (255 - mean) / 255 at least occupied_thresh)")
+        found.add("image", f"keeps nothing out: {what}")
+    return zone
+
+
+def _extent_m(frame: GridMap) -> str:
+    (x0, y0), (w, h) = frame.origin, frame.size_m
+    return f"x {x0:g}..{x0 + w:g} m, y {y0:g}..{y0 + h:g} m"

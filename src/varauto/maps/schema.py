@@ -66,17 +66,24 @@ class RectSpec(_Strict):
 
 
 class ZoneSpec(_Strict):
-    """A forbidden zone; ``cell:`` directly under the zone is a shorthand for ``rect.cell``."""
+    """A forbidden zone: a rectangle, or a nav2 keepout mask (``mask: FILE.yaml``, a
+    map_server header relative to the map file); ``cell:`` directly under the zone is a
+    shorthand for ``rect.cell``."""
 
     name: str
     rect: RectSpec | None = None
     cell: CellCorners | None = None
+    mask: str | None = None
     active: bool = True
 
     @model_validator(mode="after")
-    def _one_rect(self) -> ZoneSpec:
-        if (self.rect is None) == (self.cell is None):
-            raise ValueError("give exactly one of rect: {xy: ...} / {cell: ...} or cell: ...")
+    def _one_form(self) -> ZoneSpec:
+        given = [key for key in ("rect", "cell", "mask") if getattr(self, key) is not None]
+        if len(given) != 1:
+            raise ValueError(
+                "give exactly one of rect: {xy: ...} / {cell: ...}, cell: ... or mask: FILE.yaml"
+                + (f" (got {' and '.join(given)})" if given else "")
+            )
         return self
 
 
@@ -106,25 +113,65 @@ class MapSpec(_Strict):
     @field_validator("resolution")
     @classmethod
     def _resolution(cls, value: float) -> float:
-        if value < MIN_RESOLUTION:
-            raise ValueError(f"must be at least {MIN_RESOLUTION} m per cell, got {value}")
-        return value
+        return _resolution_at_least(value)
 
     @field_validator("negate")
     @classmethod
     def _negate_01(cls, value: int | None) -> int | None:
-        if value not in (None, 0, 1):
-            raise ValueError(f"must be 0 or 1, got {value}")
-        return value
+        return _negate_01(value)
 
     @field_validator("mode")
     @classmethod
     def _mode(cls, value: str | None) -> str | None:
-        if value == "raw":
-            raise ValueError("mode raw is refused: varauto needs free/occupied cells; use trinary")
-        if value not in (None, "trinary", "scale"):
-            raise ValueError(f"must be trinary or scale, got {value!r}")
-        return value
+        return _mode_known(value)
+
+
+class MaskSpec(_Strict):
+    """A keepout mask's file: a ROS map_server header, read as nav2's keepout filter reads
+    it (its image relative to this file; its own resolution and origin)."""
+
+    image: str
+    resolution: float = Field(gt=0.0, le=MAX_RESOLUTION)
+    origin: Annotated[list[Coord], Field(min_length=3, max_length=3)] = [0.0, 0.0, 0.0]
+    negate: int | None = None
+    occupied_thresh: float | None = Field(None, ge=0.0, le=1.0)
+    free_thresh: float | None = Field(None, ge=0.0, le=1.0)
+    mode: str | None = None
+
+    @field_validator("resolution")
+    @classmethod
+    def _resolution(cls, value: float) -> float:
+        return _resolution_at_least(value)
+
+    @field_validator("negate")
+    @classmethod
+    def _negate_01(cls, value: int | None) -> int | None:
+        return _negate_01(value)
+
+    @field_validator("mode")
+    @classmethod
+    def _mode(cls, value: str | None) -> str | None:
+        return _mode_known(value)
+
+
+def _resolution_at_least(value: float) -> float:
+    if value < MIN_RESOLUTION:
+        raise ValueError(f"must be at least {MIN_RESOLUTION} m per cell, got {value}")
+    return value
+
+
+def _negate_01(value: int | None) -> int | None:
+    if value not in (None, 0, 1):
+        raise ValueError(f"must be 0 or 1, got {value}")
+    return value
+
+
+def _mode_known(value: str | None) -> str | None:
+    if value == "raw":
+        raise ValueError("mode raw is refused: varauto needs free/occupied cells; use trinary")
+    if value not in (None, "trinary", "scale"):
+        raise ValueError(f"must be trinary or scale, got {value!r}")
+    return value
 
 
 def parse_spec(doc: dict[str, Any], file: str) -> tuple[MapSpec | None, list[MapProblem]]:
@@ -133,6 +180,14 @@ def parse_spec(doc: dict[str, Any], file: str) -> tuple[MapSpec | None, list[Map
         return MapSpec.model_validate(doc), []
     except ValidationError as exc:
         return None, [_problem(file, err) for err in exc.errors()]
+
+
+def parse_mask(doc: dict[str, Any], file: str) -> tuple[MaskSpec | None, list[MapProblem]]:
+    """:func:`parse_spec` for a keepout mask's header (:class:`MaskSpec`)."""
+    try:
+        return MaskSpec.model_validate(doc), []
+    except ValidationError as exc:
+        return None, [_problem(file, err, MaskSpec) for err in exc.errors()]
 
 
 # ----------------------------------------------------------------- error translation
@@ -149,11 +204,11 @@ def field_name(loc: tuple[Any, ...]) -> str:
     return out or "(top level)"
 
 
-def _problem(file: str, err: Any) -> MapProblem:
+def _problem(file: str, err: Any, root: type[BaseModel] = MapSpec) -> MapProblem:
     loc = tuple(err["loc"])
     kind, given = err["type"], err.get("input")
     if kind == "extra_forbidden":
-        reason = _unknown_key(loc)
+        reason = _unknown_key(loc, root)
     elif kind == "missing":
         reason = "is required"
     elif loc and loc[-1] == "[key]":
@@ -180,8 +235,8 @@ def _kind(value: Any) -> str:
     return "nothing" if value is None else names.get(type(value), type(value).__name__)
 
 
-def _unknown_key(loc: tuple[Any, ...]) -> str:
-    allowed = _allowed_keys(loc[:-1])
+def _unknown_key(loc: tuple[Any, ...], root: type[BaseModel] = MapSpec) -> str:
+    allowed = _allowed_keys(loc[:-1], root)
     reason = "unknown key"
     close = difflib.get_close_matches(str(loc[-1]), allowed, n=1)
     if close:
@@ -191,9 +246,9 @@ def _unknown_key(loc: tuple[Any, ...]) -> str:
     return reason
 
 
-def _allowed_keys(parent: tuple[Any, ...]) -> list[str]:
-    """The keys the model at ``parent`` accepts (walks MapSpec's annotations)."""
-    node: Any = MapSpec
+def _allowed_keys(parent: tuple[Any, ...], root: type[BaseModel] = MapSpec) -> list[str]:
+    """The keys the model at ``parent`` accepts (walks ``root``'s annotations)."""
+    node: Any = root
     for part in parent:
         node = _unwrap(node)
         if isinstance(node, type) and issubclass(node, BaseModel):
