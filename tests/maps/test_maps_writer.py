@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import tempfile
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -10,8 +11,9 @@ import pytest
 import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from PIL import Image
 
-from varauto.maps import GridMap, MapError, ViaPoint, Zone, load_map, write_ros
+from varauto.maps import GridMap, MapError, ViaPoint, Zone, load_map, masks, write_ros
 
 
 @st.composite
@@ -39,8 +41,14 @@ def maps(draw) -> GridMap:
     for i in range(draw(st.integers(0, 3))):
         r0, r1 = sorted(draw(st.lists(st.integers(0, rows - 1), min_size=2, max_size=2)))
         c0, c1 = sorted(draw(st.lists(st.integers(0, cols - 1), min_size=2, max_size=2)))
-        covers = any(r0 <= v.cell[0] <= r1 and c0 <= v.cell[1] <= c1 for v in vias.values())
-        zones.append(Zone(f"z{i}", (r0, c0, r1, c1), active=not covers and draw(st.booleans())))
+        zone = Zone(f"z{i}", (r0, c0, r1, c1))
+        if draw(st.booleans()):  # a keepout mask: any cells, cut to their bounding box
+            cells = np.random.default_rng(seed + i).random((r1 - r0 + 1, c1 - c0 + 1)) < 0.5
+            cells[draw(st.integers(0, r1 - r0)), draw(st.integers(0, c1 - c0))] = True
+            (a, b, c, d), inside = masks.crop(cells)
+            zone = Zone(f"z{i}", (r0 + a, c0 + b, r0 + c, c0 + d), True, inside)
+        covers = any(zone.contains(*v.cell) for v in vias.values())
+        zones.append(replace(zone, active=not covers and draw(st.booleans())))
     names = list(vias)
     return GridMap(
         draw(st.sampled_from(["lab", "floor 2", "yes"])),
@@ -111,3 +119,22 @@ def test_missing_folders_are_created_as_in_the_docs(tmp_path):
     path = write_ros(load_map("office"), tmp_path / "out" / "office.yaml")
     assert sorted(p.name for p in path.parent.iterdir()) == ["office.pgm", "office.yaml"]
     assert load_map(path).via_points == load_map("office").via_points
+
+
+def test_a_mask_zone_is_written_as_a_nav2_keepout_mask_on_the_maps_grid(tmp_path):
+    occ = np.zeros((6, 8), dtype=bool)
+    cells = np.array([[True, False, False], [True, True, False]])
+    vias = {"a": ViaPoint("a", (0, 0)), "b": ViaPoint("b", (5, 7))}
+    zones = (Zone("box", (0, 6, 0, 7)), Zone("bench", (2, 3, 3, 5), False, cells))
+    grid = GridMap("lab", occ, 0.5, (1.0, 2.0), vias, "a", "b", 0.0, zones, yaw=0.25)
+    doc = yaml.safe_load(write_ros(grid, tmp_path / "lab.yaml").read_text())
+    assert doc["forbidden"][1] == {"name": "bench", "mask": "lab-keepout-1.yaml", "active": False}
+    header = yaml.safe_load((tmp_path / "lab-keepout-1.yaml").read_text())
+    assert header == {"image": "lab-keepout-1.pgm", "resolution": 0.5, "origin": [1.0, 2.0, 0.25],
+                      "negate": 0, "occupied_thresh": 0.65, "free_thresh": 0.196,
+                      "mode": "trinary"}  # fmt: skip
+    pixels = np.asarray(Image.open(tmp_path / "lab-keepout-1.pgm"))
+    assert pixels.shape == (6, 8) and set(np.unique(pixels)) == {0, 254}
+    assert np.array_equal(pixels[2:4, 3:6] == 0, cells) and (pixels == 0).sum() == 3
+    back = load_map(tmp_path / "lab.yaml")
+    assert back.zones == grid.zones and back.content_key == grid.content_key

@@ -183,6 +183,8 @@ def test_mask_zones_compare_hash_and_key_by_their_cells():
     za, zb = Zone("k", (2, 2, 3, 3), True, a), Zone("k", (2, 2, 3, 3), True, b)
     assert za != zb and hash(za) != hash(zb) and repr(za) != repr(zb)
     assert za == Zone("k", (2, 2, 3, 3), True, a.copy()) and za != Zone("k", (2, 2, 3, 3))
+    padded = Zone("k", (1, 2, 4, 4), True, np.pad(a, ((1, 1), (0, 1))))  # the same cells
+    assert padded == za and padded.cells == (2, 2, 3, 3)
     occ = np.zeros((8, 8), dtype=bool)
     grids = [GridMap("g", occ, 0.25, zones=(z,)) for z in (za, zb, Zone("k", (2, 2, 3, 3)))]
     assert len({g.content_key for g in grids}) == 3

@@ -62,7 +62,8 @@ class Zone:
     """Whether the zone is enforced now; toggled at run time by the supervisor."""
     mask: np.ndarray | None = field(default=None, compare=False, repr=False)
     """``None`` for a rectangle; else ``(r1 - r0 + 1, c1 - c0 + 1)`` bools, the cells of the
-    box that belong to the zone (kept as a read-only copy)."""
+    box that belong to the zone (kept as a read-only copy, and the box cut down to the
+    cells' bounding box: zones of the same cells are equal)."""
     mask_digest: str = field(init=False, default="")
     """A hash of :attr:`mask` (``""`` for a rectangle): equality, hashing and ``repr`` see
     the mask's cells through it, so no cache keyed by zones goes stale."""
@@ -70,6 +71,11 @@ class Zone:
     def __post_init__(self) -> None:
         if self.mask is not None:
             mask = np.array(self.mask, dtype=bool)
+            r0, c0, r1, c1 = self.cells
+            tight = masks.crop(mask) if mask.shape == (r1 - r0 + 1, c1 - c0 + 1) else None
+            if tight is not None:  # else check_map reports the mask's shape or emptiness
+                (a, b, c, d), mask = tight
+                object.__setattr__(self, "cells", (r0 + a, c0 + b, r0 + c, c0 + d))
             mask.setflags(write=False)
             object.__setattr__(self, "mask", mask)
             object.__setattr__(self, "mask_digest", masks.digest(mask))
