@@ -9,7 +9,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from PIL import Image
 
-from varauto.maps import load_map
+from varauto.maps import GridMap, Zone, load_map
 from varauto.rendering import map_scene
 from varauto.rendering.png import draw_scene, figure_size, render_png
 
@@ -59,3 +59,15 @@ def test_large_map_renders(tmp_path):
     out = render_png(scene, tmp_path / "building.png", dpi=50)
     w, h = figure_size(scene)
     assert Image.open(out).size == (round(w * 50), round(h * 50))
+
+
+def test_a_mask_zone_is_filled_where_its_cells_are_not_over_its_bounding_box():
+    occupied = np.zeros((50, 50), dtype=bool)
+    occupied[[0, -1], :] = occupied[:, [0, -1]] = True
+    cells = np.ones((10, 16), dtype=bool)
+    cells[:5, 8:] = False  # an L: the top-right quarter of its box is not in the zone
+    zone = Zone("keepout", (26, 30, 35, 45), True, cells)
+    grid = GridMap("room", occupied, 0.25, zones=(zone,))
+    inside, corner = grid.cell_to_world(34, 31), grid.cell_to_world(27, 43)
+    tinted, white = pixels_at(map_scene(grid, title=""), [inside, corner])
+    assert tinted.min() < 240 and white.min() > 250

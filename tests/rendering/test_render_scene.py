@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from types import SimpleNamespace
 
 import numpy as np
@@ -13,6 +14,7 @@ from hypothesis.extra.numpy import arrays
 
 from varauto.maps import GridMap, ViaPoint, Zone, load_map
 from varauto.rendering import decode_mask, encode_mask, map_scene
+from varauto.rendering.scene import zone_rect
 
 
 def small() -> GridMap:
@@ -63,8 +65,11 @@ def test_zones_and_via_points_in_world_metres():
     scene = map_scene(small(), highlight=["b"])
     # Rows 1..3, cols 2..5 of a 10-row grid at 0.5 m from (2, -1): x 3..5, y 2..3.5.
     assert scene["zones"] == [
-        {"name": "stairs", "active": False, "cells": [1, 2, 3, 5], "rect": [3.0, 2.0, 5.0, 3.5]}
-    ]
+        {"name": "stairs", "active": False, "cells": [1, 2, 3, 5], "rect": [3.0, 2.0, 5.0, 3.5],
+         "mask": False, "rects": [[3.0, 2.0, 5.0, 3.5]],
+         "outline": [[3.0, 3.5, 5.0, 3.5], [3.0, 2.0, 5.0, 2.0], [3.0, 3.5, 3.0, 2.0],
+                     [5.0, 3.5, 5.0, 2.0]]}
+    ]  # fmt: skip
     a, b = scene["via_points"]
     assert (a["name"], a["x"], a["y"], a["start"], a["goal"]) == ("a", 4.25, 1.75, True, False)
     assert b["goal"] and b["highlight"] and not a["highlight"]
@@ -107,3 +112,53 @@ def test_field_non_finite_values_become_zero():
     field[0, 0] = np.nan
     scene = map_scene(small(), field=field)
     assert scene["field"]["values"][0][0] == 0.0 and scene["field"]["max"] == 1.0
+
+
+def _painted(scene, rows, cols, key):
+    """Rasterise a zone's ``rects`` (cell counts) or ``outline`` (unit edges) back to cells."""
+    res, (ox, oy) = scene["resolution"], scene["origin"]
+    to_col = lambda x: round((x - ox) / res)  # noqa: E731
+    to_row = lambda y: rows - round((y - oy) / res)  # noqa: E731 - a corner row from the top
+    zone = scene["zones"][0]
+    if key == "rects":
+        out = np.zeros((rows, cols), dtype=int)
+        for x0, y0, x1, y1 in zone["rects"]:
+            out[to_row(y1) : to_row(y0), to_col(x0) : to_col(x1)] += 1
+        return out
+    edges = set()
+    for xa, ya, xb, yb in zone["outline"]:
+        ra, ca, rb, cb = to_row(ya), to_col(xa), to_row(yb), to_col(xb)
+        for k in range(abs(rb - ra) + abs(cb - ca)):
+            step = (min(ra, rb) + k, ca) if ca == cb else (ra, min(ca, cb) + k)
+            edges.add((step, ca == cb))
+    return edges
+
+
+@settings(max_examples=40, deadline=None)
+@given(arrays(bool, (6, 7)))
+def test_a_mask_zone_is_drawn_as_rectangles_that_tile_it_and_its_outline(cells):
+    cells[2, 3] = True
+    grid = replace(small(), zones=(Zone("keepout", (2, 3, 7, 9), True, cells),))
+    scene = map_scene(grid)
+    zone = scene["zones"][0]
+    assert zone["mask"] and zone["active"]
+    expected = grid.zone_mask()
+    assert np.array_equal(_painted(scene, 10, 12, "rects"), expected.astype(int))
+    padded = np.pad(expected, 1)
+    across = np.argwhere(padded[1:, 1:-1] != padded[:-1, 1:-1])  # horizontal unit edges
+    down = np.argwhere(padded[1:-1, 1:] != padded[1:-1, :-1])  # vertical unit edges
+    want = {((int(r), int(c)), False) for r, c in across}
+    want |= {((int(r), int(c)), True) for r, c in down}
+    assert _painted(scene, 10, 12, "outline") == want
+    assert zone["rect"] == zone_rect(grid, grid.zones[0])
+
+
+def test_a_keepout_polygon_on_a_large_map_keeps_the_scene_small():
+    grid = load_map("building")
+    rows, cols = grid.shape
+    yy, xx = np.mgrid[0:rows, 0:cols]
+    polygon = (xx - 300) ** 2 / 200**2 + (yy - 400) ** 2 / 120**2 < 1  # a 20 m x 12 m ellipse
+    zone = Zone("keepout", (0, 0, rows - 1, cols - 1), False, polygon)
+    scene = map_scene(replace(grid, zones=(*grid.zones, zone)))
+    assert len(json.dumps(scene["zones"][-1])) < 40_000
+    assert len(json.dumps(scene)) < 200_000

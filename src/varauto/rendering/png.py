@@ -16,6 +16,7 @@ import matplotlib.patheffects as pe
 import numpy as np
 from matplotlib import colormaps
 from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
 
@@ -130,22 +131,31 @@ def _draw_field(ax: Any, scene: Mapping[str, Any], extent: tuple[float, ...]) ->
 
 
 def _draw_zone(ax: Any, zone: Mapping[str, Any]) -> None:
-    x0, y0, x1, y1 = zone["rect"]
+    """Fill the zone's rectangles (hatched) and stroke its outline; the label goes in the
+    middle of its largest rectangle (a rectangle zone's own middle)."""
     active = zone["active"]
     color = "#c0392b" if active else "#7f8c8d"
-    ax.add_patch(
-        Rectangle(
-            (x0, y0),
-            x1 - x0,
-            y1 - y0,
-            facecolor=(0.75, 0.2, 0.15, 0.12) if active else "none",
-            edgecolor=color,
-            hatch="///" if active else "..",
-            ls="-" if active else "--",
-            lw=1.2,
-            zorder=2,
+    rects = zone.get("rects") or [zone["rect"]]
+    for x0, y0, x1, y1 in rects:
+        ax.add_patch(
+            Rectangle(
+                (x0, y0),
+                x1 - x0,
+                y1 - y0,
+                facecolor=(0.75, 0.2, 0.15, 0.12) if active else "none",
+                edgecolor=color,  # the hatch's colour; the edge itself is the outline below
+                hatch="///" if active else "..",
+                lw=0,
+                zorder=2,
+            )
         )
-    )
+    x0, y0, x1, y1 = zone["rect"]
+    outline = zone.get("outline") or [[x0, y0, x1, y0], [x1, y0, x1, y1], [x1, y1, x0, y1],
+                                      [x0, y1, x0, y0]]  # fmt: skip
+    segments = [[(xa, ya), (xb, yb)] for xa, ya, xb, yb in outline]
+    ax.add_collection(LineCollection(segments, colors=color, linestyles="-" if active else "--",
+                                     linewidths=1.2, zorder=2))  # fmt: skip
+    x0, y0, x1, y1 = max(rects, key=lambda r: (r[2] - r[0]) * (r[3] - r[1]))
     label = zone["name"] if active else f"{zone['name']} (off)"
     ax.text(
         (x0 + x1) / 2, (y0 + y1) / 2, label, color=color, ha="center", va="center",

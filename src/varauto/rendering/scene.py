@@ -6,7 +6,9 @@ is documented in ``docs/maps.md`` ("Scenes"); :data:`SCENE_VERSION` changes when
 
 Masks (occupancy, inflation margin) are run-length encoded over the cells in row-major
 order, row 0 at the top: ``runs`` alternate free, set, free, ... and start with a free run
-(possibly of length 0).
+(possibly of length 0). A zone is drawn from its ``rects`` (disjoint rectangles that tile
+it: one for a rectangle, a few per row run for a keepout mask) and its ``outline``
+(straight boundary segments), so a renderer fills the one and strokes the other.
 """
 
 from __future__ import annotations
@@ -16,9 +18,11 @@ from typing import Any
 
 import numpy as np
 
+from varauto.maps import masks
 from varauto.maps.grid import GridMap, Zone
 
-SCENE_VERSION = 1
+SCENE_VERSION = 2
+"""2: zones carry ``mask``, ``rects`` and ``outline`` (keepout masks)."""
 PATH_STYLES = ("path", "planned", "executed", "user", "field")
 """Known path styles; renderers draw unknown styles like ``path``."""
 _DECIMALS = 4
@@ -100,17 +104,43 @@ def decode_mask(encoded: Mapping[str, Any], rows: int, cols: int) -> np.ndarray:
 
 # ------------------------------------------------------------------ the parts
 def zone_rect(grid: GridMap, zone: Zone) -> list[float]:
-    """A zone's rectangle in world metres, ``[x0, y0, x1, y1]`` (lower-left, upper-right)."""
-    r0, c0, r1, c1 = zone.cells
+    """A zone's rectangle (a mask zone's bounding box) in drawing metres, ``[x0, y0, x1,
+    y1]`` (lower-left, upper-right)."""
+    return _cell_rect(grid, zone.cells)
+
+
+def _cell_rect(grid: GridMap, cells: Iterable[int]) -> list[float]:
+    r0, c0, r1, c1 = (int(v) for v in cells)
     rows, res = grid.shape[0], grid.resolution
     x0, y0 = grid.origin[0] + c0 * res, grid.origin[1] + (rows - 1 - r1) * res
     x1, y1 = grid.origin[0] + (c1 + 1) * res, grid.origin[1] + (rows - r0) * res
     return [round(float(v), _DECIMALS) for v in (x0, y0, x1, y1)]
 
 
+def _outline(grid: GridMap, zone: Zone) -> list[list[float]]:
+    """The zone's boundary as segments ``[xa, ya, xb, yb]`` in drawing metres."""
+    r0, c0, r1, c1 = zone.cells
+    if zone.mask is None:
+        corners = np.array([[r0, c0, r0, c1 + 1], [r1 + 1, c0, r1 + 1, c1 + 1],
+                            [r0, c0, r1 + 1, c0], [r0, c1 + 1, r1 + 1, c1 + 1]])  # fmt: skip
+    else:
+        corners = masks.outline(zone.mask) + np.array([r0, c0, r0, c0])
+    rows, res, (ox, oy) = grid.shape[0], grid.resolution, grid.origin
+    x, y = ox + corners[:, [1, 3]] * res, oy + (rows - corners[:, [0, 2]]) * res
+    xy = np.stack([x[:, 0], y[:, 0], x[:, 1], y[:, 1]], axis=1)
+    return np.round(xy, _DECIMALS).tolist()
+
+
 def _zone(grid: GridMap, zone: Zone) -> dict[str, Any]:
-    cells = [int(v) for v in zone.cells]
-    return {"name": zone.name, "active": zone.active, "cells": cells, "rect": zone_rect(grid, zone)}
+    return {
+        "name": zone.name,
+        "active": zone.active,
+        "cells": [int(v) for v in zone.cells],
+        "rect": zone_rect(grid, zone),
+        "mask": zone.mask is not None,
+        "rects": [_cell_rect(grid, cells) for cells in zone.rects.tolist()],
+        "outline": _outline(grid, zone),
+    }
 
 
 def _vias(grid: GridMap, highlight: set[str]) -> list[dict[str, Any]]:

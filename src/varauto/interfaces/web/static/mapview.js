@@ -150,23 +150,40 @@ export class MapView {
     if (f) this.drawRobot(f);
   }
 
+  // A zone is its rectangles (one for a rectangle, a few per row run for a keepout mask),
+  // filled as one path so they show no seams, and its outline, stroked; the label sits at
+  // the top-left of its largest rectangle.
   drawZones() {
     const ctx = this.ctx;
     const active = Object.fromEntries((this.frame ? this.frame.zones : this.scene.zones)
       .map((z) => [z.name, z.active]));
     for (const z of this.scene.zones) {
-      const [x0, y0, x1, y1] = z.rect;
-      const [ax, ay] = this.toScreen(x0, y1), [bx, by] = this.toScreen(x1, y0);
+      const rects = z.rects || [z.rect];
       const on = active[z.name];
       ctx.save();
+      if (on) {
+        ctx.fillStyle = COLORS.zoneOn;
+        ctx.beginPath();
+        for (const [x0, y0, x1, y1] of rects) {
+          const [ax, ay] = this.toScreen(x0, y1), [bx, by] = this.toScreen(x1, y0);
+          ctx.rect(ax, ay, bx - ax, by - ay);
+        }
+        ctx.fill();
+      } else ctx.setLineDash([5, 4]);
       ctx.strokeStyle = COLORS.zoneLine;
       ctx.lineWidth = on ? 2 : 1.2;
-      if (on) { ctx.fillStyle = COLORS.zoneOn; ctx.fillRect(ax, ay, bx - ax, by - ay); }
-      else ctx.setLineDash([5, 4]);
-      ctx.strokeRect(ax, ay, bx - ax, by - ay);
+      ctx.beginPath();
+      for (const [xa, ya, xb, yb] of z.outline || outlineOf(z.rect)) {
+        ctx.moveTo(...this.toScreen(xa, ya));
+        ctx.lineTo(...this.toScreen(xb, yb));
+      }
+      ctx.stroke();
+      const area = ([x0, y0, x1, y1]) => (x1 - x0) * (y1 - y0);
+      const [lx0, , , ly1] = rects.reduce((a, b) => (area(b) > area(a) ? b : a));
+      const [lx, ly] = this.toScreen(lx0, ly1);
       ctx.fillStyle = COLORS.zoneLine;
       ctx.font = "11px system-ui";
-      ctx.fillText(`${z.name}${on ? " (forbidden)" : " (off)"}`, ax + 3, ay + 12);
+      ctx.fillText(`${z.name}${on ? " (forbidden)" : " (off)"}`, lx + 3, ly + 12);
       ctx.restore();
     }
   }
@@ -262,6 +279,11 @@ export class MapView {
     ctx.strokeStyle = "#1d2630"; ctx.lineWidth = 2.5; ctx.stroke();
     ctx.restore();
   }
+}
+
+// The four sides of a rectangle [x0, y0, x1, y1] as outline segments (a scene before version 2).
+function outlineOf([x0, y0, x1, y1]) {
+  return [[x0, y0, x1, y0], [x1, y0, x1, y1], [x1, y1, x0, y1], [x0, y1, x0, y0]];
 }
 
 // A perceptual ramp from dark blue (weak) to yellow (strong), like matplotlib's viridis.
