@@ -7,8 +7,10 @@ so that the switches the rules refuse are tried too."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from varauto.commands.autonomy import Autonomy
@@ -16,9 +18,12 @@ from varauto.commands.joystick import JoystickCommand
 from varauto.commands.session import RobotSession
 from varauto.commands.types import ActionCommand, SubgoalCommand
 from varauto.commands.zones import ZoneRefused
+from varauto.control.robots import WheeledRobot
 from varauto.learning.qlearning import QLearner
+from varauto.maps import masks
 from varauto.maps.grid import GridMap, ViaPoint, Zone
 from varauto.smdp.world import make_world
+from varauto.supervisor.deds import Supervisor
 from varauto.supervisor.safety import first_unsafe_cell
 
 SIZE = 22
@@ -139,16 +144,75 @@ def _switch(session: RobotSession, active: bool) -> None:
     )
 
 
+@st.composite
+def random_mask_maps(draw: st.DrawFn) -> GridMap:
+    """:func:`random_maps` with its zone a keepout mask instead, as a user would draw one:
+    one to three ellipses (often over a via point), with a few pixels missing, on an image
+    of 0.05-0.3 m pixels at a random offset, resampled onto the grid as the loader does."""
+    grid = draw(random_maps())
+    res = draw(st.sampled_from([0.05, 0.1, 0.15, 0.3]))
+    corner = np.array([draw(st.floats(-0.5, 0.5)), draw(st.floats(-0.5, 0.5))])
+    side = int(np.ceil((SIZE * 0.25 + 1.0) / res))
+    v, u = np.mgrid[side - 1 : -1 : -1, 0:side]  # pixel rows from the top
+    u, v = corner[0] + (u + 0.5) * res, corner[1] + (v + 0.5) * res  # pixel centres, metres
+    blob = np.zeros((side, side), dtype=bool)
+    for _ in range(draw(st.integers(1, 2))):
+        if draw(st.booleans()):  # over a via point
+            r, c = grid.via_points[draw(st.sampled_from(list(grid.via_points)))].cell
+            cu, cv = (c + 0.5) * 0.25, (SIZE - r - 0.5) * 0.25
+        else:
+            cu, cv = draw(st.floats(0, SIZE * 0.25)), draw(st.floats(0, SIZE * 0.25))
+        au, av = draw(st.floats(0.1, 0.8)), draw(st.floats(0.1, 0.8))
+        blob |= ((u - cu) / au) ** 2 + ((v - cv) / av) ** 2 <= 1
+    holes = np.random.default_rng(draw(st.integers(0, 2**32 - 1))).random(blob.shape)
+    blob &= holes > draw(st.sampled_from([0.0, 0.1, 0.3]))
+    cells = masks.crop(masks.resample(blob, res, tuple(corner), grid.shape, 0.25))
+    assume(cells is not None)  # some pixel of the blob lies on the map
+    return replace(grid, zones=(Zone("zone", cells[0], False, cells[1]),))
+
+
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(data=st.data(), grid=random_maps())
 def test_no_executed_step_enters_an_obstacle_or_active_zone(
     data: st.DataObject, grid: GridMap
 ) -> None:
     """Commands, steering, zone switches, resets and episode ends in any order."""
+    _drive(data, grid)
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=st.data(), grid=random_mask_maps())
+def test_no_executed_step_enters_an_active_keepout_mask(data: st.DataObject, grid: GridMap) -> None:
+    """The same, with the zone any set of cells (docs/maps.md, "Keepout masks"), switched on
+    first (most of these zones are small and off the start and goal: the switch goes on).
+    And whatever the switch rules allow: a supervisor of the map with the mask on admits no
+    motion whose body would overlap it, sampled every 1/8 cell along every admitted path."""
+    assert grid.zones[0].mask is not None
+    _drive(data, grid, first=[("zone", True)])
+    on = grid.with_zone("zone", True)
+    supervisor = Supervisor(on, WheeledRobot(), cache=False)
+    for by_pattern in supervisor.motions.values():
+        for motion in by_pattern.values():
+            for xy in (motion.path.points, motion.trajectory.poses[:, :2]):
+                assert not on.zone_overlap(_dense(xy, on.resolution / 8)).any(), (
+                    f"an admitted motion {motion.source} -> {motion.target} enters the mask"
+                )
+
+
+def _dense(points: np.ndarray, spacing: float) -> np.ndarray:
+    out = [points[:1]]
+    for a, b in zip(points[:-1], points[1:], strict=True):
+        n = max(1, int(np.ceil(np.linalg.norm(b - a) / spacing)))
+        out.append(a + np.linspace(0, 1, n + 1)[1:, None] * (b - a))
+    return np.vstack(out)
+
+
+def _drive(data: st.DataObject, grid: GridMap, first: list[tuple[str, object]] = ()) -> None:
     world = make_world(grid, "wheeled", cache=False)
     clock = Clock()
     session = RobotSession(world, QLearner(world.graph, seed=0), clock=clock)
-    stream = data.draw(st.lists(commands(list(grid.via_points)), min_size=1, max_size=14))
+    stream = [*first, *data.draw(st.lists(commands(list(grid.via_points)), min_size=1,
+                                          max_size=14))]  # fmt: skip
     for kind, arg in stream:
         if kind in ("action", "subgoal"):
             session.command(arg)
