@@ -63,3 +63,26 @@ def make_config(room_map: Path, tmp_path: Path) -> Callable[..., Any]:
 def room_text() -> str:
     """The text of ``room.yaml``, to write variants of it."""
     return room_yaml()
+
+
+L_ZONE = [(r, c) for r in range(1, 6) for c in range(17, 23) if not (r <= 3 and c <= 19)]
+"""The cells of ``hazard`` as a keepout mask: its rectangle less the top-left 3 x 3 (an L)."""
+
+
+@pytest.fixture
+def mask_room_map(room_text: str, tmp_path: Path) -> Path:
+    """``room.yaml`` with ``hazard`` given as a nav2 keepout mask: the L of :data:`L_ZONE`,
+    drawn black on a white PNG at 0.125 m (2 x 2 pixels per cell of the map)."""
+    import numpy as np
+    from PIL import Image
+
+    cells = np.zeros((16, 24), dtype=bool)
+    for r, c in L_ZONE:
+        cells[r, c] = True
+    pixels = np.where(np.kron(cells, np.ones((2, 2), dtype=bool)), 0, 255).astype(np.uint8)
+    Image.fromarray(pixels, mode="L").save(tmp_path / "hazard.png")
+    (tmp_path / "hazard.yaml").write_text("image: hazard.png\nresolution: 0.125\n"
+                                          "origin: [0.0, 0.0, 0.0]\n")  # fmt: skip
+    path = tmp_path / "room-mask.yaml"
+    path.write_text(room_text.replace("rect: {cell: [[1, 17], [5, 22]]}", "mask: hazard.yaml"))
+    return path

@@ -446,3 +446,32 @@ def test_the_page_keeps_the_parts_frames_no_longer_repeat(make_config, open_page
         page.wait_for_function(  # the panel (drawn at 8 Hz) shows them
             "document.querySelectorAll('#actions tbody tr').length"
             " === window.varauto.state.frame.actions.length", timeout=10000)
+
+
+CANVAS_AT_CELL = """([r, c]) => {
+  const v = window.varauto.view, s = v.scene;
+  const x = s.origin[0] + (c + 0.5) * s.resolution;
+  const y = s.origin[1] + (s.size.rows - r - 0.5) * s.resolution;
+  const [px, py] = v.toScreen(x, y);
+  return Array.from(v.ctx.getImageData(Math.round(px * v.dpr), Math.round(py * v.dpr), 1, 1).data);
+}"""
+
+
+def test_a_keepout_mask_zone_is_drawn_as_its_cells_not_its_box(
+    make_config, mask_room_map, open_page
+) -> None:
+    with BackgroundServer(make_config(map=str(mask_room_map), port=free_port())) as server:
+        page = open_page(server.url)
+        page.click("#pause")
+        page.wait_for_function("window.varauto.state.frame.paused")
+        page.click("#reset")
+        page.wait_for_function("window.varauto.state.frame.at === 'a'")
+        page.check("input[data-zone=hazard]")
+        page.wait_for_function("window.varauto.state.frame.zones[0].active")
+        page.evaluate("() => new Promise((done) => requestAnimationFrame(() => done()))")
+        inside = page.evaluate(CANVAS_AT_CELL, [5, 22])  # in the L, away from every label
+        cut_out = page.evaluate(CANVAS_AT_CELL, [2, 18])  # in its box, not in the L
+        free = page.evaluate(CANVAS_AT_CELL, [12, 8])  # open floor
+        assert inside[0] - inside[1] > 30, inside  # tinted red
+        assert max(abs(a - b) for a, b in zip(cut_out, free, strict=True)) <= 2, (cut_out, free)
+        shot(page, "web-keepout-mask")

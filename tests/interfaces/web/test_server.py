@@ -314,3 +314,19 @@ def test_the_walking_robots_learned_patterns_are_exported_and_replayed(make_conf
         assert doc["snapshot"]["patterns"]["values"]
         result = c.post("/api/sessions/replay", json=doc).json()
         assert result["matches"] is True and result["patterns"]["matches"] is True
+
+
+def test_a_keepout_mask_zone_is_sent_as_its_cells_and_refuses_like_a_rectangle(
+    make_config, mask_room_map
+) -> None:
+    with TestClient(create_app(make_config(map=str(mask_room_map)))) as c:
+        with c.websocket_connect("/ws") as ws:
+            zone = ws.receive_json()["scene"]["zones"][0]
+            assert zone["name"] == "hazard" and zone["mask"] and zone["cells"] == [1, 17, 5, 22]
+            area = sum((x1 - x0) * (y1 - y0) for x0, y0, x1, y1 in zone["rects"]) / 0.25**2
+            assert round(area) == 5 * 6 - 3 * 3 and len(zone["outline"]) == 6  # an L: 6 sides
+            ws.send_json({"type": "zone", "name": "hazard", "active": True})
+            assert reply(ws, "scene")["scene"]["zones"][0]["active"]
+            ws.send_json({"type": "subgoal", "via": "nook"})
+            verdict = reply(ws, "verdict")
+            assert not verdict["accepted"] and verdict["reason"] == "forbidden-zone"
