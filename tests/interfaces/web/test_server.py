@@ -258,7 +258,8 @@ def test_export_and_replay_reproduce_the_learning(client) -> None:
         reply(ws, "scene")
         ws.send_json({"type": "subgoal", "via": "b"})
         reply(ws, "verdict")
-        frame(ws, arrived("b"))
+        at_b = frame(ws, arrived("b"))
+        frame(ws, lambda f: f["episode"] > at_b["episode"])  # on from b to the goal c
     doc = client.get(f"/api/sessions/{SID}/export").json()
     kinds = {r["kind"] for r in doc["records"]}
     assert {"transition", "episode", "zone", "command"} <= kinds

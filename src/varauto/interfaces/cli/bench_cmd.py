@@ -19,6 +19,7 @@ from varauto.interfaces.cli.common import (
     output_problem,
     write_json,
 )
+from varauto.maps import load_map
 
 app = typer.Typer(help="Run the benchmarks and print their figures.", no_args_is_help=True)
 
@@ -353,5 +354,37 @@ def startup(
         ),
     ]
     _print_table("Start-up", rows, report["machine"])
+    if json_out is not None:
+        write_json(json_out, report)
+
+
+@app.command("building")
+def building(
+    source: Annotated[str, typer.Argument(metavar="MAP", help="A map file (a ROS map.yaml).")],
+    episodes: Annotated[int, typer.Option(min=1, help="Episodes of the train run.")] = 300,
+    json_out: Annotated[Path | None, typer.Option("--json", help="Write the report here.")] = None,
+) -> None:
+    """A building from cold: 'varauto train MAP' against one plain CHOLMOD factorisation of
+    the same grid, in time and in peak memory (each in a fresh process)."""
+    from varauto.benchmarks.building import run
+
+    check_output(json_out)
+    with fail_on_bad_input():
+        load_map(source)
+    console = Console(stderr=True)
+    with console.status(f"building benchmark on {source}"):
+        report = run(source, episodes)
+    ref, ours = report["reference"], report["varauto"]
+    rows = [
+        (f"CHOLMOD factorisation, {ref['unknowns']:,} unknowns", f"{ref['factorise_s']:.2f} s, "
+         f"{ref['peak_rss_mib']:.0f} MiB peak", "reference"),
+        (f"varauto train, {episodes} episodes, caches cold",
+         f"{ours['wall_s']:.2f} s ({report['time_ratio']:.2f}x)",
+         met(report["time_ratio"] <= 1.5, "<= 1.5x")),
+        ("varauto train, peak memory", f"{ours['peak_rss_mib']:.0f} MiB "
+         f"({report['memory_ratio']:.2f}x)", met(report["memory_ratio"] <= 1.25, "<= 1.25x")),
+    ]
+    _print_table(f"Building {report['map']} ({report['cells']:,} cells, "
+                 f"{report['via_points']} via points)", rows, report["machine"])
     if json_out is not None:
         write_json(json_out, report)
