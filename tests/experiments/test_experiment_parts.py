@@ -75,6 +75,22 @@ def test_advise_follows_consistent_labels_when_q_cannot_tell(graph):
     assert learner.combined(s)[acts].sum() == pytest.approx(1.0)
 
 
+def test_advise_with_every_label_hopelessly_wrong_falls_back_on_its_q_policy(graph):
+    from varauto.experiments.compiled_policy import advise_row
+
+    learner = AdviseLearner(graph, LearnSettings(q_init=0.0), seed=0,
+                            advise=AdviseSettings(consistency=0.8))
+    s = graph.start
+    acts = graph.actions(s)
+    learner.delta[s, acts] = -2000.0  # expit underflows to 0 for every action
+    p = learner.combined(s)
+    assert np.isfinite(p).all() and p[acts].sum() == pytest.approx(1.0)
+    out = np.zeros(len(graph.names))
+    advise_row(learner.q, learner.tables.admissible, learner.tables.links, s, learner.epsilon,
+               learner.delta, math.log(0.8 / 0.2), out)
+    np.testing.assert_array_equal(out, p)  # the compiled row is the same
+
+
 def test_every_method_learns_the_task_with_an_oracle(graph):
     best = optimal_duration(graph)
     grid = configurations(BASE_SETTINGS)

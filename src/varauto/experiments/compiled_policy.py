@@ -97,6 +97,11 @@ def advise_row(q: np.ndarray, adm: np.ndarray, links: np.ndarray, s: int, epsilo
         feedback = 1.0 / (1.0 + np.exp(-(delta[s, b] * lc)))  # scipy's expit
         out[b] = p_q * feedback * (1.0 if adm[s, b] else 0.0)
     total = numpy_sum(out, 0, n)
+    if total <= 0.0:  # every label so wrong that expit underflowed: the Q policy alone
+        for b in range(n):
+            out[b] = ((explore if adm[s, b] else 0.0)
+                      + (exploit if adm[s, b] and q[s, b] >= best else 0.0))
+        total = numpy_sum(out, 0, n)
     for b in range(n):
         out[b] = out[b] / total
 

@@ -64,7 +64,10 @@ class AdviseLearner(QLearner):
         adm = self.tables.admissible[s]
         p_q = action_probabilities(self.q[s][None], adm[None], self.epsilon, self.settings)[0]
         p = p_q * self.feedback(s) * adm
-        return p / p.sum()
+        total = p.sum()
+        if total <= 0.0:  # every label so wrong that expit underflowed: the Q policy alone
+            p, total = p_q * adm, (p_q * adm).sum()
+        return p / total
 
     def choose(self, s: int) -> int:
         acts = self._actions(s)
