@@ -8,7 +8,7 @@ Both run in fresh interpreters so that each peak memory is that process's own
   cell coupled to its four neighbours, Dirichlet zero at every blocked cell) with SciPy
   and factorises it once with scikit-sparse's CHOLMOD (``cholesky``), timing the
   factorisation alone: what any harmonic planner on that grid must pay at least once;
-* varauto runs ``varauto train MAP --episodes N`` with an empty field cache: loading
+* varauto runs ``python -m varauto train MAP --episodes N`` with an empty field cache: loading
   (deriving the via points of a bare ROS map), the fields, the controllers, their motions,
   and the learning, timed from the interpreter's start to the learned route.
 """
@@ -61,43 +61,38 @@ def factorise_child(source: str) -> None:
                       "nnz_factor": int(factor.L().nnz), "peak_rss_mib": _peak_mib()}))
 
 
-def train_child(source: str, episodes: int) -> None:
-    """In a fresh interpreter: ``varauto train`` as a user runs it; print JSON."""
-    from varauto.interfaces.cli.app import main
-
-    sys.argv = ["varauto", "train", source, "--episodes", str(episodes), "--allow-big-map"]
-    try:
-        main()
-    except SystemExit as exc:
-        if exc.code not in (0, None):
-            raise
-    print(json.dumps({"peak_rss_mib": _peak_mib()}))
-
-
 def _peak_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def _child(code: str, env: dict[str, str]) -> tuple[dict[str, Any], float]:
-    t0 = time.perf_counter()
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         env=env, check=False)
-    wall = time.perf_counter() - t0
-    if out.returncode != 0:
-        raise RuntimeError(f"benchmark child failed: {out.stderr.strip()[-2000:]}")
-    return json.loads(out.stdout.strip().splitlines()[-1]), wall
+def _child(argv: list[str], env: dict[str, str]) -> tuple[str, float, float]:
+    """Run ``argv``; its standard output, wall seconds and peak memory in MiB (the child's
+    own ``ru_maxrss``, from ``wait4``, so no other child's peak is mixed in)."""
+    with tempfile.TemporaryFile(mode="w+") as err:
+        t0 = time.perf_counter()
+        proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=err, text=True, env=env)
+        out = proc.stdout.read() if proc.stdout is not None else ""
+        _, status, usage = os.wait4(proc.pid, 0)
+        wall = time.perf_counter() - t0
+        proc.returncode = os.waitstatus_to_exitcode(status)  # reaped here, not by Popen
+        if proc.returncode != 0:
+            err.seek(0)
+            raise RuntimeError(f"benchmark child {' '.join(argv[:5])} failed: "
+                               f"{err.read().strip()[-2000:]}")
+    return out, wall, usage.ru_maxrss / 1024.0
 
 
 def run(source: str, episodes: int = 300) -> dict[str, Any]:
     """Both children on ``source``; the ratios of time and peak memory."""
     with tempfile.TemporaryDirectory(prefix="varauto-bench-cold-") as cache:
         env = {**os.environ, "VARAUTO_CACHE_DIR": cache}
-        ref, ref_wall = _child(
-            f"from varauto.benchmarks.building import factorise_child; "
-            f"factorise_child({source!r})", env)
-        ours, wall = _child(
-            f"from varauto.benchmarks.building import train_child; "
-            f"train_child({source!r}, {episodes})", env)
+        code = f"from varauto.benchmarks.building import factorise_child; " \
+               f"factorise_child({source!r})"
+        out, ref_wall, _ = _child([sys.executable, "-c", code], env)
+        ref = {**json.loads(out.strip().splitlines()[-1]), "wall_s": ref_wall}
+        argv = [sys.executable, "-m", "varauto", "train", source, "--episodes", str(episodes),
+                "--allow-big-map"]
+        _, wall, peak = _child(argv, env)
     grid = load_map(source)
     return {
         "benchmark": "building",
@@ -107,9 +102,9 @@ def run(source: str, episodes: int = 300) -> dict[str, Any]:
         "resolution_m": grid.resolution,
         "via_points": len(grid.via_points),
         "episodes": episodes,
-        "reference": {**ref, "wall_s": ref_wall},
-        "varauto": {**ours, "wall_s": wall},
+        "reference": ref,
+        "varauto": {"wall_s": wall, "peak_rss_mib": peak},
         "time_ratio": wall / ref["factorise_s"],
-        "memory_ratio": ours["peak_rss_mib"] / ref["peak_rss_mib"],
+        "memory_ratio": peak / ref["peak_rss_mib"],
         "targets": {"time_ratio": 1.5, "memory_ratio": 1.25},
     }
