@@ -258,10 +258,35 @@ export class MapView {
         ctx.beginPath(); ctx.moveTo(x - 11, y - 11); ctx.lineTo(x + 11, y + 11);
         ctx.moveTo(x + 11, y - 11); ctx.lineTo(x - 11, y + 11); ctx.stroke();
       }
-      ctx.fillStyle = "#1d2630";
-      ctx.fillText(v.name, x + 9, y - 7);
     }
+    this.drawLabels(route, f);
     ctx.restore();
+  }
+
+  // Each via point's name at the first of four places beside it where it covers no label
+  // drawn before and no other via point; a name with no such place is left out (the one
+  // under the pointer, start, goal and the route first, so they always keep theirs).
+  drawLabels(route, f) {
+    const ctx = this.ctx;
+    const marks = this.scene.via_points.map((v) => this.toScreen(v.x, v.y));
+    const rank = (v) => (this.hover === v.name ? 0 : (f ? f.start : v.start) === v.name
+      || (f ? f.goal : v.goal) === v.name ? 1 : route.includes(v.name) ? 2 : 3);
+    const order = this.scene.via_points.map((v, i) => i).sort((a, b) =>
+      rank(this.scene.via_points[a]) - rank(this.scene.via_points[b]) || a - b);
+    const taken = [];
+    const free = (box, own) => !taken.some((t) => box.x0 < t.x1 && t.x0 < box.x1
+      && box.y0 < t.y1 && t.y0 < box.y1) && !marks.some(([mx, my], j) => j !== own
+      && mx > box.x0 - 6 && mx < box.x1 + 6 && my > box.y0 - 6 && my < box.y1 + 6);
+    ctx.fillStyle = "#1d2630";
+    for (const i of order) {
+      const v = this.scene.via_points[i];
+      const [x, y] = marks[i];
+      const w = ctx.measureText(v.name).width;
+      for (const [dx, dy] of [[9, -7], [9, 15], [-9 - w, -7], [-9 - w, 15]]) {
+        const box = { x0: x + dx, x1: x + dx + w, y0: y + dy - 10, y1: y + dy + 2 };
+        if (free(box, i)) { taken.push(box); ctx.fillText(v.name, x + dx, y + dy); break; }
+      }
+    }
   }
 
   drawRobot(f) {
