@@ -7,8 +7,9 @@ so they live outside this repository, in ``real_maps/`` of the workplace's share
 of these that exists is used:
 
 1. ``$VARAUTO_REAL_MAPS``, if set;
-2. ``<project>/../shared/real_maps``;
-3. ``<project>/tests/data/real_maps``.
+2. ``<project>/../real_maps`` (a folder beside the clone);
+3. ``<project>/../shared/real_maps``;
+4. ``<project>/tests/data/real_maps``.
 
 Tests that need a map call :func:`require`, which skips the test when it is absent, so the
 suite runs the same without them.
@@ -55,7 +56,8 @@ _PROJECT = Path(__file__).resolve().parents[2]
 
 def real_maps_dir() -> Path | None:
     """The folder the maps are read from, or None when there is none."""
-    candidates = [_PROJECT.parent / "shared" / "real_maps", _PROJECT / "tests/data/real_maps"]
+    candidates = [_PROJECT.parent / "real_maps", _PROJECT.parent / "shared" / "real_maps",
+                  _PROJECT / "tests/data/real_maps"]
     if os.environ.get("VARAUTO_REAL_MAPS"):
         candidates.insert(0, Path(os.environ["VARAUTO_REAL_MAPS"]))
     return next((path for path in candidates if path.is_dir()), None)
@@ -77,5 +79,5 @@ def require(name: str) -> Path:
     path = real_map_paths().get(name)
     if path is None:
         pytest.skip(f"real map {name!r} is absent (looked in $VARAUTO_REAL_MAPS, "
-                    f"../shared/real_maps and tests/data/real_maps)")
+                    f"../real_maps, ../shared/real_maps and tests/data/real_maps)")
     return path
