@@ -61,6 +61,7 @@ bench: install
 	$(BIN)/varauto bench web --json docs/bench-web.json
 	$(BIN)/varauto bench startup --json docs/bench-startup.json
 	$(BIN)/varauto bench backends --json docs/bench-backends.json
+	$(BIN)/varauto bench building building --json docs/bench-building.json
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache build src/*.egg-info
