@@ -50,3 +50,18 @@ def test_corner_touch_counts_as_touching():
 def test_leaving_the_grid_is_not_free():
     blocked = np.zeros((3, 3), dtype=bool)
     assert not segment_free_ij(blocked, 1.0, 1.0, 1.0, 3.0)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    ends=st.lists(st.floats(-2.0, 14.0, allow_nan=False), min_size=4, max_size=4),
+    snap=st.booleans(),
+)
+def test_the_compiled_segment_test_is_the_supercover_of_segment_cells(seed, ends, snap):
+    blocked = np.random.default_rng(seed).random((12, 12)) < 0.15
+    i0, j0, i1, j1 = (round(v * 2) / 2 if snap else v for v in ends)  # corners and edges too
+    rows, cols = blocked.shape
+    expected = all(0 <= r < rows and 0 <= c < cols and not blocked[r, c]
+                   for r, c in segment_cells(i0, j0, i1, j1))
+    assert segment_free_ij(blocked, i0, j0, i1, j1) == expected

@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 from varauto.maps.grid import GridMap
 
@@ -76,11 +77,32 @@ def segment_cells(i0: float, j0: float, i1: float, j1: float) -> list[tuple[int,
 
 
 def segment_free_ij(blocked: np.ndarray, i0: float, j0: float, i1: float, j1: float) -> bool:
-    """Whether the segment touches no blocked cell and stays inside the grid."""
+    """Whether the segment touches no blocked cell and stays inside the grid (the cells of
+    :func:`segment_cells`, tested in one compiled pass: :func:`_segment_free_ij`)."""
+    return bool(_segment_free_ij(blocked, float(i0), float(j0), float(i1), float(j1)))
+
+
+@njit(cache=True, nogil=True)
+def _segment_free_ij(blocked: np.ndarray, i0: float, j0: float, i1: float,
+                     j1: float) -> bool:  # pragma: no cover - compiled
+    """:func:`segment_cells` and the blocked test of each cell, stopping at the first one;
+    the same arithmetic, so the same cells (tested against the Python function)."""
     rows, cols = blocked.shape
-    for r, c in segment_cells(i0, j0, i1, j1):
-        if r < 0 or c < 0 or r >= rows or c >= cols or blocked.item(r, c):
-            return False
+    u0, v0, u1, v1 = i0 + 0.5, j0 + 0.5, i1 + 0.5, j1 + 0.5
+    umin, umax = min(u0, u1), max(u0, u1)
+    for r in range(int(math.ceil(umin - EDGE_EPS)) - 1, int(math.floor(umax + EDGE_EPS)) + 1):
+        lo, hi = max(umin, float(r)), min(umax, float(r + 1))
+        if lo > hi:
+            lo = hi = umax if r >= umax else umin
+        if u1 == u0:
+            va, vb = v0, v1
+        else:
+            va = v0 if lo == u0 else (v1 if lo == u1 else v0 + (lo - u0) * (v1 - v0) / (u1 - u0))
+            vb = v0 if hi == u0 else (v1 if hi == u1 else v0 + (hi - u0) * (v1 - v0) / (u1 - u0))
+        vlo, vhi = min(va, vb) - EDGE_EPS, max(va, vb) + EDGE_EPS
+        for c in range(int(math.ceil(vlo)) - 1, int(math.floor(vhi)) + 1):
+            if r < 0 or c < 0 or r >= rows or c >= cols or blocked[r, c]:
+                return False
     return True
 
 
@@ -91,9 +113,18 @@ def segment_free(grid: GridMap, a_xy: tuple[float, float], b_xy: tuple[float, fl
     so its clearance is at least ``grid.robot_radius`` everywhere (docs/model.md §5). The
     supervisor uses this to check joystick motion.
     """
-    ia, ja = world_to_ij(grid, *a_xy)
-    ib, jb = world_to_ij(grid, *b_xy)
+    ia, ja = _point_ij(grid, *a_xy)
+    ib, jb = _point_ij(grid, *b_xy)
     return segment_free_ij(grid.blocked, ia, ja, ib, jb)
+
+
+def _point_ij(grid: GridMap, x: float, y: float) -> tuple[float, float]:
+    """:func:`world_to_ij` of one point, in plain floats when the map is not turned (the
+    same operations as the array path, without its per-call cost)."""
+    if grid.yaw != 0.0:
+        return world_to_ij(grid, x, y)
+    u, v = float(x) - grid.origin[0], float(y) - grid.origin[1]
+    return (grid.shape[0] - 0.5 - v / grid.resolution, u / grid.resolution - 0.5)
 
 
 def polyline_free(grid: GridMap, points: np.ndarray) -> bool:
