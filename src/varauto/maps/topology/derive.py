@@ -35,7 +35,7 @@ from skimage.segmentation import watershed
 
 from varauto.maps.grid import GridMap, ViaPoint
 from varauto.maps.topology.skeleton import medial_axis, without_clutter
-from varauto.maps.topology.voronoi import VoronoiPartition, cycle_rank, geodesic_voronoi
+from varauto.maps.topology.voronoi import VoronoiPartition, cycle_rank, voronoi_of
 
 DOOR = 0.4
 """Two regions stay apart (a door between them) when their saddle is narrower than this
@@ -66,7 +66,7 @@ def derive_via_points(grid: GridMap) -> dict[str, ViaPoint]:
     places = _Places(part[box], separation)
 
     def partition(points: dict[str, Cell]) -> VoronoiPartition:
-        whole = geodesic_voronoi(_with(grid, points, origin), free)
+        whole = voronoi_of(_with(grid, points, origin))
         return replace(whole, labels=whole.labels[box], distance_m=whole.distance_m[box])
 
     places.add_ways_round(partition)
@@ -200,7 +200,7 @@ def default_task(grid: GridMap, start: str | None = None) -> tuple[str, str] | N
     graph, each edge as long as the straight line between its via points), the one first
     in raster order as the start; with ``start`` given, the via point farthest from it.
     ``None`` when no two via points are connected."""
-    partition = geodesic_voronoi(grid)
+    partition = voronoi_of(grid)
     names = list(partition.names)
     if len(names) < 2 or not partition.boundary:
         return None

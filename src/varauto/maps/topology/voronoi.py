@@ -17,7 +17,6 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 from scipy import ndimage
@@ -71,11 +70,20 @@ def geodesic_voronoi(grid: GridMap, free: np.ndarray | None = None) -> VoronoiPa
     return VoronoiPartition(names, labels, distance, _touching(labels, names))
 
 
-@lru_cache(maxsize=2)
+_CACHE: dict[tuple, VoronoiPartition] = {}
+_CACHE_SIZE = 2
+
+
 def voronoi_of(grid: GridMap) -> VoronoiPartition:
-    """:func:`geodesic_voronoi` of the cells motion may enter, kept for the last two maps
-    asked (a map is immutable, so its partition never goes stale)."""
-    return geodesic_voronoi(grid)
+    """:func:`geodesic_voronoi` of the cells motion may enter, kept for the last two
+    (grid, via points) asked: by content (:attr:`GridMap.content_key` and the via points'
+    names and cells), so the copies that fitting a robot or dropping a zone make share it."""
+    key = (grid.content_key, tuple((n, v.cell) for n, v in grid.via_points.items()))
+    if key not in _CACHE:
+        while len(_CACHE) >= _CACHE_SIZE:
+            _CACHE.pop(next(iter(_CACHE)))
+        _CACHE[key] = geodesic_voronoi(grid)
+    return _CACHE[key]
 
 
 def _box(free: np.ndarray, seeds: list[tuple[int, int]]) -> tuple[slice, slice]:
