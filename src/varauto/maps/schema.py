@@ -92,66 +92,50 @@ class RobotSpec(_Strict):
     """Metres: the footprint of every command on this map (``None``: the robot kind's)."""
 
 
-class MapSpec(_Strict):
-    """The whole map document."""
+class _Header(_Strict):
+    """The ROS map_server header fields (MAP_FORMAT.md), shared by a map and a keepout mask."""
 
-    name: str | None = None
     resolution: float = Field(gt=0.0, le=MAX_RESOLUTION)
-    grid: str | None = None
-    image: str | None = None
     origin: Annotated[list[Coord], Field(min_length=3, max_length=3)] = [0.0, 0.0, 0.0]
     negate: int | None = None
     occupied_thresh: float | None = Field(None, ge=0.0, le=1.0)
     free_thresh: float | None = Field(None, ge=0.0, le=1.0)
     mode: str | None = None
+
+    @field_validator("resolution")
+    @classmethod
+    def _resolution(cls, value: float) -> float:
+        return _resolution_at_least(value)
+
+    @field_validator("negate")
+    @classmethod
+    def _negate_01(cls, value: int | None) -> int | None:
+        return _negate_01(value)
+
+    @field_validator("mode")
+    @classmethod
+    def _mode(cls, value: str | None) -> str | None:
+        return _mode_known(value)
+
+
+class MapSpec(_Header):
+    """The whole map document."""
+
+    name: str | None = None
+    grid: str | None = None
+    image: str | None = None
     via_points: dict[str, PointSpec] = {}
     start: str | None = None
     goal: str | None = None
     robot: RobotSpec = RobotSpec()
     forbidden: list[ZoneSpec] = []
 
-    @field_validator("resolution")
-    @classmethod
-    def _resolution(cls, value: float) -> float:
-        return _resolution_at_least(value)
 
-    @field_validator("negate")
-    @classmethod
-    def _negate_01(cls, value: int | None) -> int | None:
-        return _negate_01(value)
-
-    @field_validator("mode")
-    @classmethod
-    def _mode(cls, value: str | None) -> str | None:
-        return _mode_known(value)
-
-
-class MaskSpec(_Strict):
+class MaskSpec(_Header):
     """A keepout mask's file: a ROS map_server header, read as nav2's keepout filter reads
     it (its image relative to this file; its own resolution and origin)."""
 
     image: str
-    resolution: float = Field(gt=0.0, le=MAX_RESOLUTION)
-    origin: Annotated[list[Coord], Field(min_length=3, max_length=3)] = [0.0, 0.0, 0.0]
-    negate: int | None = None
-    occupied_thresh: float | None = Field(None, ge=0.0, le=1.0)
-    free_thresh: float | None = Field(None, ge=0.0, le=1.0)
-    mode: str | None = None
-
-    @field_validator("resolution")
-    @classmethod
-    def _resolution(cls, value: float) -> float:
-        return _resolution_at_least(value)
-
-    @field_validator("negate")
-    @classmethod
-    def _negate_01(cls, value: int | None) -> int | None:
-        return _negate_01(value)
-
-    @field_validator("mode")
-    @classmethod
-    def _mode(cls, value: str | None) -> str | None:
-        return _mode_known(value)
 
 
 def _resolution_at_least(value: float) -> float:
