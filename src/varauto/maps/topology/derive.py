@@ -12,11 +12,14 @@ nearest blocked cell), so they mean the same at 0.03 m and at 0.1 m per cell:
   Each region gets ``room-K`` at its widest place; each border piece between two regions
   gets ``door-A-B`` at its widest cell.
 * **junctions and ends** of the pruned medial axis (:mod:`varauto.maps.topology.skeleton`)
-  become ``junction-K`` and ``end-K``, unless they lie within the clearance of a via point
-  already placed (the same open place).
-* **ways round.** Where the geodesic Voronoi graph of those via points has fewer independent
-  cycles than the medial axis (a ring of corridors with no junction on it), the skeleton
-  cell furthest from every via point becomes ``way-K``, until it has as many.
+  become ``junction-K`` and ``end-K``.
+* **one place, one via point.** Doors first, then rooms, junctions and ends, a place is kept
+  only if it lies outside the clearance disc of every via point kept before it (and it
+  outside its own) and at least :data:`SEPARATION` robot radii from each.
+* **ways round.** Where a large obstacle (a courtyard, a block of shelves) has no cycle of
+  via points round it in their geodesic Voronoi graph (a ring of corridors with no
+  junction on it), the skeleton cell round it furthest from every via point becomes
+  ``way-K``, for up to three rounds.
 
 Every via point is a free cell, so it is clear of the footprint. Names count in raster
 order (top row first), so the same map and radius always give the same names and cells.
