@@ -105,3 +105,15 @@ def test_ascent_direction_points_along_the_path_towards_the_goal(office):
     first_step = path.points[1] - path.points[0]
     assert abs(np.linalg.norm(direction) - 1.0) < 1e-12
     assert direction @ first_step / np.linalg.norm(first_step) > 0.99
+
+
+@settings(max_examples=200, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1),
+       ij=st.lists(st.floats(-1.5, 9.5, allow_nan=False), min_size=2, max_size=2))
+def test_the_compiled_field_reads_are_bit_equal_to_their_python(seed, ij):
+    from varauto.control.paths import _gradient, _value
+
+    field = np.random.default_rng(seed).random((8, 8)) * 10.0 ** -np.arange(8)[:, None]
+    i, j = ij
+    assert _value(field, i, j) == _value.py_func(field, i, j)
+    assert _gradient(field, i, j) == _gradient.py_func(field, i, j)

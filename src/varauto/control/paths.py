@@ -18,6 +18,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from varauto.control.geometry import ij_to_world, segment_free_ij, world_to_ij
 from varauto.maps.grid import GridMap
@@ -61,13 +62,17 @@ def densify(points: np.ndarray, spacing: float) -> np.ndarray:
     return np.vstack([starts + offsets[:, None] * steps, points[-1:]])
 
 
+@njit(cache=True, nogil=True)
 def _at(field: np.ndarray, r: int, c: int) -> float:
     rows, cols = field.shape
-    return field.item(r, c) if 0 <= r < rows and 0 <= c < cols else 0.0
+    return field[r, c] if 0 <= r < rows and 0 <= c < cols else 0.0
 
 
+@njit(cache=True, nogil=True)
 def _value(field: np.ndarray, i: float, j: float) -> float:
-    """Bilinear interpolation of the cell-centre values at continuous ``(i, j)`` (0 outside)."""
+    """Bilinear interpolation of the cell-centre values at continuous ``(i, j)`` (0 outside).
+
+    Compiled (numba, no fast-math: the same IEEE operations as its ``py_func``, tested)."""
     i0, j0 = math.floor(i), math.floor(j)
     ti, tj = i - i0, j - j0
     top = _at(field, i0, j0) + tj * (_at(field, i0, j0 + 1) - _at(field, i0, j0))
@@ -75,10 +80,12 @@ def _value(field: np.ndarray, i: float, j: float) -> float:
     return top + ti * (bottom - top)
 
 
+@njit(cache=True, nogil=True)
 def _gradient(field: np.ndarray, i: float, j: float) -> tuple[float, float]:
     """Ascent direction at ``(i, j)``: central-difference gradients at the four surrounding
     centres, interpolated bilinearly. Unlike the gradient of the bilinear value it is
-    continuous across cell edges, so the ascent does not zigzag along ridges."""
+    continuous across cell edges, so the ascent does not zigzag along ridges. Compiled
+    like :func:`_value`."""
     i0, j0 = math.floor(i), math.floor(j)
     ti, tj = i - i0, j - j0
     gi = gj = 0.0
