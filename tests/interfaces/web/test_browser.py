@@ -475,3 +475,32 @@ def test_a_keepout_mask_zone_is_drawn_as_its_cells_not_its_box(
         assert inside[0] - inside[1] > 30, inside  # tinted red
         assert max(abs(a - b) for a, b in zip(cut_out, free, strict=True)) <= 2, (cut_out, free)
         shot(page, "web-keepout-mask")
+
+
+def test_a_page_of_another_origin_cannot_show_the_app_in_a_frame(browser, make_config,
+                                                                  tmp_path) -> None:
+    """Clickjacking: a foreign page frames the app invisibly; the browser must refuse to
+    load it there, so a click on that page can never reach the app's buttons."""
+    import http.server
+    import threading
+
+    with BackgroundServer(make_config(port=free_port())) as server:
+        (tmp_path / "frame.html").write_text(
+            f'<html><body><iframe id="app" src="{server.url}" width="900" height="600" '
+            f'style="opacity:0.01"></iframe></body></html>')
+        handler = lambda *a, **k: http.server.SimpleHTTPRequestHandler(  # noqa: E731
+            *a, directory=str(tmp_path), **k)
+        other = http.server.ThreadingHTTPServer(("127.0.0.1", free_port()), handler)
+        threading.Thread(target=other.serve_forever, daemon=True).start()
+        try:
+            page = browser.new_page()
+            page.goto(f"http://127.0.0.1:{other.server_address[1]}/frame.html")
+            page.wait_for_load_state("load")
+            child = page.frames[1]
+            # a refused frame holds Chromium's error page, never the app and its script
+            assert child.url != server.url and not child.url.startswith(server.url)
+            assert child.evaluate("typeof window.varauto") == "undefined"
+            page.close()
+        finally:
+            other.shutdown()
+            other.server_close()

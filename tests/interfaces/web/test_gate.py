@@ -108,3 +108,11 @@ def test_on_the_wire_a_foreign_origin_gets_403_and_no_token_closes_with_4401(
             _ws(ws_url)
         assert closed.value.rcvd.code == 4401
         assert '"hello"' in _ws(ws_url + "?token=s3cret")
+
+
+def test_every_response_forbids_framing_refusals_included(make_config) -> None:
+    with TestClient(create_app(make_config())) as client:
+        for response in (client.get("/"), client.get("/api/status"),
+                         client.get("/", headers={"host": "evil.example"})):
+            assert response.headers["x-frame-options"] == "DENY"
+            assert response.headers["content-security-policy"] == "frame-ancestors 'none'"

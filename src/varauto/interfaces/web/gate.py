@@ -89,6 +89,8 @@ class AccessGate:
         if scope["type"] not in ("http", "websocket"):
             await self.app(scope, receive, send)
             return
+        if scope["type"] == "http":
+            send = _not_framed(send)
         headers = _headers(scope)
         refusal = self._foreign(headers)
         if refusal is not None:
@@ -132,6 +134,22 @@ class AccessGate:
             await send(message)
 
         return wrapped
+
+
+NO_FRAMING = ((b"x-frame-options", b"DENY"),
+              (b"content-security-policy", b"frame-ancestors 'none'"))
+"""Sent with every HTTP response, refusals included: no page of another origin (nor of this
+one) may show the app in a frame, so no invisible frame can turn a click into a command
+(clickjacking). ``X-Frame-Options`` for old browsers, CSP ``frame-ancestors`` for new ones."""
+
+
+def _not_framed(send: Any) -> Any:
+    async def wrapped(message: dict[str, Any]) -> None:
+        if message["type"] == "http.response.start":
+            message = {**message, "headers": [*message.get("headers", []), *NO_FRAMING]}
+        await send(message)
+
+    return wrapped
 
 
 def _headers(scope: dict[str, Any]) -> dict[str, str]:
