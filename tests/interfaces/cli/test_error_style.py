@@ -31,6 +31,8 @@ def _run(args: list[str], capsys) -> tuple[int, str, str]:
         (["reproduce", "all"], "error: --out: missing: it is required"),
         (["plan", "office", "--from", "x", "--frm", "y"], "error: --frm: no such option"),
         (["maps", "nope"], "error: No such command 'nope'"),
+        (["trian"], "error: No such command 'trian' (did you mean 'train'?) (see varauto --help)"),
+        (["maps", "chek"], "error: No such command 'chek'. Did you mean 'check'?"),
         (["serve", "--speed", "0"], "error: --speed: 0: must be > 0 and <= 100"),
     ],
 )

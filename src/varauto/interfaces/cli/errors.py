@@ -8,6 +8,7 @@ This module imports typer only, so ``varauto --help`` stays quick (docs/benchmar
 
 from __future__ import annotations
 
+import difflib
 import sys
 from collections.abc import Sequence
 from typing import Any
@@ -46,12 +47,25 @@ def usage_error_line(exc: Any) -> str:
         missing = isinstance(exc, click.MissingParameter)
         reason = "missing: it is required" if missing else exc.message
     else:
-        reason = exc.message
+        reason = str(exc.message).rstrip(".") + _close_command(exc)
     reason = " ".join(str(reason).split()).rstrip(".").removeprefix("Value error, ")
     command = exc.ctx.command_path if exc.ctx is not None else "varauto"
     hint = f" (see {command} --help)"
     reason = reason or "bad usage"
     return error_line(where, reason + hint) if where else f"error: {reason}{hint}"
+
+
+def _close_command(exc: Any) -> str:
+    """`` (did you mean 'train'?)`` for an unknown command close to a real one, else ``''``."""
+    ctx = exc.ctx
+    given = str(exc.message).removeprefix("No such command ").strip("'\". ")
+    if ctx is None or not str(exc.message).startswith("No such command") \
+            or "Did you mean" in str(exc.message):
+        return ""
+    list_commands = getattr(ctx.command, "list_commands", None)
+    names = list_commands(ctx) if list_commands is not None else []
+    close = difflib.get_close_matches(given, names, n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
 
 
 def _param_name(param: Any, hint: Any) -> str | None:
