@@ -73,7 +73,8 @@ def check(
         RobotKind, typer.Option(help="The robot whose controllers --json describes.")
     ] = RobotKind.WHEELED,
     big: Annotated[
-        bool, typer.Option("--big", help="With --json: solve even a map beyond the memory budget.")
+        bool, typer.Option("--allow-big-map",
+                           help="With --json: solve even a map beyond the memory budget.")
     ] = False,
 ) -> None:
     """Check a map file: print its summary and warnings, or every problem (exit code 2).
@@ -173,7 +174,8 @@ def render(
         RobotKind, typer.Option(help="The robot whose controllers --graph draws.")
     ] = RobotKind.WHEELED,
     big: Annotated[
-        bool, typer.Option("--big", help="With --graph: solve even a map beyond the memory budget.")
+        bool, typer.Option("--allow-big-map",
+                           help="With --graph: solve even a map beyond the memory budget.")
     ] = False,
 ) -> None:
     """Draw a map (walls, safety margin, zones, via points, start and goal) to a PNG; a SLAM

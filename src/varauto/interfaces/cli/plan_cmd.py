@@ -165,7 +165,8 @@ def plan(
         bool, typer.Option("--route", help="Run the supervisor's whole route of controllers.")
     ] = False,
     big: Annotated[
-        bool, typer.Option("--big", help="Solve even a map beyond the memory budget.")
+        bool, typer.Option("--allow-big-map", "--big", help="Solve even a map beyond the memory "
+                     "budget (--big: the old name).")
     ] = False,
 ) -> None:
     """Plan and simulate the controller from one via point to another.
