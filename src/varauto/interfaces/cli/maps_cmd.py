@@ -30,6 +30,9 @@ from varauto.smdp.world import World, make_world
 app = typer.Typer(help="List, check and render maps.", no_args_is_help=True)
 
 MAP_HELP = "A map file, or the name of a built-in map."
+ROBOT = typer.Option(help="The robot whose controllers --json / --graph build.")
+BIG = typer.Option("--allow-big-map", help="With --json / --graph: solve even a map beyond the "
+                   "memory budget.")
 
 
 def _fail(lines: list[str]) -> typer.Exit:
@@ -69,13 +72,8 @@ def check(
         typer.Option("--json", help="Also build the controllers and write the graph here: "
                      "via points, controllers, robot, warnings."),
     ] = None,
-    robot: Annotated[
-        RobotKind, typer.Option(help="The robot whose controllers --json describes.")
-    ] = RobotKind.WHEELED,
-    big: Annotated[
-        bool, typer.Option("--allow-big-map",
-                           help="With --json: solve even a map beyond the memory budget.")
-    ] = False,
+    robot: Annotated[RobotKind, ROBOT] = RobotKind.WHEELED,
+    big: Annotated[bool, BIG] = False,
 ) -> None:
     """Check a map file: print its summary and warnings, or every problem (exit code 2).
 
@@ -170,13 +168,8 @@ def render(
     graph: Annotated[
         bool, typer.Option("--graph", help="Draw every controller's path (the controller graph).")
     ] = False,
-    robot: Annotated[
-        RobotKind, typer.Option(help="The robot whose controllers --graph draws.")
-    ] = RobotKind.WHEELED,
-    big: Annotated[
-        bool, typer.Option("--allow-big-map",
-                           help="With --graph: solve even a map beyond the memory budget.")
-    ] = False,
+    robot: Annotated[RobotKind, ROBOT] = RobotKind.WHEELED,
+    big: Annotated[bool, BIG] = False,
 ) -> None:
     """Draw a map (walls, safety margin, zones, via points, start and goal) to a PNG; a SLAM
     map is cropped to its known area."""

@@ -1,4 +1,4 @@
-"""The free space's medial axis as a graph: its junctions, its ends and its ways round.
+"""The free space's medial axis: its junctions and its ends, after clutter and spurs.
 
 scikit-image thins the free space to its skeleton (a line one cell wide half way between the
 walls). Two things on a real SLAM map are not topology and are removed first, each by a
@@ -19,8 +19,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import ndimage
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 from skimage.morphology import skeletonize
 
 CLUTTER = 2.0
@@ -30,8 +28,6 @@ SPUR = 2.0
 _EIGHT = np.ones((3, 3), dtype=bool)
 _RING = np.array([[1, 1, 1], [1, 0, 1], [1, 1, 1]], dtype=np.uint8)
 _MAX_PASSES = 64
-_MIN_RING = 8
-"""Cells: a closed skeleton line shorter than this is a blob, not a way round."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -44,10 +40,6 @@ class MedialAxis:
     """Each junction's cells ``(N, 2)`` (a junction of a thinned line is a small cluster)."""
     ends: np.ndarray
     """``(N, 2)`` cells where a branch ends (a dead end)."""
-    branches: list[tuple[int, ...]]
-    """Per branch, the junctions it joins (indices into :attr:`junctions`)."""
-    cycle_rank: int
-    """Independent ways round in the skeleton: what the derived via points must keep."""
 
 
 def without_clutter(free: np.ndarray, clearance: np.ndarray) -> np.ndarray:
@@ -59,10 +51,9 @@ def without_clutter(free: np.ndarray, clearance: np.ndarray) -> np.ndarray:
     around = ndimage.maximum(clearance, ring, index=np.arange(1, count + 1))
     rows, cols = free.shape
     filled = np.zeros(count + 1, dtype=bool)
-    for k, box in enumerate(ndimage.find_objects(labels), start=1):
-        rs, cs = box
+    for k, (rs, cs) in enumerate(ndimage.find_objects(labels), start=1):
         on_edge = rs.start == 0 or cs.start == 0 or rs.stop == rows or cs.stop == cols
-        extent = max(box[0].stop - box[0].start, box[1].stop - box[1].start)
+        extent = max(rs.stop - rs.start, cs.stop - cs.start)
         filled[k] = not on_edge and extent < CLUTTER * around[k - 1]
     return free | filled[labels]
 
@@ -79,8 +70,7 @@ def medial_axis(open_space: np.ndarray, clearance: np.ndarray) -> MedialAxis:
         skel = skel & ~np.isin(parts.branch_labels, spurs)
     parts = _Parts(skel)
     junctions = [np.argwhere(parts.junction_labels == k) for k in range(1, parts.n_junctions + 1)]
-    branches = [tuple(sorted(parts.touches.get(b, ()))) for b in range(1, parts.n_branches + 1)]
-    return MedialAxis(skel, junctions, np.argwhere(parts.degree == 1), branches, parts.cycle_rank())
+    return MedialAxis(skel, junctions, np.argwhere(parts.degree == 1))
 
 
 class _Parts:
@@ -121,33 +111,3 @@ class _Parts:
             if len(js) == 1 and self.ends_per_branch[b] >= 1
             and self.length[b - 1] < SPUR * at[next(iter(js)) - 1]
         ]
-
-    def cycle_rank(self) -> int:
-        """``E - V + C`` of the multigraph: junctions and ends are nodes, branches edges (a
-        branch touching ``t > 2`` junctions is a star of ``t`` edges round a node of its own;
-        a closed loop with no junction, one node and one edge)."""
-        n_end = int((self.degree == 1).sum())
-        nodes = self.n_junctions + n_end
-        edges: list[tuple[int, int]] = []
-        end_node = iter(range(self.n_junctions, nodes))
-        loops = 0
-        for b in range(1, self.n_branches + 1):
-            ends = [next(end_node) for _ in range(int(self.ends_per_branch[b]))]
-            members = [j - 1 for j in sorted(self.touches.get(b, ()))] + ends
-            if not members and self.length[b - 1] < _MIN_RING:
-                nodes += 1  # a dot or a blob: a place, no way round
-            elif not members or (len(members) == 1 and not ends):
-                loops += 1  # a ring with no junction, or a branch from a junction back to it
-                nodes += len(members) == 0
-                edges += [(members[0], members[0])] if members else [(nodes - 1, nodes - 1)]
-            elif len(members) == 2:
-                edges.append((members[0], members[1]))
-            else:
-                nodes += 1
-                edges += [(nodes - 1, m) for m in members]
-        if nodes == 0:
-            return 0
-        rows, cols = zip(*edges, strict=True) if edges else ((), ())
-        adj = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(nodes, nodes))
-        n_comp, _ = connected_components(adj, directed=False)
-        return len(edges) - nodes + int(n_comp)

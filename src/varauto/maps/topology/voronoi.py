@@ -45,12 +45,12 @@ class VoronoiPartition:
         return {p for a, b in self.boundary for p in ((a, b), (b, a))}
 
 
-def geodesic_voronoi(grid: GridMap, free: np.ndarray | None = None) -> VoronoiPartition:
-    """The partition of ``free`` (default: the cells motion may enter) by ``grid``'s via points.
+def geodesic_voronoi(grid: GridMap) -> VoronoiPartition:
+    """The partition of the cells motion may enter by ``grid``'s via points.
 
     Via points on blocked cells or outside the grid get no region.
     """
-    free = ~grid.blocked if free is None else free
+    free = ~grid.blocked
     names = tuple(grid.via_points)
     seeds = [grid.via_points[n].cell for n in names]
     ok = [k for k, (r, c) in enumerate(seeds) if grid.in_bounds(r, c) and free[r, c]]
