@@ -71,8 +71,9 @@ def test_loop_side_room_is_off_the_direct_route():
 
 def test_building_is_large_and_in_ros_form():
     building = load_map("building")
-    rows, cols = building.shape
-    assert rows >= 1000 and cols >= 1000 and building.resolution == 0.05
+    rows, cols = building.fine.shape  # the file's grid; the footprint needs 0.1 m cells
+    assert rows >= 1000 and cols >= 1000 and building.fine.resolution == 0.05
+    assert building.shape == (500, 500) and building.resolution == 0.1
     assert 10 <= len(building.via_points) <= 20
     assert building.origin == (-25.0, -25.0)
     assert (~building.blocked).mean() > 0.5  # room for random goals

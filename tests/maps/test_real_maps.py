@@ -11,7 +11,8 @@ from varauto.commands.subgoals import simple_route_through
 from varauto.control.domains import passes_through
 from varauto.learning.qlearning import QLearner
 from varauto.learning.settings import LearnSettings
-from varauto.maps import load_map
+from varauto.maps import check_map, load_map
+from varauto.maps.coarsen import factor_of, ways
 from varauto.maps.topology import voronoi_of
 from varauto.maps.topology.voronoi import cycle_rank
 from varauto.smdp.world import make_world
@@ -57,6 +58,10 @@ def test_a_subgoal_across_the_office_has_a_route_that_never_comes_back():
 @pytest.mark.slow
 def test_the_warehouse_of_a_million_and_a_half_cells_loads_and_plans():
     grid = load_map(require(WAREHOUSE))
-    assert grid.occupied.size > 1_500_000 and len(grid.via_points) >= 10
-    world = make_world(grid, cache=False, big=True)
+    assert grid.fine.occupied.size > 1_500_000 and len(grid.via_points) >= 10
+    assert factor_of(grid) == 3  # 0.03 m cells merged to 0.09 m for the 0.25 m robot
+    assert ways(grid) == (1, 12) and ways(grid.fine) == (1, 15)
+    [warning] = [w for w in check_map(grid) if "coarsened" in w]  # and it says what it closed
+    assert "less than 0.06 m to spare" in warning
+    world = make_world(grid, cache=False)
     assert cycle_rank({tuple(sorted(p)) for p in world.supervisor.motions}) >= 5

@@ -58,3 +58,17 @@ def dead_end_corridor(res: float = 0.1) -> GridMap:
     box(WALL, 4.0, 20 - WALL, 5.6, value=False)
     box(9.2, 5.6, 10.8, 9.8, value=False)
     return GridMap("tee", occ, res, robot_radius=0.25)
+
+
+def two_rooms(res: float = 0.03, door: float = 0.9, pillars: float | None = None) -> GridMap:
+    """Two 5 m x 4 m rooms joined by one door of ``door`` metres; with ``pillars``, the west
+    room has two 1 m pillars that far apart (a way round between them)."""
+    occ, box = _raster(10.0 + 3 * WALL, 4.0 + 2 * WALL, res)
+    box(0, 0, 11, WALL), box(0, 4 + WALL, 11, 5), box(0, 0, WALL, 5)
+    box(10 + 2 * WALL, 0, 11, 5)
+    middle = 5.0 + WALL
+    box(middle, 0, middle + WALL, 5)
+    box(middle, 2.0 - door / 2, middle + WALL, 2.0 + door / 2, value=False)
+    if pillars is not None:
+        box(1.5, 1.5, 2.5, 2.5), box(2.5 + pillars, 1.5, 3.5 + pillars, 2.5)
+    return GridMap("two-rooms", occ, res, robot_radius=0.25)

@@ -4,8 +4,9 @@ plain CHOLMOD factorisation of the same grid (issue "real buildings", section 4)
 Both run in fresh interpreters so that each peak memory is that process's own
 (``ru_maxrss``):
 
-* the reference reads the map, builds the 5-point Laplacian of its free cells (each free
-  cell coupled to its four neighbours, Dirichlet zero at every blocked cell) with SciPy
+* the reference reads the map, builds the 5-point Laplacian of the free cells of the
+  file's own grid (its resolution, before varauto coarsens it; each free cell coupled to
+  its four neighbours, Dirichlet zero at every blocked cell) with SciPy
   and factorises it once with scikit-sparse's CHOLMOD (``cholesky``), timing the
   factorisation alone: what any harmonic planner on that grid must pay at least once;
 * varauto runs ``python -m varauto train MAP --episodes N`` with an empty field cache: loading
@@ -52,7 +53,8 @@ def factorise_child(source: str) -> None:
     """In a fresh interpreter: factorise ``source``'s Laplacian once; print JSON."""
     from sksparse.cholmod import cholesky
 
-    free = ~load_map(source).blocked
+    grid = load_map(source)
+    free = ~(grid if grid.fine is None else grid.fine).blocked  # the file's own grid
     matrix = laplacian(free)
     t0 = time.perf_counter()
     factor = cholesky(matrix)
@@ -94,12 +96,15 @@ def run(source: str, episodes: int = 300) -> dict[str, Any]:
                 "--allow-big-map"]
         _, wall, peak = _child(argv, env)
     grid = load_map(source)
+    file_grid = grid if grid.fine is None else grid.fine
     return {
         "benchmark": "building",
         "machine": machine_info(),
         "map": source,
-        "cells": int(grid.occupied.size),
-        "resolution_m": grid.resolution,
+        "cells": int(file_grid.occupied.size),
+        "resolution_m": file_grid.resolution,
+        "grid_cells": int(grid.occupied.size),
+        "grid_resolution_m": grid.resolution,
         "via_points": len(grid.via_points),
         "episodes": episodes,
         "reference": ref,

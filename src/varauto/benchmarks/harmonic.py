@@ -50,6 +50,7 @@ from varauto.control.harmonic import (
 )
 from varauto.control.paths import descend, discrete_ascent_reaches
 from varauto.maps import GridMap, load_map
+from varauto.maps.coarsen import at_file_resolution
 
 TARGET_BUILDING_SPEEDUP = 1.8
 """The default backend against SuperLU on ``building`` + 50 via points (issue 8)."""
@@ -191,7 +192,7 @@ def bench_small(name: str, bench: HarmonicBench, rng: np.random.Generator) -> di
 
 def bench_large(bench: HarmonicBench, rng: np.random.Generator, progress: Progress) -> dict:
     """The large map: time for all fields, descent from every cell, the paper's convention."""
-    grid = load_map(bench.large_map)
+    grid = at_file_resolution(load_map(bench.large_map))  # the solver at the file's 1 M cells
     blocked = grid.blocked
     goals = random_goals(blocked, bench.large_vias, rng)
     progress(f"large map: {len(goals)} fields, default backend against SuperLU")
@@ -314,7 +315,7 @@ def _check_goal(grid: GridMap, field: np.ndarray, goal, bench: HarmonicBench, rn
 
 def huge_child(source: str, scale: int, n_vias: int, seed: int) -> None:
     """Run in a subprocess: factorise the scaled map, solve, print JSON with ``ru_maxrss``."""
-    grid = scaled_map(load_map(source), scale)
+    grid = scaled_map(at_file_resolution(load_map(source)), scale)
     blocked = grid.blocked
     goals = random_goals(blocked, n_vias, np.random.default_rng(seed))
     rss_before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
@@ -356,8 +357,8 @@ def bench_huge(bench: HarmonicBench) -> dict[str, Any]:
 def bench_cache(name: str) -> dict[str, Any]:
     """Cold (solve and write) against warm (read) start of ``controller_fields``."""
     with tempfile.TemporaryDirectory(prefix="varauto-bench-") as tmp:
-        t_cold, _ = _timed(lambda: controller_fields(load_map(name), cache_dir=Path(tmp)))
-        grid = load_map(name)
+        grid = at_file_resolution(load_map(name))
+        t_cold, _ = _timed(lambda: controller_fields(grid, cache_dir=Path(tmp)))
         t_warm, _ = _timed(lambda: controller_fields(grid, cache_dir=Path(tmp)))
         size = sum(p.stat().st_size for p in Path(tmp).glob("fields-*.npy"))
     return {

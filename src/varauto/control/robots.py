@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
+from varauto.maps.coarsen import refitted
 from varauto.maps.grid import GridMap
 from varauto.maps.topology import rederived
 
@@ -145,7 +146,9 @@ def fit_robot(grid: GridMap, robot: Robot, radius: float | None = None) -> tuple
     radius = float(radius)
     fitted_grid = grid if grid.robot_radius == radius else replace(grid, robot_radius=radius)
     if fitted_grid.radius != grid.radius:
-        fitted_grid = rederived(fitted_grid)  # derived via points fit the footprint they had
+        # A coarsened grid is coarsened again for this footprint, and derived via points
+        # placed anew: they fit the footprint they were derived for.
+        fitted_grid = rederived(refitted(grid, radius))
     fitted_robot = robot if robot.radius == radius else replace(robot, radius=radius)
     return fitted_grid, fitted_robot
 

@@ -13,6 +13,7 @@ import re
 import numpy as np
 from scipy import ndimage
 
+from varauto.maps.coarsen import factor_of, ways
 from varauto.maps.errors import MapProblem, ProblemList
 from varauto.maps.grid import GridMap
 
@@ -228,9 +229,30 @@ def shared_cell_warnings(grid: GridMap) -> list[str]:
     return out
 
 
+def coarsening_warnings(grid: GridMap) -> list[str]:
+    """A coarsened map whose free space lost gaps of the file's grid (pieces or holes), with
+    how little room those gaps leave (:mod:`varauto.maps.coarsen`)."""
+    if grid.fine is None:
+        return []
+    k = factor_of(grid)
+    (pieces, holes), (was_pieces, was_holes) = ways(grid), ways(grid.fine, grid.radius)
+    if (pieces, holes) == (was_pieces, was_holes):
+        return []
+    room = (k - 1) * grid.fine.resolution
+    return [f"{grid.source}: resolution: coarsened {k}x ({grid.fine.resolution:g} m -> "
+            f"{grid.resolution:g} m cells): gaps that leave the robot less than {room:g} m to "
+            f"spare on a side are closed (free space of {_ways(was_pieces, was_holes)} at the "
+            f"file's resolution, of {_ways(pieces, holes)} here)"]
+
+
+def _ways(pieces: int, holes: int) -> str:
+    return (f"{pieces} piece{'' if pieces == 1 else 's'} with "
+            f"{holes} hole{'' if holes == 1 else 's'}")
+
+
 def map_warnings(grid: GridMap) -> list[str]:
-    """Every warning of :func:`check_map`: reachability first, then shared cells."""
-    return reachability_warnings(grid) + shared_cell_warnings(grid)
+    """Every warning of :func:`check_map`: reachability, shared cells, then coarsening."""
+    return reachability_warnings(grid) + shared_cell_warnings(grid) + coarsening_warnings(grid)
 
 
 # ------------------------------------------------------------------------- summary
@@ -257,9 +279,13 @@ def summarize(grid: GridMap) -> str:
     radius_from = "" if grid.robot_radius is not None else (
         " (the map gives no robot.radius: each command uses its robot kind's radius)"
     )
+    coarse = "" if grid.fine is None else (
+        f" (the file's {grid.fine.resolution:g} m cells merged {factor_of(grid)} x "
+        f"{factor_of(grid)}: the footprint needs none finer)"
+    )
     return (
         f"{grid.name} ({grid.source}): {rows} x {cols} cells ({w:g} m x {h:g} m) at "
-        f"{grid.resolution:g} m per cell, origin ({grid.origin[0]:g}, {grid.origin[1]:g})"
+        f"{grid.resolution:g} m per cell{coarse}, origin ({grid.origin[0]:g}, {grid.origin[1]:g})"
         f"{f', yaw {grid.yaw:g} rad' if grid.yaw else ''}; "
         f"{free:.0f}% free, {usable:.0f}% free after inflating by the robot radius "
         f"{grid.radius:g} m{radius_from}. {len(grid.via_points)} via points{derived}: "

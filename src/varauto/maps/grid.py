@@ -137,6 +137,9 @@ class GridMap:
     """Radians, counter-clockwise: how the map frame is turned in the world (ROS origin yaw)."""
     task_derived: bool = False
     """Start and goal were chosen by :func:`varauto.maps.topology.default_task`, not given."""
+    fine: GridMap | None = field(default=None, compare=False, repr=False)
+    """The map at its file's resolution when this one is that map coarsened for its
+    footprint (:func:`varauto.maps.coarsen.coarsened`); ``None`` otherwise."""
 
     # ----------------------------------------------------------------- geometry
     @property

@@ -20,6 +20,7 @@ import yaml
 from varauto.maps import masks, ros
 from varauto.maps.builtin import builtin_names, builtin_path
 from varauto.maps.check import check_map, name_problems
+from varauto.maps.coarsen import coarsened
 from varauto.maps.errors import MapError, MapProblem, ProblemList
 from varauto.maps.grid import GridMap, ViaPoint, Zone
 from varauto.maps.schema import (
@@ -275,14 +276,20 @@ def _build(spec: MapSpec, occupied: np.ndarray, path: Path, problems: ProblemLis
         zones=tuple(z for z in zones if z is not None),
         source=problems.file,
     )
-    if not problems.items:
-        grid = _with_topology(grid, problems)
+    if grid.via_points or problems.items:
+        _check(grid, problems)  # in the file's cells, before any coarsening
+        problems.raise_if_any()
+    grid = _with_topology(coarsened(grid), problems)
+    _check(grid, problems)
+    problems.raise_if_any()
+    return grid
+
+
+def _check(grid: GridMap, problems: ProblemList) -> None:
     try:
         check_map(grid)
     except MapError as exc:
         problems.extend(exc.problems)
-    problems.raise_if_any()
-    return grid
 
 
 def _with_topology(grid: GridMap, problems: ProblemList) -> GridMap:

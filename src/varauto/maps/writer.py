@@ -21,6 +21,7 @@ import yaml
 
 from varauto.maps import ros
 from varauto.maps.check import check_map
+from varauto.maps.coarsen import at_file_resolution
 from varauto.maps.grid import GridMap, Zone
 
 
@@ -32,6 +33,7 @@ def write_ros(grid: GridMap, yaml_path: str | Path) -> Path:
     the old file or the new one, never half of one. The images and masks are written
     before the YAML that points to them. Missing folders of ``yaml_path`` are created.
     Zone ``i`` given as a mask is written as ``<stem>-keepout-<i>.yaml`` and ``.pgm``.
+    A coarsened map (:mod:`varauto.maps.coarsen`) is written at its file's resolution.
 
     Returns:
         ``yaml_path``, ready for :func:`~varauto.maps.loader.load_map`.
@@ -39,6 +41,7 @@ def write_ros(grid: GridMap, yaml_path: str | Path) -> Path:
     Raises:
         MapError: if the map fails :func:`~varauto.maps.check.check_map`.
     """
+    grid = at_file_resolution(grid)  # a coarsened map is written on the file's own grid
     check_map(grid)
     yaml_path = Path(yaml_path)
     image_path = yaml_path.with_name(f"{yaml_path.stem}.pgm")

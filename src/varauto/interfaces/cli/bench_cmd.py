@@ -375,6 +375,8 @@ def building(
     with console.status(f"building benchmark on {source}"):
         report = run(source, episodes)
     ref, ours = report["reference"], report["varauto"]
+    coarse = (f", coarsened to {report['grid_resolution_m']:g} m ({report['grid_cells']:,} cells)"
+              if report["grid_cells"] != report["cells"] else "")
     rows = [
         (f"CHOLMOD factorisation, {ref['unknowns']:,} unknowns", f"{ref['factorise_s']:.2f} s, "
          f"{ref['peak_rss_mib']:.0f} MiB peak", "reference"),
@@ -384,7 +386,8 @@ def building(
         ("varauto train, peak memory", f"{ours['peak_rss_mib']:.0f} MiB "
          f"({report['memory_ratio']:.2f}x)", met(report["memory_ratio"] <= 1.25, "<= 1.25x")),
     ]
-    _print_table(f"Building {report['map']} ({report['cells']:,} cells, "
-                 f"{report['via_points']} via points)", rows, report["machine"])
+    _print_table(f"Building {report['map']} ({report['cells']:,} cells at "
+                 f"{report['resolution_m']:g} m{coarse}; {report['via_points']} via points)",
+                 rows, report["machine"])
     if json_out is not None:
         write_json(json_out, report)

@@ -13,7 +13,7 @@ DESCRIPTIONS = {
     "office": "rooms off a corridor, a cubicle in the bottom-left room (paper, Fig. 3)",
     "loop": "a route past a side room whose two via points invite a loop (paper, Fig. 6)",
     "mavhome-lab": "the MavHome lab: via-001..via-005, a wall between start and goal (Fig. 9)",
-    "building": "a 50 m x 50 m building floor at 0.05 m (1000 x 1000 cells), for scale",
+    "building": "a 50 m x 50 m building floor at 0.05 m (1000 x 1000 cells, used at 0.1 m)",
 }
 """One line per built-in map, for ``varauto maps list``."""
 
