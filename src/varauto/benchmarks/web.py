@@ -311,7 +311,8 @@ def run(bench: WebBench | None = None,
     from varauto.interfaces.web.background import BackgroundServer, free_port
     from varauto.interfaces.web.config import ServerConfig
 
-    config = ServerConfig(map=bench.map, db=":memory:", port=free_port(), save_every_s=3600)
+    config = ServerConfig(map=bench.map, db=":memory:", port=free_port(), save_every_s=3600,
+                          build_first=True)
     with BackgroundServer(config) as server:
         for n in bench.clients:
             if progress is not None:

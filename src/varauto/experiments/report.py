@@ -63,7 +63,8 @@ def write_report(path: Path, sections: Sequence[ExperimentResult], data: dict[st
     """Write ``report.md`` atomically: header, settings, then one section per experiment."""
     which = data["experiments"]
     command = "varauto reproduce " + ("all" if len(which) > 1 else which[0]) + \
-        f" --seeds {data['seeds']}" + (" --quick" if data["quick"] else "")
+        f" --seeds {data['seeds']}" + (" --quick" if data["quick"] else "") + \
+        "".join(f" --map {m}" for m in data.get("maps", ()))
     total = sum(times.values())
     lines = [
         "# Reproduction of the paper's experiments",

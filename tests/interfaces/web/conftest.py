@@ -46,13 +46,14 @@ def room_map(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture
 def make_config(room_map: Path, tmp_path: Path) -> Callable[..., Any]:
     """``make_config(**overrides)``: a ServerConfig on the room map with its db in tmp_path
-    (TestClient's requests carry ``Host: testserver``, so that name is allowed)."""
+    (TestClient's requests carry ``Host: testserver``, so that name is allowed), built
+    before it answers (a tab's first message is its hello)."""
     from varauto.interfaces.web.config import ServerConfig
 
     def make(**overrides: Any) -> ServerConfig:
         values: dict[str, Any] = {"map": str(room_map), "db": tmp_path / "sessions.sqlite",
                                   "speed": 16.0, "save_every_s": 0.5,
-                                  "allowed_hosts": ("testserver",)}
+                                  "allowed_hosts": ("testserver",), "build_first": True}
         values.update(overrides)
         return ServerConfig(**values)
 

@@ -173,6 +173,41 @@ def test_choosing_another_robot_or_map_shows_its_progress_then_its_session(
         assert seen["hello"] == cleared, f"the progress went before the session came: {seen}"
 
 
+def test_the_page_shows_the_first_maps_build_while_the_server_already_answers(
+    make_config, browser, monkeypatch
+) -> None:
+    import threading
+
+    import varauto.interfaces.web.hub as hub
+
+    release, real = threading.Event(), hub.make_world
+
+    def slow_world(source, robot, progress=None):  # a big map: the build takes a while
+        progress("harmonic fields: factorising 1,000,000 free cells")
+        assert release.wait(60)
+        return real(source, robot, progress=progress)
+
+    monkeypatch.setattr(hub, "make_world", slow_world)
+    with BackgroundServer(make_config(port=free_port(), build_first=False)) as server:
+        page = browser.new_page(viewport={"width": 1280, "height": 800})
+        errors: list[str] = []
+        page.on("pageerror", lambda err: errors.append(str(err)))
+        page.goto(server.url)  # the page loads, and says what is being built
+        page.wait_for_function("document.getElementById('job-text').textContent"
+                               ".includes('factorising 1,000,000 free cells')", timeout=20000)
+        assert page.is_visible("#job-progress") and page.is_disabled("#train")
+        release.set()
+        page.wait_for_function("window.varauto.state.hello !== null"
+                               " && window.varauto.state.hello !== undefined", timeout=60000)
+        page.wait_for_function("document.getElementById('job-text').textContent === ''",
+                               timeout=10000)
+        assert page.inner_text("#session-id") == "session room-wheeled"
+        assert page.is_enabled("#train")
+        page.wait_for_function("window.varauto.state.frame !== null", timeout=10000)
+        page.close()
+    assert errors == [], f"the page raised: {errors}"
+
+
 def test_arrow_keys_steer_the_robot_even_when_a_control_has_the_focus(
     make_config, open_page
 ) -> None:

@@ -75,3 +75,43 @@ def test_a_later_choice_wins_and_the_tab_stays_where_it_chose(make_config) -> No
         opening = [m for m in seen if m["type"] == "progress" and m["kind"] == "open"]
         assert opening and opening[-1]["finished"], seen
         assert msg["type"] == "frame" and msg["session"] == "room-wheeled"
+
+
+def test_the_server_answers_while_its_map_is_built_and_the_page_sees_the_build(
+        make_config, monkeypatch) -> None:
+    import threading
+
+    from fastapi.testclient import TestClient
+
+    import varauto.interfaces.web.hub as hub
+    from varauto.interfaces.web.server import create_app
+
+    release, building = threading.Event(), threading.Event()
+    real = hub.make_world
+
+    def slow_world(source, robot, progress=None):  # a big map: the build takes a while
+        progress("harmonic fields: factorising 1,000,000 free cells")
+        building.set()
+        assert release.wait(30)
+        return real(source, robot, progress=progress)
+
+    monkeypatch.setattr(hub, "make_world", slow_world)
+    lines: list[str] = []
+    config = make_config(progress=lines.append, build_first=False)  # as `varauto serve`
+    with TestClient(create_app(config)) as http:
+        assert building.wait(30)
+        assert http.get("/").status_code == 200  # the page loads before the map is built
+        assert http.get("/api/maps").json()["running"] == []
+        with http.websocket_connect("/ws") as ws:
+            first = ws.receive_json()  # a tab that comes meanwhile hears the latest step
+            assert first["type"] == "progress" and first["kind"] == "open"
+            assert first["text"].endswith("factorising 1,000,000 free cells")
+            release.set()
+            seen = [ws.receive_json()]
+            while seen[-1]["type"] != "hello":
+                seen.append(ws.receive_json())
+            assert seen[-1]["session"] == "room-wheeled"
+            assert any(m["type"] == "progress" and m["finished"] for m in seen), seen
+    assert lines[0] == "opening map room for the wheeled robot"
+    assert "opening map room for the wheeled robot: harmonic fields: factorising 1,000,000 " \
+           "free cells" in lines

@@ -40,7 +40,7 @@ def socket(room_map, tmp_path_factory):
     from varauto.interfaces.web.config import ServerConfig
 
     config = ServerConfig(map=str(room_map), db=tmp_path_factory.mktemp("fz") / "s.sqlite",
-                          speed=16.0, allowed_hosts=("testserver",))
+                          speed=16.0, allowed_hosts=("testserver",), build_first=True)
     with TestClient(create_app(config)) as c, c.websocket_connect("/ws") as ws:
         ws.receive_json()
         yield c, ws

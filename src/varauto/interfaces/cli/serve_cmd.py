@@ -154,7 +154,8 @@ def serve(
     config = ServerConfig(map=map_source, robot=str(robot), db=db, host=host,
                           port=port, token=access, speed=speed,
                           allowed_hosts=tuple(allow_host or ()),
-                          keep_records=keep_records or None)
+                          keep_records=keep_records or None,
+                          progress=lambda line: typer.echo(line, err=True))
     shown = f"[{host}]" if ":" in host else host
     url = f"http://{shown}:{port}/" + (f"?token={access}" if access else "")
     typer.echo(f"varauto web app on {map_source} ({robot}): {url}")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -46,6 +47,12 @@ class ServerConfig:
     """Learning settings of a new session."""
     session: SessionSettings = field(default_factory=SessionSettings)
     """Settings of a new live session."""
+    build_first: bool = False
+    """Build the primary session before answering any request (for scripts that call the
+    API at once). By default the server answers at once and the page shows the build."""
+    progress: Callable[[str], None] | None = field(default=None, compare=False, repr=False)
+    """Told each step of building the primary session at start (``varauto serve`` prints
+    them); the page shows them too."""
 
 
 def map_key(source: str) -> str:

@@ -45,6 +45,10 @@ class Hub:
         self.primary = session_id(map_key(config.map), config.robot)
         self.sessions: dict[str, LiveSession] = {}
         self._opening: dict[str, asyncio.Future[LiveSession]] = {}
+        self._watching: dict[str, list[Notify]] = {}
+        """Who hears the progress of each session being opened."""
+        self._latest: dict[str, dict[str, Any]] = {}
+        """The last progress message of each session being opened, for a late watcher."""
 
     def map_names(self) -> list[str]:
         return sorted(self.maps)
@@ -52,7 +56,8 @@ class Hub:
     async def open(self, map_name: str, robot: str, notify: Notify | None = None) -> LiveSession:
         """The live session of ``map_name`` and ``robot``: running, resumed, or new.
 
-        ``notify`` gets ``progress`` messages (``kind: "open"``) while a session is built.
+        ``notify`` gets ``progress`` messages (``kind: "open"``) while a session is built,
+        also when another caller started the build (it hears the latest step at once).
         """
         if map_name not in self.maps:
             raise ValueError(f"unknown map {map_name!r} (maps: {', '.join(self.map_names())})")
@@ -62,12 +67,18 @@ class Hub:
         if sid in self.sessions:
             return self.sessions[sid]
         if sid in self._opening:
-            return await self._opening[sid]
+            return await self._join(sid, notify)
         loop = asyncio.get_running_loop()
         future: asyncio.Future[LiveSession] = loop.create_future()
         self._opening[sid] = future
+        self._watching[sid] = [] if notify is None else [notify]
         text = f"opening map {map_name} for the {robot} robot"
-        tell = notify or (lambda message: None)
+
+        def tell(message: dict[str, Any]) -> None:
+            self._latest[sid] = message
+            for watcher in list(self._watching.get(sid, ())):
+                watcher(message)
+
         tell({"type": "progress", "kind": "open", "done": 0, "total": 1, "finished": False,
               "text": text})
         progress = _progress_to(loop, tell, text)
@@ -80,22 +91,34 @@ class Hub:
             future.set_result(live)
             return live
         except BaseException as err:
-            future.set_exception(err)
-            future.exception()  # retrieved: waiters get it, nobody is warned twice
+            if not future.done():
+                future.set_exception(err)
+                future.exception()  # retrieved: waiters get it, nobody is warned twice
             raise
         finally:
             del self._opening[sid]
             tell({"type": "progress", "kind": "open", "done": 1, "total": 1, "finished": True})
+            del self._watching[sid], self._latest[sid]
 
-    async def session_by_id(self, sid: str | None) -> LiveSession:
-        """A stored or running session by id (the primary one for ``None``)."""
+    async def _join(self, sid: str, notify: Notify | None) -> LiveSession:
+        """Wait for the session being opened; ``notify`` hears its latest step at once."""
+        if notify is not None:
+            self._watching[sid].append(notify)
+            notify(self._latest[sid])
+        return await asyncio.shield(self._opening[sid])  # a waiter that goes stops no build
+
+    async def session_by_id(self, sid: str | None, notify: Notify | None = None) -> LiveSession:
+        """A stored or running session by id (the primary one for ``None``); ``notify``
+        hears the progress of opening it (:meth:`open`)."""
         sid = sid or self.primary
         if sid in self.sessions:
             return self.sessions[sid]
+        if sid in self._opening:  # the server's start, or another tab, is building it
+            return await self._join(sid, notify)
         info = self.store.session(sid)
         if info is None:
             raise KeyError(f"no session {sid!r}")
-        return await self.open(info["map"], info["robot"])
+        return await self.open(info["map"], info["robot"], notify=notify)
 
     def _build(self, sid: str, map_name: str, robot: str,
                progress: BuildProgress | None = None) -> RobotSession:

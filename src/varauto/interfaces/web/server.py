@@ -14,8 +14,10 @@ Host or Origin is refused, and on a non-loopback host the access token is needed
 from __future__ import annotations
 
 import asyncio
+import logging
+import re
 import secrets
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable
 from contextlib import asynccontextmanager
 from importlib import resources
 from pathlib import Path
@@ -45,6 +47,7 @@ from varauto.interfaces.web.store import Store
 from varauto.interfaces.web.viewers import Client
 from varauto.supervisor.verdicts import Reason, Verdict
 
+log = logging.getLogger(__name__)
 STATIC_DIR = Path(str(resources.files("varauto.interfaces.web") / "static"))
 
 
@@ -88,10 +91,18 @@ def create_app(config: ServerConfig | None = None) -> Any:
         store = Store(config.db, keep_records=config.keep_records)
         hub = Hub(config, store)
         app.state.store, app.state.hub = store, hub
-        await hub.open(*_primary(hub))
+        # The primary session is built while the server already answers: a big map takes a
+        # while, and the page shows the build's progress (docs/web.md).
+        opening = asyncio.create_task(hub.open(*_primary(hub), notify=_told(config.progress)))
+        opening.add_done_callback(_log_failure)
+        if config.build_first:
+            await asyncio.shield(opening)
         try:
             yield
         finally:
+            if not opening.done():
+                opening.cancel()
+            await asyncio.gather(opening, return_exceptions=True)
             await hub.close()
             store.close()
 
@@ -111,6 +122,28 @@ def create_app(config: ServerConfig | None = None) -> Any:
     app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
     app.add_middleware(BodyLimit, limits={"/api/sessions/replay": config.max_replay_bytes})
     return AccessGate(app, config.host, config.token, config.allowed_hosts)
+
+
+def _told(progress: Callable[[str], None] | None) -> Callable[[dict[str, Any]], None] | None:
+    """The primary session's build progress as lines for ``progress`` (the terminal of
+    ``varauto serve``): each new step once."""
+    if progress is None:
+        return None
+    last = ""
+
+    def tell(message: dict[str, Any]) -> None:
+        nonlocal last
+        step = re.sub(r"[\d,]+", "#", message.get("text", ""))
+        if message.get("text") and step != last:
+            last = step
+            progress(message["text"])
+
+    return tell
+
+
+def _log_failure(task: asyncio.Task[Any]) -> None:
+    if not task.cancelled() and task.exception() is not None:
+        log.error("building the primary session failed", exc_info=task.exception())
 
 
 def _primary(hub: Hub) -> tuple[str, str]:
@@ -138,10 +171,10 @@ def _routes(app: FastAPI) -> None:  # noqa: C901 - one place that lists every ro
         client = Client(websocket.send_text)
         pump = asyncio.create_task(client.pump())
         try:
-            live = await hub.session_by_id(session)
+            live = await hub.session_by_id(session, notify=client.post)
         except (KeyError, ValueError) as err:
             client.post(m.error_reply(m.error_text(err), error="unknown-session"))
-            live = await hub.session_by_id(None)
+            live = await hub.session_by_id(None, notify=client.post)
         live.attach(client, hub.map_names())
         try:
             while True:
