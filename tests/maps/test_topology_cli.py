@@ -53,6 +53,9 @@ def test_maps_check_says_what_was_derived_and_writes_the_graph(saver_map, tmp_pa
     assert set(doc) >= {"via_points", "controllers", "robot", "warnings"}
     assert all(set(v) == {"xy", "derived"} and v["derived"] for v in doc["via_points"].values())
     assert doc["robot"]["radius"] == 0.25
+    grid = doc["grid"]  # 0.05 m cells, merged 2 x 2 for the 0.25 m robot (model.md §5.3)
+    assert grid["file_resolution"] == 0.05 and grid["merged"] == 2
+    assert grid["resolution"] == pytest.approx(0.1)
     for c in doc["controllers"]:
         assert set(c) == {"from", "to", "length_m", "tau_s"} and c["length_m"] > 0
         assert c["tau_s"] > 0 and c["from"] in doc["via_points"] and c["to"] in doc["via_points"]

@@ -24,6 +24,7 @@ from varauto.interfaces.cli.common import (
 from varauto.maps import GridMap, MapError, builtin_names, check_map, load_map, summarize
 from varauto.maps.budget import budget_problem
 from varauto.maps.builtin import describe
+from varauto.maps.coarsen import factor_of
 from varauto.maps.topology import rederived, with_topology
 from varauto.smdp.world import World, make_world
 
@@ -123,6 +124,9 @@ def graph_json(world: World, robot: str, warnings: list[str]) -> dict[str, Any]:
             for m in [by_pattern[Pattern.HARMONIC]]
         ],
         "robot": {"kind": robot, "radius": float(world.robot.radius)},
+        "grid": {"resolution": grid.resolution, "shape": list(grid.shape),
+                 "file_resolution": (grid if grid.fine is None else grid.fine).resolution,
+                 "merged": factor_of(grid)},
         "warnings": warnings,
     }
 
