@@ -18,6 +18,7 @@ $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[dev,ray]'
+	$(BIN)/varauto compile  # numba's kernels, once: no first run sits silent compiling
 	touch $(STAMP)
 
 # Re-pin after changing dependencies and seeing `make test` pass (review the diff).

@@ -53,3 +53,14 @@ def drop_if_stale(module_file: str, depends_on: Sequence[str]) -> bool:
     except OSError:  # a read-only install: numba then caches elsewhere, or not at all
         pass
     return True
+
+
+def is_cached(module_file: str) -> bool:
+    """Whether numba's on-disk cache holds compiled kernels of ``module_file`` (an index
+    file beside it, or under ``$NUMBA_CACHE_DIR``): if not, the first call compiles them,
+    which takes seconds (``varauto compile`` does it ahead, and ``make install`` runs that)."""
+    stem = Path(module_file).stem
+    moved = os.environ.get("NUMBA_CACHE_DIR")
+    if moved:
+        return any(Path(moved).rglob(f"{stem}.*.nbi"))
+    return any((Path(module_file).parent / "__pycache__").glob(f"{stem}.*.nbi"))

@@ -46,6 +46,11 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
         "Run one training run per cell of a sweep file; resumes where a stopped sweep left off.",
     ),
     "export": ("export_cmd", "app", "Export runs in other tools' formats."),
+    "compile": (
+        "compile_cmd",
+        "compile_",
+        "Compile the numba kernels now, once, so that no later run waits for it.",
+    ),
 }
 """``name -> (module in varauto.interfaces.cli, attribute, one-line help)``: a Typer app
 (a command group) or a command function. The help line is what ``--help`` lists; a test

@@ -19,6 +19,7 @@ from varauto.interfaces.cli.common import (
     progress_bar,
     write_json,
 )
+from varauto.interfaces.cli.compile_cmd import say_if_cold
 from varauto.learning.agent_file import load_agent, save_agent
 from varauto.learning.qlearning import QLearner
 from varauto.learning.settings import LearnSettings
@@ -81,6 +82,7 @@ def train(
     and resuming for b more equals learning a + b at once.
     """
     check_output(save, json_out)
+    say_if_cold()
     with fail_on_bad_input():
         world = make_world(map_source, robot, radius=radius, big=big)
         graph = world.task(start, goal)
@@ -189,6 +191,7 @@ def run(
 ) -> None:
     """Execute a learned agent's greedy policy on the map in continuous simulation."""
     check_output(json_out, png)
+    say_if_cold()
     with fail_on_bad_input():
         world = make_world(map_source, robot, radius=radius, big=big)
         graph = world.task(start, goal)  # unknown --start / --goal: exit 2, named

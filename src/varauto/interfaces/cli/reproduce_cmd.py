@@ -15,6 +15,7 @@ import typer
 from varauto.experiments.runner import EXPERIMENTS, prepare_output, selected
 from varauto.experiments.runner import reproduce as run_all
 from varauto.interfaces.cli.common import fail_on_bad_input
+from varauto.interfaces.cli.compile_cmd import MODULES, say_if_cold
 from varauto.interfaces.cli.sweep_cmd import ADDRESS, BACKEND, WORKERS, BackendKind, backend_options
 
 CHOICES = ", ".join(["all", *EXPERIMENTS])
@@ -115,6 +116,7 @@ def reproduce(
         settings = backend_options(backend, workers, address)
     if quick:
         typer.echo("--quick: small episode budgets; the numbers are not a full run's", err=True)
+    say_if_cold(MODULES)
     t0 = time.perf_counter()
     with _progress() as factory:
         data = run_all(experiment, out, seeds=seeds, quick=quick, progress=factory,

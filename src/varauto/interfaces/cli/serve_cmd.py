@@ -17,6 +17,7 @@ from typing import Annotated
 import typer
 
 from varauto.interfaces.cli.common import RobotKind, bad_input, fail_on_bad_input
+from varauto.interfaces.cli.compile_cmd import say_if_cold
 
 
 def default_db() -> Path:
@@ -148,6 +149,7 @@ def serve(
         grid = load_map(map_source)
         check_budget(grid)  # the page's sessions solve it; $VARAUTO_MEMORY_BUDGET_GB goes ahead
     _refuse_impossible_task(grid)
+    say_if_cold()
     db = check_db(db, given=True) if db is not None else check_db(_default_folder(), given=False)
     sock = listen_socket(host, port)
     access = token_for(host, token)
