@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from varauto.commands.autonomy import Autonomy
 from varauto.commands.session import RobotSession
 from varauto.learning import kernels
 
@@ -151,7 +152,17 @@ def _situation(s: RobotSession) -> dict[str, Any]:
         "start": s.start,
         "goal": s.goal,
         "episode": s.learner.episodes,
+        "waiting_s": _waiting(s),
     }
+
+
+def _waiting(s: RobotSession) -> float | None:
+    """Seconds a supervised robot still waits at its via point for a command before it
+    decides itself, or ``None`` when it is not waiting (docs/web.md)."""
+    if (s.autonomy is not Autonomy.SUPERVISED or s.leg is not None or s.at is None
+            or s.route or s.steering is not None or s.at == s.goal):
+        return None
+    return round(max(0.0, s.settings.decision_timeout_s - s.waited), 2)
 
 
 def status(session: RobotSession) -> dict[str, Any]:

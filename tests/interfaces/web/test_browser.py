@@ -242,7 +242,8 @@ def test_a_restarted_server_resumes_the_session_in_the_page(tmp_path, open_page)
         assert frame(page)["episode"] >= before  # the resumed session's frame, not a fresh one
         # the panel follows at 8 Hz (until then it shows the last frame before the restart)
         page.wait_for_function("document.getElementById('status-episode').textContent"
-                               " === String(window.varauto.state.frame.episode)", timeout=10000)
+                               " === String(window.varauto.state.frame.episode + 1)",
+                               timeout=10000)  # the episode running now
         page.select_option("#field-select", "room-se")
         page.wait_for_function("window.varauto.view.field !== null")
         page.evaluate("window.varauto.state.lastVerdict = null")
@@ -539,3 +540,46 @@ def test_a_page_of_another_origin_cannot_show_the_app_in_a_frame(browser, make_c
         finally:
             other.shutdown()
             other.server_close()
+
+
+def test_a_newcomer_sees_what_the_map_shows_and_what_the_robot_waits_for(
+    make_config, open_page
+) -> None:
+    with BackgroundServer(make_config(port=free_port(), speed=1.0)) as server:
+        page = open_page(server.url)
+        legend = page.inner_text("#draw-legend")
+        for words in ("the robot", "while you steer it", "where it went", "the path of the "
+                      "controller", "learned policy", "your command still", "start", "goal",
+                      "too close to a wall", "forbidden zone"):
+            assert words in legend, legend
+        page.click("#explain summary")
+        explained = " ".join(page.inner_text("#explain").split())
+        assert "Q what the robot expects to earn" in explained
+        assert "no command can ever make the robot go round in a loop" in explained
+        assert page.inner_text("#actions thead th:last-child") == "command"
+        page.wait_for_function("document.getElementById('status-done').textContent"
+                               " === `(${window.varauto.state.frame.episode} done)`")
+        assert page.inner_text("#status-episode") == str(frame(page)["episode"] + 1)
+        # supervised: at a via point the robot says it waits, and how long it still will
+        page.click("input[value=supervised]")  # (the frames set the radios: no page.check)
+        page.wait_for_function("window.varauto.state.frame.autonomy === 'supervised'")
+        waits = "document.getElementById('status-heading').textContent"
+        page.wait_for_function(f"{waits}.startsWith('waiting for your command')", timeout=30000)
+        first = float(re.search(r"in ([\d.]+) s", page.inner_text("#status-heading"))[1])
+        page.wait_for_function(f"(/in ([\\d.]+) s/.exec({waits}) || [0, 99])[1] < {first}",
+                               timeout=10000)
+        # autonomous: a held arrow key is refused again and again, and logged once, counted
+        page.click("input[value=autonomous]")
+        page.wait_for_function("window.varauto.state.frame.autonomy === 'autonomous'")
+        page.keyboard.down("ArrowUp")
+        page.wait_for_function("[...document.querySelectorAll('#events li')].some((li) =>"
+                               " li.textContent.includes('autonomous') && Number("
+                               "li.dataset.times || 1) >= 3)", timeout=10000)
+        page.keyboard.up("ArrowUp")
+        lines = page.eval_on_selector_all("#events li", "els => els.map((e) => e.textContent)")
+        refused = [t for t in lines if "refused, the robot is autonomous" in t]
+        assert len(refused) == 1 and "×" in refused[0], lines
+        shot(page, "web-newcomer-1280")
+        page.set_viewport_size({"width": 800, "height": 900})  # a narrow window
+        page.wait_for_function("document.getElementById('map').clientWidth >= 700")
+        shot(page, "web-newcomer-800")

@@ -138,12 +138,17 @@ let lastCurve = "";
 function updatePanel() {
   const f = state.frame;
   if (!f) return;
-  $("status-at").textContent = f.at || "between via points";
+  $("status-where").textContent = f.at ? "at" : "left";
+  $("status-at").textContent = f.at || f.last_via || "–";
+  $("status-doing").textContent = f.heading_to ? "going to" : "";
   $("status-heading").textContent = f.heading_to
     ? (f.pattern && f.pattern !== "harmonic" ? `${f.heading_to} (${f.pattern})` : f.heading_to)
-    : (f.steering ? "steered by you" : "–");
+    : f.steering ? "steered by you"
+    : f.waiting_s !== null && f.waiting_s !== undefined
+      ? `waiting for your command: it decides itself in ${f.waiting_s.toFixed(1)} s` : "–";
   $("status-task").textContent = `${f.start} → ${f.goal}`;
-  $("status-episode").textContent = f.episode;
+  $("status-episode").textContent = f.episode + 1; // the one running now
+  $("status-done").textContent = `(${f.episode} done)`;
   $("status-epsilon").textContent = f.epsilon.toFixed(3);
   $("status-pose").textContent =
     `(${f.pose.x.toFixed(2)}, ${f.pose.y.toFixed(2)}) m, ${(f.pose.theta * 180 / Math.PI).toFixed(0)}°`;

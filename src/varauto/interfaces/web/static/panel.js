@@ -86,10 +86,19 @@ export function updateEvents(list, events, keep = 200) {
   const fresh = events.filter((e) => e.seq > shown);
   if (!fresh.length) return;
   for (const e of fresh) {
+    const said = esc(e.text) + (e.reason ? ` <b>[${esc(e.reason)}]</b>` : "");
+    const last = list.firstElementChild;
+    if (last && last.dataset.said === said) { // the same again (a held key): count it
+      const n = Number(last.dataset.times || 1) + 1;
+      last.dataset.times = String(n);
+      last.querySelector(".t").textContent = e.t.toFixed(1);
+      last.querySelector(".times").textContent = `×${n}`;
+      continue;
+    }
     const li = document.createElement("li");
     li.className = e.kind;
-    li.innerHTML = `<span class="t">${e.t.toFixed(1)}</span>${esc(e.text)}`
-      + (e.reason ? ` <b>[${esc(e.reason)}]</b>` : "");
+    li.dataset.said = said;
+    li.innerHTML = `<span class="t">${e.t.toFixed(1)}</span>${said}<span class="times"></span>`;
     list.prepend(li);
   }
   while (list.children.length > keep) list.lastChild.remove();
