@@ -121,6 +121,31 @@ def test_corrupt_cache_file_is_ignored_and_rewritten(office):
     )
 
 
+def test_a_corrupted_byte_of_a_cached_file_is_a_miss_solved_and_rewritten(office):
+    names = list(office.via_points)
+    expected = controller_fields(office, cache=False)
+    controller_fields(office)
+    (path,) = cache.cache_dir().glob("fields-*.npy")
+    data = bytearray(path.read_bytes())
+    data[len(data) // 2] ^= 0xFF  # a byte of one field value (the header is 128 bytes)
+    path.write_bytes(bytes(data))
+    fields = controller_fields(office)
+    for name in names:
+        np.testing.assert_array_equal(fields[name], expected[name])
+    stored = cache.load_fields(path.stem.removeprefix("fields-"), names, office.shape)
+    assert stored is not None, "the corrupted file was not rewritten"
+    np.testing.assert_array_equal(stored, np.stack([expected[n] for n in names]))
+
+
+def test_a_cached_file_without_its_checksum_is_a_miss(office):
+    controller_fields(office)
+    (path,) = cache.cache_dir().glob("fields-*.npy")
+    key, names = path.stem.removeprefix("fields-"), list(office.via_points)
+    stored = np.array(cache.load_fields(key, names, office.shape))
+    np.save(path, stored, allow_pickle=False)  # the same fields as a bare .npy
+    assert cache.load_fields(key, names, office.shape) is None
+
+
 def test_cache_key_changes_with_map_and_via_points(office):
     names = list(office.via_points)
     cells = [office.via_points[n].cell for n in names]
