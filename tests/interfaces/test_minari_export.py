@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import os
+import re
+import shlex
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +26,7 @@ from varauto.learning.qlearning import QLearner  # noqa: E402
 from varauto.smdp.world import make_world  # noqa: E402
 
 SETTINGS = {"seed": 4}
+README = Path(__file__).resolve().parents[2] / "README.md"
 
 
 def _load(out: Path, dataset_id: str, monkeypatch):
@@ -154,7 +160,8 @@ def test_an_agent_file_is_rolled_out_and_replays_in_the_recovered_env(tmp_path, 
     ("args", "message"),
     [(["nobody", "--db", "{db}"], "no session of that id"),
      (["nobody", "--db", "{tmp}/none.sqlite"], "--db: no file"),
-     (["loop-wheeled", "--db", "{db}", "--out", "{tmp}/missing"], "--out: is not an existing"),
+     (["loop-wheeled", "--db", "{db}", "--out", "{tmp}/bad.json"], "--out: is not a folder"),
+     (["loop-wheeled", "--db", "{db}", "--out", "{tmp}/bad.json/d"], "bad.json is not a folder"),
      (["{tmp}/bad.json", "--map", "loop"], "not a varauto agent file")],
 )
 def test_bad_sources_exit_2_with_one_line(session_db, tmp_path, args, message) -> None:
@@ -216,3 +223,50 @@ def test_a_compacted_session_starts_from_its_base_snapshot(tmp_path, monkeypatch
     restore(fresh, doc["base"]["snapshot"])
     journal_episodes(fresh, doc["records"])
     assert views.learning_state(fresh) == views.learning_state(s)
+
+
+def _readme_minari_block() -> list[str]:
+    """The README's fenced sh block of the Minari export, one command a line (no comments)."""
+    blocks = re.findall(r"^```sh\n(.*?)^```", README.read_text(encoding="utf-8"), re.M | re.S)
+    (block,) = [b for b in blocks if "varauto export minari" in b and "load_dataset" in b]
+    return [line.strip() for line in block.splitlines() if line.strip()]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("made", [False, True], ids=["no-folder", "after-mkdir"])
+def test_the_readmes_minari_commands_work_as_written(made, tmp_path, monkeypatch) -> None:
+    """``--out datasets/``, relative, created unless ``made``; the README's load line reads it."""
+    lines = _readme_minari_block()
+    exports = [shlex.split(line, comments=True) for line in lines
+               if line.startswith("varauto export minari")]  # fmt: skip
+    (load,) = [line for line in lines if "load_dataset" in line]
+    assert [args[3] for args in exports] == ["agent.json", "office-wheeled"]
+    monkeypatch.chdir(tmp_path)
+    if made:
+        (tmp_path / "datasets").mkdir()
+    monkeypatch.setenv("VARAUTO_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "data"))  # varauto serve's sessions file
+    from varauto.commands.episodes import train
+
+    learner = QLearner(make_world("office").task(), seed=1)
+    train(learner, 20, [])
+    save_agent(tmp_path / "agent.json", learner)  # as `varauto train office ... --save agent.json`
+    session = new_session("office", "wheeled", SETTINGS)
+    session.train(3)
+    (tmp_path / "data" / "varauto").mkdir(parents=True)
+    store = Store(tmp_path / "data" / "varauto" / "sessions.sqlite")
+    store.create("office-wheeled", "office", "wheeled", SETTINGS)
+    store.save("office-wheeled", session.take_journal(), [], None)
+    store.close()
+    for args in exports:
+        result = CliRunner().invoke(app, args[1:])
+        assert result.exit_code == 0, f"{shlex.join(args)}: {result.output}"
+    env_words = shlex.split(load)
+    assert env_words[:2] == ["MINARI_DATASETS_PATH=datasets", "python"]
+    done = subprocess.run([sys.executable, *env_words[2:]], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=300,
+                          env={**os.environ, "MINARI_DATASETS_PATH": "datasets"})  # fmt: skip
+    assert done.returncode == 0 and "MinariDataset" in done.stdout, done.stderr
+    datasets = tmp_path / "datasets"
+    assert _load(datasets, "varauto/office/agent-explore-v0", monkeypatch).total_episodes == 100
+    assert _load(datasets, "varauto/office/session-office-wheeled-v0", monkeypatch).total_steps

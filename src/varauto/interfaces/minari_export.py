@@ -218,22 +218,26 @@ def _stack(infos: list[Any]) -> Any:
 def write_dataset(out: Path, dataset_id: str, episodes: list[Episode],
                   env: gym.envs.registration.EnvSpec | gym.Env, *, algorithm: str,
                   description: str) -> Exported:  # fmt: skip
-    """Write ``episodes`` as the Minari dataset ``dataset_id`` under the folder ``out``;
-    ``env`` (a spec, or an env made from one) is what ``recover_environment()`` rebuilds.
+    """Write ``episodes`` as the Minari dataset ``dataset_id`` under the folder ``out``
+    (created if missing); ``env`` (a spec, or an env made from one) is what
+    ``recover_environment()`` rebuilds.
 
     Raises:
         ExportError: no episodes, or a dataset of that id already in ``out``.
+        OSError: ``out`` cannot be created.
     """
     import warnings
 
     import minari
     from minari.data_collector import EpisodeBuffer
 
+    out = Path(out).expanduser().resolve()  # minari writes a relative path doubled
     if not episodes:
         raise ExportError("nothing to export: no transition was recorded")
     if (out / dataset_id).exists():
         raise ExportError(f"{out / dataset_id}: a dataset of that name exists; choose "
                           "another --name or --out")  # fmt: skip
+    out.mkdir(parents=True, exist_ok=True)
     buffers = [
         EpisodeBuffer(id=i, observations=ep.observations, actions=ep.actions,
                       rewards=ep.rewards, terminations=ep.terminations,

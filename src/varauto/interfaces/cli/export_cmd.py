@@ -2,13 +2,16 @@
 
 AGENT is an agent file (``varauto train --save``); its map is ``--map`` or the built-in map
 whose via points it knows. SESSION is a web session's id in the sessions file (``--db``,
-default the one ``varauto serve`` uses), for example ``office-wheeled``. The layout of the
-dataset is in :mod:`varauto.interfaces.minari_export`.
+default the one ``varauto serve`` uses), for example ``office-wheeled``. DIR is created if
+missing and made absolute before minari sees it: minari writes a relative one doubled
+(``datasets/ID/data/datasets/ID/data/main_data.hdf5``). The layout of the dataset is in
+:mod:`varauto.interfaces.minari_export`.
 """
 
 from __future__ import annotations
 
 import json
+import os
 from enum import StrEnum
 from pathlib import Path
 from typing import Annotated, Any
@@ -31,7 +34,8 @@ class Policy(StrEnum):
 def minari_cmd(
     source: Annotated[str, typer.Argument(
         metavar="AGENT|SESSION", help="An agent file, or a web session's id in --db.")],
-    out: Annotated[Path, typer.Option(help="Folder of Minari datasets to write into.")],
+    out: Annotated[Path, typer.Option(
+        help="Folder of Minari datasets to write into (created if missing).")],
     name: Annotated[str | None, typer.Option(
         help="Dataset name (default: from the agent file or the session).")] = None,
     map_source: Annotated[str | None, typer.Option(
@@ -56,8 +60,10 @@ def minari_cmd(
     except ImportError:  # could not do it (1), the input is fine
         typer.echo(error_line("minari", "not installed; pip install 'varauto[minari]'"), err=True)
         raise typer.Exit(1) from None
-    if not out.is_dir():
-        raise bad_input(str(out), "is not an existing folder", "--out")
+    problem = _folder_problem(out.expanduser().resolve())
+    if problem is not None:
+        raise bad_input(str(out), problem, "--out")
+    out = out.expanduser().resolve()  # minari doubles a relative path (issue 21)
     with fail_on_bad_input():
         if Path(source).is_file():
             done = _export_agent(Path(source), out, name, map_source, str(robot), episodes,
@@ -68,6 +74,16 @@ def minari_cmd(
                f"({done.users_steps} commanded by the user) in {done.path}")  # fmt: skip
     typer.echo(f"load: MINARI_DATASETS_PATH={out} python -c \"import minari; "
                f"print(minari.load_dataset('{done.dataset_id}'))\"")  # fmt: skip
+
+
+def _folder_problem(out: Path) -> str | None:
+    """Why the datasets folder ``out`` (absolute) can be neither used nor created, or ``None``."""
+    existing = next(p for p in (out, *out.parents) if p.exists())
+    if not existing.is_dir():
+        return "is not a folder" if existing == out else f"{existing} is not a folder"
+    if not os.access(existing, os.W_OK | os.X_OK):
+        return f"cannot write in folder {existing}"
+    return None
 
 
 def _export_agent(path: Path, out: Path, name: str | None, map_source: str | None, robot: str,
