@@ -1,14 +1,18 @@
 """``varauto serve [MAP]``: the interactive web app (docs/web.md).
 
-Checks everything first (map, robot, speed, the sessions file, and that the address can be
-bound: the port is free and the host is an address of this machine), then prints the URL
-(with the access token when the host is not loopback) and runs until Ctrl-C on the socket it
-already holds. Bad input is one ``error:`` line and exit code 2, before anything is printed.
+Checks everything first (map, robot, speed, the token file, the sessions file, and that the
+address can be bound: the port is free and the host is an address of this machine), then
+prints the URL (with the access token when the host is not loopback) and runs until Ctrl-C
+on the socket it already holds. Bad input is one ``error:`` line and exit code 2, before
+anything is printed. The token comes from ``--token``, ``--token-file`` (its first line:
+the command line, which ``ps`` shows everyone, then holds no secret) or ``$VARAUTO_TOKEN``;
+one shorter than :data:`~varauto.interfaces.web.server.SHORT_TOKEN` gets a warning line.
 """
 
 from __future__ import annotations
 
 import errno
+import os
 import socket
 import sqlite3
 from pathlib import Path
@@ -88,6 +92,53 @@ def _bind_error(host: str, port: int, exc: OSError) -> typer.Exit:
     return bad_input(where, f"cannot listen there ({exc.strerror or exc})", "--host")
 
 
+def read_token_file(path: Path) -> str:
+    """The access token in ``path``: its first line, stripped.
+
+    Raises:
+        typer.Exit: code 2 after one line naming the file: it cannot be read, is not UTF-8
+            text, or its first line is empty.
+    """
+    try:
+        with path.open(encoding="utf-8") as file:
+            first = file.readline()
+    except (OSError, UnicodeDecodeError) as exc:
+        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else "not UTF-8 text"
+        raise bad_input(str(path), f"cannot read the token ({reason})", "--token-file") from None
+    if not first.strip():
+        raise bad_input(str(path), "its first line is empty; write the token there",
+                        "--token-file")  # fmt: skip
+    return first.strip()
+
+
+def given_token(token: str | None, token_file: Path | None) -> tuple[str | None, str]:
+    """The token the user gave and where (``--token``, the file or ``VARAUTO_TOKEN``), for
+    the messages; ``(None, "")`` when none was given.
+
+    Raises:
+        typer.Exit: code 2 after one line: both options given, or an empty ``--token``.
+    """
+    if token is not None and token_file is not None:
+        raise bad_input("--token-file", "give --token or --token-file, not both")
+    if token_file is not None:
+        return read_token_file(token_file), str(token_file)
+    if token is not None:
+        if not token.strip():
+            raise bad_input("--token", "is empty; give a token or leave --token out")
+        return token, "--token"
+    from_env = os.environ.get("VARAUTO_TOKEN") or None  # empty counts as unset
+    return from_env, "VARAUTO_TOKEN" if from_env else ""
+
+
+def _warn_if_short(token: str | None, where: str) -> None:
+    from varauto.interfaces.web.server import SHORT_TOKEN
+
+    if token is not None and len(token) < SHORT_TOKEN:
+        typer.echo(f"warning: {where}: {len(token)} characters is short for an access token "
+                   f"(it can be guessed); use {SHORT_TOKEN} or more, or leave it out for a "
+                   "new one", err=True)  # fmt: skip
+
+
 def _refuse_impossible_task(grid) -> None:
     """Exit 1 when the map's own task cannot be done: its goal is cut off from its start."""
     from varauto.maps.reach import task_reason
@@ -117,8 +168,12 @@ def serve(
     ] = None,
     token: Annotated[
         str | None,
-        typer.Option(envvar="VARAUTO_TOKEN", help="Access token to require (default: a new one "
-                     "when the host is not loopback)."),
+        typer.Option(help="Access token to require (default: $VARAUTO_TOKEN, else a new one "
+                     "when the host is not loopback). Visible in ps: prefer --token-file."),
+    ] = None,
+    token_file: Annotated[
+        Path | None,
+        typer.Option(help="File whose first line is the access token (kept out of ps)."),
     ] = None,
     speed: Annotated[
         float, typer.Option(help="Simulation speed of a new session (simulated s per s), "
@@ -144,6 +199,7 @@ def serve(
 
     if not 0 < speed <= 100:
         raise bad_input("--speed", f"{speed:g}: must be > 0 and <= 100")
+    token, token_from = given_token(token, token_file)
     with fail_on_bad_input():
         grid = load_map(map_source)
         check_budget(grid)  # the page's sessions solve it; $VARAUTO_MEMORY_BUDGET_GB goes ahead
@@ -151,6 +207,7 @@ def serve(
     db = check_db(db, given=True) if db is not None else check_db(_default_folder(), given=False)
     sock = listen_socket(host, port)
     access = token_for(host, token)
+    _warn_if_short(token, token_from)
     config = ServerConfig(map=map_source, robot=str(robot), db=db, host=host,
                           port=port, token=access, speed=speed,
                           allowed_hosts=tuple(allow_host or ()),

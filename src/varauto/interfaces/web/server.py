@@ -51,6 +51,11 @@ log = logging.getLogger(__name__)
 STATIC_DIR = Path(str(resources.files("varauto.interfaces.web") / "static"))
 
 
+SHORT_TOKEN = 16
+"""A given token with fewer characters than this gets a warning from ``varauto serve``: a new
+one has 24 (18 random bytes), and anyone who reaches the port can try tokens."""
+
+
 def token_for(host: str, token: str | None = None) -> str | None:
     """The access token a server on ``host`` needs: none on loopback, else ``token`` or new."""
     if is_loopback(host) and token is None:
