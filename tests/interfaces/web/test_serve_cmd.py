@@ -128,3 +128,9 @@ def test_token_and_token_file_together_exit_2(started, tmp_path) -> None:
 def test_an_empty_token_exits_2(started) -> None:
     result = started("--token", "")
     assert result.exit_code == 2 and result.stderr.startswith("error: --token: ")
+
+
+def test_a_token_with_url_characters_is_printed_escaped(started) -> None:
+    result = started("--token", "a&b#c d/e%f+ghijklmnop")
+    assert result.exit_code == 0, result.output
+    assert "?token=a%26b%23c%20d%2Fe%25f%2Bghijklmnop" in result.stdout

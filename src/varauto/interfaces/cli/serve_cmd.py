@@ -16,6 +16,7 @@ import os
 import socket
 import sqlite3
 from pathlib import Path
+from urllib.parse import quote
 from typing import Annotated
 
 import typer
@@ -216,7 +217,7 @@ def serve(
                           keep_records=keep_records or None,
                           progress=lambda line: typer.echo(line, err=True))
     shown = f"[{host}]" if ":" in host else host
-    url = f"http://{shown}:{port}/" + (f"?token={access}" if access else "")
+    url = f"http://{shown}:{port}/" + (f"?token={quote(access, safe='')}" if access else "")
     typer.echo(f"varauto web app on {map_source} ({robot}): {url}")
     typer.echo(f"sessions: {config.db}")
     if not is_loopback(host):
