@@ -16,8 +16,8 @@ import os
 import socket
 import sqlite3
 from pathlib import Path
-from urllib.parse import quote
 from typing import Annotated
+from urllib.parse import quote
 
 import typer
 
