@@ -71,10 +71,24 @@ def _commands() -> list[list[str]]:
 def test_help_shows_choices_and_no_raw_markup(command, capsys) -> None:
     code, out, _ = _run([*command, "--help"], capsys)
     assert code == 0 and "`" not in out and "<bool>" not in out
+    for python in ("<str>", "<int", "<float", "<path>", "<list[", "<file>"):
+        assert python not in out, f"a Python type in {' '.join(command)} --help: {python}"
     if "--robot" in out:
-        assert "<wheeled|legged>" in out
+        assert "wheeled|legged" in out
     if "--mode" in out:
-        assert "<guidance|training|full>" in out
+        assert "guidance|training|full" in out
+
+
+def test_help_paragraphs_wrap_at_the_terminal_not_at_the_docstrings_lines(capsys) -> None:
+    import os
+
+    os.environ["COLUMNS"] = "200"
+    try:
+        code, out, _ = _run(["train", "--help"], capsys)
+    finally:
+        del os.environ["COLUMNS"]
+    assert code == 0
+    assert "learning a episodes, saving and resuming for b more equals learning a + b" in out
 
 
 @pytest.mark.slow

@@ -8,6 +8,8 @@ matplotlib, scipy or gymnasium (docs/benchmarks.md, "Start-up").
 from __future__ import annotations
 
 import importlib
+import inspect
+import re
 from typing import Any
 
 import click
@@ -67,7 +69,19 @@ def load_command(name: str) -> click.Command:
         holder.add_typer(target, name=name)
     else:
         holder.command(name)(target)
-    return typer.main.get_command(holder).commands[name]
+    command = typer.main.get_command(holder).commands[name]
+    _reflow_help(command)
+    return command
+
+
+def _reflow_help(command: click.Command) -> None:
+    """Each paragraph of ``command``'s help (and its subcommands') on one line, so that
+    ``--help`` wraps it at the terminal's width, not where the docstring's lines end."""
+    if command.help:
+        paragraphs = re.split(r"\n\s*\n", inspect.cleandoc(command.help))
+        command.help = "\n\n".join(" ".join(p.split()) for p in paragraphs)
+    for sub in getattr(command, "commands", {}).values():
+        _reflow_help(sub)
 
 
 class _Listed(click.Command):

@@ -77,23 +77,45 @@ def _param_name(param: Any, hint: Any) -> str | None:
     return (longs or param.opts)[0]
 
 
-def _hide_flag_types() -> None:
-    """Show no ``<bool>`` type after a flag (``--quick``, ``--help``) in ``--help``."""
-    option = getattr(typer.core, "TyperOption", None)
-    shown = getattr(option, "display_type_rich", None)
-    if shown is None or getattr(shown, "_varauto", False):
-        return
+def _readable_types() -> None:
+    """``--help`` names each value's kind in words, not as Python types: no type after a flag
+    (``--quick``), TEXT, INTEGER, NUMBER or PATH instead of ``<str>``, ``<int range>``,
+    ``<float>``, ``<path>`` and ``<list[str]>``, choices as ``wheeled|legged``, and an
+    argument only by its name (``MAP``)."""
+    for cls in (getattr(typer.core, "TyperOption", None),
+                getattr(typer.core, "TyperArgument", None)):
+        shown = getattr(cls, "display_type_rich", None)
+        if shown is None or getattr(shown, "_varauto", False):
+            continue
 
-    def display_type_rich(self: Any, ctx: Any) -> str | None:
-        return None if self.is_flag and self.metavar is None else shown(self, ctx)
+        def display_type_rich(self: Any, ctx: Any, _shown: Any = shown) -> str | None:
+            if getattr(self, "is_flag", False) and self.metavar is None:
+                return None
+            if self.metavar is not None:  # an argument shows it as its name already
+                return None if self.param_type_name == "argument" else self.metavar
+            label = _shown(self, ctx)
+            return None if label is None else _word(str(label).removeprefix("<").removesuffix(">"))
 
-    display_type_rich._varauto = True  # type: ignore[attr-defined]
-    option.display_type_rich = display_type_rich
+        display_type_rich._varauto = True  # type: ignore[attr-defined]
+        cls.display_type_rich = display_type_rich
+
+
+_WORDS = {"str": "TEXT", "int": "INTEGER", "int range": "INTEGER", "float": "NUMBER",
+          "float range": "NUMBER", "path": "PATH", "file": "FILE", "directory": "FOLDER",
+          "bool": "BOOLEAN"}
+"""Typer's type labels as ``--help`` shows them."""
+
+
+def _word(label: str) -> str:
+    """``str`` -> ``TEXT``, ``list[str]`` -> ``TEXT`` (the help says it repeats), a choice
+    ``wheeled|legged`` as it is."""
+    inner = label.removeprefix("list[").removesuffix("]") if label.startswith("list[") else label
+    return _WORDS.get(inner, inner)
 
 
 def run_app(app: typer.Typer, args: Sequence[str] | None = None) -> None:
     """Run the CLI with one error style: usage errors are one ``error:`` line, exit code 2."""
-    _hide_flag_types()
+    _readable_types()
     try:
         code = app(args=list(args) if args is not None else None, prog_name="varauto",
                    standalone_mode=False)  # fmt: skip

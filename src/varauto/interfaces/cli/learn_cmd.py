@@ -61,13 +61,16 @@ def train(
         200, min=0, max=MAX_EPISODES, help=f"Episodes to learn (at most {MAX_EPISODES:,})."
     ),
     seed: int = typer.Option(0, min=0, help="One seed for everything (>= 0)."),
-    user: list[str] = typer.Option([], "--user", help="Simulated user SPEC (repeatable)."),
+    user: list[str] = typer.Option([], "--user", metavar="SPEC",
+                                    help="Simulated user (repeatable; docs/learning.md)."),
     no_bounds: bool = typer.Option(False, "--no-bounds", help="Ablation: unbounded user reward."),
     mode: CommandMode = typer.Option(
         None, help="How commands are used (default: full, as guidance and training)."
     ),
-    start: str = typer.Option(None, help="Start via point (default: the map's)."),
-    goal: str = typer.Option(None, help="Goal via point (default: the map's)."),
+    start: str = typer.Option(None, metavar="NAME|X,Y", help="Start via point, or the one "
+                              "nearest X,Y metres (default: the map's)."),
+    goal: str = typer.Option(None, metavar="NAME|X,Y", help="Goal via point, or the one "
+                             "nearest X,Y metres (default: the map's)."),
     save: Path = typer.Option(None, help="Write the agent file here."),
     resume: Path = typer.Option(
         None, help="Go on learning from this agent file (its settings and generator state)."
@@ -182,8 +185,8 @@ def run(
     map_source: str = typer.Argument(..., metavar="MAP", help="Built-in map name or map file."),
     agent: Path = typer.Option(..., help="Agent file written by 'varauto train --save'."),
     robot: RobotKind = typer.Option(RobotKind.WHEELED, help="The robot, as it was trained."),
-    start: str = typer.Option(None, help="Start via point, as it was trained."),
-    goal: str = typer.Option(None, help="Goal via point, as it was trained."),
+    start: str = typer.Option(None, metavar="NAME|X,Y", help="Start via point, as it was trained."),
+    goal: str = typer.Option(None, metavar="NAME|X,Y", help="Goal via point, as it was trained."),
     json_out: Path = typer.Option(None, "--json", help="Write the result JSON here."),
     png: Path = typer.Option(None, help="Draw the executed trajectory here."),
     radius: float = RADIUS,
