@@ -207,6 +207,31 @@ class ActionMasks(gym.Wrapper, gym.utils.RecordConstructorArgs):
         return self.env.get_wrapper_attr("action_masks")()
 
 
+class AdmissibleActions(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
+    """For agents without action masks (DQN, plain PPO): action ``k`` runs the ``k``-th
+    admissible controller of the current via point (in index order, ``k`` modulo their
+    number), so no action is ever refused and each one moves the robot.
+
+    The action space is ``Discrete(K)``, ``K`` the most admissible controllers any via
+    point has; ``info["action_mask"]`` and ``action_masks()`` keep the underlying env's
+    meaning (via point indices). The observation is unchanged: the same ``k`` means another
+    controller at another via point, which a learner of ``Q(s, k)`` handles as any action.
+    """
+
+    def __init__(self, env: gym.Env) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self)
+        gym.ActionWrapper.__init__(self, env)
+        admissible = env.unwrapped.graph.admissible
+        self._choices = [np.flatnonzero(row) for row in admissible]
+        self.action_space = gym.spaces.Discrete(max(1, max(len(c) for c in self._choices)))
+
+    def action(self, action: Any) -> np.int64:
+        here = self._choices[int(self.env.unwrapped._state)]
+        if not len(here):
+            return np.int64(int(self.env.unwrapped._state))  # nothing applies here: refused
+        return np.int64(here[int(action) % len(here)])
+
+
 def smdp_info(
     commanded: str = "",
     commanded_by: str = "",
