@@ -25,7 +25,7 @@ def test_no_action_is_ever_refused_and_each_one_moves_the_robot(actions) -> None
     env = AdmissibleActions(OFFICE)
     env.reset(seed=0)
     for k in actions:
-        here = env.unwrapped.graph.names[env.unwrapped._state]
+        here = env.unwrapped.graph.names[env.unwrapped.state]
         _, _, terminated, _, info = env.step(k % env.action_space.n)
         assert info["smdp"]["executed"] and info["smdp"]["executed"] != here
         assert info["smdp"]["tau"] > 0

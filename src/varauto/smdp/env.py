@@ -112,6 +112,11 @@ class NavigationEnv(gym.Env[np.int64, np.int64]):
         self._trail: list[int] = [self._state]
 
     # ------------------------------------------------------------------ the MDP
+    @property
+    def state(self) -> int:
+        """The index of the via point the robot is at (the observation)."""
+        return int(self._state)
+
     def action_masks(self) -> np.ndarray:
         """The admissible actions of the current via point, equal to ``info["action_mask"]``."""
         return self.graph.admissible[self._state].astype(np.int8)
@@ -226,9 +231,10 @@ class AdmissibleActions(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
         self.action_space = gym.spaces.Discrete(max(1, max(len(c) for c in self._choices)))
 
     def action(self, action: Any) -> np.int64:
-        here = self._choices[int(self.env.unwrapped._state)]
+        at = self.env.unwrapped.state
+        here = self._choices[at]
         if not len(here):
-            return np.int64(int(self.env.unwrapped._state))  # nothing applies here: refused
+            return np.int64(at)  # nothing applies here: refused
         return np.int64(here[int(action) % len(here)])
 
 
