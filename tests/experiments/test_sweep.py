@@ -85,7 +85,7 @@ def test_a_bad_sweep_file_exits_2_naming_file_and_field(tmp_path: Path, text: st
     path.write_text(text)
     result = CliRunner().invoke(app, ["sweep", str(path), "--out", str(tmp_path / "o")])
     assert result.exit_code == 2
-    assert f"error: {path}" in result.output or "error: settings" in result.output
+    assert f"error: {path}: " in result.output
     assert message in result.output
     assert not (tmp_path / "o" / "results.csv").exists()
 

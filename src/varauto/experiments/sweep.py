@@ -117,7 +117,7 @@ def load_sweep(path: Path, progress: Callable[[str], None] | None = None) -> Swe
     entries = [MapEntry(map=m) if isinstance(m, str) else m for m in spec.maps]
     graphs: dict[str, SMDPGraph] = {}
     cells: list[Cell] = []
-    combos = _combinations(spec)
+    combos = _combinations(spec, path)
     seeds = seeds_of(spec.seed, spec.seeds)
     for entry in entries:
         label = _label(entry)
@@ -164,7 +164,9 @@ def _read(path: Path) -> SweepFile:
         raise ValueError(f"{path}: {where}: {first['msg']}") from None
 
 
-def _combinations(spec: SweepFile) -> list[tuple[tuple[str, Any], ...]]:
+def _combinations(spec: SweepFile, path: Path) -> list[tuple[tuple[str, Any], ...]]:
+    """Every combination of the swept settings, each checked with ``base``; an error names
+    the file and ``base`` (nothing swept) or the combination at fault."""
     names = list(spec.settings)
     combos = [tuple(zip(names, values, strict=True))
               for values in itertools.product(*(spec.settings[n] for n in names))]
@@ -172,7 +174,8 @@ def _combinations(spec: SweepFile) -> list[tuple[tuple[str, Any], ...]]:
         try:
             LearnSettings.from_dict({**spec.base, **dict(combo)})
         except (TypeError, ValueError) as err:
-            raise ValueError(f"settings {dict(combo)}: {err}") from None
+            where = f"settings {dict(combo)}" if combo else "base"
+            raise ValueError(f"{path}: {where}: {err}") from None
     return combos
 
 

@@ -10,6 +10,10 @@ DISCOUNTS = ("smdp", "step")
 EXPLORATIONS = ("epsilon", "boltzmann")
 USER_REWARDS = ("linear", "normalised", "share")
 MODES = ("guidance", "training", "full")
+MAX_DECISIONS = 1_000_000
+"""Most decisions an episode may take (``max_decisions``): an episode keeps its route, one
+8-byte state per decision, so a larger limit is memory no graph needs (the default is
+4 x the number of via points)."""
 
 
 @dataclass(frozen=True)
@@ -60,7 +64,8 @@ class LearnSettings:
     mode: str = "full"
     """How commands are used: ``"guidance"``, ``"training"`` or ``"full"`` (docs/learning.md)."""
     max_decisions: int | None = None
-    """Decisions per episode before it is cut off; ``None`` means 4 x the number of states."""
+    """Decisions per episode before it is cut off, in 1..:data:`MAX_DECISIONS`; ``None``
+    means 4 x the number of states."""
 
     def __post_init__(self) -> None:
         def bad(name: str, why: str) -> ValueError:
@@ -100,9 +105,9 @@ class LearnSettings:
         if self.max_decisions is not None and (
             isinstance(self.max_decisions, bool)
             or not isinstance(self.max_decisions, int)
-            or self.max_decisions < 1
+            or not 1 <= self.max_decisions <= MAX_DECISIONS
         ):
-            raise bad("max_decisions", "must be a positive integer or None")
+            raise bad("max_decisions", f"must be an integer in 1..{MAX_DECISIONS:,} or None")
 
     def decisions_limit(self, n_states: int) -> int:
         """Decisions per episode on a graph of ``n_states`` via points."""

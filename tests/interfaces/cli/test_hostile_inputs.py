@@ -147,6 +147,25 @@ def test_a_hostile_agent_file_is_one_line_and_exit_2(files, field: str) -> None:
         assert field in line or "nested too deeply" in line
 
 
+@pytest.mark.parametrize("value", [10**18, 2**70, 1_000_001])
+@pytest.mark.parametrize("where", ["agent", "sweep-base", "sweep-settings"])
+def test_an_absurd_max_decisions_is_one_line_wherever_it_is_read(files, tmp_path: Path,
+                                                                 where: str, value: int) -> None:
+    if where == "agent":
+        doc = json.loads(files["agent"].read_text())
+        doc["settings"]["max_decisions"] = value
+        path = tmp_path / "agent.json"
+        path.write_text(json.dumps(doc))
+        args = ["train", "loop", "--episodes", "1", "--resume", str(path)]
+    else:
+        path = tmp_path / "sweep.yaml"
+        line = (f"base: {{max_decisions: {value}}}" if where == "sweep-base"
+                else f"settings: {{max_decisions: [{value}]}}")
+        path.write_text(f"maps: [loop]\nepisodes: 1\nseeds: 1\n{line}\n")
+        args = ["sweep", str(path), "--out", str(tmp_path / "out"), "--backend", "serial"]
+    one_line(args, str(path), "max_decisions", "1,000,000")
+
+
 def test_a_deeply_nested_user_script_is_one_line(tmp_path: Path) -> None:
     script = tmp_path / "user.jsonl"
     script.write_text("[" * 100_000 + "]" * 100_000 + "\n")
