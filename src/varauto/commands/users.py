@@ -16,6 +16,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from varauto.commands.subgoals import dead_end_note
 from varauto.commands.types import ActionCommand, Command, SubgoalCommand
+from varauto.maps.files import MIB, FileTooLarge, read_text
 from varauto.supervisor.graph import SMDPGraph
 from varauto.supervisor.plans import cost_to_go, optimal_actions
 
@@ -198,6 +199,10 @@ class AvoidUser:
         return None
 
 
+MAX_SCRIPT_BYTES = 16 * MIB
+"""Largest ``script:FILE`` (a command line is about 60 bytes: over 250,000 commands)."""
+
+
 class _ScriptLine(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True)
     episode: int = Field(ge=0)
@@ -236,8 +241,8 @@ class ScriptUser:
 
 def _read_script(path: Path, graph: SMDPGraph) -> list[_ScriptLine]:
     try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as err:
+        text = read_text(path, MAX_SCRIPT_BYTES, "a script")
+    except (OSError, UnicodeDecodeError, FileTooLarge) as err:
         raise ValueError(f"{path}: cannot read the script: {err}") from None
     lines: list[_ScriptLine] = []
     for number, raw in enumerate(text.splitlines(), start=1):

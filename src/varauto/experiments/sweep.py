@@ -28,6 +28,7 @@ from varauto.experiments.backends import Backend
 from varauto.experiments.common import optimal_duration, route_duration
 from varauto.learning.qlearning import QLearner
 from varauto.learning.settings import LearnSettings
+from varauto.maps.files import MIB, FileTooLarge, read_text
 from varauto.supervisor.graph import SMDPGraph
 
 NO_USER = "none"
@@ -35,6 +36,8 @@ NO_USER = "none"
 METRICS = ("episodes_to_optimal", "final_optimal", "final_reached_goal", "passes_subgoal",
            "greedy_loop_episodes", "commands", "overrides", "final_duration_s")
 """The measured columns of results.csv, after the cell's own columns."""
+MAX_BYTES = 1 * MIB
+"""Largest sweep file (the kappa study of docs/sweeps.md has 400 bytes)."""
 PROPORTIONS = ("final_optimal", "final_reached_goal", "passes_subgoal")
 """Metrics that are 0/1 per run: summarised as a fraction with a Wilson interval."""
 
@@ -149,9 +152,11 @@ def seeds_of(root: int, n: int) -> list[int]:
 
 def _read(path: Path) -> SweepFile:
     try:
-        data = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
+        data = yaml.safe_load(read_text(path, MAX_BYTES, "a sweep file"))
     except OSError as err:
         raise ValueError(f"{path}: cannot read ({err.strerror or err})") from None
+    except (FileTooLarge, UnicodeDecodeError) as err:
+        raise ValueError(f"{path}: cannot read ({err})") from None
     except (yaml.YAMLError, RecursionError) as err:
         raise ValueError(f"{path}: not valid YAML ({str(err).splitlines()[0]})") from None
     if not isinstance(data, dict):

@@ -19,6 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from varauto.learning.patterns import PatternLearner, PatternSettings
 from varauto.learning.qlearning import QLearner
 from varauto.learning.settings import LearnSettings
+from varauto.maps.files import MIB, FileTooLarge, read_text
 from varauto.maps.writer import atomic_write_bytes
 from varauto.supervisor.graph import SMDPGraph
 
@@ -48,6 +49,9 @@ MAX_COUNT = 2**62
 MAX_VALUE = 1e15
 """Largest magnitude of a Q-value or bias in a file (rewards are O(1): docs/model.md §2)."""
 MAX_SEED = 2**63 - 1
+MAX_BYTES = 256 * MIB
+"""Largest agent file: S x S values of Q, bias, counts and the admissible sets take about
+50 bytes per pair of via points, so 2,000 via points fit."""
 Index = Annotated[int, Field(ge=0)]
 Value = Annotated[float, Field(ge=-MAX_VALUE, le=MAX_VALUE)]
 Count = Annotated[int, Field(ge=0, le=MAX_COUNT)]
@@ -235,16 +239,29 @@ def _failer(source: str | Path) -> Callable[[str, str], AgentFileError]:
     return lambda field, why: AgentFileError(f"{source}: field {field!r}: {why}")
 
 
+def read_document(path: str | Path) -> Any:
+    """The JSON document of an agent file, not yet validated (at most :data:`MAX_BYTES`,
+    no ``NaN`` or ``Infinity``).
+
+    Raises:
+        AgentFileError: naming the file when it cannot be read or is not JSON.
+    """
+    return _read_json(Path(path))
+
+
 def _read_json(path: Path) -> Any:
     def no_constants(name: str) -> None:
         raise ValueError(f"{name} is not allowed")
 
     try:
-        return json.loads(path.read_text(encoding="utf-8"), parse_constant=no_constants)
+        text = read_text(path, MAX_BYTES, "an agent file")
+        return json.loads(text, parse_constant=no_constants)
     except RecursionError:
         raise AgentFileError(f"{path}: not an agent file: nested too deeply") from None
     except OSError as err:
         raise AgentFileError(f"{path}: cannot read the agent file: {err.strerror}") from None
+    except FileTooLarge as err:
+        raise AgentFileError(f"{path}: cannot read the agent file: {err}") from None
     except (UnicodeDecodeError, ValueError) as err:
         raise AgentFileError(f"{path}: not a JSON agent file: {err}") from None
 

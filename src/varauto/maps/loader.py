@@ -22,6 +22,7 @@ from varauto.maps.builtin import builtin_names, builtin_path
 from varauto.maps.check import check_map, name_problems
 from varauto.maps.coarsen import coarsened
 from varauto.maps.errors import MapError, MapProblem, ProblemList
+from varauto.maps.files import MIB, FileTooLarge, read_text
 from varauto.maps.grid import GridMap, ViaPoint, Zone
 from varauto.maps.schema import (
     IMAGE_KEYS,
@@ -111,12 +112,15 @@ MAX_DEPTH = 32
 """Deepest nesting a map file may have (a real one needs 5: forbidden[0].rect.xy[0][0])."""
 MAX_NODES = 200_000
 """Most values (keys' values, list items) a map file may hold, aliases counted each time."""
+MAX_BYTES = 16 * MIB
+"""Largest map or keepout-mask YAML file (an inline grid of 4000 x 4000 cells; PyYAML reads
+about 2.5 MB a second). A larger map is an image."""
 
 
 def _read_yaml(path: Path, problems: ProblemList) -> dict[str, Any]:
     try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
+        text = read_text(path, MAX_BYTES, "a map file")
+    except (OSError, UnicodeDecodeError, FileTooLarge) as exc:
         problems.add("(file)", f"cannot read the file: {exc}")
         raise MapError(problems.items) from None
     loader = _Loader(text)

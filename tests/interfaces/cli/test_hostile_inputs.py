@@ -166,6 +166,42 @@ def test_an_absurd_max_decisions_is_one_line_wherever_it_is_read(files, tmp_path
     one_line(args, str(path), "max_decisions", "1,000,000")
 
 
+@pytest.fixture(scope="module")
+def huge(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A sparse file of 1 TiB: no disk used, but a reader without a limit reads it all."""
+    path = tmp_path_factory.mktemp("huge") / "huge"
+    with path.open("wb") as handle:
+        handle.truncate(2**40)
+    return path
+
+
+LIMITS = {"map": "16 MiB", "mask": "16 MiB", "agent": "256 MiB", "resume": "256 MiB",
+          "export": "256 MiB", "script": "16 MiB", "sweep": "1 MiB"}
+"""Every reader of a file the user names, and its limit (docs: maps.md, learning.md, sweeps.md)."""
+ENDLESS = ("agent", "resume", "script", "sweep")
+"""The readers that open a device too (a map, a mask or an export needs a regular file)."""
+
+
+@pytest.mark.parametrize("kind, source", [(k, "huge") for k in LIMITS]
+                         + [(k, "endless") for k in ENDLESS])
+def test_a_huge_or_endless_file_is_one_line_naming_its_limit(files, huge: Path, tmp_path: Path,
+                                                             kind: str, source: str) -> None:
+    path = huge if source == "huge" else Path("/dev/zero")
+    room = tmp_path / "room.yaml"
+    room.write_text(ROOM.format(resolution="0.25", radius="0.1")
+                    + f"forbidden:\n  - name: z\n    mask: {path}\n")
+    args = {
+        "map": ["maps", "check", str(path)],
+        "mask": ["maps", "check", str(room)],
+        "agent": ["run", "loop", "--agent", str(path)],
+        "resume": ["train", "loop", "--episodes", "1", "--resume", str(path)],
+        "export": ["export", "minari", str(path), "--out", str(tmp_path)],
+        "script": ["train", "loop", "--episodes", "1", "--user", f"script:{path}"],
+        "sweep": ["sweep", str(path), "--out", str(tmp_path / "out")],
+    }[kind]
+    one_line(args, str(path), f"over {LIMITS[kind]}, the most")
+
+
 def test_a_deeply_nested_user_script_is_one_line(tmp_path: Path) -> None:
     script = tmp_path / "user.jsonl"
     script.write_text("[" * 100_000 + "]" * 100_000 + "\n")

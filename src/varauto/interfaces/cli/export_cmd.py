@@ -8,7 +8,6 @@ dataset is in :mod:`varauto.interfaces.minari_export`.
 
 from __future__ import annotations
 
-import json
 from enum import StrEnum
 from pathlib import Path
 from typing import Annotated, Any
@@ -140,10 +139,9 @@ def _export_session(sid: str, out: Path, name: str | None, map_source: str | Non
 
 
 def _read_json(path: Path) -> dict[str, Any]:
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise ValueError(f"{path}: cannot read the agent file ({err})") from None
+    from varauto.learning.agent_file import read_document
+
+    doc = read_document(path)  # AgentFileError (a ValueError) naming the file
     if not isinstance(doc, dict) or doc.get("format") != "varauto-agent":
         raise ValueError(f"{path}: format: not a varauto agent file")
     return doc
