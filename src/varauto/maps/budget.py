@@ -10,6 +10,10 @@ with ``N = rows x cols`` (every cell counted as free: the worst case, known befo
 work). Measured (docs/benchmarks.md, SuperLU with ``MMD_AT_PLUS_A``): an empty
 2000 x 2000 grid with 20 via points peaked at 5.6 GiB (6.0 GB); the formula gives 6.4 GB.
 The budget is half the machine's physical memory, or ``$VARAUTO_MEMORY_BUDGET_GB``.
+
+An image map is checked before it is decoded, from its header's size
+(:func:`image_problem`): a PNG of one colour compresses 13000 x 13000 pixels into 194 KB,
+and loading them took 6 GB. Loading costs about :data:`LOAD_BYTES_PER_PIXEL` bytes a pixel.
 """
 
 from __future__ import annotations
@@ -21,6 +25,9 @@ from varauto.maps.grid import GridMap
 
 BYTES_PER_FILL = 64.0
 """Bytes per ``N log2 N`` of the factorisation (fitted to the 2000 x 2000 measurement)."""
+LOAD_BYTES_PER_PIXEL = 56.0
+"""Peak bytes per pixel of loading an image map (decoding, occupancy, coarsening, checks):
+measured on 6000 x 6000 pixels, 34 at the file's grid and 51 merged 3 x 3, rounded up."""
 BUDGET_ENV = "VARAUTO_MEMORY_BUDGET_GB"
 GO_AHEAD = "--allow-big-map"
 """The option of the commands that solve fields anyway."""
@@ -69,6 +76,36 @@ def budget_problem(grid: GridMap) -> str | None:
         f"(64 N log2 N + 8 (k + 4) N bytes), over the budget of {budget / 1e9:.3g} GB; "
         f"use {GO_AHEAD} (or set {BUDGET_ENV}) to go ahead, or coarsen the map"
     )
+
+
+def image_problem(rows: int, cols: int, solve: tuple[int, int] | None = None,
+                  via_points: int = 0) -> str | None:
+    """Why an image of ``rows x cols`` pixels is too big to load here, or ``None``; known
+    from its header, before any pixel is decoded.
+
+    Args:
+        rows, cols: The image's size in pixels.
+        solve: The cells of the grid the map is solved on (the image's pixels merged as
+            the loader merges them, docs/maps.md), or ``None`` for a keepout mask, which
+            is not solved.
+        via_points: The via points the map gives.
+
+    The larger of the two estimates decides: loading (:data:`LOAD_BYTES_PER_PIXEL` a pixel)
+    and solving (:func:`solve_bytes` of ``solve``).
+    """
+    load, budget = LOAD_BYTES_PER_PIXEL * int(rows) * int(cols), memory_budget()
+    need = 0.0 if solve is None else solve_bytes(*solve, via_points)
+    if max(load, need) <= budget:
+        return None
+    if need > load and solve is not None:
+        what = (f"solving them as {solve[0]} x {solve[1]} cells with {via_points} via points "
+                f"needs about {need / 1e9:.3g} GB (64 N log2 N + 8 (k + 4) N bytes)")
+    else:
+        what = (f"loading them needs about {load / 1e9:.3g} GB "
+                f"({LOAD_BYTES_PER_PIXEL:g} bytes a pixel)")
+    return (f"{rows} x {cols} pixels are too big for this machine: {what}, over the budget "
+            f"of {budget / 1e9:.3g} GB; use {GO_AHEAD} (or set {BUDGET_ENV}) to go ahead, "
+            f"or use a smaller image")
 
 
 def check_budget(grid: GridMap, *, go_ahead: bool = False) -> None:

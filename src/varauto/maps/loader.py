@@ -18,12 +18,13 @@ import numpy as np
 import yaml
 
 from varauto.maps import masks, ros
+from varauto.maps.budget import image_problem
 from varauto.maps.builtin import builtin_names, builtin_path
 from varauto.maps.check import check_map, name_problems
-from varauto.maps.coarsen import coarsened
+from varauto.maps.coarsen import coarsened, factor_for
 from varauto.maps.errors import MapError, MapProblem, ProblemList
 from varauto.maps.files import MIB, FileTooLarge, read_text
-from varauto.maps.grid import GridMap, ViaPoint, Zone
+from varauto.maps.grid import DEFAULT_RADIUS, GridMap, ViaPoint, Zone
 from varauto.maps.schema import (
     IMAGE_KEYS,
     MapSpec,
@@ -41,8 +42,12 @@ _MAX_GRID_PROBLEMS = 5
 _EPS = 1e-9
 
 
-def load_map(source: str | Path) -> GridMap:
+def load_map(source: str | Path, *, big: bool = False) -> GridMap:
     """Load a built-in map by name (``office``, ``builtin:office``) or a YAML file.
+
+    An image (the map's or a keepout mask's) too big for the memory budget is refused from
+    its header, before it is decoded (:func:`varauto.maps.budget.image_problem`), unless
+    ``big`` (``--allow-big-map``).
 
     Raises:
         MapError: listing every problem of the file, each with the file and field at fault.
@@ -56,12 +61,12 @@ def load_map(source: str | Path) -> GridMap:
     if spec is None:
         _salvage(doc, problems)
         raise MapError(problems.items)
-    occupied = _occupancy(spec, path, problems)
+    occupied = _occupancy(spec, path, problems, big)
     if occupied is None:
         names = [z.name for z in spec.forbidden]
         problems.extend(name_problems(label, list(spec.via_points), spec.start, spec.goal, names))
         problems.raise_if_any()
-    return _build(spec, occupied, path, problems)
+    return _build(spec, occupied, path, problems, big)
 
 
 def resolve_source(source: str | Path) -> tuple[Path, str]:
@@ -201,10 +206,10 @@ def _salvage(doc: dict[str, Any], problems: ProblemList) -> None:
 
 
 # -------------------------------------------------------------------------- the grid
-def _occupancy(spec: MapSpec, path: Path, problems: ProblemList) -> np.ndarray | None:
+def _occupancy(spec: MapSpec, path: Path, problems: ProblemList, big: bool) -> np.ndarray | None:
     if spec.grid is not None:
         return _ascii_grid(spec.grid, problems)
-    return _image_grid(spec, path, problems) if spec.image is not None else None
+    return _image_grid(spec, path, problems, big=big) if spec.image is not None else None
 
 
 def _ascii_grid(text: str, problems: ProblemList) -> np.ndarray | None:
@@ -234,10 +239,12 @@ def _ascii_grid(text: str, problems: ProblemList) -> np.ndarray | None:
 
 
 def _image_grid(
-    spec: MapSpec | MaskSpec, path: Path, problems: ProblemList, *, keepout: bool = False
+    spec: MapSpec | MaskSpec, path: Path, problems: ProblemList, *, keepout: bool = False,
+    big: bool = False,
 ) -> np.ndarray | None:
     """The cells of a map_server image that are not free, or of a keepout mask (``keepout``)
-    its occupied cells (:mod:`varauto.maps.ros`); ``None`` after a problem."""
+    its occupied cells (:mod:`varauto.maps.ros`); ``None`` after a problem. An image too
+    big for the memory budget is a problem found from its header, unless ``big``."""
     occ = ros.DEFAULT_OCCUPIED_THRESH if spec.occupied_thresh is None else spec.occupied_thresh
     free = ros.DEFAULT_FREE_THRESH if spec.free_thresh is None else spec.free_thresh
     if free >= occ:
@@ -247,6 +254,10 @@ def _image_grid(
         problems.add("image", f"image file not found: {image}")
         return None
     try:
+        too_big = None if big else _image_budget(spec, image)
+        if too_big is not None:
+            problems.add("image", too_big)
+            return None
         pixels, alpha = ros.read_pixels(image)
     except ros.ImageReadError as exc:
         problems.add("image", str(exc))
@@ -257,13 +268,28 @@ def _image_grid(
     return ros.occupancy(pixels, alpha, negate=spec.negate == 1, free_thresh=free, mode=mode)
 
 
+def _image_budget(spec: MapSpec | MaskSpec, image: Path) -> str | None:
+    """:func:`~varauto.maps.budget.image_problem` of the image's header: a map's pixels
+    merged as :func:`~varauto.maps.coarsen.coarsened` would merge them at best, a mask's
+    only loaded."""
+    rows, cols = ros.image_size(image)
+    if not isinstance(spec, MapSpec):
+        return image_problem(rows, cols)
+    radius = DEFAULT_RADIUS if spec.robot.radius is None else spec.robot.radius
+    k = factor_for(spec.resolution, radius)
+    return image_problem(rows, cols, (-(-rows // k), -(-cols // k)), len(spec.via_points))
+
+
 # ------------------------------------------------------------------ points and zones
-def _build(spec: MapSpec, occupied: np.ndarray, path: Path, problems: ProblemList) -> GridMap:
+def _build(
+    spec: MapSpec, occupied: np.ndarray, path: Path, problems: ProblemList, big: bool
+) -> GridMap:
     origin, yaw = (spec.origin[0], spec.origin[1]), spec.origin[2]
     frame = GridMap("frame", occupied, spec.resolution, origin, yaw=yaw)
     vias = {name: ViaPoint(name, _cell(frame, p)) for name, p in spec.via_points.items()}
     zones = [
-        _zone(frame, z, f"forbidden[{i}]", path, problems) for i, z in enumerate(spec.forbidden)
+        _zone(frame, z, f"forbidden[{i}]", path, problems, big)
+        for i, z in enumerate(spec.forbidden)
     ]
     if spec.name is not None and not spec.name.strip():
         problems.add("name", "must not be empty")
@@ -321,10 +347,10 @@ def _cell(frame: GridMap, point: PointSpec) -> tuple[int, int]:
 
 
 def _zone(
-    frame: GridMap, spec: ZoneSpec, field: str, path: Path, problems: ProblemList
+    frame: GridMap, spec: ZoneSpec, field: str, path: Path, problems: ProblemList, big: bool
 ) -> Zone | None:
     if spec.mask is not None:
-        return _mask_zone(frame, spec, field, path, problems)
+        return _mask_zone(frame, spec, field, path, problems, big)
     corners = spec.cell if spec.rect is None else spec.rect.cell
     if corners is not None:
         (ra, ca), (rb, cb) = corners
@@ -349,7 +375,7 @@ def _span(a: float, b: float, origin: float, resolution: float) -> tuple[int, in
 
 # --------------------------------------------------------------------- keepout masks
 def _mask_zone(
-    frame: GridMap, spec: ZoneSpec, field: str, path: Path, problems: ProblemList
+    frame: GridMap, spec: ZoneSpec, field: str, path: Path, problems: ProblemList, big: bool
 ) -> Zone | None:
     """A zone from a nav2 keepout mask (docs/maps.md, "Keepout masks"): its occupied cells
     resampled onto the map's grid (:func:`varauto.maps.masks.resample`). Every problem of
@@ -357,7 +383,7 @@ def _mask_zone(
     mask_path = path.parent / str(spec.mask)
     found = ProblemList(str(mask_path))
     try:
-        cells = _mask_cells(frame, mask_path, found)
+        cells = _mask_cells(frame, mask_path, found, big)
     except MapError:
         cells = None
     for p in found.items:
@@ -370,7 +396,7 @@ def _mask_zone(
 
 
 def _mask_cells(
-    frame: GridMap, mask_path: Path, found: ProblemList
+    frame: GridMap, mask_path: Path, found: ProblemList, big: bool
 ) -> tuple[tuple[int, int, int, int], np.ndarray] | None:
     """The mask's zone on the map: bounding box and cells, or ``None`` after a problem."""
     if not mask_path.is_file():
@@ -380,7 +406,7 @@ def _mask_cells(
     found.extend(structural)
     if header is None:
         return None
-    keepout = _image_grid(header, mask_path, found, keepout=True)
+    keepout = _image_grid(header, mask_path, found, keepout=True, big=big)
     (x, y, yaw), res = header.origin, header.resolution
     if not math.isclose(yaw, frame.yaw, abs_tol=1e-9):
         found.add("origin", f"yaw {yaw:g} rad: a mask must lie on the map's axes, so its yaw "

@@ -20,6 +20,9 @@ the pixel array is used as it is and ``origin`` names the lower-left corner.
 
 from __future__ import annotations
 
+import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -39,12 +42,37 @@ class ImageReadError(ValueError):
     """The image could not be read as an 8-bit map; the message says why."""
 
 
+def image_size(path: Path) -> tuple[int, int]:
+    """The image's ``(rows, cols)`` from its header alone: nothing is decoded, so the memory
+    budget (:func:`varauto.maps.budget.image_problem`) can refuse it first. PIL's
+    decompression-bomb warning is not shown: the budget decides."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+        with _reading(path):
+            with Image.open(path) as img:
+                cols, rows = img.size
+    return rows, cols
+
+
 def read_pixels(path: Path) -> tuple[np.ndarray, bool]:
     """The image as a ``(rows, cols, channels)`` uint8 array, and whether it has alpha."""
-    try:
+    with _reading(path):
         with Image.open(path) as img:
             img.load()
             img = _to_8bit(img)
+    pixels = np.asarray(img, dtype=np.uint8)
+    if pixels.ndim == 2:
+        pixels = pixels[:, :, None]
+    return pixels, _AS_IS[img.mode]
+
+
+@contextmanager
+def _reading(path: Path) -> Iterator[None]:
+    """PIL's errors while reading ``path`` as one :class:`ImageReadError` naming it."""
+    try:
+        yield
+    except ImageReadError:
+        raise
     except Image.DecompressionBombError as exc:
         raise ImageReadError(f"image {path.name!r} is too large to be a map: {exc}") from None
     except ValueError as exc:  # a plain (P2) PGM with a token that is not a number
@@ -52,10 +80,6 @@ def read_pixels(path: Path) -> tuple[np.ndarray, bool]:
                              f"number ({exc})") from None
     except (UnidentifiedImageError, OSError, SyntaxError) as exc:
         raise ImageReadError(f"cannot read image {path.name!r}: {exc}") from None
-    pixels = np.asarray(img, dtype=np.uint8)
-    if pixels.ndim == 2:
-        pixels = pixels[:, :, None]
-    return pixels, _AS_IS[img.mode]
 
 
 def _to_8bit(img: Image.Image) -> Image.Image:

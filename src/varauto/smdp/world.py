@@ -113,10 +113,11 @@ def make_world(
     The footprint is the map's ``robot.radius`` for every command, ``radius`` overrides it,
     and the robot kind's radius is only the default of a map without one
     (:func:`~varauto.control.robots.fit_robot`). A map whose solve would exceed the memory
-    budget is refused before any work (:class:`~varauto.maps.budget.MapTooBig`) unless ``big``.
+    budget is refused before any work (:class:`~varauto.maps.budget.MapTooBig`; an image
+    map from its header, before it is decoded: a ``MapError``) unless ``big``.
     ``progress`` is told each step of the build (fields, paths, motions), one line each.
     """
-    grid = source if isinstance(source, GridMap) else load_map(source)
+    grid = source if isinstance(source, GridMap) else load_map(source, big=big)
     bot = robot_named(robot) if isinstance(robot, str) else robot
     grid, bot = fit_robot(grid, bot, radius)
     check_budget(grid, go_ahead=big)

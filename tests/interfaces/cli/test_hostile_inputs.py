@@ -6,9 +6,12 @@ from __future__ import annotations
 import json
 import os
 import stat
+import struct
+import zlib
 from pathlib import Path
 
 import pytest
+from PIL import ImageFile
 from typer.testing import CliRunner
 
 from varauto.interfaces.cli.app import app
@@ -200,6 +203,66 @@ def test_a_huge_or_endless_file_is_one_line_naming_its_limit(files, huge: Path, 
         "sweep": ["sweep", str(path), "--out", str(tmp_path / "out")],
     }[kind]
     one_line(args, str(path), f"over {LIMITS[kind]}, the most")
+
+
+def uniform_png(side: int, grey: int = 254) -> bytes:
+    """A real side x side grey PNG of one colour, made in milliseconds: a run of rows is
+    deflated once, ending in a full flush (which resets the compressor, so the same rows
+    give the same bytes again), and repeated (13000 pixels: a 194 KB file)."""
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        crc = struct.pack(">I", zlib.crc32(kind + data))
+        return struct.pack(">I", len(data)) + kind + data + crc
+
+    count = next(k for k in (100, 10, 1) if side % k == 0)
+    rows = (b"\0" + bytes([grey]) * side) * count  # filter byte 0, then the pixels
+    deflate = zlib.compressobj(9, zlib.DEFLATED, -15)
+    run = deflate.compress(rows) + deflate.flush(zlib.Z_FULL_FLUSH)
+    check = 1
+    for _ in range(side // count):
+        check = zlib.adler32(rows, check)
+    body = b"\x78\xda" + run * (side // count) + b"\x03\x00" + struct.pack(">I", check)
+    header = struct.pack(">IIBBBBB", side, side, 8, 0, 0, 0, 0)  # 8-bit grey
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", body)
+            + chunk(b"IEND", b""))
+
+
+@pytest.mark.parametrize("command", [["maps", "check"], ["train", "--episodes", "1"]])
+@pytest.mark.parametrize("kind", ["png", "pgm", "mask"])
+def test_an_image_too_big_for_the_machine_is_refused_from_its_header(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, kind: str, command: list[str]) -> None:
+    """13000 x 13000 pixels in 194 KB (it took 6 GB to load): refused before decoding."""
+    monkeypatch.setenv("VARAUTO_MEMORY_BUDGET_GB", "8")  # the same answer on any machine
+
+    def no_decoding(self: ImageFile.ImageFile) -> None:
+        raise AssertionError("the image was decoded")
+
+    monkeypatch.setattr(ImageFile.ImageFile, "load", no_decoding)
+    (tmp_path / "big.png").write_bytes(uniform_png(13000))
+    (tmp_path / "big.pgm").write_bytes(b"P5\n13000 13000\n255\n")  # the header is enough
+    path = tmp_path / "map.yaml"
+    if kind == "mask":
+        (tmp_path / "keepout.yaml").write_text("image: big.png\nresolution: 0.25\n")
+        path.write_text(ROOM.format(resolution="0.25", radius="0.1")
+                        + "forbidden:\n  - name: z\n    mask: keepout.yaml\n")
+    else:
+        path.write_text(IMAGE.format(image=f"big.{kind}"))
+    field = "forbidden[0].mask" if kind == "mask" else "image"
+    one_line([*command[:2], str(path), *command[2:]] if command[0] == "maps" else
+             [command[0], str(path), *command[1:]],
+             str(path), f": {field}:", "13000 x 13000 pixels", "--allow-big-map")
+
+
+def test_allow_big_map_reads_an_image_over_the_budget(tmp_path: Path,
+                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("VARAUTO_MEMORY_BUDGET_GB", "0.000001")
+    (tmp_path / "room.png").write_bytes(uniform_png(40))
+    path = tmp_path / "room.yaml"
+    path.write_text(IMAGE.format(image="room.png").replace("[1, 1]", "[5, 5]")
+                    .replace("[1, 2]", "[30, 30]"))
+    one_line(["maps", "check", str(path)], str(path), ": image:", "40 x 40 pixels")
+    result = runner.invoke(app, ["maps", "check", str(path), "--allow-big-map"])
+    assert result.exit_code == 0, result.output
+    assert "40 x 40 cells" in result.output and "too big to solve here" in result.output
 
 
 def test_a_deeply_nested_user_script_is_one_line(tmp_path: Path) -> None:

@@ -44,9 +44,9 @@ def _fail(lines: list[str]) -> typer.Exit:
     return typer.Exit(BAD_INPUT)
 
 
-def _load(source: str) -> GridMap:
+def _load(source: str, big: bool = False) -> GridMap:
     try:
-        return load_map(source)
+        return load_map(source, big=big)
     except MapError as exc:
         raise _fail([str(p) for p in exc.problems]) from None
 
@@ -83,7 +83,7 @@ def check(
     A map that gives no via points gets them from its free space (rooms, doors, junctions,
     ends), and one that names no task gets the two via points farthest apart.
     """
-    grid = _load(source)
+    grid = _load(source, big)
     if radius is not None:
         grid = rederived(replace(grid, robot_radius=radius))
         try:
@@ -180,7 +180,7 @@ def render(
     from varauto.rendering.png import render_png
     from varauto.rendering.scene import map_scene
 
-    grid = _load(source)
+    grid = _load(source, big)
     problem = output_problem(out)
     if problem is not None:
         raise _fail([f"{out}: --out: {problem}"])

@@ -174,7 +174,7 @@ def plan(
     With --route: the supervisor's whole route of controllers, reported as one plan.
     """
     with fail_on_bad_input():
-        grid, body = fit_robot(load_map(map_source), robot_named(robot.value), radius)
+        grid, body = fit_robot(load_map(map_source, big=big), robot_named(robot.value), radius)
         _check_vias(grid, src, dst)
         check_budget(grid, go_ahead=big)
     for option, out in (("--json", json_out), ("--png", png)):
