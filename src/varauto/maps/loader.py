@@ -27,6 +27,8 @@ from varauto.maps.files import MIB, FileTooLarge, read_text
 from varauto.maps.grid import DEFAULT_RADIUS, GridMap, ViaPoint, Zone
 from varauto.maps.schema import (
     IMAGE_KEYS,
+    MAX_INT_DIGITS,
+    HugeInteger,
     MapSpec,
     MaskSpec,
     PointSpec,
@@ -104,7 +106,17 @@ def _construct_mapping(loader: _Loader, node: yaml.MappingNode) -> dict[Any, Any
     return loader.construct_mapping(node, deep=True)
 
 
+def _construct_int(loader: _Loader, node: yaml.ScalarNode) -> int | HugeInteger:
+    """An integer, or a :class:`HugeInteger` past :data:`MAX_INT_DIGITS` digits (Python
+    refuses to read one of more than 4300 and the schema names the field it is in)."""
+    digits = len(str(node.value).replace("_", "").lstrip("+-"))
+    if digits > MAX_INT_DIGITS:
+        return HugeInteger(digits)
+    return cast(int, loader.construct_yaml_int(node))
+
+
 _Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+_Loader.add_constructor("tag:yaml.org,2002:int", _construct_int)
 # YAML 1.1 (PyYAML) reads an exponent without a sign or a dot (``1.0e1``, ``5e-2``, ``1e3``)
 # as a string; YAML 1.2 and every other reader take it as a number, and so does a map file.
 # Quoted text stays text.

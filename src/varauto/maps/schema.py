@@ -11,6 +11,7 @@ from __future__ import annotations
 import difflib
 import types
 import typing
+from dataclasses import dataclass
 from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
@@ -29,6 +30,22 @@ MIN_RESOLUTION, MAX_RESOLUTION = 1e-4, 1e3
 """Metres per cell a map may have: 0.1 mm to 1 km (a smaller one overflows the geometry)."""
 IMAGE_KEYS = ("negate", "occupied_thresh", "free_thresh", "mode")
 """Keys that only mean something for the ROS image form."""
+MAX_INT_DIGITS = 20
+"""Longest integer a map file may write (a 64-bit integer has 19 digits). Python cannot even
+read one of more than 4300 digits from text, nor print it; the loader reads a longer one
+as a :class:`HugeInteger`, which no field accepts."""
+
+
+@dataclass(frozen=True)
+class HugeInteger:
+    """An integer of more than :data:`MAX_INT_DIGITS` digits, as written in the file; it
+    is never converted, so no field takes it and its problem names the field."""
+
+    digits: int
+    """How many characters the integer has (sign and ``_`` left out)."""
+
+    def __str__(self) -> str:
+        return f"a {self.digits}-digit integer"
 
 
 class _Strict(BaseModel):
@@ -191,7 +208,9 @@ def field_name(loc: tuple[Any, ...]) -> str:
 def _problem(file: str, err: Any, root: type[BaseModel] = MapSpec) -> MapProblem:
     loc = tuple(err["loc"])
     kind, given = err["type"], err.get("input")
-    if kind == "extra_forbidden":
+    if isinstance(given, HugeInteger):
+        reason = f"{given} is out of range (at most {MAX_INT_DIGITS} digits)"
+    elif kind == "extra_forbidden":
         reason = _unknown_key(loc, root)
     elif kind == "missing":
         reason = "is required"

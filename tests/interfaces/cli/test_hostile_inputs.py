@@ -133,6 +133,27 @@ def test_a_hostile_map_file_is_one_line_and_exit_2(files, command, name, field, 
     one_line(args, path, f": {field}", why)
 
 
+BIG = "1" + "0" * 5000
+"""A 5001-digit integer: Python refuses to read one of more than 4300 digits from text."""
+
+
+@pytest.mark.parametrize("change, field, digits", [
+    (("resolution: 0.25", f"resolution: {BIG}"), "resolution", 5001),
+    (("[3, 7]", f"[{BIG}, 7]"), "via_points.b.cell[0]", 5001),
+    (("[3, 7]", f"[3, -{'9' * 4000}]"), "via_points.b.cell[1]", 4000),
+    (("[3, 7]", f"[0x{'f' * 5000}, 7]"), "via_points.b.cell[0]", 5002),
+    (("goal: b", f"goal: b\norigin: [0, {BIG}, 0]"), "origin[1]", 5001),
+    (("goal: b", f"goal: b\nforbidden:\n  - {{name: z, cell: [[1, 1], [2, {BIG}]]}}"),
+     "forbidden[0].cell[1][1]", 5001),
+])
+def test_an_integer_of_thousands_of_digits_is_one_short_line(tmp_path: Path, change, field: str,
+                                                             digits: int) -> None:
+    path = tmp_path / "digits.yaml"
+    path.write_text(ROOM.format(resolution="0.25", radius="0.1").replace(*change))
+    line = one_line(["maps", "check", str(path)], str(path), f": {field}: ", f"{digits}-digit")
+    assert len(line) < 300, line
+
+
 def test_yaml_1_2_numbers_are_numbers(files) -> None:
     result = runner.invoke(app, ["maps", "check", str(files["yaml12.yaml"])])
     assert result.exit_code == 0, result.output
