@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, example, given, settings
+from hypothesis import strategies as st
 
 from varauto.commands.episodes import train
 from varauto.commands.users import parse_users
@@ -147,6 +149,10 @@ def test_a_failed_save_overwrites_nothing(tmp_path: Path, monkeypatch) -> None:
     learner.q[s, v] = np.nan  # not JSON: the save fails before anything is written
     with pytest.raises(AgentFileError, match="not finite; nothing was written"):
         save_agent(path, learner)
+    learner.q[s, v] = 2e15  # JSON, but beyond what load accepts: refused at the save
+    with pytest.raises(AgentFileError, match=rf"agent.json: field 'q.{s}.{v}': .*"
+                                             r"\(load would refuse it; nothing was written\)"):
+        save_agent(path, learner)
 
     def broken_replace(src, dst):
         raise OSError("disk full")
@@ -162,3 +168,40 @@ def test_saving_into_a_missing_folder_names_the_file(tmp_path: Path) -> None:
     path = tmp_path / "no-such-folder" / "agent.json"
     with pytest.raises(AgentFileError, match=f"{path}: cannot write the agent file"):
         save_agent(path, trained())
+
+
+scales = st.floats(0.01, 1e4) | st.floats(1e4, 1e308)  # ordinary and absurd reward scales
+
+
+@given(r_goal=scales, time_cost=st.just(0.0) | scales,
+       q_init=st.floats(-2.0, 2.0) | st.floats(-1e6, 1e6),
+       kappa=st.floats(0.0, 50.0) | st.floats(0.0, 1e6),
+       gamma=st.sampled_from([0.5, 0.95, 0.999999]), bounds=st.booleans(),
+       seed=st.integers(0, 2**32) | st.integers(2**63 - 2, 2**64))
+@example(r_goal=1e308, time_cost=0.0, q_init=1.0, kappa=1.0, gamma=0.95, bounds=True, seed=0)
+@example(r_goal=100.0, time_cost=0.0, q_init=1.0, kappa=1.0, gamma=0.95, bounds=True,
+         seed=2**64)
+@settings(max_examples=60, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+def test_an_agent_that_can_be_saved_can_be_loaded(tmp_path: Path, r_goal: float,
+                                                  time_cost: float, q_init: float, kappa: float,
+                                                  gamma: float, bounds: bool, seed: int) -> None:
+    """Settings refuse what no file could hold; a save refuses what load would; and a file
+    that was written loads back equal (r_goal = 1e308 was saved, then refused by load)."""
+    path = tmp_path / "agent.json"
+    path.unlink(missing_ok=True)
+    try:
+        chosen = LearnSettings(r_goal=r_goal, time_cost=time_cost, q_init=q_init, kappa=kappa,
+                               gamma=gamma, bounds=bounds)
+    except ValueError as err:
+        assert str(err).startswith("LearnSettings.") and "at most" in str(err), err
+        return
+    learner = QLearner(GRAPH, chosen, seed=seed)
+    train(learner, 3, parse_users(["random:0.5"], GRAPH, 1), starts="random")
+    try:
+        save_agent(path, learner)
+    except AgentFileError as err:
+        assert "agent.json: field '" in str(err) and "nothing was written" in str(err), err
+        assert not path.exists()
+        return
+    assert state(load_agent(path, GRAPH)) == state(learner)

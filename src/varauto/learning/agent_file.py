@@ -2,7 +2,9 @@
 
 Loading never runs code from the file (no pickle): the JSON is validated with pydantic and
 every error names the file and the field. Saving is atomic: the file is written next to
-the target and moved over it with ``os.replace``, so a failed save overwrites nothing.
+the target and moved over it with ``os.replace``, so a failed save overwrites nothing. A
+save first reads its own text back as a load would (:func:`_learner`): what load would
+refuse is not written, so a file that was saved can be loaded.
 """
 
 from __future__ import annotations
@@ -147,6 +149,12 @@ def save_agent(path: str | Path, learner: QLearner, *,
     except ValueError:
         raise AgentFileError(f"{target}: the learner holds a value that is not finite; "
                              "nothing was written") from None
+    try:  # the checks of load_agent that need no graph, on the text as load reads it
+        doc = _validate(json.loads(text), str(target))
+        _learner(doc, _failer(target))
+        patterns_from_dict(doc.model_dump(by_alias=True), source=str(target))
+    except AgentFileError as err:
+        raise AgentFileError(f"{err} (load would refuse it; nothing was written)") from None
     try:
         atomic_write_bytes(target, text.encode("utf-8"))
     except OSError as err:
@@ -177,13 +185,21 @@ def agent_from_dict(data: Any, graph: SMDPGraph, *, source: str = "<agent>",
     """The learner of an agent document (see :func:`load_agent`); errors name ``source``."""
     doc = _validate(data, source)
     fail = _failer(source)
-    n = len(doc.names)
     if tuple(doc.names) != tuple(graph.names):
         raise fail("names", f"the agent knows via points {doc.names}, the graph has "
                             f"{list(graph.names)}")
     if doc.graph_fingerprint != graph_fingerprint(graph) and not allow_graph_change:
         raise fail("graph_fingerprint", "the agent was trained on a different graph (run "
                                         "times, admissible actions or goal changed)")
+    learner = _learner(doc, fail)
+    learner.set_graph(graph)
+    return learner
+
+
+def _learner(doc: _AgentFile, fail: Callable[[str, str], AgentFileError]) -> QLearner:
+    """The learner of a validated document on its own graph (its admissible sets, unit run
+    times): every check of a load that needs no graph, which a save runs too."""
+    n = len(doc.names)
     for field in ("start", "goal"):
         if getattr(doc, field) >= n:
             raise fail(field, f"must be the index of a via point (0..{n - 1}), "
@@ -197,7 +213,7 @@ def agent_from_dict(data: Any, graph: SMDPGraph, *, source: str = "<agent>",
     except (TypeError, ValueError) as err:
         raise fail("settings", str(err)) from None
     old_adm = np.array(doc.admissible, dtype=bool)
-    old = SMDPGraph(graph.names, old_adm, np.where(old_adm, 1.0, np.inf),
+    old = SMDPGraph(tuple(doc.names), old_adm, np.where(old_adm, 1.0, np.inf),
                     np.where(old_adm, 1.0, np.inf), doc.start, doc.goal)
     learner = QLearner(old, settings, doc.seed)
     _set_rng(learner.rng, doc.rng_state.model_dump(), fail, "rng_state")
@@ -210,7 +226,6 @@ def agent_from_dict(data: Any, graph: SMDPGraph, *, source: str = "<agent>",
         if c.state not in index or c.action not in index:
             raise fail(f"command_log.{i}", "unknown via point")
         learner.command_log.append((c.episode, index[c.state], index[c.action]))
-    learner.set_graph(graph)
     return learner
 
 

@@ -10,6 +10,13 @@ DISCOUNTS = ("smdp", "step")
 EXPLORATIONS = ("epsilon", "boltzmann")
 USER_REWARDS = ("linear", "normalised", "share")
 MODES = ("guidance", "training", "full")
+MAX_REWARD = 1e9
+"""Largest task reward ``r_goal`` and time cost per second: rewards are O(1) (docs/model.md
+§2), and this keeps every value a learner reaches far inside what an agent file holds
+(magnitude 1e15, learning/agent_file.py), so a learner that was saved can be loaded."""
+MAX_SCALE = 1e3
+"""Largest ``|q_init|`` and ``kappa``, both in units of ``r_goal`` (so the initial Q and
+the share user reward stay within 1e12)."""
 MAX_DECISIONS = 1_000_000
 """Most decisions an episode may take (``max_decisions``): an episode keeps its route, one
 8-byte state per decision, so a larger limit is memory no graph needs (the default is
@@ -28,15 +35,18 @@ class LearnSettings:
     discount: str = "smdp"
     """``"smdp"``: discount ``gamma ** tau``, tau in seconds; ``"step"``: tau = 1 per decision."""
     r_goal: float = 100.0
-    """Task reward ``R_goal`` on the transition that reaches the goal (docs/model.md §2), > 0."""
+    """Task reward ``R_goal`` on the transition that reaches the goal (docs/model.md §2), in
+    (0, :data:`MAX_REWARD`]."""
     discount_goal_reward: bool = True
     """Pay ``R_goal`` on arrival, discounted by the last leg's ``gamma ** tau`` (the fastest
     route is then optimal); ``False`` pays it undiscounted, making the last leg's time free."""
     time_cost: float = 0.0
-    """Time cost c: every transition also earns ``-c * tau`` (tau in seconds), >= 0."""
+    """Time cost c: every transition also earns ``-c * tau`` (tau in seconds), in
+    [0, :data:`MAX_REWARD`]."""
     q_init: float = 1.0
     """Initial Q of every admissible action, as a fraction of ``r_goal`` (1: optimistic, untried
-    actions look best, so exploration is directed; 0: the zero start of docs/model.md §4)."""
+    actions look best, so exploration is directed; 0: the zero start of docs/model.md §4), at
+    most :data:`MAX_SCALE` in magnitude."""
     exploration: str = "epsilon"
     """``"epsilon"`` (epsilon-greedy) or ``"boltzmann"`` (softmax of Q / temperature)."""
     epsilon: float = 0.3
@@ -51,8 +61,8 @@ class LearnSettings:
     """Mode ``"full"``: the commands also steer exploration, a prior on the exploratory share
     and on greedy ties, never on Q (learning/policy.py, docs/model.md §6)."""
     kappa: float = 1.0
-    """Scale of the user reward ``f`` (docs/model.md §4.1), >= 0; for ``"share"`` in units of
-    ``r_goal`` (1: one consistent command reaches the bounds)."""
+    """Scale of the user reward ``f`` (docs/model.md §4.1), in [0, :data:`MAX_SCALE`]; for
+    ``"share"`` in units of ``r_goal`` (1: one consistent command reaches the bounds)."""
     user_reward: str = "share"
     """``"share"`` (default): ``kappa * r_goal * b / N(s)``; ``"linear"``: ``kappa * b`` (the
     paper's form); ``"normalised"``: ``kappa * b / ((n - 1) * N(s))`` (docs/model.md §4.1)."""
@@ -91,6 +101,11 @@ class LearnSettings:
         for name in ("time_cost", "kappa", "margin", "epsilon_min"):
             if getattr(self, name) < 0.0:
                 raise bad(name, "must be >= 0")
+        for name, most in (("r_goal", MAX_REWARD), ("time_cost", MAX_REWARD),
+                           ("q_init", MAX_SCALE), ("kappa", MAX_SCALE)):
+            if abs(getattr(self, name)) > most:
+                raise bad(name, f"must be at most {most:g} in magnitude (rewards are O(1), "
+                                "docs/model.md §2; an agent file holds values up to 1e15)")
         if not 0.0 <= self.epsilon <= 1.0:
             raise bad("epsilon", "must be in [0, 1]")
         if not 0.0 < self.epsilon_decay <= 1.0:
