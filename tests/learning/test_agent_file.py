@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 
 from varauto.commands.episodes import train
 from varauto.commands.users import parse_users
+from varauto.learning import agent_file
 from varauto.learning.agent_file import (
     AgentFileError,
     graph_fingerprint,
@@ -153,6 +154,11 @@ def test_a_failed_save_overwrites_nothing(tmp_path: Path, monkeypatch) -> None:
     with pytest.raises(AgentFileError, match=rf"agent.json: field 'q.{s}.{v}': .*"
                                              r"\(load would refuse it; nothing was written\)"):
         save_agent(path, learner)
+    monkeypatch.setattr(agent_file, "MAX_BYTES", 1000)  # more than load reads: refused too
+    with pytest.raises(AgentFileError, match="agent.json: over 1,000 bytes, the most an agent "
+                                             r"file may hold \(load would refuse it"):
+        save_agent(path, trained())
+    monkeypatch.undo()
 
     def broken_replace(src, dst):
         raise OSError("disk full")

@@ -140,7 +140,8 @@ def save_agent(path: str | Path, learner: QLearner, *,
     """Write the learner (and optionally the pattern learner) to ``path``, atomically.
 
     Raises:
-        AgentFileError: naming ``path`` when its folder cannot be written.
+        AgentFileError: naming ``path`` when its folder cannot be written, or naming the
+            field when :func:`load_agent` would refuse the file (nothing is written).
     """
     data = agent_to_dict(learner, patterns)
     target = Path(path)
@@ -149,14 +150,17 @@ def save_agent(path: str | Path, learner: QLearner, *,
     except ValueError:
         raise AgentFileError(f"{target}: the learner holds a value that is not finite; "
                              "nothing was written") from None
+    blob = text.encode("utf-8")
     try:  # the checks of load_agent that need no graph, on the text as load reads it
+        if len(blob) > MAX_BYTES:
+            raise AgentFileError(f"{target}: {FileTooLarge.reason(MAX_BYTES, 'an agent file')}")
         doc = _validate(json.loads(text), str(target))
         _learner(doc, _failer(target))
-        patterns_from_dict(doc.model_dump(by_alias=True), source=str(target))
+        _patterns(doc, _failer(target))
     except AgentFileError as err:
         raise AgentFileError(f"{err} (load would refuse it; nothing was written)") from None
     try:
-        atomic_write_bytes(target, text.encode("utf-8"))
+        atomic_write_bytes(target, blob)
     except OSError as err:
         raise AgentFileError(f"{target}: cannot write the agent file: "
                              f"{err.strerror or err}") from None
@@ -236,8 +240,11 @@ def load_patterns(path: str | Path) -> PatternLearner | None:
 
 def patterns_from_dict(data: Any, *, source: str = "<agent>") -> PatternLearner | None:
     """The pattern learner of an agent document, or ``None`` if it has none."""
-    doc = _validate(data, source)
-    fail = _failer(source)
+    return _patterns(_validate(data, source), _failer(source))
+
+
+def _patterns(doc: _AgentFile,
+              fail: Callable[[str, str], AgentFileError]) -> PatternLearner | None:
     if doc.patterns is None:
         return None
     try:

@@ -20,6 +20,11 @@ class FileTooLarge(ValueError):
     """A file over its size limit; the message gives the limit, for example ``over 16 MiB,
     the most a map file may hold``."""
 
+    @staticmethod
+    def reason(limit: int, what: str) -> str:
+        """The message: ``over LIMIT, the most WHAT may hold`` (a writer says it too)."""
+        return f"over {_size(limit)}, the most {what} may hold"
+
 
 def read_text(path: str | Path, limit: int, what: str) -> str:
     """The UTF-8 text of ``path``, which may hold at most ``limit`` bytes.
@@ -39,7 +44,7 @@ def read_text(path: str | Path, limit: int, what: str) -> str:
         too_large = stat.S_ISREG(info.st_mode) and info.st_size > limit  # known without reading
         data = b"" if too_large else handle.read(limit + 1)
     if too_large or len(data) > limit:
-        raise FileTooLarge(f"over {_size(limit)}, the most {what} may hold")
+        raise FileTooLarge(FileTooLarge.reason(limit, what))
     return data.decode("utf-8")
 
 
