@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import stat
 from pathlib import Path
 
 import numpy as np
@@ -211,3 +212,19 @@ def test_an_agent_that_can_be_saved_can_be_loaded(tmp_path: Path, r_goal: float,
         assert not path.exists()
         return
     assert state(load_agent(path, GRAPH)) == state(learner)
+
+
+@pytest.mark.parametrize("mask", [0o000, 0o022, 0o077])
+def test_agent_files_are_readable_by_their_owner_only(tmp_path: Path, mask: int) -> None:
+    """Mode 0600 whatever the umask, as the field cache: an agent holds a user's commands."""
+    path = tmp_path / "agent.json"
+    path.write_text("{}")
+    path.chmod(0o644)  # an older file is replaced, its mode with it
+    old = os.umask(mask)
+    try:
+        save_agent(path, trained())
+        save_agent(tmp_path / "new.json", trained())
+    finally:
+        os.umask(old)
+    for saved in (path, tmp_path / "new.json"):
+        assert stat.S_IMODE(saved.stat().st_mode) == 0o600, saved.name

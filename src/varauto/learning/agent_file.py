@@ -2,7 +2,8 @@
 
 Loading never runs code from the file (no pickle): the JSON is validated with pydantic and
 every error names the file and the field. Saving is atomic: the file is written next to
-the target and moved over it with ``os.replace``, so a failed save overwrites nothing. A
+the target and moved over it with ``os.replace``, so a failed save overwrites nothing; the
+file has mode 0600. A
 save first reads its own text back as a load would (:func:`_learner`): what load would
 refuse is not written, so a file that was saved can be loaded.
 """
@@ -27,6 +28,9 @@ from varauto.supervisor.graph import SMDPGraph
 
 FORMAT = "varauto-agent"
 VERSION = 1
+MODE = 0o600
+"""An agent file is readable by its owner only, whatever the umask (as the field cache): it
+holds the user's commands and preferences."""
 
 
 class AgentFileError(ValueError):
@@ -160,7 +164,7 @@ def save_agent(path: str | Path, learner: QLearner, *,
     except AgentFileError as err:
         raise AgentFileError(f"{err} (load would refuse it; nothing was written)") from None
     try:
-        atomic_write_bytes(target, blob)
+        atomic_write_bytes(target, blob, mode=MODE)
     except OSError as err:
         raise AgentFileError(f"{target}: cannot write the agent file: "
                              f"{err.strerror or err}") from None

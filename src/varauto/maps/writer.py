@@ -129,10 +129,11 @@ def file_mode() -> int:
 _UMASK_LOCK = threading.Lock()
 
 
-def atomic_write_bytes(path: Path, data: bytes) -> None:
+def atomic_write_bytes(path: Path, data: bytes, mode: int | None = None) -> None:
     """Replace ``path`` by ``data`` in one step (temporary file in the same folder + rename).
 
-    The file gets the mode of a plain ``open()`` (the user's umask), not ``mkstemp``'s 0600.
+    The file gets ``mode``, or by default the mode of a plain ``open()`` (the user's umask),
+    not ``mkstemp``'s 0600.
     """
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
@@ -141,7 +142,7 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
             handle.write(data)
             handle.flush()
             os.fsync(handle.fileno())
-        os.chmod(tmp, file_mode())
+        os.chmod(tmp, file_mode() if mode is None else mode)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

@@ -1,5 +1,6 @@
 """Hostile and careless inputs to the CLI: each exits 2 with one line naming the file and the
-field, never a traceback; output paths are refused before any work; outputs keep the umask."""
+field, never a traceback; output paths are refused before any work; outputs keep the umask
+(agent files are 0600)."""
 
 from __future__ import annotations
 
@@ -312,7 +313,8 @@ def test_outputs_in_places_nobody_can_write_exit_2_before_any_work(files, where:
 
 
 @pytest.mark.parametrize("mask", [0o022, 0o027, 0o077])
-def test_output_files_keep_the_users_umask(files, tmp_path: Path, mask: int) -> None:
+def test_output_files_keep_the_users_umask_agent_files_are_0600(files, tmp_path: Path,
+                                                               mask: int) -> None:
     old = os.umask(mask)
     try:
         outs = {name: tmp_path / name for name in ("t.json", "a.json", "r.png")}
@@ -324,7 +326,8 @@ def test_output_files_keep_the_users_umask(files, tmp_path: Path, mask: int) -> 
     finally:
         os.umask(old)
     for path in outs.values():
-        assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~mask, path.name
+        mode = 0o600 if path.name == "a.json" else 0o666 & ~mask
+        assert stat.S_IMODE(path.stat().st_mode) == mode, path.name
 
 
 def test_every_json_written_is_strictly_valid(files, tmp_path: Path) -> None:
