@@ -14,7 +14,8 @@ from varauto.learning.settings import LearnSettings
         ("r_goal", 0.0), ("time_cost", -1.0), ("exploration", "greedy"), ("epsilon", 1.2),
         ("epsilon_decay", 0.0), ("temperature", 0.0), ("kappa", -1.0), ("user_reward", "log"),
         ("margin", -0.1), ("mode", "auto"), ("max_decisions", 0), ("max_decisions", 2.5),
-        ("max_decisions", 1_000_001),
+        ("max_decisions", 1_000_001), ("r_goal", 1e308), ("time_cost", 2e9), ("q_init", -1e4),
+        ("kappa", 1e4),
         ("bounds", "yes"), ("alpha", float("nan")), ("q_init", float("inf")),
     ],
 )

@@ -3,9 +3,8 @@
 Loading never runs code from the file (no pickle): the JSON is validated with pydantic and
 every error names the file and the field. Saving is atomic: the file is written next to
 the target and moved over it with ``os.replace``, so a failed save overwrites nothing; the
-file has mode 0600. A
-save first reads its own text back as a load would (:func:`_learner`): what load would
-refuse is not written, so a file that was saved can be loaded.
+file has mode 0600. A save first reads its own text back as a load would
+(:func:`_learner`): what load would refuse is not written, so a file that was saved loads.
 """
 
 from __future__ import annotations
@@ -184,7 +183,7 @@ def load_agent(path: str | Path, graph: SMDPGraph, *,
     Raises:
         AgentFileError: naming the file and the field at fault.
     """
-    return agent_from_dict(_read_json(Path(path)), graph, source=str(path),
+    return agent_from_dict(read_document(path), graph, source=str(path),
                            allow_graph_change=allow_graph_change)
 
 
@@ -239,7 +238,7 @@ def _learner(doc: _AgentFile, fail: Callable[[str, str], AgentFileError]) -> QLe
 
 def load_patterns(path: str | Path) -> PatternLearner | None:
     """The pattern learner stored in an agent file, or ``None`` if it has none."""
-    return patterns_from_dict(_read_json(Path(path)), source=str(path))
+    return patterns_from_dict(read_document(path), source=str(path))
 
 
 def patterns_from_dict(data: Any, *, source: str = "<agent>") -> PatternLearner | None:
@@ -272,10 +271,6 @@ def read_document(path: str | Path) -> Any:
     Raises:
         AgentFileError: naming the file when it cannot be read or is not JSON.
     """
-    return _read_json(Path(path))
-
-
-def _read_json(path: Path) -> Any:
     def no_constants(name: str) -> None:
         raise ValueError(f"{name} is not allowed")
 

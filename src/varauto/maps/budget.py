@@ -97,7 +97,7 @@ def image_problem(rows: int, cols: int, solve: tuple[int, int] | None = None,
     need = 0.0 if solve is None else solve_bytes(*solve, via_points)
     if max(load, need) <= budget:
         return None
-    if need > load and solve is not None:
+    if solve is not None and need > load:
         what = (f"solving them as {solve[0]} x {solve[1]} cells with {via_points} via points "
                 f"needs about {need / 1e9:.3g} GB (64 N log2 N + 8 (k + 4) N bytes)")
     else:
