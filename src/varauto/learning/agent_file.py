@@ -2,7 +2,9 @@
 
 Loading never runs code from the file (no pickle): the JSON is validated with pydantic and
 every error names the file and the field. Saving is atomic: the file is written next to
-the target and moved over it with ``os.replace``, so a failed save overwrites nothing.
+the target and moved over it with ``os.replace``, so a failed save overwrites nothing; the
+file has mode 0600. A save first reads its own text back as a load would
+(:func:`_learner`): what load would refuse is not written, so a file that was saved loads.
 """
 
 from __future__ import annotations
@@ -19,11 +21,15 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from varauto.learning.patterns import PatternLearner, PatternSettings
 from varauto.learning.qlearning import QLearner
 from varauto.learning.settings import LearnSettings
+from varauto.maps.files import MIB, FileTooLarge, read_text
 from varauto.maps.writer import atomic_write_bytes
 from varauto.supervisor.graph import SMDPGraph
 
 FORMAT = "varauto-agent"
 VERSION = 1
+MODE = 0o600
+"""An agent file is readable by its owner only, whatever the umask (as the field cache): it
+holds the user's commands and preferences."""
 
 
 class AgentFileError(ValueError):
@@ -48,6 +54,9 @@ MAX_COUNT = 2**62
 MAX_VALUE = 1e15
 """Largest magnitude of a Q-value or bias in a file (rewards are O(1): docs/model.md §2)."""
 MAX_SEED = 2**63 - 1
+MAX_BYTES = 256 * MIB
+"""Largest agent file: S x S values of Q, bias, counts and the admissible sets take about
+50 bytes per pair of via points, so 2,000 via points fit."""
 Index = Annotated[int, Field(ge=0)]
 Value = Annotated[float, Field(ge=-MAX_VALUE, le=MAX_VALUE)]
 Count = Annotated[int, Field(ge=0, le=MAX_COUNT)]
@@ -134,7 +143,8 @@ def save_agent(path: str | Path, learner: QLearner, *,
     """Write the learner (and optionally the pattern learner) to ``path``, atomically.
 
     Raises:
-        AgentFileError: naming ``path`` when its folder cannot be written.
+        AgentFileError: naming ``path`` when its folder cannot be written, or naming the
+            field when :func:`load_agent` would refuse the file (nothing is written).
     """
     data = agent_to_dict(learner, patterns)
     target = Path(path)
@@ -143,8 +153,17 @@ def save_agent(path: str | Path, learner: QLearner, *,
     except ValueError:
         raise AgentFileError(f"{target}: the learner holds a value that is not finite; "
                              "nothing was written") from None
+    blob = text.encode("utf-8")
+    try:  # the checks of load_agent that need no graph, on the text as load reads it
+        if len(blob) > MAX_BYTES:
+            raise AgentFileError(f"{target}: {FileTooLarge.reason(MAX_BYTES, 'an agent file')}")
+        doc = _validate(json.loads(text), str(target))
+        _learner(doc, _failer(target))
+        _patterns(doc, _failer(target))
+    except AgentFileError as err:
+        raise AgentFileError(f"{err} (load would refuse it; nothing was written)") from None
     try:
-        atomic_write_bytes(target, text.encode("utf-8"))
+        atomic_write_bytes(target, blob, mode=MODE)
     except OSError as err:
         raise AgentFileError(f"{target}: cannot write the agent file: "
                              f"{err.strerror or err}") from None
@@ -164,7 +183,7 @@ def load_agent(path: str | Path, graph: SMDPGraph, *,
     Raises:
         AgentFileError: naming the file and the field at fault.
     """
-    return agent_from_dict(_read_json(Path(path)), graph, source=str(path),
+    return agent_from_dict(read_document(path), graph, source=str(path),
                            allow_graph_change=allow_graph_change)
 
 
@@ -173,13 +192,21 @@ def agent_from_dict(data: Any, graph: SMDPGraph, *, source: str = "<agent>",
     """The learner of an agent document (see :func:`load_agent`); errors name ``source``."""
     doc = _validate(data, source)
     fail = _failer(source)
-    n = len(doc.names)
     if tuple(doc.names) != tuple(graph.names):
         raise fail("names", f"the agent knows via points {doc.names}, the graph has "
                             f"{list(graph.names)}")
     if doc.graph_fingerprint != graph_fingerprint(graph) and not allow_graph_change:
         raise fail("graph_fingerprint", "the agent was trained on a different graph (run "
                                         "times, admissible actions or goal changed)")
+    learner = _learner(doc, fail)
+    learner.set_graph(graph)
+    return learner
+
+
+def _learner(doc: _AgentFile, fail: Callable[[str, str], AgentFileError]) -> QLearner:
+    """The learner of a validated document on its own graph (its admissible sets, unit run
+    times): every check of a load that needs no graph, which a save runs too."""
+    n = len(doc.names)
     for field in ("start", "goal"):
         if getattr(doc, field) >= n:
             raise fail(field, f"must be the index of a via point (0..{n - 1}), "
@@ -193,7 +220,7 @@ def agent_from_dict(data: Any, graph: SMDPGraph, *, source: str = "<agent>",
     except (TypeError, ValueError) as err:
         raise fail("settings", str(err)) from None
     old_adm = np.array(doc.admissible, dtype=bool)
-    old = SMDPGraph(graph.names, old_adm, np.where(old_adm, 1.0, np.inf),
+    old = SMDPGraph(tuple(doc.names), old_adm, np.where(old_adm, 1.0, np.inf),
                     np.where(old_adm, 1.0, np.inf), doc.start, doc.goal)
     learner = QLearner(old, settings, doc.seed)
     _set_rng(learner.rng, doc.rng_state.model_dump(), fail, "rng_state")
@@ -206,19 +233,21 @@ def agent_from_dict(data: Any, graph: SMDPGraph, *, source: str = "<agent>",
         if c.state not in index or c.action not in index:
             raise fail(f"command_log.{i}", "unknown via point")
         learner.command_log.append((c.episode, index[c.state], index[c.action]))
-    learner.set_graph(graph)
     return learner
 
 
 def load_patterns(path: str | Path) -> PatternLearner | None:
     """The pattern learner stored in an agent file, or ``None`` if it has none."""
-    return patterns_from_dict(_read_json(Path(path)), source=str(path))
+    return patterns_from_dict(read_document(path), source=str(path))
 
 
 def patterns_from_dict(data: Any, *, source: str = "<agent>") -> PatternLearner | None:
     """The pattern learner of an agent document, or ``None`` if it has none."""
-    doc = _validate(data, source)
-    fail = _failer(source)
+    return _patterns(_validate(data, source), _failer(source))
+
+
+def _patterns(doc: _AgentFile,
+              fail: Callable[[str, str], AgentFileError]) -> PatternLearner | None:
     if doc.patterns is None:
         return None
     try:
@@ -235,16 +264,25 @@ def _failer(source: str | Path) -> Callable[[str, str], AgentFileError]:
     return lambda field, why: AgentFileError(f"{source}: field {field!r}: {why}")
 
 
-def _read_json(path: Path) -> Any:
+def read_document(path: str | Path) -> Any:
+    """The JSON document of an agent file, not yet validated (at most :data:`MAX_BYTES`,
+    no ``NaN`` or ``Infinity``).
+
+    Raises:
+        AgentFileError: naming the file when it cannot be read or is not JSON.
+    """
     def no_constants(name: str) -> None:
         raise ValueError(f"{name} is not allowed")
 
     try:
-        return json.loads(path.read_text(encoding="utf-8"), parse_constant=no_constants)
+        text = read_text(path, MAX_BYTES, "an agent file")
+        return json.loads(text, parse_constant=no_constants)
     except RecursionError:
         raise AgentFileError(f"{path}: not an agent file: nested too deeply") from None
     except OSError as err:
         raise AgentFileError(f"{path}: cannot read the agent file: {err.strerror}") from None
+    except FileTooLarge as err:
+        raise AgentFileError(f"{path}: cannot read the agent file: {err}") from None
     except (UnicodeDecodeError, ValueError) as err:
         raise AgentFileError(f"{path}: not a JSON agent file: {err}") from None
 

@@ -2,27 +2,27 @@
 
 Every problem is collected and raised together as one
 :class:`~varauto.maps.errors.MapError`; nothing in a bad file leads to a traceback.
-Three stages: YAML text -> document (syntax, duplicate keys), document -> spec (structure,
-:mod:`varauto.maps.schema`), spec -> map (grid, image, points, zones), then the semantic
-checks of :func:`varauto.maps.check.check_map`.
+Three stages: YAML text -> document (syntax, duplicate keys, size:
+:mod:`varauto.maps.yaml_text`), document -> spec (structure, :mod:`varauto.maps.schema`),
+spec -> map (grid, image, points, zones), then the semantic checks of
+:func:`varauto.maps.check.check_map`.
 """
 
 from __future__ import annotations
 
 import math
-import re
 from pathlib import Path
 from typing import Any, cast
 
 import numpy as np
-import yaml
 
 from varauto.maps import masks, ros
+from varauto.maps.budget import image_problem
 from varauto.maps.builtin import builtin_names, builtin_path
 from varauto.maps.check import check_map, name_problems
-from varauto.maps.coarsen import coarsened
+from varauto.maps.coarsen import coarsened, factor_for
 from varauto.maps.errors import MapError, MapProblem, ProblemList
-from varauto.maps.grid import GridMap, ViaPoint, Zone
+from varauto.maps.grid import DEFAULT_RADIUS, GridMap, ViaPoint, Zone
 from varauto.maps.schema import (
     IMAGE_KEYS,
     MapSpec,
@@ -34,33 +34,38 @@ from varauto.maps.schema import (
     parse_spec,
 )
 from varauto.maps.topology import with_topology
+from varauto.maps.yaml_text import read_yaml
 
 _MAX_GRID_PROBLEMS = 5
 """At most this many bad rows are listed one by one; the rest are counted."""
 _EPS = 1e-9
 
 
-def load_map(source: str | Path) -> GridMap:
+def load_map(source: str | Path, *, big: bool = False) -> GridMap:
     """Load a built-in map by name (``office``, ``builtin:office``) or a YAML file.
+
+    An image (the map's or a keepout mask's) too big for the memory budget is refused from
+    its header, before it is decoded (:func:`varauto.maps.budget.image_problem`), unless
+    ``big`` (``--allow-big-map``).
 
     Raises:
         MapError: listing every problem of the file, each with the file and field at fault.
     """
     path, label = resolve_source(source)
     problems = ProblemList(label)
-    doc = _read_yaml(path, problems)
+    doc = read_yaml(path, problems)
     spec, structural = parse_spec(doc, label)
     problems.extend(structural)
     problems.extend(_presence_problems(doc, label))
     if spec is None:
         _salvage(doc, problems)
         raise MapError(problems.items)
-    occupied = _occupancy(spec, path, problems)
+    occupied = _occupancy(spec, path, problems, big)
     if occupied is None:
         names = [z.name for z in spec.forbidden]
         problems.extend(name_problems(label, list(spec.via_points), spec.start, spec.goal, names))
         problems.raise_if_any()
-    return _build(spec, occupied, path, problems)
+    return _build(spec, occupied, path, problems, big)
 
 
 def resolve_source(source: str | Path) -> tuple[Path, str]:
@@ -76,94 +81,6 @@ def resolve_source(source: str | Path) -> tuple[Path, str]:
     if text.startswith("builtin:") or (path.suffix == "" and len(path.parts) == 1):
         reason += f" and no built-in map of that name (built-in: {', '.join(builtin_names())})"
     raise MapError([MapProblem(text, "(file)", reason)])
-
-
-# ------------------------------------------------------------------------ YAML text
-class _Loader(yaml.SafeLoader):
-    """SafeLoader that records duplicate keys instead of silently keeping the last one."""
-
-    duplicates: list[tuple[str, int]]
-
-
-def _construct_mapping(loader: _Loader, node: yaml.MappingNode) -> dict[Any, Any]:
-    loader.flatten_mapping(node)
-    seen: set[Any] = set()
-    for key_node, _ in node.value:
-        key = loader.construct_object(key_node, deep=True)
-        if not isinstance(key, str | int | float | bool):
-            continue  # construct_mapping reports unhashable keys itself
-        if key in seen:
-            loader.duplicates.append((str(key), key_node.start_mark.line + 1))
-        seen.add(key)
-    return loader.construct_mapping(node, deep=True)
-
-
-_Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
-# YAML 1.1 (PyYAML) reads an exponent without a sign or a dot (``1.0e1``, ``5e-2``, ``1e3``)
-# as a string; YAML 1.2 and every other reader take it as a number, and so does a map file.
-# Quoted text stays text.
-_Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
-    list("-+.0123456789"),
-)
-MAX_DEPTH = 32
-"""Deepest nesting a map file may have (a real one needs 5: forbidden[0].rect.xy[0][0])."""
-MAX_NODES = 200_000
-"""Most values (keys' values, list items) a map file may hold, aliases counted each time."""
-
-
-def _read_yaml(path: Path, problems: ProblemList) -> dict[str, Any]:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        problems.add("(file)", f"cannot read the file: {exc}")
-        raise MapError(problems.items) from None
-    loader = _Loader(text)
-    loader.duplicates = []
-    try:
-        doc = loader.get_single_data()
-    except yaml.YAMLError as exc:
-        problems.add(*_yaml_syntax(exc))
-        raise MapError(problems.items) from None
-    except RecursionError:
-        problems.add("(yaml)", f"nested too deeply (a map file nests at most {MAX_DEPTH} levels)")
-        raise MapError(problems.items) from None
-    finally:
-        loader.dispose()
-    if _depth(doc) > MAX_DEPTH:
-        problems.add("(yaml)", f"nested too deeply or too large (a map file nests at most "
-                               f"{MAX_DEPTH} levels and holds at most {MAX_NODES:,} values)")
-        raise MapError(problems.items)
-    for key, line in loader.duplicates:
-        problems.add(f"line {line}", f"duplicate key {key!r} (a later one would silently win)")
-    if not isinstance(doc, dict):
-        got = "the file is empty" if doc is None else f"got {type(doc).__name__}"
-        problems.add("(top level)", f"must be a mapping of keys (resolution, grid, ...); {got}")
-        raise MapError(problems.items)
-    return doc
-
-
-def _depth(value: Any, level: int = 0, budget: list[int] | None = None) -> int:
-    """How deeply ``value`` nests lists and mappings; past :data:`MAX_DEPTH`, or past
-    :data:`MAX_NODES` values in all (YAML aliases can repeat one node exponentially
-    often: a "billion laughs" file), it stops and reports more than ``MAX_DEPTH``."""
-    budget = [MAX_NODES] if budget is None else budget
-    budget[0] -= 1
-    if budget[0] < 0:
-        return MAX_DEPTH + 1
-    if level > MAX_DEPTH or not isinstance(value, dict | list):
-        return level
-    items = value.values() if isinstance(value, dict) else value
-    return max((_depth(v, level + 1, budget) for v in items), default=level + 1)
-
-
-def _yaml_syntax(exc: yaml.YAMLError) -> tuple[str, str]:
-    mark = getattr(exc, "problem_mark", None)
-    what = getattr(exc, "problem", None) or str(exc)
-    if mark is None:
-        return "(yaml)", f"not valid YAML: {what}"
-    return f"line {mark.line + 1}", f"not valid YAML: {what} (column {mark.column + 1})"
 
 
 def _presence_problems(doc: dict[str, Any], file: str) -> list[MapProblem]:
@@ -197,10 +114,10 @@ def _salvage(doc: dict[str, Any], problems: ProblemList) -> None:
 
 
 # -------------------------------------------------------------------------- the grid
-def _occupancy(spec: MapSpec, path: Path, problems: ProblemList) -> np.ndarray | None:
+def _occupancy(spec: MapSpec, path: Path, problems: ProblemList, big: bool) -> np.ndarray | None:
     if spec.grid is not None:
         return _ascii_grid(spec.grid, problems)
-    return _image_grid(spec, path, problems) if spec.image is not None else None
+    return _image_grid(spec, path, problems, big=big) if spec.image is not None else None
 
 
 def _ascii_grid(text: str, problems: ProblemList) -> np.ndarray | None:
@@ -230,10 +147,12 @@ def _ascii_grid(text: str, problems: ProblemList) -> np.ndarray | None:
 
 
 def _image_grid(
-    spec: MapSpec | MaskSpec, path: Path, problems: ProblemList, *, keepout: bool = False
+    spec: MapSpec | MaskSpec, path: Path, problems: ProblemList, *, keepout: bool = False,
+    big: bool = False,
 ) -> np.ndarray | None:
     """The cells of a map_server image that are not free, or of a keepout mask (``keepout``)
-    its occupied cells (:mod:`varauto.maps.ros`); ``None`` after a problem."""
+    its occupied cells (:mod:`varauto.maps.ros`); ``None`` after a problem. An image too
+    big for the memory budget is a problem found from its header, unless ``big``."""
     occ = ros.DEFAULT_OCCUPIED_THRESH if spec.occupied_thresh is None else spec.occupied_thresh
     free = ros.DEFAULT_FREE_THRESH if spec.free_thresh is None else spec.free_thresh
     if free >= occ:
@@ -243,6 +162,10 @@ def _image_grid(
         problems.add("image", f"image file not found: {image}")
         return None
     try:
+        too_big = None if big else _image_budget(spec, image)
+        if too_big is not None:
+            problems.add("image", too_big)
+            return None
         pixels, alpha = ros.read_pixels(image)
     except ros.ImageReadError as exc:
         problems.add("image", str(exc))
@@ -253,13 +176,28 @@ def _image_grid(
     return ros.occupancy(pixels, alpha, negate=spec.negate == 1, free_thresh=free, mode=mode)
 
 
+def _image_budget(spec: MapSpec | MaskSpec, image: Path) -> str | None:
+    """:func:`~varauto.maps.budget.image_problem` of the image's header: a map's pixels
+    merged as :func:`~varauto.maps.coarsen.coarsened` would merge them at best, a mask's
+    only loaded."""
+    rows, cols = ros.image_size(image)
+    if not isinstance(spec, MapSpec):
+        return image_problem(rows, cols)
+    radius = DEFAULT_RADIUS if spec.robot.radius is None else spec.robot.radius
+    k = factor_for(spec.resolution, radius)
+    return image_problem(rows, cols, (-(-rows // k), -(-cols // k)), len(spec.via_points))
+
+
 # ------------------------------------------------------------------ points and zones
-def _build(spec: MapSpec, occupied: np.ndarray, path: Path, problems: ProblemList) -> GridMap:
+def _build(
+    spec: MapSpec, occupied: np.ndarray, path: Path, problems: ProblemList, big: bool
+) -> GridMap:
     origin, yaw = (spec.origin[0], spec.origin[1]), spec.origin[2]
     frame = GridMap("frame", occupied, spec.resolution, origin, yaw=yaw)
     vias = {name: ViaPoint(name, _cell(frame, p)) for name, p in spec.via_points.items()}
     zones = [
-        _zone(frame, z, f"forbidden[{i}]", path, problems) for i, z in enumerate(spec.forbidden)
+        _zone(frame, z, f"forbidden[{i}]", path, problems, big)
+        for i, z in enumerate(spec.forbidden)
     ]
     if spec.name is not None and not spec.name.strip():
         problems.add("name", "must not be empty")
@@ -317,10 +255,10 @@ def _cell(frame: GridMap, point: PointSpec) -> tuple[int, int]:
 
 
 def _zone(
-    frame: GridMap, spec: ZoneSpec, field: str, path: Path, problems: ProblemList
+    frame: GridMap, spec: ZoneSpec, field: str, path: Path, problems: ProblemList, big: bool
 ) -> Zone | None:
     if spec.mask is not None:
-        return _mask_zone(frame, spec, field, path, problems)
+        return _mask_zone(frame, spec, field, path, problems, big)
     corners = spec.cell if spec.rect is None else spec.rect.cell
     if corners is not None:
         (ra, ca), (rb, cb) = corners
@@ -345,7 +283,7 @@ def _span(a: float, b: float, origin: float, resolution: float) -> tuple[int, in
 
 # --------------------------------------------------------------------- keepout masks
 def _mask_zone(
-    frame: GridMap, spec: ZoneSpec, field: str, path: Path, problems: ProblemList
+    frame: GridMap, spec: ZoneSpec, field: str, path: Path, problems: ProblemList, big: bool
 ) -> Zone | None:
     """A zone from a nav2 keepout mask (docs/maps.md, "Keepout masks"): its occupied cells
     resampled onto the map's grid (:func:`varauto.maps.masks.resample`). Every problem of
@@ -353,7 +291,7 @@ def _mask_zone(
     mask_path = path.parent / str(spec.mask)
     found = ProblemList(str(mask_path))
     try:
-        cells = _mask_cells(frame, mask_path, found)
+        cells = _mask_cells(frame, mask_path, found, big)
     except MapError:
         cells = None
     for p in found.items:
@@ -366,17 +304,17 @@ def _mask_zone(
 
 
 def _mask_cells(
-    frame: GridMap, mask_path: Path, found: ProblemList
+    frame: GridMap, mask_path: Path, found: ProblemList, big: bool
 ) -> tuple[tuple[int, int, int, int], np.ndarray] | None:
     """The mask's zone on the map: bounding box and cells, or ``None`` after a problem."""
     if not mask_path.is_file():
         found.add("(file)", "no such mask file" if not mask_path.is_dir() else "is a folder")
         return None
-    header, structural = parse_mask(_read_yaml(mask_path, found), found.file)
+    header, structural = parse_mask(read_yaml(mask_path, found), found.file)
     found.extend(structural)
     if header is None:
         return None
-    keepout = _image_grid(header, mask_path, found, keepout=True)
+    keepout = _image_grid(header, mask_path, found, keepout=True, big=big)
     (x, y, yaw), res = header.origin, header.resolution
     if not math.isclose(yaw, frame.yaw, abs_tol=1e-9):
         found.add("origin", f"yaw {yaw:g} rad: a mask must lie on the map's axes, so its yaw "

@@ -1,14 +1,18 @@
 """Hostile and careless inputs to the CLI: each exits 2 with one line naming the file and the
-field, never a traceback; output paths are refused before any work; outputs keep the umask."""
+field, never a traceback; output paths are refused before any work; outputs keep the umask
+(agent files are 0600)."""
 
 from __future__ import annotations
 
 import json
 import os
 import stat
+import struct
+import zlib
 from pathlib import Path
 
 import pytest
+from PIL import ImageFile
 from typer.testing import CliRunner
 
 from varauto.interfaces.cli.app import app
@@ -130,6 +134,27 @@ def test_a_hostile_map_file_is_one_line_and_exit_2(files, command, name, field, 
     one_line(args, path, f": {field}", why)
 
 
+BIG = "1" + "0" * 5000
+"""A 5001-digit integer: Python refuses to read one of more than 4300 digits from text."""
+
+
+@pytest.mark.parametrize("change, field, digits", [
+    (("resolution: 0.25", f"resolution: {BIG}"), "resolution", 5001),
+    (("[3, 7]", f"[{BIG}, 7]"), "via_points.b.cell[0]", 5001),
+    (("[3, 7]", f"[3, -{'9' * 4000}]"), "via_points.b.cell[1]", 4000),
+    (("[3, 7]", f"[0x{'f' * 5000}, 7]"), "via_points.b.cell[0]", 5002),
+    (("goal: b", f"goal: b\norigin: [0, {BIG}, 0]"), "origin[1]", 5001),
+    (("goal: b", f"goal: b\nforbidden:\n  - {{name: z, cell: [[1, 1], [2, {BIG}]]}}"),
+     "forbidden[0].cell[1][1]", 5001),
+])
+def test_an_integer_of_thousands_of_digits_is_one_short_line(tmp_path: Path, change, field: str,
+                                                             digits: int) -> None:
+    path = tmp_path / "digits.yaml"
+    path.write_text(ROOM.format(resolution="0.25", radius="0.1").replace(*change))
+    line = one_line(["maps", "check", str(path)], str(path), f": {field}: ", f"{digits}-digit")
+    assert len(line) < 300, line
+
+
 def test_yaml_1_2_numbers_are_numbers(files) -> None:
     result = runner.invoke(app, ["maps", "check", str(files["yaml12.yaml"])])
     assert result.exit_code == 0, result.output
@@ -145,6 +170,121 @@ def test_a_hostile_agent_file_is_one_line_and_exit_2(files, field: str) -> None:
                     ["run", "loop", "--agent", path]):
         line = one_line(command, path)
         assert field in line or "nested too deeply" in line
+
+
+@pytest.mark.parametrize("value", [10**18, 2**70, 1_000_001])
+@pytest.mark.parametrize("where", ["agent", "sweep-base", "sweep-settings"])
+def test_an_absurd_max_decisions_is_one_line_wherever_it_is_read(files, tmp_path: Path,
+                                                                 where: str, value: int) -> None:
+    if where == "agent":
+        doc = json.loads(files["agent"].read_text())
+        doc["settings"]["max_decisions"] = value
+        path = tmp_path / "agent.json"
+        path.write_text(json.dumps(doc))
+        args = ["train", "loop", "--episodes", "1", "--resume", str(path)]
+    else:
+        path = tmp_path / "sweep.yaml"
+        line = (f"base: {{max_decisions: {value}}}" if where == "sweep-base"
+                else f"settings: {{max_decisions: [{value}]}}")
+        path.write_text(f"maps: [loop]\nepisodes: 1\nseeds: 1\n{line}\n")
+        args = ["sweep", str(path), "--out", str(tmp_path / "out"), "--backend", "serial"]
+    one_line(args, str(path), "max_decisions", "1,000,000")
+
+
+@pytest.fixture(scope="module")
+def huge(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A sparse file of 1 TiB: no disk used, but a reader without a limit reads it all."""
+    path = tmp_path_factory.mktemp("huge") / "huge"
+    with path.open("wb") as handle:
+        handle.truncate(2**40)
+    return path
+
+
+LIMITS = {"map": "16 MiB", "mask": "16 MiB", "agent": "256 MiB", "resume": "256 MiB",
+          "export": "256 MiB", "script": "16 MiB", "sweep": "1 MiB"}
+"""Every reader of a file the user names, and its limit (docs: maps.md, learning.md, sweeps.md)."""
+ENDLESS = ("agent", "resume", "script", "sweep")
+"""The readers that open a device too (a map, a mask or an export needs a regular file)."""
+
+
+@pytest.mark.parametrize("kind, source", [(k, "huge") for k in LIMITS]
+                         + [(k, "endless") for k in ENDLESS])
+def test_a_huge_or_endless_file_is_one_line_naming_its_limit(files, huge: Path, tmp_path: Path,
+                                                             kind: str, source: str) -> None:
+    path = huge if source == "huge" else Path("/dev/zero")
+    room = tmp_path / "room.yaml"
+    room.write_text(ROOM.format(resolution="0.25", radius="0.1")
+                    + f"forbidden:\n  - name: z\n    mask: {path}\n")
+    args = {
+        "map": ["maps", "check", str(path)],
+        "mask": ["maps", "check", str(room)],
+        "agent": ["run", "loop", "--agent", str(path)],
+        "resume": ["train", "loop", "--episodes", "1", "--resume", str(path)],
+        "export": ["export", "minari", str(path), "--out", str(tmp_path)],
+        "script": ["train", "loop", "--episodes", "1", "--user", f"script:{path}"],
+        "sweep": ["sweep", str(path), "--out", str(tmp_path / "out")],
+    }[kind]
+    one_line(args, str(path), f"over {LIMITS[kind]}, the most")
+
+
+def uniform_png(side: int, grey: int = 254) -> bytes:
+    """A real side x side grey PNG of one colour, made in milliseconds: a run of rows is
+    deflated once, ending in a full flush (which resets the compressor, so the same rows
+    give the same bytes again), and repeated (13000 pixels: a 194 KB file)."""
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        crc = struct.pack(">I", zlib.crc32(kind + data))
+        return struct.pack(">I", len(data)) + kind + data + crc
+
+    count = next(k for k in (100, 10, 1) if side % k == 0)
+    rows = (b"\0" + bytes([grey]) * side) * count  # filter byte 0, then the pixels
+    deflate = zlib.compressobj(9, zlib.DEFLATED, -15)
+    run = deflate.compress(rows) + deflate.flush(zlib.Z_FULL_FLUSH)
+    check = 1
+    for _ in range(side // count):
+        check = zlib.adler32(rows, check)
+    body = b"\x78\xda" + run * (side // count) + b"\x03\x00" + struct.pack(">I", check)
+    header = struct.pack(">IIBBBBB", side, side, 8, 0, 0, 0, 0)  # 8-bit grey
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", body)
+            + chunk(b"IEND", b""))
+
+
+@pytest.mark.parametrize("command", [["maps", "check"], ["train", "--episodes", "1"]])
+@pytest.mark.parametrize("kind", ["png", "pgm", "mask"])
+def test_an_image_too_big_for_the_machine_is_refused_from_its_header(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, kind: str, command: list[str]) -> None:
+    """13000 x 13000 pixels in 194 KB (it took 6 GB to load): refused before decoding."""
+    monkeypatch.setenv("VARAUTO_MEMORY_BUDGET_GB", "8")  # the same answer on any machine
+
+    def no_decoding(self: ImageFile.ImageFile) -> None:
+        raise AssertionError("the image was decoded")
+
+    monkeypatch.setattr(ImageFile.ImageFile, "load", no_decoding)
+    (tmp_path / "big.png").write_bytes(uniform_png(13000))
+    (tmp_path / "big.pgm").write_bytes(b"P5\n13000 13000\n255\n")  # the header is enough
+    path = tmp_path / "map.yaml"
+    if kind == "mask":
+        (tmp_path / "keepout.yaml").write_text("image: big.png\nresolution: 0.25\n")
+        path.write_text(ROOM.format(resolution="0.25", radius="0.1")
+                        + "forbidden:\n  - name: z\n    mask: keepout.yaml\n")
+    else:
+        path.write_text(IMAGE.format(image=f"big.{kind}"))
+    field = "forbidden[0].mask" if kind == "mask" else "image"
+    one_line([*command[:2], str(path), *command[2:]] if command[0] == "maps" else
+             [command[0], str(path), *command[1:]],
+             str(path), f": {field}:", "13000 x 13000 pixels", "--allow-big-map")
+
+
+def test_allow_big_map_reads_an_image_over_the_budget(tmp_path: Path,
+                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("VARAUTO_MEMORY_BUDGET_GB", "0.000001")
+    (tmp_path / "room.png").write_bytes(uniform_png(40))
+    path = tmp_path / "room.yaml"
+    path.write_text(IMAGE.format(image="room.png").replace("[1, 1]", "[5, 5]")
+                    .replace("[1, 2]", "[30, 30]"))
+    one_line(["maps", "check", str(path)], str(path), ": image:", "40 x 40 pixels")
+    result = runner.invoke(app, ["maps", "check", str(path), "--allow-big-map"])
+    assert result.exit_code == 0, result.output
+    assert "40 x 40 cells" in result.output and "too big to solve here" in result.output
 
 
 def test_a_deeply_nested_user_script_is_one_line(tmp_path: Path) -> None:
@@ -173,7 +313,8 @@ def test_outputs_in_places_nobody_can_write_exit_2_before_any_work(files, where:
 
 
 @pytest.mark.parametrize("mask", [0o022, 0o027, 0o077])
-def test_output_files_keep_the_users_umask(files, tmp_path: Path, mask: int) -> None:
+def test_output_files_keep_the_users_umask_agent_files_are_0600(files, tmp_path: Path,
+                                                               mask: int) -> None:
     old = os.umask(mask)
     try:
         outs = {name: tmp_path / name for name in ("t.json", "a.json", "r.png")}
@@ -185,7 +326,8 @@ def test_output_files_keep_the_users_umask(files, tmp_path: Path, mask: int) -> 
     finally:
         os.umask(old)
     for path in outs.values():
-        assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~mask, path.name
+        mode = 0o600 if path.name == "a.json" else 0o666 & ~mask
+        assert stat.S_IMODE(path.stat().st_mode) == mode, path.name
 
 
 def test_every_json_written_is_strictly_valid(files, tmp_path: Path) -> None:
