@@ -73,11 +73,11 @@ def test_a_stopped_sweep_resumes_and_ends_byte_identical(sweep_file: Path,
 
 
 @pytest.mark.parametrize("text, message", [
-    ("maps: [loop]\nsettings: {kapa: [1]}\n", "settings: Value error, kapa: not a learning"),
+    ("maps: [loop]\nsettings: {kapa: [1]}\n", "settings: kapa: not a learning"),
     ("maps: [loop]\nusers: ['subgoal:attic@3']\n", "users: subgoal:attic@3 on loop"),
     ("maps: [loop]\nsettings: {alpha: [2.0]}\n", "LearnSettings.alpha = 2.0: must be in (0, 1]"),
-    ("maps: []\n", "maps: List should have at least 1 item"),
-    ("maps: [loop]\nseeds: 0\n", "seeds: Input should be greater than or equal to 1"),
+    ("maps: []\n", "maps: must not be empty, got a list of 0"),
+    ("maps: [loop]\nseeds: 0\n", "seeds: must be >= 1, got 0"),
 ])
 def test_a_bad_sweep_file_exits_2_naming_file_and_field(tmp_path: Path, text: str,
                                                         message: str) -> None:

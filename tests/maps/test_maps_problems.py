@@ -29,11 +29,11 @@ CASES = {  # case id: (document changes, field at fault, words of the reason)
         "unknown key",
     ),
     "typo gets a suggestion": ({"robot": {"radious": 0.3}}, "robot.radious", "'radius'"),
-    "wrong type": ({"resolution": "fine"}, "resolution", "valid number"),
+    "wrong type": ({"resolution": "fine"}, "resolution", "must be a number, got 'fine'"),
     "wrong type for a flag": (
         {"forbidden": [{**ZONE, "active": "maybe"}]},
         "forbidden[0].active",
-        "boolean",
+        "must be true or false, got 'maybe'",
     ),
     "section not a mapping": ({"robot": [0.25]}, "robot", "must be a mapping"),
     "ragged rows": ({"grid": "\n".join(ROOM[:-1] + ["#####"])}, "grid", "row 9 has 5 cells"),
@@ -44,7 +44,7 @@ CASES = {  # case id: (document changes, field at fault, words of the reason)
     ),
     "grid and image": (IMAGE, "grid", "not both"),
     "image-only key with a grid": ({"negate": 0}, "negate", "only applies to image maps"),
-    "non-positive resolution": ({"resolution": 0}, "resolution", "greater than 0"),
+    "non-positive resolution": ({"resolution": 0}, "resolution", "must be > 0"),
     "origin length": ({"origin": [0.0, 0.0]}, "origin", "3 items"),
     "via point name not text": (
         {"via_points": {1: {"cell": [3, 3]}, "b": {"cell": [6, 12]}}},
@@ -116,14 +116,14 @@ def test_each_bad_field_is_named(map_file, case):
 IMAGE_CASES = {
     "missing image": ({"image": "nowhere.pgm"}, "image", "not found"),
     "unreadable image": ({"image": "notes.png"}, "image", "cannot read image"),
-    "threshold above 1": ({"occupied_thresh": 1.5}, "occupied_thresh", "less than or equal to 1"),
+    "threshold above 1": ({"occupied_thresh": 1.5}, "occupied_thresh", "must be <= 1"),
     "free not below occupied": (
         {"free_thresh": 0.7, "occupied_thresh": 0.6},
         "free_thresh",
         "below occupied_thresh",
     ),
     "negate not 0 or 1": ({"negate": 2}, "negate", "0 or 1"),
-    "negate as a boolean": ({"negate": True}, "negate", "valid integer"),
+    "negate as a boolean": ({"negate": True}, "negate", "must be a whole number, got True"),
     "mode raw": ({"mode": "raw"}, "mode", "raw is refused"),
     "unknown mode": ({"mode": "fancy"}, "mode", "trinary or scale"),
 }
@@ -192,3 +192,19 @@ def test_unreachable_via_point_is_a_warning_not_an_error(map_file):
     assert any("via_points.b" in w and "no other via point can reach it" in w for w in warnings)
     assert any("goal" in w and "cannot be reached from start" in w for w in warnings)
     assert not any("via_points.a" in w for w in warnings)
+
+
+@pytest.mark.parametrize("kind, ctx, value, said", [
+    ("greater_than", {"gt": 0}, -1, "must be > 0, got -1"),
+    ("less_than_equal", {"le": 1000}, 5000, "must be <= 1000, got 5000"),
+    ("int_parsing", {}, "abc", "must be a whole number, got 'abc'"),
+    ("float_type", {}, [1, 2], "must be a number, got a list of 2"),
+    ("too_short", {"min_length": 1}, [], "must not be empty, got a list of 0"),
+    ("literal_error", {"expected": "'a' or 'b'"}, "c", "must be one of 'a' or 'b', got 'c'"),
+    ("dict_type", {}, "x" * 100, "must be a mapping (key: value), got '" + "x" * 56 + "..."),
+])
+def test_validation_errors_read_as_plain_words_not_pydantics(kind, ctx, value, said):
+    from varauto.maps.errors import validation_reason
+
+    reason = validation_reason({"type": kind, "ctx": ctx, "input": value, "msg": "Input should"})
+    assert reason == said and "Input should" not in reason and "Value error" not in reason

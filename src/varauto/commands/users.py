@@ -16,6 +16,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from varauto.commands.subgoals import dead_end_note
 from varauto.commands.types import ActionCommand, Command, SubgoalCommand
+from varauto.maps.errors import validation_reason
 from varauto.maps.files import MIB, FileTooLarge, read_text
 from varauto.supervisor.graph import SMDPGraph
 from varauto.supervisor.plans import cost_to_go, optimal_actions
@@ -257,7 +258,8 @@ def _read_script(path: Path, graph: SMDPGraph) -> list[_ScriptLine]:
         except ValidationError as err:
             first = err.errors()[0]
             field = ".".join(str(p) for p in first["loc"]) or "line"
-            raise ValueError(f"{path}:{number}: field {field!r}: {first['msg']}") from None
+            reason = validation_reason(first)
+            raise ValueError(f"{path}:{number}: field {field!r}: {reason}") from None
         for field in ("at", "action", "subgoal"):
             name = getattr(line, field)
             if name is not None and name not in graph.names:

@@ -28,6 +28,7 @@ from varauto.experiments.backends import Backend
 from varauto.experiments.common import optimal_duration, route_duration
 from varauto.learning.qlearning import QLearner
 from varauto.learning.settings import LearnSettings
+from varauto.maps.errors import validation_reason
 from varauto.maps.files import MIB, FileTooLarge, read_text
 from varauto.supervisor.graph import SMDPGraph
 
@@ -166,7 +167,7 @@ def _read(path: Path) -> SweepFile:
     except ValidationError as err:
         first = err.errors()[0]
         where = ".".join(str(p) for p in first["loc"]) or "file"
-        raise ValueError(f"{path}: {where}: {first['msg']}") from None
+        raise ValueError(f"{path}: {where}: {validation_reason(first)}") from None
 
 
 def _combinations(spec: SweepFile, path: Path) -> list[tuple[tuple[str, Any], ...]]:

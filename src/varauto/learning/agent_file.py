@@ -21,6 +21,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from varauto.learning.patterns import PatternLearner, PatternSettings
 from varauto.learning.qlearning import QLearner
 from varauto.learning.settings import LearnSettings
+from varauto.maps.errors import validation_reason
 from varauto.maps.files import MIB, FileTooLarge, read_text
 from varauto.maps.writer import atomic_write_bytes
 from varauto.supervisor.graph import SMDPGraph
@@ -299,7 +300,7 @@ def _validate(raw: Any, path: str) -> _AgentFile:
     except ValidationError as err:
         first = err.errors()[0]
         field = ".".join(str(p) for p in first["loc"])
-        raise AgentFileError(f"{path}: field {field!r}: {first['msg']}") from None
+        raise AgentFileError(f"{path}: field {field!r}: {validation_reason(first)}") from None
 
 
 def _set_rng(rng: np.random.Generator, state: dict[str, Any],

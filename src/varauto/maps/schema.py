@@ -16,7 +16,7 @@ from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from varauto.maps.errors import MapProblem
+from varauto.maps.errors import MapProblem, validation_reason
 
 MAX_COORD = 1e6
 """Largest magnitude of a coordinate in metres (1000 km: beyond, the geometry overflows)."""
@@ -220,11 +220,8 @@ def _problem(file: str, err: Any, root: type[BaseModel] = MapSpec) -> MapProblem
         reason = f"must be a mapping (key: value), got {_kind(given)}"
     elif kind in ("too_short", "too_long"):
         reason = f"must have {_length(loc)} items, got {given!r}"
-    elif kind == "value_error":
-        reason = str(err["msg"]).removeprefix("Value error, ")
     else:
-        msg = str(err["msg"])
-        reason = f"{msg[0].lower()}{msg[1:]}, got {given!r}"
+        reason = validation_reason(err)
     return MapProblem(file, field_name(loc), reason)
 
 

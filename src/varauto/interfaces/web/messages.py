@@ -21,6 +21,7 @@ from pydantic import (
 
 from varauto.commands.autonomy import Autonomy
 from varauto.commands.session import MAX_SPEED
+from varauto.maps.errors import validation_reason
 
 MAX_TRAIN_EPISODES = 100_000
 """Most episodes one ``train`` message may ask for."""
@@ -158,7 +159,7 @@ def parse_message(text: str | bytes) -> Any:
         if first["type"] == "union_tag_invalid" or first["type"] == "union_tag_not_found":
             known = ", ".join(MESSAGE_TYPES)
             raise InvalidMessage(f"field 'type': must be one of {known}") from None
-        raise InvalidMessage(f"field {where!r}: {first['msg']}") from None
+        raise InvalidMessage(f"field {where!r}: {validation_reason(first)}") from None
 
 
 def error_text(err: Exception) -> str:
