@@ -22,6 +22,7 @@ from varauto.learning.patterns import PatternLearner
 from varauto.learning.qlearning import QLearner
 from varauto.learning.settings import LearnSettings
 from varauto.learning.synthetic import grid_graph, random_graph
+from varauto.outputs import OutputError
 from varauto.supervisor.graph import SMDPGraph
 
 GRAPH = random_graph(9, 2)
@@ -152,7 +153,7 @@ def test_a_failed_save_overwrites_nothing(tmp_path: Path, monkeypatch) -> None:
         raise OSError("disk full")
 
     monkeypatch.setattr(os, "replace", broken_replace)
-    with pytest.raises(AgentFileError, match="agent.json: cannot write the agent file: disk full"):
+    with pytest.raises(OutputError, match="agent.json: cannot write: disk full"):
         save_agent(path, trained())
     assert path.read_bytes() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["agent.json"]  # no temp file left
@@ -160,5 +161,5 @@ def test_a_failed_save_overwrites_nothing(tmp_path: Path, monkeypatch) -> None:
 
 def test_saving_into_a_missing_folder_names_the_file(tmp_path: Path) -> None:
     path = tmp_path / "no-such-folder" / "agent.json"
-    with pytest.raises(AgentFileError, match=f"{path}: cannot write the agent file"):
+    with pytest.raises(OutputError, match=f"{path}: cannot write: No such file or directory"):
         save_agent(path, trained())

@@ -112,7 +112,7 @@ def test_a_failed_write_leaves_the_old_files_and_no_temporary_file(tmp_path, mon
     def broken_replace(src, dst):
         raise OSError("disk full")
 
-    monkeypatch.setattr("varauto.maps.writer.os.replace", broken_replace)
+    monkeypatch.setattr("varauto.outputs.os.replace", broken_replace)
     with pytest.raises(OSError, match="disk full"):
         write_ros(load_map("office"), target)
     assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before

@@ -17,7 +17,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from varauto.learning.qlearning import UpdateRecord
-from varauto.maps.writer import atomic_write_bytes
+from varauto.outputs import write_output
 from varauto.rendering.png import draw_scene
 
 DPI = 100
@@ -36,7 +36,7 @@ def save(fig: Figure, path: Path) -> Path:
     """Write ``fig`` as a PNG, atomically (a reader never sees half a file)."""
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=DPI)
-    atomic_write_bytes(path, buffer.getvalue())
+    write_output(path, buffer.getvalue())
     return path
 
 

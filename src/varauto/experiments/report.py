@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from varauto.experiments.common import ExperimentResult
-from varauto.maps.writer import atomic_write_bytes
+from varauto.outputs import write_output
 
 SETTING_NOTES = {
     "alpha": "learning rate",
@@ -95,7 +95,7 @@ def write_report(path: Path, sections: Sequence[ExperimentResult], data: dict[st
         lines += [f"## {section.title}", "", section.markdown.strip(), ""]
         for file, caption in section.figures:
             lines += [f"![{caption}]({file})", "", f"*{caption}.*", ""]
-    atomic_write_bytes(Path(path), ("\n".join(lines).rstrip() + "\n").encode("utf-8"))
+    write_output(Path(path), ("\n".join(lines).rstrip() + "\n").encode("utf-8"))
     return Path(path)
 
 

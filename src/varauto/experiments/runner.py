@@ -36,7 +36,7 @@ from varauto.experiments.common import (
 )
 from varauto.experiments.report import write_report
 from varauto.maps import load_map
-from varauto.maps.writer import atomic_write_bytes
+from varauto.outputs import write_output
 
 EXPERIMENTS: dict[str, Callable[[Context], ExperimentResult]] = {
     task_modification.NAME: task_modification.run,
@@ -130,5 +130,5 @@ def reproduce(which: str, out: Path, *, seeds: int = 20, quick: bool = False,
             "settings": rounded(BASE_SETTINGS.to_dict()), **results}
     write_report(out / "report.md", sections, data, times)
     text = json.dumps(data, indent=2, sort_keys=False, allow_nan=False) + "\n"
-    atomic_write_bytes(out / "results.json", text.encode("utf-8"))
+    write_output(out / "results.json", text.encode("utf-8"))
     return data

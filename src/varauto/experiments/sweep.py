@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import csv
 import hashlib
+import io
 import itertools
 import json
 from collections.abc import Callable, Sequence
@@ -28,6 +29,7 @@ from varauto.experiments.backends import Backend
 from varauto.experiments.common import optimal_duration, route_duration
 from varauto.learning.qlearning import QLearner
 from varauto.learning.settings import LearnSettings
+from varauto.outputs import write_output, writing
 from varauto.supervisor.graph import SMDPGraph
 
 NO_USER = "none"
@@ -250,12 +252,12 @@ def done_cells(results: Path, header: list[str]) -> set[str]:
 
 
 def _write_rows(path: Path, header: list[str], rows: list[list[str]]) -> None:
-    tmp = path.with_suffix(".tmp")
-    with tmp.open("w", newline="", encoding="utf-8") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(header)
-        writer.writerows(rows)
-    tmp.replace(path)
+    """Replace ``path`` by the table, atomically (:func:`~varauto.outputs.write_output`)."""
+    text = io.StringIO(newline="")
+    writer = csv.writer(text)
+    writer.writerow(header)
+    writer.writerows(rows)
+    write_output(path, text.getvalue().encode("utf-8"))
 
 
 def _sort_rows(path: Path, header: list[str], order: list[str]) -> None:
@@ -280,6 +282,10 @@ def run_sweep(sweep: Sweep, out: Path, backend: Backend,
     """Run every cell not yet in ``out/results.csv``, then write the summary and the plots.
 
     Returns ``{"cells", "skipped", "ran"}``.
+
+    Raises:
+        OutputError: a file of ``out`` could not be written; the rows of the runs that
+            finished stay in ``results.csv``, so the sweep resumes from there.
     """
     out.mkdir(parents=True, exist_ok=True)
     header = columns(sweep.grid_names)
@@ -288,20 +294,27 @@ def run_sweep(sweep: Sweep, out: Path, backend: Backend,
     todo = [c for c in sweep.cells if c.key not in done]
     new = not results.exists()
     finished = [len(done)]
-    with results.open("a", newline="", encoding="utf-8") as fh:
-        writer = csv.writer(fh)
-        if new:
-            writer.writerow(header)
+    with writing(results):
+        fh = results.open("a", newline="", encoding="utf-8")
+    writer = csv.writer(fh)
 
-        def save(i: int, result: dict[str, Any]) -> None:
+    def save(i: int, result: dict[str, Any]) -> None:
+        with writing(results):
             writer.writerow(row(todo[i], sweep.grid_names, result))
             fh.flush()  # a run that finished is kept, whatever happens next
-            finished[0] += 1
-            if progress is not None:
-                progress(finished[0], len(sweep.cells))
+        finished[0] += 1
+        if progress is not None:
+            progress(finished[0], len(sweep.cells))
 
+    try:
+        if new:
+            with writing(results):
+                writer.writerow(header)
         if todo:
             backend.map(run_cell, (sweep.graphs, sweep.base), todo, on_result=save)
+    finally:
+        with writing(results):
+            fh.close()
     _sort_rows(results, header, [c.key for c in sweep.cells])
     from varauto.experiments.sweep_summary import write_summary
 

@@ -8,6 +8,7 @@ Wilson interval. ``summary.csv`` holds the numbers, ``<metric>.png`` one panel p
 from __future__ import annotations
 
 import csv
+import io
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -17,6 +18,7 @@ import numpy as np
 from varauto.experiments import plots
 from varauto.experiments.common import t_interval, wilson
 from varauto.experiments.sweep import METRICS, PROPORTIONS
+from varauto.outputs import write_output
 
 SUMMARY_COLUMNS = ("metric", "runs", "n", "mean", "ci_low", "ci_high")
 """summary.csv's columns after the group's own (map, user, settings): ``n`` counts the runs
@@ -56,10 +58,11 @@ def write_summary(results: Path, out: Path, grid_names: Sequence[str]) -> list[P
         rows = list(csv.DictReader(fh))
     lines = summarise(rows, grid_names)
     header = ["map", "user", *grid_names, *SUMMARY_COLUMNS]
-    with (out / "summary.csv").open("w", newline="", encoding="utf-8") as fh:
-        writer = csv.DictWriter(fh, header)
-        writer.writeheader()
-        writer.writerows(lines)
+    text = io.StringIO(newline="")
+    writer = csv.DictWriter(text, header)
+    writer.writeheader()
+    writer.writerows(lines)
+    write_output(out / "summary.csv", text.getvalue().encode("utf-8"))
     written = [out / "summary.csv"]
     for metric in METRICS:
         mine = [line for line in lines if line["metric"] == metric and line["n"]]

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import os
 import re
+import shutil
 from collections.abc import Iterable, Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
@@ -32,6 +33,7 @@ import numpy as np
 
 from varauto.commands.session import RobotSession
 from varauto.learning.qlearning import QLearner
+from varauto.outputs import writing
 from varauto.smdp.env import smdp_info
 from varauto.supervisor.graph import SMDPGraph
 
@@ -223,6 +225,8 @@ def write_dataset(out: Path, dataset_id: str, episodes: list[Episode],
 
     Raises:
         ExportError: no episodes, or a dataset of that id already in ``out``.
+        OutputError: the dataset could not be written (a full disk); nothing of it is left,
+            as after any exception while writing (Ctrl-C too).
     """
     import warnings
 
@@ -240,13 +244,18 @@ def write_dataset(out: Path, dataset_id: str, episodes: list[Episode],
                       truncations=ep.truncations, infos=_stack(ep.infos))  # fmt: skip
         for i, ep in enumerate(episodes)
     ]
-    with _datasets_path(out), warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message=".*(author|code_permalink).*")
-        minari.create_dataset_from_buffers(
-            dataset_id, buffers, env=env, eval_env=env, algorithm_name=algorithm,
-            description=description,
-            requirements=["varauto"],
-        )  # fmt: skip
+    target = out / dataset_id
+    try:
+        with writing(target), _datasets_path(out), warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message=".*(author|code_permalink).*")
+            minari.create_dataset_from_buffers(
+                dataset_id, buffers, env=env, eval_env=env, algorithm_name=algorithm,
+                description=description,
+                requirements=["varauto"],
+            )  # fmt: skip
+    except BaseException:
+        shutil.rmtree(target, ignore_errors=True)  # it did not exist: half a dataset goes
+        raise
     users = sum(info["smdp"]["commanded_by"] == "user" for ep in episodes for info in ep.infos)
     steps = sum(len(ep.actions) for ep in episodes)
-    return Exported(dataset_id, out / dataset_id, len(episodes), steps, users)
+    return Exported(dataset_id, target, len(episodes), steps, users)

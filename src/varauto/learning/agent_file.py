@@ -19,7 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from varauto.learning.patterns import PatternLearner, PatternSettings
 from varauto.learning.qlearning import QLearner
 from varauto.learning.settings import LearnSettings
-from varauto.maps.writer import atomic_write_bytes
+from varauto.outputs import write_output
 from varauto.supervisor.graph import SMDPGraph
 
 FORMAT = "varauto-agent"
@@ -134,7 +134,8 @@ def save_agent(path: str | Path, learner: QLearner, *,
     """Write the learner (and optionally the pattern learner) to ``path``, atomically.
 
     Raises:
-        AgentFileError: naming ``path`` when its folder cannot be written.
+        AgentFileError: if the learner holds a value that is not finite (nothing written).
+        OutputError: naming ``path`` and the OS's reason when it cannot be written.
     """
     data = agent_to_dict(learner, patterns)
     target = Path(path)
@@ -143,11 +144,7 @@ def save_agent(path: str | Path, learner: QLearner, *,
     except ValueError:
         raise AgentFileError(f"{target}: the learner holds a value that is not finite; "
                              "nothing was written") from None
-    try:
-        atomic_write_bytes(target, text.encode("utf-8"))
-    except OSError as err:
-        raise AgentFileError(f"{target}: cannot write the agent file: "
-                             f"{err.strerror or err}") from None
+    write_output(target, text.encode("utf-8"))
 
 
 def load_agent(path: str | Path, graph: SMDPGraph, *,

@@ -9,9 +9,6 @@ same masks.
 
 from __future__ import annotations
 
-import os
-import tempfile
-import threading
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -23,6 +20,7 @@ from varauto.maps import ros
 from varauto.maps.check import check_map
 from varauto.maps.coarsen import at_file_resolution
 from varauto.maps.grid import GridMap, Zone
+from varauto.outputs import write_output
 
 
 def write_ros(grid: GridMap, yaml_path: str | Path) -> Path:
@@ -53,10 +51,10 @@ def write_ros(grid: GridMap, yaml_path: str | Path) -> Path:
         if zone.mask is not None:
             stem = yaml_path.with_name(f"{yaml_path.stem}-keepout-{i}")
             mask_names[i] = _write_mask(grid, zone, stem)
-    atomic_write_bytes(image_path, ros.pgm_bytes(grid.occupied))
+    write_output(image_path, ros.pgm_bytes(grid.occupied))
     text = "# Written by varauto.maps.write_ros (ROS map_server form).\n"
     text += yaml.safe_dump(ros_document(grid, image_path.name, mask_names), sort_keys=False)
-    atomic_write_bytes(yaml_path, text.encode("utf-8"))
+    write_output(yaml_path, text.encode("utf-8"))
     return yaml_path
 
 
@@ -65,10 +63,10 @@ def _write_mask(grid: GridMap, zone: Zone, stem: Path) -> str:
     cells = np.zeros(grid.shape, dtype=bool)
     zone.paint(cells)
     image, header = stem.with_name(f"{stem.name}.pgm"), stem.with_name(f"{stem.name}.yaml")
-    atomic_write_bytes(image, ros.pgm_bytes(cells))
+    write_output(image, ros.pgm_bytes(cells))
     doc = {**_header(grid, image.name), "mode": "trinary"}
     text = f"# Keepout mask of zone {zone.name!r}, written by varauto.maps.write_ros.\n"
-    atomic_write_bytes(header, (text + yaml.safe_dump(doc, sort_keys=False)).encode("utf-8"))
+    write_output(header, (text + yaml.safe_dump(doc, sort_keys=False)).encode("utf-8"))
     return header.name
 
 
@@ -116,33 +114,3 @@ def _zone_doc(zone: Zone, mask_name: str | None) -> dict[str, Any]:
         return {"name": zone.name, "mask": mask_name, "active": bool(zone.active)}
     r0, c0, r1, c1 = (int(v) for v in zone.cells)
     return {"name": zone.name, "rect": {"cell": [[r0, c0], [r1, c1]]}, "active": bool(zone.active)}
-
-
-def file_mode() -> int:
-    """The mode a new file gets from ``open()``: ``0o666`` less the process's umask."""
-    with _UMASK_LOCK:  # reading the umask means setting it: keep other threads out
-        mask = os.umask(0o022)
-        os.umask(mask)
-    return 0o666 & ~mask
-
-
-_UMASK_LOCK = threading.Lock()
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Replace ``path`` by ``data`` in one step (temporary file in the same folder + rename).
-
-    The file gets the mode of a plain ``open()`` (the user's umask), not ``mkstemp``'s 0600.
-    """
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.chmod(tmp, file_mode())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise

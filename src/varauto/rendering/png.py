@@ -20,7 +20,7 @@ from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
 
-from varauto.maps.writer import atomic_write_bytes
+from varauto.outputs import write_output
 from varauto.rendering.scene import decode_mask
 
 WIDTH_IN = 7.0
@@ -73,7 +73,7 @@ def render_png(scene: Mapping[str, Any], out: str | Path, *, dpi: int = 100) -> 
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=dpi)
     out = Path(out)
-    atomic_write_bytes(out, buffer.getvalue())
+    write_output(out, buffer.getvalue())
     return out
 
 

@@ -2,6 +2,8 @@
 
 The one error style (``error: WHERE: FIELD: reason``, exit code 2) lives in
 :mod:`varauto.interfaces.cli.errors`, which the entry point imports without the heavy modules.
+Every output file is written by :func:`varauto.outputs.write_output`; a write that fails is
+reported by :func:`fail_on_write_error`, one line naming the file and the OS's reason.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from varauto.interfaces.cli.errors import (  # noqa: F401  (re-exported for the 
     bad_input,
     error_line,
 )
+from varauto.outputs import OutputError, write_output
 
 
 class RobotKind(StrEnum):
@@ -53,6 +56,18 @@ def fail_on_bad_input() -> Iterator[None]:
         message = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
         for line in str(message).splitlines() or ["bad input"]:
             typer.echo(f"error: {line}", err=True)
+        raise typer.Exit(BAD_INPUT) from None
+
+
+@contextmanager
+def fail_on_write_error() -> Iterator[None]:
+    """Turn an output that cannot be written (a full disk, a device that refuses it) into one
+    line ``error: FILE: cannot write: REASON`` on stderr and exit code 2, never a traceback.
+    """
+    try:
+        yield
+    except OutputError as err:
+        typer.echo(error_line(str(err.path), f"cannot write: {err.reason}"), err=True)
         raise typer.Exit(BAD_INPUT) from None
 
 
@@ -104,7 +119,8 @@ def check_output(*paths: Path | None) -> None:
 
 def write_json(path: Path, data: Any) -> None:
     """Write strictly valid JSON (no NaN or Infinity) atomically: a reader sees the old file
-    or the new one, never half of one; the file gets the user's umask."""
+    or the new one, never half of one; the file gets the user's umask. A write that fails
+    exits 2 (:func:`fail_on_write_error`)."""
     check_output(path)
     try:
         text = json.dumps(data, indent=2, allow_nan=False) + "\n"
@@ -112,6 +128,5 @@ def write_json(path: Path, data: Any) -> None:
         typer.echo(f"error: {path}: a result is not finite (NaN or infinity); nothing was "
                    "written", err=True)
         raise typer.Exit(BAD_INPUT) from None
-    from varauto.maps.writer import atomic_write_bytes  # not at import: keeps --help fast
-
-    atomic_write_bytes(Path(path), text.encode("utf-8"))
+    with fail_on_write_error():
+        write_output(path, text.encode("utf-8"))

@@ -15,7 +15,13 @@ from typing import Annotated, Any
 
 import typer
 
-from varauto.interfaces.cli.common import RobotKind, bad_input, error_line, fail_on_bad_input
+from varauto.interfaces.cli.common import (
+    RobotKind,
+    bad_input,
+    error_line,
+    fail_on_bad_input,
+    fail_on_write_error,
+)
 
 app = typer.Typer(help="Export runs in other tools' formats.", no_args_is_help=True)
 
@@ -58,7 +64,7 @@ def minari_cmd(
         raise typer.Exit(1) from None
     if not out.is_dir():
         raise bad_input(str(out), "is not an existing folder", "--out")
-    with fail_on_bad_input():
+    with fail_on_bad_input(), fail_on_write_error():
         if Path(source).is_file():
             done = _export_agent(Path(source), out, name, map_source, str(robot), episodes,
                                  str(policy), seed)  # fmt: skip

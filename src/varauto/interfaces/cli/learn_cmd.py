@@ -16,6 +16,7 @@ from varauto.interfaces.cli.common import (
     RobotKind,
     check_output,
     fail_on_bad_input,
+    fail_on_write_error,
     progress_bar,
     write_json,
 )
@@ -124,7 +125,7 @@ def train(
         "history": history,
     }
     if save is not None:
-        with fail_on_bad_input():
+        with fail_on_bad_input(), fail_on_write_error():
             save_agent(save, learner)
     if json_out is not None:
         write_json(json_out, result)
@@ -202,7 +203,8 @@ def run(
         from varauto.rendering.png import render_png
         from varauto.rendering.scene import map_scene
 
-        render_png(map_scene(world.grid, paths=[{"points": result["trajectory"]}]), png)
+        with fail_on_write_error():
+            render_png(map_scene(world.grid, paths=[{"points": result["trajectory"]}]), png)
     typer.echo(f"route: {' -> '.join(result['route'])}  (reached goal: {result['reached_goal']})")
     if not result["reached_goal"]:
         raise typer.Exit(1)

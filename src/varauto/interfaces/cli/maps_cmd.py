@@ -18,6 +18,7 @@ from varauto.interfaces.cli.common import (
     BAD_INPUT,
     RobotKind,
     fail_on_bad_input,
+    fail_on_write_error,
     output_problem,
     write_json,
 )
@@ -156,7 +157,7 @@ def topology(
     written = replace(grid, via_points={**given, **derived}, robot_radius=grid.radius)
     if written.start not in written.via_points or written.goal not in written.via_points:
         written = replace(written, start=None, goal=None)
-    with fail_on_bad_input():
+    with fail_on_bad_input(), fail_on_write_error():
         write_ros(with_topology(written), out)
     typer.echo(f"wrote {out} ({len(given)} given and {len(derived)} derived via points)")
 
@@ -199,7 +200,8 @@ def render(
         ]
         extra.setdefault("title", f"{grid.name}: {len(extra['paths'])} controller pairs")
     scene = map_scene(grid, **extra)
-    render_png(scene, out, dpi=dpi)
+    with fail_on_write_error():
+        render_png(scene, out, dpi=dpi)
     typer.echo(f"wrote {out}")
 
 

@@ -31,6 +31,7 @@ from varauto.interfaces.cli.common import (
     BAD_INPUT,
     RobotKind,
     fail_on_bad_input,
+    fail_on_write_error,
     output_problem,
     write_json,
 )
@@ -261,4 +262,5 @@ def _draw(grid, field, path: Path, traj: Trajectory, src: str, dst: str, out: Fi
         highlight=[src, dst],
         title=f"{grid.name}: {src} -> {dst}",
     )
-    render_png(scene, out)
+    with fail_on_write_error():
+        render_png(scene, out)

@@ -14,7 +14,7 @@ import typer
 
 from varauto.experiments.runner import EXPERIMENTS, prepare_output, selected
 from varauto.experiments.runner import reproduce as run_all
-from varauto.interfaces.cli.common import fail_on_bad_input
+from varauto.interfaces.cli.common import fail_on_bad_input, fail_on_write_error
 from varauto.interfaces.cli.sweep_cmd import ADDRESS, BACKEND, WORKERS, BackendKind, backend_options
 
 CHOICES = ", ".join(["all", *EXPERIMENTS])
@@ -116,7 +116,7 @@ def reproduce(
     if quick:
         typer.echo("--quick: small episode budgets; the numbers are not a full run's", err=True)
     t0 = time.perf_counter()
-    with _progress() as factory:
+    with _progress() as factory, fail_on_write_error():
         data = run_all(experiment, out, seeds=seeds, quick=quick, progress=factory,
                        log=None if factory else lambda line: typer.echo(line, err=True),
                        backend=settings, maps=tuple(maps))

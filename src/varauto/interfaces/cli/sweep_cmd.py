@@ -8,7 +8,7 @@ from pathlib import Path
 
 import typer
 
-from varauto.interfaces.cli.common import fail_on_bad_input, progress_bar
+from varauto.interfaces.cli.common import fail_on_bad_input, fail_on_write_error, progress_bar
 
 
 class BackendKind(StrEnum):
@@ -51,7 +51,7 @@ def sweep(
         plan = load_sweep(sweep_file, progress=lambda line: typer.echo(line, err=True))
         already = len(done_cells(out / "results.csv", columns(plan.grid_names)))
     t0 = time.perf_counter()
-    with fail_on_bad_input(), open_backend(settings) as runner, \
+    with fail_on_bad_input(), fail_on_write_error(), open_backend(settings) as runner, \
             progress_bar("sweep", len(plan.cells) - already) as advance:
         counts = run_sweep(plan, out, runner, progress=lambda done, total: advance())
     typer.echo(f"{counts['ran']} runs done, {counts['skipped']} already there "
