@@ -1,17 +1,29 @@
 """Output files: the one way every layer writes one, and the one error a failed write raises.
 
-A file is replaced atomically: the data goes to a temporary file in the same folder, is
-flushed to disk, and the temporary file is renamed over the target, so a reader sees the
-old file or the new one, never half of one, and a write that fails (a full disk, Ctrl-C)
-leaves the old file and no temporary file. A failed write raises :class:`OutputError`,
-which names the file and the operating system's reason in one line.
+What is at the path decides how it is written:
+
+* a regular file, or nothing yet, is replaced atomically: the data goes to a temporary file
+  in the same folder, is flushed to disk, and the temporary file is renamed over the
+  target, so a reader sees the old file or the new one, never half of one, and a write that
+  fails (a full disk, Ctrl-C) leaves the old file and no temporary file;
+* a symbolic link: the file it points to is replaced so, in that file's folder; the link
+  stays a link;
+* a FIFO or a character device (``/dev/null``, a terminal), and ``/dev/stdout`` or
+  ``/dev/fd/N`` whatever they lead to, are written into, never replaced;
+* a folder, a block device or a socket is refused.
+
+A failed write raises :class:`OutputError`, which names the file and the operating
+system's reason in one line.
 
 This module knows nothing of the model: it sits below every layer (docs/architecture.md).
 """
 
 from __future__ import annotations
 
+import errno
 import os
+import stat
+import sys
 import tempfile
 import threading
 from collections.abc import Iterator
@@ -63,18 +75,145 @@ _UMASK_LOCK = threading.Lock()
 
 
 def write_output(path: str | Path, data: bytes) -> Path:
-    """Replace ``path`` by ``data`` atomically; returns ``path``.
+    """Write ``data`` to ``path`` as the module's docstring says; returns ``path``.
 
-    The file gets the mode of a plain ``open()`` (the user's umask), not ``mkstemp``'s 0600.
+    A replaced file gets the mode of a plain ``open()`` (the user's umask), not
+    ``mkstemp``'s 0600.
 
     Raises:
-        OutputError: naming ``path`` and the OS's reason; the old file is untouched and no
-            temporary file is left, whatever interrupted the write.
+        OutputError: naming ``path`` and the OS's reason; a replaced file is untouched and
+            no temporary file is left, whatever interrupted the write.
     """
     path = Path(path)
     with writing(path):
-        _replace(path, data)
+        target = output_target(path)
+        if target is None:
+            _write_into(path, data)
+        else:
+            _replace(target, data)
     return path
+
+
+def output_target(path: str | Path) -> Path | None:
+    """The regular file a write to ``path`` replaces: ``path`` itself, or the file at the
+    end of its symbolic links; ``None`` when ``path`` is written into (a FIFO, a character
+    device, a descriptor's link such as ``/dev/stdout``).
+
+    Raises:
+        OutputError: ``path`` is a folder, a block device or a socket, or its links loop.
+    """
+    path = Path(path)
+    with writing(path):
+        mode = _mode(path)
+        if mode is not None and not stat.S_ISREG(mode):
+            if stat.S_ISFIFO(mode) or stat.S_ISCHR(mode):
+                return None
+            raise OutputError(path, f"is {kind_of(mode)}; name a file")
+        return _link_end(path)
+
+
+def output_problem(path: str | Path, *, into: bool = True) -> str | None:
+    """Why ``path`` cannot be written as an output file, or ``None``, checked before any
+    work: a folder, a block device or a socket; a file in a missing folder or in one this
+    process cannot create a file in (read-only, ``/proc``, ...); a FIFO or a device it may
+    not write to. With ``into=False`` only a regular file (or a new one) will do.
+    """
+    path = Path(path)
+    try:
+        target = output_target(path)
+    except OutputError as err:
+        return err.reason
+    if target is None:
+        if not into:
+            return f"is {kind_of(os.stat(path).st_mode)}; name a file"
+        return None if os.access(path, os.W_OK) else "cannot write it (permission denied)"
+    folder = target.parent
+    if not folder.is_dir():
+        return f"folder {folder} does not exist"
+    probe = None
+    try:
+        fd, probe = tempfile.mkstemp(dir=folder, prefix=f".{target.name}.", suffix=".probe")
+        os.close(fd)
+    except OSError as err:
+        return f"cannot write in folder {folder} ({err.strerror or err})"
+    finally:
+        if probe is not None:
+            os.unlink(probe)
+    return None
+
+
+def kind_of(mode: int) -> str:
+    """What a file of ``mode`` is, in words: ``a FIFO``, ``a folder``, ..."""
+    for test, kind in ((stat.S_ISREG, "a file"), (stat.S_ISDIR, "a folder"),
+                       (stat.S_ISFIFO, "a FIFO"), (stat.S_ISCHR, "a character device"),
+                       (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return kind
+    return "not a file"
+
+
+def _mode(path: Path) -> int | None:
+    """The mode of what ``path`` leads to (links followed), ``None`` if nothing is there."""
+    try:
+        return os.stat(path).st_mode
+    except FileNotFoundError:
+        return None
+
+
+def _link_end(path: Path) -> Path | None:
+    """``path`` with its symbolic links followed; ``None`` for a link that ``/proc`` makes
+    (``/dev/stdout`` is ``/proc/self/fd/1``): it leads to an open descriptor's file, which
+    only writing into it reaches, not replacing the path its text names."""
+    for _ in range(_MAX_LINKS):
+        if not path.is_symlink():
+            return path
+        if Path(os.path.realpath(path.parent)).parts[1:2] == ("proc",):
+            return None
+        link = Path(os.readlink(path))
+        path = link if link.is_absolute() else path.parent / link
+    raise OutputError(path, os.strerror(errno.ELOOP), errno.ELOOP)
+
+
+_MAX_LINKS = 40
+"""Links followed before giving up, as Linux does (ELOOP)."""
+
+
+def _write_into(path: Path, data: bytes) -> None:
+    """Write ``data`` into what ``path`` is (a FIFO waits for its reader); nothing is
+    created or truncated. A descriptor of this process (``/dev/stdout``) is written
+    through itself, after what Python holds for it, so the two never overwrite each other
+    in a file that standard output was redirected to."""
+    own = _descriptor(path)
+    if own is not None:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        _write_all(own, data)
+        return
+    fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_NOCTTY | os.O_CLOEXEC)
+    try:
+        _write_all(fd, data)
+    finally:
+        os.close(fd)
+
+
+def _write_all(fd: int, data: bytes) -> None:
+    view = memoryview(data)
+    while view:
+        view = view[os.write(fd, view):]
+
+
+def _descriptor(path: Path) -> int | None:
+    """The descriptor of this process that ``path`` names through ``/proc``
+    (``/dev/stdout``, ``/dev/fd/1``, ``/proc/self/fd/1``), or ``None``."""
+    own = Path(f"/proc/{os.getpid()}/fd")
+    for _ in range(_MAX_LINKS):
+        if path.name.isdigit() and Path(os.path.realpath(path.parent)) == own:
+            return int(path.name)
+        if not path.is_symlink():
+            return None
+        link = Path(os.readlink(path))
+        path = link if link.is_absolute() else path.parent / link
+    return None
 
 
 def _replace(path: Path, data: bytes) -> None:

@@ -9,6 +9,7 @@ same masks.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -20,7 +21,7 @@ from varauto.maps import ros
 from varauto.maps.check import check_map
 from varauto.maps.coarsen import at_file_resolution
 from varauto.maps.grid import GridMap, Zone
-from varauto.outputs import write_output
+from varauto.outputs import OutputError, kind_of, output_target, write_output
 
 
 def write_ros(grid: GridMap, yaml_path: str | Path) -> Path:
@@ -32,16 +33,25 @@ def write_ros(grid: GridMap, yaml_path: str | Path) -> Path:
     before the YAML that points to them. Missing folders of ``yaml_path`` are created.
     Zone ``i`` given as a mask is written as ``<stem>-keepout-<i>.yaml`` and ``.pgm``.
     A coarsened map (:mod:`varauto.maps.coarsen`) is written at its file's resolution.
+    A symbolic link ``yaml_path`` stays: the file it points to is written, the images
+    beside that file.
 
     Returns:
-        ``yaml_path``, ready for :func:`~varauto.maps.loader.load_map`.
+        The YAML file written (``yaml_path``, or the file it links to), ready for
+        :func:`~varauto.maps.loader.load_map`.
 
     Raises:
         MapError: if the map fails :func:`~varauto.maps.check.check_map`.
+        OutputError: a file cannot be written, or ``yaml_path`` is not a regular file
+            (a FIFO, a device, a folder).
     """
     grid = at_file_resolution(grid)  # a coarsened map is written on the file's own grid
     check_map(grid)
-    yaml_path = Path(yaml_path)
+    given = Path(yaml_path)
+    yaml_path = output_target(given)  # a link's file: its image goes beside that file
+    if yaml_path is None:
+        raise OutputError(given, f"is {kind_of(os.stat(given).st_mode)}; a map is a YAML "
+                          "file with its image beside it: name a file")
     image_path = yaml_path.with_name(f"{yaml_path.stem}.pgm")
     if image_path == yaml_path:
         raise ValueError(f"{yaml_path}: the YAML file cannot be named like its .pgm image")

@@ -4,13 +4,24 @@ and the OS's reason, exit code 2, never a traceback, and leaves nothing half-wri
 from __future__ import annotations
 
 import errno
+import json
 import os
+import select
+import socket
+import stat
+import subprocess
+import sys
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager, suppress
 from pathlib import Path
 
 import pytest
-from typer.testing import CliRunner
+import yaml
+from typer.testing import CliRunner, Result
 
 from varauto.interfaces.cli.app import app
+from varauto.maps import load_map
 
 runner = CliRunner()
 FULL = os.strerror(errno.ENOSPC)
@@ -85,7 +96,11 @@ def full_disk(monkeypatch: pytest.MonkeyPatch) -> None:
 
 
 def one_error_line(args: list[str]) -> str:
-    result = runner.invoke(app, args)
+    return error_line_of(runner.invoke(app, args), args)
+
+
+def error_line_of(result: Result, args: list[str]) -> str:
+    """The one ``error:`` line of a command that exited 2, with no traceback."""
     lines = [line for line in result.output.splitlines() if line.strip()]
     errors = [line for line in lines if line.startswith("error:")]
     assert result.exit_code == 2, (args, result.output, result.exception)
@@ -105,3 +120,111 @@ def test_a_full_disk_is_one_line_naming_the_file_and_the_reason(
     left = {p.relative_to(tmp_path).as_posix() for p in tmp_path.rglob("*") if p.is_file()}
     assert left <= set(kept)  # no temporary file, no half-written file or dataset
     assert not named.is_file()
+
+
+FILE_WRITERS = [w for w in WRITERS if w.split()[0] in ("train", "run", "plan", "maps")]
+"""The writers of one file, the one named after their option."""
+KINDS = ("fifo", "symlink", "null device", "full device", "socket")
+
+
+def device(path: Path, name: str) -> Path:
+    """A character device at ``path`` (root: a new node of ``/dev/<name>``, so a write that
+    replaced it would harm no other program) or, for other users, ``/dev/<name>`` itself."""
+    real = os.stat(f"/dev/{name}")
+    if os.geteuid() != 0:
+        return Path("/dev", name)
+    os.mknod(path, 0o666 | stat.S_IFCHR, real.st_rdev)
+    return path
+
+
+@contextmanager
+def fifo_reader(path: Path) -> Iterator[bytearray]:
+    """A FIFO at ``path`` and a thread that reads everything written into it."""
+    os.mkfifo(path)
+    fd = os.open(path, os.O_RDWR | os.O_NONBLOCK)  # a reader from now on: no writer blocks
+    got, stop = bytearray(), threading.Event()
+
+    def read() -> None:
+        while True:
+            if select.select([fd], [], [], 0.05)[0]:
+                with suppress(BlockingIOError):
+                    got.extend(os.read(fd, 1 << 16))
+            elif stop.is_set():
+                return
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    try:
+        yield got
+    finally:
+        stop.set()
+        reader.join(10)
+        os.close(fd)
+
+
+def a_file_of_its_kind(data: bytes) -> bool:
+    """A PNG, or a JSON or YAML document of the outputs (not empty, not cut)."""
+    return data.startswith(b"\x89PNG\r\n\x1a\n") or bool(yaml.safe_load(data))
+
+
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("writer", FILE_WRITERS)
+def test_a_target_that_is_no_regular_file_is_written_into_never_replaced(
+        writer: str, kind: str, agent: Path, tmp_path: Path) -> None:
+    topology = writer == "maps topology --out"
+    args, named, _ = writers(tmp_path, agent)[writer]
+    target = Path(args[-1])
+    if kind == "symlink":  # the file it points to is replaced, in that file's folder
+        (tmp_path / "real").mkdir()
+        pointed = tmp_path / "real" / target.name
+        target.symlink_to(pointed)
+        result = runner.invoke(app, args)
+        assert result.exit_code == 0, result.output
+        assert target.is_symlink() and target.resolve() == pointed
+        assert a_file_of_its_kind(pointed.read_bytes())
+        if topology:  # its image beside the file the link points to: that file loads
+            assert set(load_map("loop").via_points) <= set(load_map(pointed).via_points)
+        assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["real", target.name])
+        return
+    if kind == "socket":  # neither a file nor written into: refused before any work
+        with socket.socket(socket.AF_UNIX) as server:
+            server.bind(str(target))
+            line = one_error_line(args)
+        assert line.startswith(f"error: {target}: ") and line.endswith("is a socket; name a file")
+        assert stat.S_ISSOCK(os.lstat(target).st_mode)
+        return
+    if kind == "fifo":
+        with fifo_reader(target) as got:
+            result = runner.invoke(app, args)
+        assert stat.S_ISFIFO(os.lstat(target).st_mode)
+    else:
+        target = device(target, kind.split()[0])
+        args[-1] = str(target)
+        result = runner.invoke(app, args)
+        assert stat.S_ISCHR(os.lstat(target).st_mode)
+    if topology:  # a map is files side by side: only a file will do
+        line = error_line_of(result, args)
+        assert line.startswith(f"error: {target}: --out: is a ") and "name a file" in line
+        assert not any(p.suffix == ".pgm" for p in tmp_path.iterdir())
+    elif kind == "full device":
+        line = error_line_of(result, args)
+        assert line == f"error: {target}: cannot write: {FULL}"
+    else:
+        assert result.exit_code == 0, result.output
+        assert kind != "fifo" or a_file_of_its_kind(bytes(got))
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+
+
+def test_dev_fd_1_is_the_commands_own_output(tmp_path: Path) -> None:
+    """``--json /dev/fd/1`` with standard output redirected to a file: the JSON goes into
+    that file through the command's own descriptor, then the summary line, neither over
+    the other (a new descriptor of the file would write from its start again)."""
+    out = tmp_path / "stdout.txt"
+    with out.open("wb") as stdout:
+        done = subprocess.run([sys.executable, "-m", "varauto", *PLAN, "--json", "/dev/fd/1"],
+                              stdout=stdout, stderr=subprocess.PIPE, text=True, timeout=300,
+                              env={**os.environ, "VARAUTO_CACHE_DIR": str(tmp_path)})
+    assert done.returncode == 0, done.stderr
+    text = out.read_text()
+    doc, end = json.JSONDecoder().raw_decode(text)
+    assert doc["route"] == ["west", "hall-w"] and text[end:].strip().startswith("west -> hall-w")

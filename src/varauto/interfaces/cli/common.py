@@ -9,9 +9,7 @@ reported by :func:`fail_on_write_error`, one line naming the file and the OS's r
 from __future__ import annotations
 
 import json
-import os
 import sys
-import tempfile
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from enum import StrEnum
@@ -26,7 +24,7 @@ from varauto.interfaces.cli.errors import (  # noqa: F401  (re-exported for the 
     bad_input,
     error_line,
 )
-from varauto.outputs import OutputError, write_output
+from varauto.outputs import OutputError, output_problem, write_output
 
 
 class RobotKind(StrEnum):
@@ -88,23 +86,6 @@ def progress_bar(label: str, total: int) -> Iterator[Callable[[], None]]:
     with Progress(*columns, transient=True) as progress:
         task = progress.add_task(label, total=total)
         yield lambda: progress.advance(task)
-
-
-def output_problem(path: Path) -> str | None:
-    """Why ``path`` cannot be written as an output file, or ``None``: a folder, a missing
-    folder, or a folder this process cannot create a file in (read-only, ``/proc``, ...)."""
-    path = Path(path)
-    if path.is_dir():
-        return "is a folder; name a file"
-    if not path.parent.is_dir():
-        return f"folder {path.parent} does not exist"
-    try:
-        fd, probe = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".probe")
-    except OSError as err:
-        return f"cannot write in folder {path.parent} ({err.strerror or err})"
-    os.close(fd)
-    os.unlink(probe)
-    return None
 
 
 def check_output(*paths: Path | None) -> None:

@@ -149,7 +149,7 @@ def topology(
     grid = _load(source)
     if radius is not None:
         grid = replace(grid, robot_radius=radius)
-    problem = output_problem(out)
+    problem = output_problem(out, into=False)  # a YAML file with its image beside it
     if problem is not None:
         raise _fail([f"{out}: --out: {problem}"])
     given = {n: v for n, v in grid.via_points.items() if not v.derived}
