@@ -26,9 +26,10 @@ import stat
 import sys
 import tempfile
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import BinaryIO
 
 
 class OutputError(OSError):
@@ -90,7 +91,7 @@ def write_output(path: str | Path, data: bytes) -> Path:
         if target is None:
             _write_into(path, data)
         else:
-            _replace(target, data)
+            replace_file(target, lambda handle: handle.write(data))
     return path
 
 
@@ -216,16 +217,28 @@ def _descriptor(path: Path) -> int | None:
     return None
 
 
-def _replace(path: Path, data: bytes) -> None:
-    """Write ``data`` to a temporary file beside ``path``, flush it to disk, rename it."""
-    tmp = None
+def replace_file(path: str | Path, fill: Callable[[BinaryIO], object], *,
+                 mode: int | None = None, durable: bool = True) -> None:
+    """Replace the regular file ``path`` atomically by what ``fill(handle)`` writes: into a
+    temporary file beside it, flushed to disk (``durable``), then renamed over ``path``.
+
+    Args:
+        mode: the file's mode (default: a plain ``open()``'s, the user's umask).
+        durable: ``fsync`` before the rename; a cache that is rebuilt when lost skips it.
+
+    Raises:
+        OSError: as the OS raised it; the temporary file is removed whatever the exception
+            (``KeyboardInterrupt`` too), and ``path`` is untouched.
+    """
+    path, tmp = Path(path), None
     try:
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
         with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
+            fill(handle)
             handle.flush()
-            os.fsync(handle.fileno())
-        os.chmod(tmp, file_mode())
+            if durable:
+                os.fsync(handle.fileno())
+        os.chmod(tmp, file_mode() if mode is None else mode)
         os.replace(tmp, path)
     except BaseException:
         if tmp is not None:

@@ -5,21 +5,23 @@ Files live in ``$VARAUTO_CACHE_DIR`` (default ``~/.cache/varauto``) as one uncom
 the via points (names and cells, in order) and a format version. It is read memory-mapped
 (read-only), so a start touches only the pages it uses: float64 mantissas barely
 compress, and ``savez_compressed`` cost 3.8 s of the ``building`` cold start
-(docs/benchmarks.md). Writes are atomic (a temporary file in the same directory, then
-``os.replace``); a file that cannot be read or does not match is ignored and rewritten.
-Fields stay float64: float32 would underflow the far field (values below ~1e-38) to zero.
+(docs/benchmarks.md). Writes are atomic (:func:`varauto.outputs.replace_file`: a temporary
+file in the same directory, then ``os.replace``; no temporary file survives an
+interrupted write, Ctrl-C included), each file private to the user (0600); a file that
+cannot be read or does not match is ignored and rewritten. Fields stay float64: float32
+would underflow the far field (values below ~1e-38) to zero.
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from varauto.maps.grid import GridMap
+from varauto.outputs import replace_file
 
 FORMAT = "varauto-fields-v2"
 """Bumped whenever the meaning of a stored field changes (v2: ``.npy``, far field stored
@@ -73,15 +75,11 @@ def save_fields(
     ``directory`` defaults to :func:`cache_dir`.
     """
     path = _path(key, directory)
-    tmp_name = None
+    array = np.ascontiguousarray(fields, dtype=np.float64)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=path.parent, suffix=".tmp", delete=False) as tmp:
-            tmp_name = tmp.name
-            np.save(tmp, np.ascontiguousarray(fields, dtype=np.float64), allow_pickle=False)
-        os.replace(tmp_name, path)
+        replace_file(path, lambda handle: np.save(handle, array, allow_pickle=False),
+                     mode=0o600, durable=False)  # lost in a crash: it is recomputed
     except OSError:
-        if tmp_name is not None and os.path.exists(tmp_name):
-            os.unlink(tmp_name)
         return None
     return path

@@ -13,6 +13,8 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
+from varauto.outputs import replace_file
+
 
 def _key(paths: Sequence[str]) -> str:
     parts = []
@@ -47,9 +49,8 @@ def drop_if_stale(module_file: str, depends_on: Sequence[str]) -> bool:
         for path in (*cache.glob(f"{here.stem}.*.nbi"), *cache.glob(f"{here.stem}.*.nbc")):
             path.unlink(missing_ok=True)
         cache.mkdir(exist_ok=True)
-        tmp = stamp.with_name(f"{stamp.name}.{os.getpid()}")
-        tmp.write_text(key, encoding="utf-8")
-        tmp.replace(stamp)  # atomic: workers importing at once never read half a stamp
+        # atomic: workers importing at once never read half a stamp
+        replace_file(stamp, lambda handle: handle.write(key.encode("utf-8")), durable=False)
     except OSError:  # a read-only install: numba then caches elsewhere, or not at all
         pass
     return True

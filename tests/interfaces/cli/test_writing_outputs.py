@@ -228,3 +228,33 @@ def test_dev_fd_1_is_the_commands_own_output(tmp_path: Path) -> None:
     text = out.read_text()
     doc, end = json.JSONDecoder().raw_decode(text)
     assert doc["route"] == ["west", "hall-w"] and text[end:].strip().startswith("west -> hall-w")
+
+
+def ctrl_c(*args, **kwargs):
+    raise KeyboardInterrupt
+
+
+@pytest.fixture
+def interrupted(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Ctrl-C at the moment a file is complete but not yet in place (its rename), and when
+    Minari opens a dataset's HDF5 file."""
+    monkeypatch.setattr(os, "replace", ctrl_c)
+    h5py = pytest.importorskip("h5py")
+    monkeypatch.setattr(h5py, "File", ctrl_c)
+
+
+@pytest.mark.parametrize("writer", [*WRITERS, "plan, its field cache"])
+def test_an_interrupted_write_leaves_no_temporary_file(
+        writer: str, agent: Path, tmp_path: Path, interrupted: None,
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    if writer.startswith("export"):
+        pytest.importorskip("minari")
+    if writer == "plan, its field cache":  # a cold cache: the fields are saved first
+        monkeypatch.setenv("VARAUTO_CACHE_DIR", str(tmp_path / "cache"))
+        args, kept = [*PLAN, "--json", str(tmp_path / "o")], ()
+    else:
+        args, _, kept = writers(tmp_path, agent)[writer]
+    result = runner.invoke(app, args)
+    assert result.exit_code != 0 and not isinstance(result.exception, OSError), result.output
+    left = {p.relative_to(tmp_path).as_posix() for p in tmp_path.rglob("*") if p.is_file()}
+    assert left <= set(kept)
