@@ -1,16 +1,21 @@
 """One bad database row never stops the server: it is quarantined, logged, and the rest is
 served. The journal is bounded (retention folds old records into a base snapshot) and the
-export is streamed; a compacted export still replays to a match."""
+export is streamed; a compacted export still replays to a match. A file that is damaged,
+not SQLite or another program's is refused at open, one line, and left as it was."""
 
 from __future__ import annotations
 
+import socket
 import sqlite3
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
 from fastapi.testclient import TestClient
+from typer.testing import CliRunner
 
+from varauto.interfaces.cli.app import app
 from varauto.interfaces.web.server import create_app
 from varauto.interfaces.web.store import Store
 
@@ -129,3 +134,80 @@ def test_an_export_is_streamed_in_batches(make_config, monkeypatch) -> None:
     assert whole["base"] is None and len(whole["records"]) == stored > 2
     pieces = -(-len(whole["records"]) // 2) + -(-len(whole["events"]) // 2)  # ceil
     assert len(chunks) == pieces + 3  # the head, the two lists 2 rows a piece, the tail
+
+
+def a_sessions_file(path: Path) -> Path:
+    """A sessions file of ``loop-wheeled`` with enough journal to fill several pages."""
+    store = Store(path)
+    store.create("loop-wheeled", "loop", "wheeled", {})
+    store.save("loop-wheeled", [{"kind": "reset", "i": i} for i in range(300)], [], {"x": 1})
+    store.close()
+    return path
+
+
+def garbage_pages(path: Path) -> None:
+    data = bytearray(a_sessions_file(path).read_bytes())
+    data[4096:3 * 4096] = bytes(range(256)) * 32  # pages 2 and 3 of 4096 bytes
+    path.write_bytes(bytes(data))
+
+
+def foreign(*statements: str) -> Callable[[Path], None]:
+    def make(path: Path) -> None:
+        con = sqlite3.connect(path)
+        with con:
+            for statement in statements:
+                con.execute(statement)
+        con.close()
+    return make
+
+
+DAMAGES = {
+    "garbage pages": (garbage_pages, "damaged"),
+    "another program's tables": (
+        foreign("CREATE TABLE moz_places (id INTEGER PRIMARY KEY, url TEXT)",
+                "INSERT INTO moz_places (url) VALUES ('https://example.org')"),
+        "another program's database (tables moz_places), not varauto's sessions"),
+    "a sessions table of another shape": (
+        foreign("CREATE TABLE sessions (name TEXT, value BLOB)"),
+        "table sessions has the columns name, value, not varauto's id, map, robot, settings, "
+        "created, updated"),
+    "not SQLite": (lambda path: path.write_text("hello, a text file\n" * 200),
+                   "not an SQLite database"),
+}
+
+
+def serve_args(db: Path) -> list[str]:
+    with socket.socket() as s:  # a free port: a refusal must be the database's
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    return ["serve", "loop", "--port", str(port), "--db", str(db)]
+
+
+COMMANDS = {
+    "serve": serve_args,
+    "export minari": lambda db: ["export", "minari", "loop-wheeled", "--db", str(db),
+                                 "--out", str(db.parent)],
+}
+
+
+@pytest.mark.parametrize("damage", DAMAGES)
+@pytest.mark.parametrize("command", COMMANDS)
+def test_a_damaged_or_foreign_database_exits_2_naming_it_and_is_left_alone(
+        command: str, damage: str, tmp_path: Path, monkeypatch) -> None:
+    import uvicorn
+
+    def served(*args, **kwargs):
+        raise AssertionError("the server started on a database it cannot use")
+
+    monkeypatch.setattr(uvicorn.Server, "run", served)
+    monkeypatch.setenv("VARAUTO_CACHE_DIR", str(tmp_path / "cache"))
+    db = tmp_path / "sessions.sqlite"
+    make, why = DAMAGES[damage]
+    make(db)
+    before = db.read_bytes()
+    result = CliRunner().invoke(app, COMMANDS[command](db))
+    lines = [line for line in result.output.splitlines() if line.strip()]
+    assert result.exit_code == 2, (result.output, result.exception)
+    assert len(lines) == 1 and "Traceback" not in result.output, result.output
+    assert lines[0].startswith(f"error: {db}: --db: {why}"), lines[0]
+    assert db.read_bytes() == before  # another program's file is not written into

@@ -104,16 +104,15 @@ def _export_agent(path: Path, out: Path, name: str | None, map_source: str | Non
 def _export_session(sid: str, out: Path, name: str | None, map_source: str | None,
                     db: Path | None) -> Any:  # fmt: skip
     from varauto.interfaces import minari_export as mx
-    from varauto.interfaces.cli.serve_cmd import default_db
+    from varauto.interfaces.cli.serve_cmd import default_db, open_db
     from varauto.interfaces.web.hub import new_session
-    from varauto.interfaces.web.store import Store
     from varauto.maps import builtin_names
 
     path = db or default_db()
     if not path.is_file():
         where = "no agent file of that name, and no sessions file" if db is None else "no file"
         raise ValueError(f"{path}: --db: {where} (give an agent file or --db)")
-    store = Store(path)
+    store = open_db(path)  # damaged, not SQLite, another program's: exit 2, named
     try:
         doc = store.export(sid)
         known = [s["id"] for s in store.sessions()]

@@ -12,11 +12,14 @@ import errno
 import socket
 import sqlite3
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
 from varauto.interfaces.cli.common import RobotKind, bad_input, fail_on_bad_input
+
+if TYPE_CHECKING:
+    from varauto.interfaces.web.store import Store
 
 
 def default_db() -> Path:
@@ -35,17 +38,31 @@ def check_db(path: Path, *, given: bool = True) -> Path:
     Raises:
         typer.Exit: code 2 after one line naming the file and why it cannot be used.
     """
-    from varauto.interfaces.web.store import Store
-
     if given and not path.parent.is_dir():
         missing = "is not a folder" if path.parent.exists() else "does not exist"
         raise bad_input(str(path), f"folder {path.parent} {missing}", "--db")
+    open_db(path).close()
+    return path
+
+
+def open_db(path: Path) -> Store:
+    """The sessions file ``path``, open, as ``serve`` and ``export`` use it.
+
+    Raises:
+        typer.Exit: code 2 after one line naming the file and what is wrong with it (not
+            SQLite, damaged, another program's; it is left as it was) or why it cannot be
+            opened.
+    """
+    from varauto.interfaces.web.store import Store, StoreError
+
     try:
-        Store(path).close()
+        return Store(path)
+    except StoreError as err:
+        raise bad_input(str(path), f"{err.reason}; move it aside or name another file",
+                        "--db") from None  # fmt: skip
     except (OSError, sqlite3.Error) as exc:
         reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
         raise bad_input(str(path), f"cannot open the sessions file ({reason})", "--db") from None
-    return path
 
 
 def listen_socket(host: str, port: int) -> socket.socket:

@@ -14,18 +14,23 @@ Four tables, one row per thing a user relies on (and two that keep them sound):
   their table and logged, so one bad row never stops the server from serving the rest.
 
 One connection, used from any thread under a lock; writes are short transactions.
+The file is opened by :func:`~varauto.interfaces.web.store_file.connect`, which checks it
+first (not SQLite, damaged, another program's: :class:`StoreError`, the file left alone).
 """
 
 from __future__ import annotations
 
 import json
 import logging
-import sqlite3
 import threading
 import time
 from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
+
+from varauto.interfaces.web.store_file import StoreError, connect
+
+__all__ = ["Store", "StoreError"]
 
 EXPORT_FORMAT = "varauto-session-export"
 EXPORT_VERSION = 1
@@ -38,28 +43,6 @@ KEEP_RECORDS = 20_000
 BATCH = 2_000
 """Rows read at a time while streaming an export."""
 log = logging.getLogger(__name__)
-
-_SCHEMA = """
-CREATE TABLE IF NOT EXISTS sessions (
-    id TEXT PRIMARY KEY, map TEXT NOT NULL, robot TEXT NOT NULL,
-    settings TEXT NOT NULL, created REAL NOT NULL, updated REAL NOT NULL);
-CREATE TABLE IF NOT EXISTS records (
-    session TEXT NOT NULL, seq INTEGER NOT NULL, kind TEXT NOT NULL, data TEXT NOT NULL,
-    PRIMARY KEY (session, seq));
-CREATE TABLE IF NOT EXISTS events (
-    session TEXT NOT NULL, seq INTEGER NOT NULL, kind TEXT NOT NULL, data TEXT NOT NULL,
-    PRIMARY KEY (session, seq));
-CREATE TABLE IF NOT EXISTS snapshots (
-    id INTEGER PRIMARY KEY AUTOINCREMENT, session TEXT NOT NULL, created REAL NOT NULL,
-    records INTEGER NOT NULL, data TEXT NOT NULL);
-CREATE INDEX IF NOT EXISTS snapshots_by_session ON snapshots (session, id);
-CREATE TABLE IF NOT EXISTS bases (
-    session TEXT PRIMARY KEY, records INTEGER NOT NULL, data TEXT NOT NULL);
-CREATE TABLE IF NOT EXISTS quarantine (
-    id INTEGER PRIMARY KEY AUTOINCREMENT, source TEXT NOT NULL, session TEXT, key TEXT,
-    data, reason TEXT NOT NULL, created REAL NOT NULL);
-"""
-
 
 def _parse(text: Any) -> dict[str, Any]:
     """A stored JSON object; ``ValueError`` if the row does not hold one."""
@@ -76,14 +59,17 @@ class Store:
     """The SQLite file of the web app's sessions."""
 
     def __init__(self, path: str | Path, keep_records: int | None = KEEP_RECORDS) -> None:
+        """Open (or create) the sessions file ``path``.
+
+        Raises:
+            StoreError: ``path`` is not SQLite, is damaged, or holds another program's
+                tables; nothing was written into it.
+        """
         self.path, self.keep_records = Path(path), keep_records
         if str(path) != ":memory:":
             self.path.parent.mkdir(parents=True, exist_ok=True)
         self._lock = threading.Lock()
-        self._db = sqlite3.connect(str(path), check_same_thread=False, isolation_level=None)
-        self._db.execute("PRAGMA journal_mode=WAL")
-        self._db.execute("PRAGMA synchronous=NORMAL")
-        self._db.executescript(_SCHEMA)
+        self._db = connect(path)
 
     def close(self) -> None:
         with self._lock:
