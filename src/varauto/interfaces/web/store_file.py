@@ -4,11 +4,15 @@
 that SQLite finds damaged (``PRAGMA quick_check``), or that holds another program's tables
 (none of :data:`SCHEMA`'s, or one of them with other columns) raises :class:`StoreError`
 naming the file and what is wrong, and is left as it was. A file without some of the
-tables (new, or from an older version) gets them.
+tables (new, or from an older version) gets them. A new file is private to the user (mode
+0600, whatever the umask, like the field cache: sessions hold what people commanded), and
+so are SQLite's ``-wal`` and ``-shm`` files beside it, which take its mode; an existing
+file keeps its own.
 """
 
 from __future__ import annotations
 
+import os
 import sqlite3
 from pathlib import Path
 
@@ -104,6 +108,8 @@ def connect(path: str | Path) -> sqlite3.Connection:
             nothing was written into it.
         sqlite3.Error: the file cannot be opened at all (a folder, no permission).
     """
+    if str(path) != ":memory:":
+        _create_private(Path(path))
     db = sqlite3.connect(str(path), check_same_thread=False, isolation_level=None)
     try:
         problem = _problem(db)
@@ -119,3 +125,20 @@ def connect(path: str | Path) -> sqlite3.Connection:
         db.close()
         raise
     return db
+
+
+MODE = 0o600
+"""The mode of a new sessions file (SQLite gives its ``-wal`` and ``-shm`` files the same)."""
+
+
+def _create_private(path: Path) -> None:
+    """Create ``path`` empty with :data:`MODE` if nothing is there (an empty file is an
+    empty database to SQLite, which would create it 0644 less the umask)."""
+    try:
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC, MODE)
+    except FileExistsError:
+        return
+    try:
+        os.fchmod(fd, MODE)  # the umask cannot widen 0600, but it can narrow it
+    finally:
+        os.close(fd)
