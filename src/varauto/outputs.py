@@ -165,18 +165,30 @@ def _link_end(path: Path) -> Path | None:
     """``path`` with its symbolic links followed; ``None`` for a link that ``/proc`` makes
     (``/dev/stdout`` is ``/proc/self/fd/1``): it leads to an open descriptor's file, which
     only writing into it reaches, not replacing the path its text names."""
-    for _ in range(_MAX_LINKS):
-        if not path.is_symlink():
-            return path
-        if Path(os.path.realpath(path.parent)).parts[1:2] == ("proc",):
+    step = path
+    for step in _links(path):
+        if step.is_symlink() and Path(os.path.realpath(step.parent)).parts[1:2] == ("proc",):
             return None
+    return step
+
+
+def _links(path: Path) -> Iterator[Path]:
+    """``path``, then each path its symbolic links lead to, up to the first that is none.
+
+    Raises:
+        OutputError: after :data:`_MAX_LINKS` links (they loop), as the OS would (ELOOP).
+    """
+    for _ in range(_MAX_LINKS):
+        yield path
+        if not path.is_symlink():
+            return
         link = Path(os.readlink(path))
         path = link if link.is_absolute() else path.parent / link
     raise OutputError(path, os.strerror(errno.ELOOP), errno.ELOOP)
 
 
 _MAX_LINKS = 40
-"""Links followed before giving up, as Linux does (ELOOP)."""
+"""Links followed before giving up, as Linux does."""
 
 
 def _write_into(path: Path, data: bytes) -> None:
@@ -207,13 +219,9 @@ def _descriptor(path: Path) -> int | None:
     """The descriptor of this process that ``path`` names through ``/proc``
     (``/dev/stdout``, ``/dev/fd/1``, ``/proc/self/fd/1``), or ``None``."""
     own = Path(f"/proc/{os.getpid()}/fd")
-    for _ in range(_MAX_LINKS):
-        if path.name.isdigit() and Path(os.path.realpath(path.parent)) == own:
-            return int(path.name)
-        if not path.is_symlink():
-            return None
-        link = Path(os.readlink(path))
-        path = link if link.is_absolute() else path.parent / link
+    for step in _links(path):
+        if step.name.isdigit() and Path(os.path.realpath(step.parent)) == own:
+            return int(step.name)
     return None
 
 
