@@ -95,10 +95,11 @@ def write_output(path: str | Path, data: bytes) -> Path:
     return path
 
 
-def output_target(path: str | Path) -> Path | None:
+def output_target(path: str | Path, *, into: bool = True) -> Path | None:
     """The regular file a write to ``path`` replaces: ``path`` itself, or the file at the
     end of its symbolic links; ``None`` when ``path`` is written into (a FIFO, a character
-    device, a descriptor's link such as ``/dev/stdout``).
+    device, a descriptor's link such as ``/dev/stdout``). ``into=False`` refuses those
+    too, for an output of several files side by side (a map and its image).
 
     Raises:
         OutputError: ``path`` is a folder, a block device or a socket, or its links loop.
@@ -107,10 +108,13 @@ def output_target(path: str | Path) -> Path | None:
     with writing(path):
         mode = _mode(path)
         if mode is not None and not stat.S_ISREG(mode):
-            if stat.S_ISFIFO(mode) or stat.S_ISCHR(mode):
+            if into and (stat.S_ISFIFO(mode) or stat.S_ISCHR(mode)):
                 return None
             raise OutputError(path, f"is {kind_of(mode)}; name a file")
-        return _link_end(path)
+        end = _link_end(path)
+        if end is None and not into:
+            raise OutputError(path, "is an open descriptor's link (/proc); name a file")
+        return end
 
 
 def output_problem(path: str | Path, *, into: bool = True) -> str | None:
@@ -121,12 +125,10 @@ def output_problem(path: str | Path, *, into: bool = True) -> str | None:
     """
     path = Path(path)
     try:
-        target = output_target(path)
+        target = output_target(path, into=into)
     except OutputError as err:
         return err.reason
     if target is None:
-        if not into:
-            return f"is {kind_of(os.stat(path).st_mode)}; name a file"
         return None if os.access(path, os.W_OK) else "cannot write it (permission denied)"
     folder = target.parent
     if not folder.is_dir():

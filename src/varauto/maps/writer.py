@@ -9,10 +9,9 @@ same masks.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import yaml
@@ -21,7 +20,7 @@ from varauto.maps import ros
 from varauto.maps.check import check_map
 from varauto.maps.coarsen import at_file_resolution
 from varauto.maps.grid import GridMap, Zone
-from varauto.outputs import OutputError, kind_of, output_target, write_output
+from varauto.outputs import output_target, write_output
 
 
 def write_ros(grid: GridMap, yaml_path: str | Path) -> Path:
@@ -47,11 +46,9 @@ def write_ros(grid: GridMap, yaml_path: str | Path) -> Path:
     """
     grid = at_file_resolution(grid)  # a coarsened map is written on the file's own grid
     check_map(grid)
-    given = Path(yaml_path)
-    yaml_path = output_target(given)  # a link's file: its image goes beside that file
-    if yaml_path is None:
-        raise OutputError(given, f"is {kind_of(os.stat(given).st_mode)}; a map is a YAML "
-                          "file with its image beside it: name a file")
+    # a map is files side by side: a link's file, its image beside it; no FIFO or device
+    # (into=False returns a file or raises)
+    yaml_path = cast(Path, output_target(yaml_path, into=False))
     image_path = yaml_path.with_name(f"{yaml_path.stem}.pgm")
     if image_path == yaml_path:
         raise ValueError(f"{yaml_path}: the YAML file cannot be named like its .pgm image")
