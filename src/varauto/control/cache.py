@@ -7,9 +7,10 @@ the via points (names and cells, in order) and a format version. It is read memo
 ``building`` cold start (docs/benchmarks.md). After the array comes a checksum of every
 byte before it (``sha256:`` and the 32-byte SHA-256 digest, hardware-accelerated on most
 CPUs), verified on every load: a corrupted byte once changed a plan from 3.75 m to 4.19 m
-without a word. Writes are atomic (a temporary file in the same directory, then
-``os.replace``); a file that cannot be read, does not match or fails its checksum is a
-miss, solved again and rewritten, never used. Fields stay float64: float32 would underflow
+without a word. Writes are atomic (:func:`varauto.outputs.replace_file`: a temporary file
+in the same directory, then ``os.replace``; no temporary file survives an interrupted
+write, Ctrl-C included), each file private to the user (0600); a file that cannot be read,
+does not match or fails its checksum is a miss, solved again and rewritten, never used. Fields stay float64: float32 would underflow
 the far field (values below ~1e-38) to zero.
 """
 
@@ -19,13 +20,13 @@ import hashlib
 import io
 import mmap
 import os
-import tempfile
 from pathlib import Path
 from typing import BinaryIO
 
 import numpy as np
 
 from varauto.maps.grid import GridMap
+from varauto.outputs import replace_file
 
 FORMAT = "varauto-fields-v3"
 """Bumped whenever the meaning of a stored field changes (v2: ``.npy``, far field stored
@@ -103,16 +104,12 @@ def save_fields(
     ``directory`` defaults to :func:`cache_dir`.
     """
     path = _path(key, directory)
-    tmp_name = None
+    array = np.ascontiguousarray(fields, dtype=np.float64)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=path.parent, suffix=".tmp", delete=False) as tmp:
-            tmp_name = tmp.name
-            _write(tmp, np.ascontiguousarray(fields, dtype=np.float64))
-        os.replace(tmp_name, path)
+        replace_file(path, lambda handle: _write(handle, array),
+                     mode=0o600, durable=False)  # lost in a crash: it is recomputed
     except OSError:
-        if tmp_name is not None and os.path.exists(tmp_name):
-            os.unlink(tmp_name)
         return None
     return path
 

@@ -23,7 +23,7 @@ from varauto.learning.qlearning import QLearner
 from varauto.learning.settings import LearnSettings
 from varauto.maps.errors import validation_reason
 from varauto.maps.files import MIB, FileTooLarge, read_text
-from varauto.maps.writer import atomic_write_bytes
+from varauto.outputs import write_output
 from varauto.supervisor.graph import SMDPGraph
 
 FORMAT = "varauto-agent"
@@ -144,8 +144,9 @@ def save_agent(path: str | Path, learner: QLearner, *,
     """Write the learner (and optionally the pattern learner) to ``path``, atomically.
 
     Raises:
-        AgentFileError: naming ``path`` when its folder cannot be written, or naming the
-            field when :func:`load_agent` would refuse the file (nothing is written).
+        AgentFileError: naming the field when :func:`load_agent` would refuse the file, or
+            if the learner holds a value that is not finite (nothing is written).
+        OutputError: naming ``path`` and the OS's reason when it cannot be written.
     """
     data = agent_to_dict(learner, patterns)
     target = Path(path)
@@ -163,11 +164,7 @@ def save_agent(path: str | Path, learner: QLearner, *,
         _patterns(doc, _failer(target))
     except AgentFileError as err:
         raise AgentFileError(f"{err} (load would refuse it; nothing was written)") from None
-    try:
-        atomic_write_bytes(target, blob, mode=MODE)
-    except OSError as err:
-        raise AgentFileError(f"{target}: cannot write the agent file: "
-                             f"{err.strerror or err}") from None
+    write_output(target, blob, mode=MODE)
 
 
 def load_agent(path: str | Path, graph: SMDPGraph, *,

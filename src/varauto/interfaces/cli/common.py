@@ -2,14 +2,14 @@
 
 The one error style (``error: WHERE: FIELD: reason``, exit code 2) lives in
 :mod:`varauto.interfaces.cli.errors`, which the entry point imports without the heavy modules.
+Every output file is written by :func:`varauto.outputs.write_output`; a write that fails is
+reported by :func:`fail_on_write_error`, one line naming the file and the OS's reason.
 """
 
 from __future__ import annotations
 
 import json
-import os
 import sys
-import tempfile
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from enum import StrEnum
@@ -24,6 +24,7 @@ from varauto.interfaces.cli.errors import (  # noqa: F401  (re-exported for the 
     bad_input,
     error_line,
 )
+from varauto.outputs import OutputError, output_problem, write_output
 
 
 class RobotKind(StrEnum):
@@ -57,6 +58,18 @@ def fail_on_bad_input() -> Iterator[None]:
 
 
 @contextmanager
+def fail_on_write_error() -> Iterator[None]:
+    """Turn an output that cannot be written (a full disk, a device that refuses it) into one
+    line ``error: FILE: cannot write: REASON`` on stderr and exit code 2, never a traceback.
+    """
+    try:
+        yield
+    except OutputError as err:
+        typer.echo(error_line(str(err.path), f"cannot write: {err.reason}"), err=True)
+        raise typer.Exit(BAD_INPUT) from None
+
+
+@contextmanager
 def progress_bar(label: str, total: int) -> Iterator[Callable[[], None]]:
     """A progress bar on a terminal (stderr), silent otherwise; yields ``advance()``."""
     if not sys.stderr.isatty() or total <= 0:
@@ -75,23 +88,6 @@ def progress_bar(label: str, total: int) -> Iterator[Callable[[], None]]:
         yield lambda: progress.advance(task)
 
 
-def output_problem(path: Path) -> str | None:
-    """Why ``path`` cannot be written as an output file, or ``None``: a folder, a missing
-    folder, or a folder this process cannot create a file in (read-only, ``/proc``, ...)."""
-    path = Path(path)
-    if path.is_dir():
-        return "is a folder; name a file"
-    if not path.parent.is_dir():
-        return f"folder {path.parent} does not exist"
-    try:
-        fd, probe = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".probe")
-    except OSError as err:
-        return f"cannot write in folder {path.parent} ({err.strerror or err})"
-    os.close(fd)
-    os.unlink(probe)
-    return None
-
-
 def check_output(*paths: Path | None) -> None:
     """Exit 2 now, before any work, if an output path cannot be written (see
     :func:`output_problem`; ``None`` entries, options not given, are skipped)."""
@@ -104,7 +100,8 @@ def check_output(*paths: Path | None) -> None:
 
 def write_json(path: Path, data: Any) -> None:
     """Write strictly valid JSON (no NaN or Infinity) atomically: a reader sees the old file
-    or the new one, never half of one; the file gets the user's umask."""
+    or the new one, never half of one; the file gets the user's umask. A write that fails
+    exits 2 (:func:`fail_on_write_error`)."""
     check_output(path)
     try:
         text = json.dumps(data, indent=2, allow_nan=False) + "\n"
@@ -112,6 +109,5 @@ def write_json(path: Path, data: Any) -> None:
         typer.echo(f"error: {path}: a result is not finite (NaN or infinity); nothing was "
                    "written", err=True)
         raise typer.Exit(BAD_INPUT) from None
-    from varauto.maps.writer import atomic_write_bytes  # not at import: keeps --help fast
-
-    atomic_write_bytes(Path(path), text.encode("utf-8"))
+    with fail_on_write_error():
+        write_output(path, text.encode("utf-8"))

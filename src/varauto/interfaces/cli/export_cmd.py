@@ -17,7 +17,13 @@ from typing import Annotated, Any
 
 import typer
 
-from varauto.interfaces.cli.common import RobotKind, bad_input, error_line, fail_on_bad_input
+from varauto.interfaces.cli.common import (
+    RobotKind,
+    bad_input,
+    error_line,
+    fail_on_bad_input,
+    fail_on_write_error,
+)
 
 app = typer.Typer(help="Export runs in other tools' formats.", no_args_is_help=True)
 
@@ -63,7 +69,7 @@ def minari_cmd(
     if problem is not None:
         raise bad_input(str(out), problem, "--out")
     out = out.expanduser().resolve()  # minari doubles a relative path (issue 21)
-    with fail_on_bad_input():
+    with fail_on_bad_input(), fail_on_write_error():
         if Path(source).is_file():
             done = _export_agent(Path(source), out, name, map_source, str(robot), episodes,
                                  str(policy), seed)  # fmt: skip
@@ -113,16 +119,15 @@ def _export_agent(path: Path, out: Path, name: str | None, map_source: str | Non
 def _export_session(sid: str, out: Path, name: str | None, map_source: str | None,
                     db: Path | None) -> Any:  # fmt: skip
     from varauto.interfaces import minari_export as mx
-    from varauto.interfaces.cli.serve_cmd import default_db
+    from varauto.interfaces.cli.serve_cmd import default_db, open_db
     from varauto.interfaces.web.hub import new_session
-    from varauto.interfaces.web.store import Store
     from varauto.maps import builtin_names
 
     path = db or default_db()
     if not path.is_file():
         where = "no agent file of that name, and no sessions file" if db is None else "no file"
         raise ValueError(f"{path}: --db: {where} (give an agent file or --db)")
-    store = Store(path)
+    store = open_db(path)  # damaged, not SQLite, another program's: exit 2, named
     try:
         doc = store.export(sid)
         known = [s["id"] for s in store.sessions()]
