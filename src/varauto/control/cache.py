@@ -10,8 +10,8 @@ CPUs), verified on every load: a corrupted byte once changed a plan from 3.75 m 
 without a word. Writes are atomic (:func:`varauto.outputs.replace_file`: a temporary file
 in the same directory, then ``os.replace``; no temporary file survives an interrupted
 write, Ctrl-C included), each file private to the user (0600); a file that cannot be read,
-does not match or fails its checksum is a miss, solved again and rewritten, never used. Fields stay float64: float32 would underflow
-the far field (values below ~1e-38) to zero.
+does not match or fails its checksum is a miss, solved again and rewritten, never used.
+Fields stay float64: float32 would underflow the far field (values below ~1e-38) to zero.
 """
 
 from __future__ import annotations
