@@ -260,6 +260,8 @@ def _read_script(path: Path, graph: SMDPGraph) -> list[_ScriptLine]:
             field = ".".join(str(p) for p in first["loc"]) or "line"
             reason = validation_reason(first)
             raise ValueError(f"{path}:{number}: field {field!r}: {reason}") from None
+        except ValueError:  # Python's int-to-str limit: a number of thousands of digits
+            raise ValueError(f"{path}:{number}: a number has more than 4300 digits") from None
         for field in ("at", "action", "subgoal"):
             name = getattr(line, field)
             if name is not None and name not in graph.names:

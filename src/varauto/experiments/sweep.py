@@ -162,6 +162,8 @@ def _read(path: Path) -> SweepFile:
         raise ValueError(f"{path}: cannot read ({err})") from None
     except (yaml.YAMLError, RecursionError) as err:
         raise ValueError(f"{path}: not valid YAML ({str(err).splitlines()[0]})") from None
+    except ValueError:  # Python's int-to-str limit: a number of thousands of digits
+        raise ValueError(f"{path}: a number in it has more than 4300 digits") from None
     if not isinstance(data, dict):
         raise ValueError(f"{path}: a sweep file is a mapping (maps:, users:, settings:, ...)")
     try:

@@ -294,6 +294,22 @@ def test_a_deeply_nested_user_script_is_one_line(tmp_path: Path) -> None:
              f"{script}:1", "nested too deeply")
 
 
+def test_a_number_of_thousands_of_digits_in_a_script_or_sweep_is_one_line(tmp_path: Path):
+    script = tmp_path / "user.jsonl"
+    script.write_text('{"at": "west", "action": "hall-w", "t": ' + "9" * 5001 + "}\n")
+    one_line(["train", "loop", "--episodes", "1", "--user", f"script:{script}"],
+             f"{script}:1", "more than 4300 digits")
+    sweep = tmp_path / "sweep.yaml"
+    sweep.write_text("maps: [loop]\nseeds: " + "9" * 5001 + "\n")
+    one_line(["sweep", str(sweep), "--out", str(tmp_path / "out")], str(sweep),
+             "more than 4300 digits")
+
+
+def test_a_seed_beyond_what_an_agent_file_holds_is_refused_up_front() -> None:
+    result = runner.invoke(app, ["train", "loop", "--episodes", "1", "--seed", str(2**64)])
+    assert result.exit_code == 2 and "--seed" in result.output
+
+
 def test_episodes_have_a_documented_upper_bound() -> None:
     result = runner.invoke(app, ["train", "loop", "--episodes", str(2**70)])
     assert result.exit_code == 2 and "--episodes" in result.output

@@ -61,7 +61,8 @@ def train(
     episodes: int = typer.Option(
         200, min=0, max=MAX_EPISODES, help=f"Episodes to learn (at most {MAX_EPISODES:,})."
     ),
-    seed: int = typer.Option(0, min=0, help="One seed for everything (>= 0)."),
+    seed: int = typer.Option(0, min=0, max=2**63 - 1,
+                             help="One seed for everything (0 to 2^63 - 1, as agent files hold)."),
     user: list[str] = typer.Option([], "--user", metavar="SPEC",
                                     help="Simulated user (repeatable; docs/learning.md)."),
     no_bounds: bool = typer.Option(False, "--no-bounds", help="Ablation: unbounded user reward."),
