@@ -135,12 +135,12 @@ def _zone(zone: Zone, k: int, top: int) -> Zone:
     box = ((r0 + top) // k, c0 // k, (r1 + top) // k, c1 // k)
     if zone.mask is None:
         return replace(zone, cells=box)
-    # The mask on a canvas aligned to the blocks, then merged like the occupancy.
+    # The mask on a canvas aligned to the blocks (a whole number of them), merged like the
+    # occupancy.
     canvas = np.zeros(((box[2] - box[0] + 1) * k, (box[3] - box[1] + 1) * k), dtype=bool)
     dr, dc = r0 + top - box[0] * k, c0 - box[1] * k
     canvas[dr : dr + zone.mask.shape[0], dc : dc + zone.mask.shape[1]] = zone.mask
-    merged = canvas.reshape(canvas.shape[0] // k, k, canvas.shape[1] // k, k).any(axis=(1, 3))
-    return Zone(zone.name, box, zone.active, merged)
+    return Zone(zone.name, box, zone.active, block_any(canvas, k, pad=False))
 
 
 # --------------------------------------------------------------- the topology
