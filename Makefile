@@ -8,7 +8,7 @@ HOST   ?= 127.0.0.1
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install cholmod run test lint bench browser clean constraints
+.PHONY: install cholmod run test lint docs bench browser clean constraints
 
 install: $(STAMP) cholmod
 
@@ -52,7 +52,12 @@ run: install
 lint: install
 	$(BIN)/ruff check src tests
 
-test: install browser lint
+# The API reference from the docstrings, with docs/*.md, into build/site (strict: a broken
+# reference fails the build).
+docs: install
+	$(BIN)/python -m mkdocs build --strict --quiet
+
+test: install browser lint docs
 	$(BIN)/python -m pytest -q
 
 # Every benchmark, its JSON next to docs/benchmarks.md (a few minutes; figures are not asserted).
