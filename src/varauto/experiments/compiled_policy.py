@@ -15,10 +15,10 @@ import numpy as np
 from numba import njit
 
 from varauto.learning import kernels
-from varauto.learning.jit_cache import drop_if_stale
+from varauto.learning.jit_cache import JitOptions, drop_if_stale
 from varauto.learning.kernels import greedy_counts, sample_cdf
 
-_NJIT = {"cache": True, "nogil": True}
+_NJIT: JitOptions = {"cache": True, "nogil": True}
 drop_if_stale(__file__, [kernels.__file__])  # its kernels call kernels.py's
 
 

@@ -58,12 +58,12 @@ from varauto.experiments.compiled_policy import (
     route_time,
 )
 from varauto.learning import kernels
-from varauto.learning.jit_cache import drop_if_stale
+from varauto.learning.jit_cache import JitOptions, drop_if_stale
 from varauto.learning.policy import GUIDE_CONSISTENCY
 from varauto.learning.qlearning import QLearner
 from varauto.supervisor.graph import SMDPGraph
 
-_NJIT = {"cache": True, "nogil": True}
+_NJIT: JitOptions = {"cache": True, "nogil": True}
 drop_if_stale(__file__, [kernels.__file__, compiled_policy.__file__])
 MODES = ("guidance", "training", "full")
 
@@ -314,7 +314,8 @@ def _advise(learner: QLearner) -> tuple[bool, np.ndarray, float]:
     return True, learner.delta, math.log(c / (1.0 - c))
 
 
-def _loop(user: User | None, graph: SMDPGraph) -> tuple:
+def _loop(user: User | None,
+          graph: SMDPGraph) -> tuple[int, int, int, bool, np.ndarray, np.ndarray, np.ndarray]:
     """The kernel's loop-user arguments (:class:`~varauto.commands.users.LoopUser`)."""
     n = graph.n_states
     if not isinstance(user, LoopUser):
@@ -393,6 +394,8 @@ def run_episodes(learner: QLearner, users: Sequence[User], episodes: int, best_t
             setattr(learner, name, np.ascontiguousarray(arr, dtype=dtype))
     first = learner.episodes
     epsilons = np.array([st.epsilon_at(first + i) for i in range(episodes + 1)])
+    # One tuple, not three ``*`` in the call: mypy matches only one unpacked tuple by position.
+    learner_args = (*_shaping(learner), *_advise(learner), first, *_loop(user, graph))
     out = user_episodes(
         learner.rng, urng, q, learner.bias, learner.counts, t.admissible, t.links,
         np.asarray(t.n_actions, dtype=np.int64), t.task_reward, t.discount,
@@ -400,13 +403,13 @@ def run_episodes(learner: QLearner, users: Sequence[User], episodes: int, best_t
         epsilons, st.decisions_limit(graph.n_states), st.alpha, st.margin, st.bounds,
         st.kappa, st.r_goal, kernels.user_reward_mode(st), MODES.index(st.mode),
         kind, p, remaining, cand, n_cand, draws, best_time, stop_at_optimal,
-        check_all, *_shaping(learner), *_advise(learner), first, *_loop(user, graph),
+        check_all, *learner_args,
         st.guide_exploration, math.log(GUIDE_CONSISTENCY / (1.0 - GUIDE_CONSISTENCY)), pool,
         int(watch))
     ran, left, active, *per_episode, log = out
     learner.episodes += int(ran)
     learner.command_log.extend((first + int(e), int(s), int(a)) for e, s, a in log.tolist())
-    if user is not None and user.remaining is not None:
+    if isinstance(user, BudgetedUser | LoopUser) and user.remaining is not None:
         user.remaining = int(left)
     if isinstance(user, LoopUser):
         user.active = bool(active)

@@ -12,8 +12,17 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Literal, TypedDict
 
 from varauto.outputs import replace_file
+
+
+class JitOptions(TypedDict, total=False):
+    """The keyword arguments of ``numba.njit`` that the kernels pass, typed for ``**``."""
+
+    cache: bool
+    nogil: bool
+    inline: Literal["never", "always"]
 
 
 def _key(paths: Sequence[str]) -> str:

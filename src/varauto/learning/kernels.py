@@ -28,10 +28,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from varauto.learning.jit_cache import JitOptions
 from varauto.learning.settings import USER_REWARDS, LearnSettings
 
-_NJIT = {"cache": True, "nogil": True}
-_INLINE = {**_NJIT, "inline": "always"}  # small helpers: inlined into their callers
+_NJIT: JitOptions = {"cache": True, "nogil": True}
+_INLINE: JitOptions = {**_NJIT, "inline": "always"}  # small helpers: inlined into their callers
 
 
 def user_reward_mode(settings: LearnSettings) -> int:
