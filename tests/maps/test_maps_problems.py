@@ -147,8 +147,10 @@ def test_image_map_problems(map_file, tmp_path, case):
         ("", "(top level)", "the file is empty"),
         ("resolution: 0.25\nresolution: 0.5\n", "line 2", "duplicate key 'resolution'"),
         ("name: x\n", "(top level)", "needs a grid"),
+        ("resolution: 0.25\ngrid: null\n", "(top level)", "needs a grid"),
     ],
-    ids=["syntax", "not a mapping", "empty", "duplicate key", "neither grid nor image"],
+    ids=["syntax", "not a mapping", "empty", "duplicate key", "neither grid nor image",
+         "null grid"],
 )
 def test_document_level_problems(map_file, text, field, words):
     problems = problems_of(map_file(text))

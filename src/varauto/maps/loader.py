@@ -64,7 +64,7 @@ def load_map(source: str | Path, *, big: bool = False) -> GridMap:
     if occupied is None:
         names = [z.name for z in spec.forbidden]
         problems.extend(name_problems(label, list(spec.via_points), spec.start, spec.goal, names))
-        problems.raise_if_any()
+        raise MapError(problems.items)  # _occupancy or _presence_problems said why
     return _build(spec, occupied, path, problems, big)
 
 
@@ -84,8 +84,9 @@ def resolve_source(source: str | Path) -> tuple[Path, str]:
 
 
 def _presence_problems(doc: dict[str, Any], file: str) -> list[MapProblem]:
-    """Exactly one of ``grid`` and ``image``; image-only keys only with ``image``."""
-    has_grid, has_image = "grid" in doc, "image" in doc
+    """Exactly one of ``grid`` and ``image``; image-only keys only with ``image``. A key
+    given as ``null`` is not given (the map would have no occupancy)."""
+    has_grid, has_image = doc.get("grid") is not None, doc.get("image") is not None
     if has_grid and has_image:
         return [MapProblem(file, "grid", "give either grid (inline ASCII) or image, not both")]
     if not (has_grid or has_image):
@@ -107,8 +108,8 @@ def _salvage(doc: dict[str, Any], problems: ProblemList) -> None:
     if not isinstance(vias, dict) or not isinstance(zones, list):
         return
     names = [str(k) for k in vias]
-    zone_names = [z.get("name") for z in zones if isinstance(z, dict)]
-    zone_names = [n for n in zone_names if isinstance(n, str)]
+    zone_names = [z["name"] for z in zones
+                  if isinstance(z, dict) and isinstance(z.get("name"), str)]
     start, goal = (v if isinstance(v, str) else None for v in (doc.get("start"), doc.get("goal")))
     problems.extend(name_problems(problems.file, names, start, goal, zone_names))
 
