@@ -217,7 +217,7 @@ def reachability_warnings(grid: GridMap) -> list[str]:
 
 def shared_cell_warnings(grid: GridMap) -> list[str]:
     """Via points in the cell of an earlier one: two states joined by a zero-time motion."""
-    first_at: dict[tuple[int, int], str] = {}
+    first_at: dict[tuple[int, ...], str] = {}
     out = []
     for name, via in grid.via_points.items():
         other = first_at.setdefault(tuple(via.cell), name)

@@ -58,7 +58,8 @@ def block_any(mask: np.ndarray, k: int, pad: bool) -> np.ndarray:
     rows, cols = mask.shape
     top, right = (-rows) % k, (-cols) % k
     padded = np.pad(np.asarray(mask, dtype=bool), ((top, 0), (0, right)), constant_values=pad)
-    return padded.reshape(padded.shape[0] // k, k, padded.shape[1] // k, k).any(axis=(1, 3))
+    return np.asarray(padded.reshape(padded.shape[0] // k, k, padded.shape[1] // k, k)
+                      .any(axis=(1, 3)))
 
 
 def coarsened(grid: GridMap) -> GridMap:
@@ -139,7 +140,8 @@ def _zone(zone: Zone, k: int, top: int) -> Zone:
     canvas = np.zeros(((box[2] - box[0] + 1) * k, (box[3] - box[1] + 1) * k), dtype=bool)
     dr, dc = r0 + top - box[0] * k, c0 - box[1] * k
     canvas[dr : dr + zone.mask.shape[0], dc : dc + zone.mask.shape[1]] = zone.mask
-    merged = canvas.reshape(canvas.shape[0] // k, k, canvas.shape[1] // k, k).any(axis=(1, 3))
+    merged = np.asarray(canvas.reshape(canvas.shape[0] // k, k, canvas.shape[1] // k, k)
+                        .any(axis=(1, 3)))
     return Zone(zone.name, box, zone.active, merged)
 
 

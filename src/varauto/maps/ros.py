@@ -57,9 +57,9 @@ def image_size(path: Path) -> tuple[int, int]:
 def read_pixels(path: Path) -> tuple[np.ndarray, bool]:
     """The image as a ``(rows, cols, channels)`` uint8 array, and whether it has alpha."""
     with _reading(path):
-        with Image.open(path) as img:
-            img.load()
-            img = _to_8bit(img)
+        with Image.open(path) as opened:
+            opened.load()
+            img = _to_8bit(opened)
     pixels = np.asarray(img, dtype=np.uint8)
     if pixels.ndim == 2:
         pixels = pixels[:, :, None]

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
-from typing import Any, cast
+from typing import Any
 
 import yaml
 
@@ -46,7 +46,7 @@ def _construct_int(loader: _Loader, node: yaml.ScalarNode) -> int | HugeInteger:
     digits = len(str(node.value).replace("_", "").lstrip("+-"))
     if digits > MAX_INT_DIGITS:
         return HugeInteger(digits)
-    return cast(int, loader.construct_yaml_int(node))
+    return loader.construct_yaml_int(node)
 
 
 _Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)

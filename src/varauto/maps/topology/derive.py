@@ -303,8 +303,8 @@ def _doors(regions: np.ndarray, clearance: np.ndarray) -> dict[tuple[int, int, i
     ``(a, b, n)``: regions ``a < b``, the ``n``-th door between them in raster order."""
     border = np.zeros(regions.shape, dtype=bool)
     for dr, dc in ((1, 0), (0, 1)):
-        a, b = regions[: regions.shape[0] - dr, : regions.shape[1] - dc], regions[dr:, dc:]
-        edge = (a != b) & (a > 0) & (b > 0)
+        here, there = regions[: regions.shape[0] - dr, : regions.shape[1] - dc], regions[dr:, dc:]
+        edge = (here != there) & (here > 0) & (there > 0)
         border[: regions.shape[0] - dr, : regions.shape[1] - dc] |= edge
         border[dr:, dc:] |= edge
     pieces, _ = ndimage.label(border, structure=np.ones((3, 3)))
