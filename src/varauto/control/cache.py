@@ -118,7 +118,7 @@ def _write(file: BinaryIO, fields: np.ndarray) -> None:
     """The ``.npy`` of C-contiguous ``fields`` followed by its checksum (:data:`CHECKSUM`)."""
     header = io.BytesIO()
     np.lib.format.write_array_header_1_0(header, np.lib.format.header_data_from_array_1_0(fields))
-    data = fields.reshape(-1).view(np.uint8)  # the array's bytes, not a copy
+    data = fields.reshape(-1).view(np.uint8).data  # the array's bytes, not a copy
     digest = hashlib.sha256(header.getvalue())
     digest.update(data)
     file.write(header.getvalue())

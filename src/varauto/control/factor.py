@@ -114,7 +114,7 @@ def unit_rhs(n: int, positions: np.ndarray) -> np.ndarray:
 
 class _SuperLU:
     backend = "superlu"
-    rows = None
+    rows: np.ndarray | None = None
 
     def __init__(self, a: sp.csc_matrix) -> None:
         from scipy.sparse.linalg import splu

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -100,17 +101,18 @@ class _Tracker:
         return self._drive(dist, budget)
 
     def _look_ahead(self) -> None:
+        robot = cast(WheeledRobot, self.robot)  # only the pursuit (wheeled) looks ahead
         here = (self.pose.x, self.pose.y)
         while self.k + 1 < len(self.points):
             nxt = (float(self.points[self.k + 1, 0]), float(self.points[self.k + 1, 1]))
-            too_far = math.hypot(nxt[0] - here[0], nxt[1] - here[1]) > self.robot.lookahead_m
+            too_far = math.hypot(nxt[0] - here[0], nxt[1] - here[1]) > robot.lookahead_m
             if too_far or not self._free(here, nxt):
                 return
             self.k += 1
 
     def _pursue(self, error: float, dist: float, budget: float) -> bool:
         """A pure-pursuit arc for the whole budget, if it keeps the target's segment free."""
-        robot = self.robot
+        robot = cast(WheeledRobot, self.robot)  # called only when self.pursuit
         if abs(error) > robot.turn_in_place_rad or dist <= robot.max_speed * budget:
             return False
         v = robot.max_speed

@@ -14,6 +14,7 @@ radius too: a free segment is a provably safe motion.
 from __future__ import annotations
 
 import math
+from typing import overload
 
 import numpy as np
 from numba import njit
@@ -21,7 +22,13 @@ from numba import njit
 from varauto.maps.grid import GridMap
 
 
-def world_to_ij(grid: GridMap, x: float, y: float) -> tuple[float, float]:
+@overload
+def world_to_ij(grid: GridMap, x: float, y: float) -> tuple[float, float]: ...
+@overload
+def world_to_ij(grid: GridMap, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+def world_to_ij(
+    grid: GridMap, x: float | np.ndarray, y: float | np.ndarray
+) -> tuple[float, float] | tuple[np.ndarray, np.ndarray]:
     """World metres -> continuous cell coordinates (inverse of ``GridMap.cell_to_world``).
 
     ``x`` and ``y`` may be arrays of equal shape; the map frame's yaw is applied.

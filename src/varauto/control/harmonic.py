@@ -154,7 +154,7 @@ class HarmonicSolver:
         """
         cells = [self._check(g) for g in goals]
         out = np.zeros((len(cells), *self.shape))
-        if not cells:
+        if not cells or self._lu is None:  # no factor: no free cell, so no goal passed _check
             return out
         flat = out.reshape(len(cells), -1)
         goal_idx = np.array([self._index[c] for c in cells], dtype=np.int64)
@@ -188,7 +188,7 @@ class HarmonicSolver:
             below &= labels[None, :] == self._labels[rows, cols][:, None]
         flat[:, self._targets] = by_goal
         flat[k, rows * self.shape[1] + cols] = 1.0
-        return below.any(axis=1)
+        return np.asarray(below.any(axis=1))
 
     def _far_into(self, cell: tuple[int, int], field: np.ndarray) -> None:
         """Replace the values of ``field`` below :data:`FAR` by their far-field solve."""

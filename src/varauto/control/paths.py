@@ -256,7 +256,7 @@ def discrete_ascent_reaches(
         best = np.where(better, nv, best)
         target = (np.arange(rows)[:, None] + dr) * cols + (np.arange(cols)[None, :] + dc)
         succ = np.where(better, target, succ)
-    succ = succ.ravel()
+    flat = succ.ravel()
     for _ in range(int(math.ceil(math.log2(max(rows * cols, 2)))) + 1):
-        succ = succ[succ]
-    return (succ == goal[0] * cols + goal[1]).reshape(rows, cols) & ~blocked
+        flat = flat[flat]
+    return (flat == goal[0] * cols + goal[1]).reshape(rows, cols) & ~blocked

@@ -56,7 +56,7 @@ class CompiledRecords(Sequence[UpdateRecord]):
             records, clipped, tau, reward = self._shared
             lo, hi, states = self._lo, self._hi, self._states
             self._built = [
-                UpdateRecord(s, a, float(tau[s, a]), float(reward[s, a]), *row, False, k)
+                UpdateRecord._make((s, a, float(tau[s, a]), float(reward[s, a]), *row, False, k))
                 for s, a, row, k in zip(states[:-1], states[1:], records[lo:hi].tolist(),
                                         clipped[lo:hi].tolist(), strict=True)]
         return self._built

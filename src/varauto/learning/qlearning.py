@@ -243,7 +243,7 @@ class QLearner:
     def loop_free(self) -> bool:
         """The greedy policy reaches the goal, without a revisit, from every via point that can."""
         goal = self.tables.goal
-        return all(self.greedy_route(s)[-1] == goal
+        return all(self.greedy_route(int(s))[-1] == goal
                    for s in np.flatnonzero(self.tables.reaches_goal) if s != goal)
 
     def set_graph(self, graph: SMDPGraph) -> None:

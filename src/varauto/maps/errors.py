@@ -7,8 +7,9 @@ one :class:`MapError` that carries them all.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
+from typing import Any
 
 
 @dataclass(frozen=True)
@@ -79,7 +80,7 @@ _BOUNDS = {"greater_than": (">", "gt"), "greater_than_equal": (">=", "ge"),
            "less_than": ("<", "lt"), "less_than_equal": ("<=", "le")}
 
 
-def validation_reason(err: dict) -> str:
+def validation_reason(err: Mapping[str, Any]) -> str:
     """One pydantic error (an item of ``ValidationError.errors()``) as a person reads it:
     "must be a whole number, got 'abc'", "must be > 0, got -1", never pydantic's own
     wording ("Input should be ...", "Value error, ...")."""

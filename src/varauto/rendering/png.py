@@ -10,7 +10,7 @@ from __future__ import annotations
 import io
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import matplotlib.patheffects as pe
 import numpy as np
@@ -62,7 +62,7 @@ def _figure(scene: Mapping[str, Any], dpi: int) -> Figure:
 def render_rgb(scene: Mapping[str, Any], *, dpi: int = 100) -> np.ndarray:
     """Draw ``scene`` into an ``(H, W, 3)`` ``uint8`` RGB image (Gymnasium's ``rgb_array``)."""
     fig = _figure(scene, dpi)
-    canvas = fig.canvas
+    canvas = cast(FigureCanvasAgg, fig.canvas)  # _figure put it on one
     canvas.draw()
     return np.asarray(canvas.buffer_rgba())[..., :3].copy()
 

@@ -20,7 +20,7 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -226,12 +226,12 @@ class AdmissibleActions(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
     def __init__(self, env: gym.Env) -> None:
         gym.utils.RecordConstructorArgs.__init__(self)
         gym.ActionWrapper.__init__(self, env)
-        admissible = env.unwrapped.graph.admissible
+        admissible = cast(NavigationEnv, env.unwrapped).graph.admissible
         self._choices = [np.flatnonzero(row) for row in admissible]
         self.action_space = gym.spaces.Discrete(max(1, max(len(c) for c in self._choices)))
 
     def action(self, action: Any) -> np.int64:
-        at = self.env.unwrapped.state
+        at = cast(NavigationEnv, self.env.unwrapped).state
         here = self._choices[at]
         if not len(here):
             return np.int64(at)  # nothing applies here: refused

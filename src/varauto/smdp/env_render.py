@@ -34,7 +34,7 @@ def _interactive_backends() -> set[str]:
     except ImportError:  # matplotlib < 3.9
         from matplotlib import rcsetup
 
-        return {b.lower() for b in rcsetup.interactive_bk}
+        return {b.lower() for b in rcsetup.interactive_bk}  # type: ignore[attr-defined]
 
 
 def window_problem() -> str | None:
