@@ -72,7 +72,8 @@ def restore(
     at = snap.get("at")
     if isinstance(at, str) and at in session.world.supervisor.usable:
         session.at = at
-        session.pose = Pose(*session.world.grid.via_xy(at), 0.0)
+        x, y = session.world.grid.via_xy(at)
+        session.pose = Pose(x, y, 0.0)
     session.note("control", f"session resumed at {session.at}")
 
 
@@ -109,7 +110,8 @@ def _restore_events(
 ) -> None:
     session.events.clear()
     for e in events:
-        session.events.append(Event(**{k: e.get(k) for k in Event.__dataclass_fields__}))
+        fields: dict[str, Any] = {k: e.get(k) for k in Event.__dataclass_fields__}
+        session.events.append(Event(**fields))
     last = session.events[-1].seq if session.events else 0
     session.event_seq = max(event_seq, last)
 

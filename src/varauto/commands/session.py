@@ -350,7 +350,8 @@ class RobotSession(SteeringMixin):
         self.waited = 0.0
         self._episode_t0 = self.time
         self.at = self.start
-        self.pose = Pose(*self.world.grid.via_xy(self.at), 0.0)
+        x, y = self.world.grid.via_xy(self.at)
+        self.pose = Pose(x, y, 0.0)
         self.trail.clear()
 
     # -------------------------------------------------------------------- time

@@ -13,7 +13,7 @@ time. A walking robot's steered segment also teaches the movement-pattern learne
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -70,10 +70,16 @@ class SteeringMixin:
     leg: Leg | None
     route: list[str]
     steering: Steer | None
+    _stick: tuple[JoystickCommand, float] | None
+    _stop_notice: StopNotice | None
     joystick_outcomes: Any
     time: float
     arrivals: int
-    names: tuple[str, ...]
+    if TYPE_CHECKING:  # a property of RobotSession
+
+        @property
+        def names(self) -> tuple[str, ...]: ...
+
     _log: Any
     _record: Any
     _index: Any

@@ -73,7 +73,7 @@ def _disjoint_route(graph: SMDPGraph, at: int, via: int) -> list[int] | None:
     when there is no such pair (there may still be one using one-way controllers)."""
     both = graph.admissible & graph.admissible.T
     cost = np.maximum(graph.tau, graph.tau.T)
-    flow_graph = nx.DiGraph()
+    flow_graph: nx.DiGraph[tuple[str, int] | str] = nx.DiGraph()
     for s in range(len(graph.names)):
         flow_graph.add_edge(("in", s), ("out", s), capacity=2 if s == via else 1, weight=0)
     for u, v in zip(*np.nonzero(both), strict=True):

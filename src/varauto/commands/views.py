@@ -96,7 +96,7 @@ def events_after(session: RobotSession, seq: int, limit: int = FRAME_EVENTS) -> 
 
     Walks the log from its newest end, so a frame with nothing new costs one comparison.
     """
-    new = []
+    new: list[dict[str, Any]] = []
     for event in reversed(session.events):
         if event.seq <= seq or len(new) == limit:
             break
