@@ -213,9 +213,9 @@ def learn_task(learner: QLearner, episodes: int, progress: Progress | None = Non
                 updates.extend(ep.updates)
         return
     for i in range(episodes):
-        log = run_episode(learner, start=learner.random_start())
+        episode = run_episode(learner, start=learner.random_start())
         if updates is not None:
-            updates.extend(log.updates)
+            updates.extend(episode.updates)
         if progress is not None:
             progress(i + 1, episodes)
 

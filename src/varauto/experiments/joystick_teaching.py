@@ -171,7 +171,7 @@ def teach(world: World, cfg: JoystickTeaching, seed: int, rate: float,
         episodes = session.learner.episodes
         here = session.at
         target = user.target(here) if here is not None and session.leg is None else None
-        if target is not None:
+        if here is not None and target is not None:  # a target only where the robot is at
             _drive(session, clock, user, here, target, tally)
         elif session.leg is not None:
             session.tick(max(session.leg.motion.tau - session.leg.t, 0.0) + 1e-9)

@@ -147,6 +147,8 @@ class WalkingUser:
     def best_duration(self) -> float:
         """The task's duration along the user's fastest way (the user's known times)."""
         route = shortest_route(self.graph, self.graph.start, self.graph.goal)
+        if route is None:
+            raise ValueError("the user knows no way from the start to the goal")
         return float(sum(self.graph.tau[x, y] for x, y in zip(route, route[1:], strict=False)))
 
 

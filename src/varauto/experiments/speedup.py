@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -88,7 +89,7 @@ def map_sources(quick: bool, extra: Sequence[str] = ()) -> dict[str, str | GridM
 
 def task_graphs(quick: bool, extra: Sequence[str] = ()) -> dict[str, GraphSource]:
     """The task graphs of :func:`map_sources`, each built when first asked for."""
-    return {name: (lambda source=source: shared_graph(source))
+    return {name: partial(shared_graph, source)
             for name, source in map_sources(quick, extra).items()}
 
 
@@ -245,7 +246,8 @@ def run(ctx: Context, cfg: Speedup | None = None) -> ExperimentResult:
     tuning = sum(len(c) for c in grid.values() if len(c) > 1)
     per_map = tuning + len(USERS) * (len(grid) - 1) + 1 + len(Q_STARTS) * 2
     counter = _Counter(ctx, len(sources) * per_map * ctx.seeds)
-    maps, curves = {}, {}
+    maps: dict[str, dict[str, Any]] = {}
+    curves: dict[str, tuple[str, dict[str, np.ndarray]]] = {}
     for name, source in sources.items():
         maps[name], curve = one_map(source(), grid, ctx, cfg, counter)
         curves.setdefault("first", (name, curve))

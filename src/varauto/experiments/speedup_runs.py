@@ -80,12 +80,17 @@ class Config:
                       if getattr(default, k) != v or self.family == "full_alt"]
         return " ".join(parts)
 
+    def _param(self) -> float:
+        if self.param is None:  # as float(None) would
+            raise TypeError(f"the {self.family} family needs a parameter")
+        return float(self.param)
+
     def learner(self, graph: SMDPGraph, seed: int) -> QLearner:
         """A fresh learner of this configuration."""
         if self.family == "shaping":
-            return ShapingLearner(graph, self.settings, seed, ShapingSettings(float(self.param)))
+            return ShapingLearner(graph, self.settings, seed, ShapingSettings(self._param()))
         if self.family == "advise":
-            return AdviseLearner(graph, self.settings, seed, AdviseSettings(float(self.param)))
+            return AdviseLearner(graph, self.settings, seed, AdviseSettings(self._param()))
         return QLearner(graph, self.settings, seed)
 
     def describe(self) -> dict[str, Any]:
@@ -200,13 +205,15 @@ def _compiled_run(learner: QLearner, users: list[Any], best: float, episodes: in
                      bool(reaches[-1] and reached), commands, optimal)
 
 
-def first_optimal(optimal: Sequence[bool]) -> int:
+def first_optimal(optimal: Sequence[bool] | np.ndarray) -> int:
     """1-based episode after which the greedy route was first optimal (``len + 1`` if never)."""
     hits = np.flatnonzero(np.asarray(optimal, dtype=bool))
     return int(hits[0]) + 1 if len(hits) else len(optimal) + 1
 
 
-def loop_after_first_reach(loop: Sequence[bool], reaches: Sequence[bool]) -> int:
+def loop_after_first_reach(
+    loop: Sequence[bool] | np.ndarray, reaches: Sequence[bool] | np.ndarray
+) -> int:
     """Episode boundaries with a greedy loop from the first whose greedy route reaches the goal.
 
     Before that, a loop among untouched (tied) values is no user's doing (issue 13 §1).

@@ -35,7 +35,7 @@ def summarise(rows: list[dict[str, str]], grid_names: Sequence[str]) -> list[dic
     for group, members in groups.items():
         for metric in METRICS:
             values = [float(r[metric]) for r in members if r[metric] != ""]
-            line = dict(zip(keys, group, strict=True))
+            line: dict[str, Any] = dict(zip(keys, group, strict=True))
             line.update(metric=metric, runs=len(members), n=len(values))
             line.update(zip(("mean", "ci_low", "ci_high"), _interval(metric, values), strict=True))
             lines.append(line)

@@ -127,10 +127,10 @@ def run(ctx: Context, cfg: TaskModification | None = None) -> ExperimentResult:
     variants = {"kappa": BASE_SETTINGS, "default_kappa": FIRST_VERSION}
     every = ctx.map(_modify_seed, (graph, cfg, variants),
                     [(label, seed) for label in variants for seed in range(seeds)])
-    for k, (label, s) in enumerate(variants.items()):
+    for k, (label, settings) in enumerate(variants.items()):
         outs = every[k * seeds:(k + 1) * seeds]
         summary[label] = {
-            "kappa": s.kappa, "f": s.user_reward, "seeds": seeds,
+            "kappa": settings.kappa, "f": settings.user_reward, "seeds": seeds,
             "passes_subgoal": sum(sub in o["after"] for o in outs) / seeds,
             "reached_goal": sum(o["after"][-1] == graph.goal for o in outs) / seeds,
             "loop_free": sum(o["learner"].loop_free() for o in outs) / seeds,
