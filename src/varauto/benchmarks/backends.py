@@ -32,7 +32,8 @@ def run(runs: int = 160, episodes: int = 2000, progress: Progress | None = None)
     graphs = {"office": make_world("office").task()}
     cells = [Cell("office", "oracle:0.1", (), k, seed, episodes)
              for k, seed in enumerate(seeds_of(0, runs))]
-    results, reference = [], None
+    results: list[dict[str, Any]] = []
+    reference = None
     for label, settings in CASES:
         if settings.kind == "ray" and not _has_ray():
             continue

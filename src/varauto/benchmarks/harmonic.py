@@ -30,6 +30,7 @@ import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -234,15 +235,17 @@ def backend_rounds(
     names = tuple(dict.fromkeys((default_backend(), "superlu")))  # one, without CHOLMOD
     np.ones((len(goals), *blocked.shape)).sum()
     timings: list[dict[str, Any]] = []
-    fields = None
+    fields: np.ndarray | None = None
     for r in range(max(1, rounds)):
         for name in names if r % 2 == 0 else names[::-1]:
-            t_factor, solver = _timed(lambda name=name: HarmonicSolver(blocked, name, goals))
-            t_solve, out = _timed(lambda solver=solver: solver.fields(goals))
+            t_factor, solver = _timed(partial(HarmonicSolver, blocked, name, goals))
+            t_solve, out = _timed(partial(solver.fields, goals))
             fields = out if fields is None and name == names[0] else fields
             del solver, out
             timings.append({"backend": name, "factorise_s": t_factor, "solve_s": t_solve,
                             "total_s": t_factor + t_solve})
+    if fields is None:  # round 0 runs names[0] first
+        raise RuntimeError("backend_rounds: the default backend did not run")
     return timings, fields
 
 

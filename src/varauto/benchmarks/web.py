@@ -70,7 +70,8 @@ class _Watcher:
     """One client: counts frames, keeps the newest, and lets a probe wait for a condition."""
 
     def __init__(self, ws: Any) -> None:
-        self.ws, self.frames, self.last = ws, 0, None
+        self.ws, self.frames = ws, 0
+        self.last: dict[str, Any] | None = None
         self.counting = False
         self.waiter: tuple[Callable[[dict[str, Any]], bool], asyncio.Future[float]] | None = None
 
@@ -104,6 +105,10 @@ async def _joystick_latency(probe: _Watcher, trials: int) -> list[float]:
         seen = await probe.until(lambda f: f["steering"])
         out.append(seen - sent)
     return out
+
+
+def _unused(text: str) -> None:
+    """The ``send`` of a client whose frames are taken, never pumped."""
 
 
 async def _subgoal_latency(probe: _Watcher, trials: int, names: list[str]) -> list[float]:
@@ -191,7 +196,7 @@ def _frame_ways(session: Any) -> dict[str, Callable[[], str]]:
     from varauto.interfaces.web.frames import FrameEncoder
     from varauto.interfaces.web.viewers import Client
 
-    encoder, client = FrameEncoder(), Client(send=None)
+    encoder, client = FrameEncoder(), Client(send=_unused)
     extra = {"type": "frame", "session": "bench", "job": None, "task_problem": None,
              "frame": 1}
 
@@ -206,7 +211,7 @@ def _frame_ways(session: Any) -> dict[str, Callable[[], str]]:
         return client.take_frame()
 
     def all_new() -> str:  # the worst case: every slow part changed since the last frame
-        fresh, viewer = FrameEncoder(), Client(send=None)
+        fresh, viewer = FrameEncoder(), Client(send=_unused)
         text, parts = fresh.encode(session, extra)
         viewer.offer_frame(text, views.events_after(session, session.event_seq), parts)
         return viewer.take_frame()

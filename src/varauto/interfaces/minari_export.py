@@ -127,7 +127,8 @@ def _step(session: RobotSession, rec: Mapping[str, Any], current: Episode | None
         if kind == "episode":
             goal = session.learner.graph.goal
             current.terminations[-1] = current.observations[-1] == goal
-        current = _close(current, done)
+        _close(current, done)
+        current = None
     replay(session, [rec])
     return current
 
@@ -138,7 +139,8 @@ def _transition(session: RobotSession, rec: Mapping[str, Any], current: Episode 
     graph = learner.graph
     s, a, commanded = graph.index(str(rec["s"])), graph.index(str(rec["a"])), bool(rec["commanded"])
     if current is not None and current.observations[-1] != s:
-        current = _close(current, done)
+        _close(current, done)
+        current = None
     if current is None:
         current = Episode([s], [step_info(graph, s, smdp_info())])
     reward, tau = task_reward(learner, s, a)

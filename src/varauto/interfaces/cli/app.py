@@ -69,7 +69,8 @@ def load_command(name: str) -> click.Command:
         holder.add_typer(target, name=name)
     else:
         holder.command(name)(target)
-    command = typer.main.get_command(holder).commands[name]
+    group: Any = typer.main.get_command(holder)  # a group: it has a callback
+    command: click.Command = group.commands[name]
     _reflow_help(command)
     return command
 
@@ -89,17 +90,21 @@ class _Listed(click.Command):
 
 
 class LazyGroup(TyperGroup):
-    """The root group: lists :data:`COMMANDS` cheaply, imports one only to run it."""
+    """The root group: lists :data:`COMMANDS` cheaply, imports one only to run it.
 
-    def list_commands(self, ctx: click.Context) -> list[str]:
+    ``ctx`` and the commands are typed ``Any``: typer types them with the copy of click it
+    vendors (``typer._click``, private), not with the ``click`` package imported here.
+    """
+
+    def list_commands(self, ctx: Any) -> list[str]:
         return [*super().list_commands(ctx), *COMMANDS]
 
-    def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
+    def get_command(self, ctx: Any, cmd_name: str) -> Any:
         if cmd_name in COMMANDS:
             return _Listed(cmd_name, help=COMMANDS[cmd_name][2])
         return super().get_command(ctx, cmd_name)
 
-    def resolve_command(self, ctx: click.Context, args: list[str]) -> Any:
+    def resolve_command(self, ctx: Any, args: list[str]) -> Any:
         name, command, rest = super().resolve_command(ctx, args)
         if isinstance(command, _Listed):
             command = load_command(command.name)

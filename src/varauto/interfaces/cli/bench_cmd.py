@@ -323,7 +323,8 @@ def backends(
     check_output(json_out)
     console = Console(stderr=True)
     with console.status("backends benchmark") as status:
-        report = run(*((6, 20) if quick else ()), progress=lambda line: status.update(line))
+        sizes = {"runs": 6, "episodes": 20} if quick else {}
+        report = run(**sizes, progress=lambda line: status.update(line))
     report["quick"] = quick
     rows = [(f"{r['backend']}: {report['runs']} runs of {report['episodes']} episodes",
              f"{r['runs_per_s']:.2f} runs/s ({r['speedup_over_serial']:.2f}x serial)",

@@ -85,7 +85,7 @@ def _readable_types() -> None:
     for cls in (getattr(typer.core, "TyperOption", None),
                 getattr(typer.core, "TyperArgument", None)):
         shown = getattr(cls, "display_type_rich", None)
-        if shown is None or getattr(shown, "_varauto", False):
+        if cls is None or shown is None or getattr(shown, "_varauto", False):
             continue
 
         def display_type_rich(self: Any, ctx: Any, _shown: Any = shown) -> str | None:

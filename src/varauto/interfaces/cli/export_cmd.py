@@ -13,7 +13,7 @@ from __future__ import annotations
 import os
 from enum import StrEnum
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any, cast
 
 import typer
 
@@ -24,6 +24,9 @@ from varauto.interfaces.cli.common import (
     fail_on_bad_input,
     fail_on_write_error,
 )
+
+if TYPE_CHECKING:
+    from varauto.smdp.env import NavigationEnv
 
 app = typer.Typer(help="Export runs in other tools' formats.", no_args_is_help=True)
 
@@ -105,8 +108,9 @@ def _export_agent(path: Path, out: Path, name: str | None, map_source: str | Non
     spec = mx.env_spec(source, robot, start, goal, r_goal=settings.get("r_goal", 100.0),
                        time_cost=settings.get("time_cost", 0.0))  # fmt: skip
     env = gym.make(spec)
-    learner = load_agent(path, env.unwrapped.graph)
-    world = env.unwrapped.world
+    nav = cast("NavigationEnv", env.unwrapped)
+    learner = load_agent(path, nav.graph)
+    world = nav.world
     rolled = mx.rollout_episodes(env, learner, episodes, policy=policy, seed=seed)
     label = mx.dataset_name(name or f"{path.stem}-{policy}")
     dataset_id = f"{mx.NAMESPACE}/{mx.dataset_name(world.grid.name)}/{label}-v0"

@@ -19,7 +19,8 @@ from varauto.interfaces.cli.compile_cmd import MODULES, say_if_cold
 from varauto.interfaces.cli.sweep_cmd import ADDRESS, BACKEND, WORKERS, BackendKind, backend_options
 
 CHOICES = ", ".join(["all", *EXPERIMENTS])
-Experiment = StrEnum("Experiment", {name: name for name in ["all", *EXPERIMENTS]})
+# mypy reads the members of a functional enum only from a literal: these are computed.
+Experiment = StrEnum("Experiment", {name: name for name in ["all", *EXPERIMENTS]})  # type: ignore[misc]
 """The choices of EXPERIMENT, so that --help lists them."""
 
 
@@ -108,8 +109,8 @@ def reproduce(
 ) -> None:
     """Reproduce the paper's experiments, measured against baselines, with figures and a report."""
     with fail_on_bad_input():
-        experiment = str(experiment)
-        selected(experiment)
+        name = str(experiment)
+        selected(name)
         if seeds < 1:
             raise ValueError(f"--seeds {seeds}: must be at least 1")
         prepare_output(out)
@@ -119,7 +120,7 @@ def reproduce(
     say_if_cold(MODULES)
     t0 = time.perf_counter()
     with _progress() as factory, fail_on_write_error():
-        data = run_all(experiment, out, seeds=seeds, quick=quick, progress=factory,
+        data = run_all(name, out, seeds=seeds, quick=quick, progress=factory,
                        log=None if factory else lambda line: typer.echo(line, err=True),
                        backend=settings, maps=tuple(maps))
     for line in _summary(data):

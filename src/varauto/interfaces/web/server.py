@@ -66,10 +66,11 @@ def token_for(host: str, token: str | None = None) -> str | None:
 # ------------------------------------------------------------------------ the app
 SessionParam = Annotated[str | None, Query(description="session id (default: the server's first)",
                                            max_length=400)]
-NO_SESSION = {404: {"description": "no such session"}}
-REFUSED = {404: {"description": "unknown session or via point"},
-           409: {"description": "refused by the supervisor (reason inside)"},
-           413: {"description": "the body is larger than 64 KiB"}}
+NO_SESSION: dict[int | str, dict[str, Any]] = {404: {"description": "no such session"}}
+REFUSED: dict[int | str, dict[str, Any]] = {
+    404: {"description": "unknown session or via point"},
+    409: {"description": "refused by the supervisor (reason inside)"},
+    413: {"description": "the body is larger than 64 KiB"}}
 
 STATUS_OF_REASON = {
     Reason.UNKNOWN_VIA_POINT: 404,

@@ -12,7 +12,7 @@ from __future__ import annotations
 import asyncio
 import math
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -59,7 +59,7 @@ class Client:
         self.outbox.append(dumps(message))
         self.wake.set()
 
-    def offer_frame(self, text: str, events: list[dict[str, Any]] = (),
+    def offer_frame(self, text: str, events: Sequence[dict[str, Any]] = (),
                     parts: dict[str, Part] | None = None) -> None:
         """Replace the waiting frame with a newer one; ``events`` are new since the last,
         ``parts`` the frame's slow parts (``FrameEncoder.encode``)."""
@@ -72,6 +72,8 @@ class Client:
     def take_frame(self) -> str:
         """The waiting frame's JSON with the events and parts not yet sent to this tab."""
         text, self.frame = self.frame, None
+        if text is None:
+            raise RuntimeError("take_frame: no frame is waiting")
         events, self.events = list(self.events), deque(maxlen=views.FRAME_EVENTS)
         return splice(text, self.parts, self.have, events)  # text is a JSON object
 
