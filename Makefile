@@ -1,4 +1,5 @@
-# varauto: `make run` starts the app, `make test` runs lint and the whole test suite.
+# varauto: `make run` starts the app, `make test` runs lint, the type check and the whole test
+# suite.
 # Both install everything first (the virtual environment, the package with its dev and ray
 # extras, CHOLMOD when it builds, and Debian's chromium).
 PYTHON ?= python3
@@ -8,7 +9,7 @@ HOST   ?= 127.0.0.1
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install cholmod run test lint bench browser clean constraints
+.PHONY: install cholmod run test lint typecheck bench browser clean constraints
 
 install: $(STAMP) cholmod
 
@@ -52,7 +53,11 @@ run: install
 lint: install
 	$(BIN)/ruff check src tests
 
-test: install browser lint
+# The package ships py.typed: its annotations are checked ([tool.mypy] in pyproject.toml).
+typecheck: install
+	$(BIN)/python -m mypy src/varauto
+
+test: install browser lint typecheck
 	$(BIN)/python -m pytest -q
 
 # Every benchmark, its JSON next to docs/benchmarks.md (a few minutes; figures are not asserted).
@@ -65,4 +70,4 @@ bench: install
 	$(BIN)/varauto bench building building --json docs/bench-building.json
 
 clean:
-	rm -rf $(VENV) .pytest_cache .ruff_cache build src/*.egg-info
+	rm -rf $(VENV) .pytest_cache .ruff_cache .mypy_cache build src/*.egg-info
