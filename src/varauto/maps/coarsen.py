@@ -58,7 +58,8 @@ def block_any(mask: np.ndarray, k: int, pad: bool) -> np.ndarray:
     rows, cols = mask.shape
     top, right = (-rows) % k, (-cols) % k
     padded = np.pad(np.asarray(mask, dtype=bool), ((top, 0), (0, right)), constant_values=pad)
-    return padded.reshape(padded.shape[0] // k, k, padded.shape[1] // k, k).any(axis=(1, 3))
+    return np.asarray(padded.reshape(padded.shape[0] // k, k, padded.shape[1] // k, k)
+                      .any(axis=(1, 3)))
 
 
 def coarsened(grid: GridMap) -> GridMap:
