@@ -144,13 +144,16 @@ def fifo_reader(path: Path) -> Iterator[bytearray]:
     fd = os.open(path, os.O_RDWR | os.O_NONBLOCK)  # a reader from now on: no writer blocks
     got, stop = bytearray(), threading.Event()
 
+    def drain() -> None:
+        with suppress(BlockingIOError):
+            while chunk := os.read(fd, 1 << 16):
+                got.extend(chunk)
+
     def read() -> None:
-        while True:
+        while not stop.is_set():
             if select.select([fd], [], [], 0.05)[0]:
-                with suppress(BlockingIOError):
-                    got.extend(os.read(fd, 1 << 16))
-            elif stop.is_set():
-                return
+                drain()
+        drain()  # whatever the writer left in the pipe before it returned
 
     reader = threading.Thread(target=read, daemon=True)
     reader.start()
@@ -158,7 +161,8 @@ def fifo_reader(path: Path) -> Iterator[bytearray]:
         yield got
     finally:
         stop.set()
-        reader.join(10)
+        reader.join(60)
+        drain()  # and once more here, should the thread have been slow to end
         os.close(fd)
 
 
