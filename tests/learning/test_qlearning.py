@@ -196,3 +196,54 @@ def test_the_one_call_update_equals_the_step_by_step_one(graph, seed, mode, boun
         assert fast.update(s, a, commanded=commanded) == want
         np.testing.assert_array_equal(fast.q, slow.q)
         np.testing.assert_array_equal(fast.bias, slow.bias)
+
+
+@given(graphs, st.integers(0, 2**32 - 1), st.sampled_from(["full", "training"]))
+@settings(max_examples=30, deadline=None)
+def test_an_update_without_its_record_learns_the_same(graph, seed, mode) -> None:
+    """``update(record=False)`` skips only the record: the same Q, bias and counts, bit for
+    bit, as the update that returns it, commanded transitions included."""
+    lset = LearnSettings(mode=mode)
+    with_record, quiet = QLearner(graph, lset, seed), QLearner(graph, lset, seed)
+    rng = np.random.default_rng(seed)
+    pairs = np.argwhere(graph.admissible)
+    for _ in range(60):
+        s, a = (int(x) for x in pairs[rng.integers(len(pairs))])
+        commanded = bool(rng.random() < 0.2)
+        assert with_record.update(s, a, commanded=commanded) is not None
+        assert quiet.update(s, a, commanded=commanded, record=False) is None
+        np.testing.assert_array_equal(quiet.q, with_record.q)
+    np.testing.assert_array_equal(quiet.bias, with_record.bias)
+    np.testing.assert_array_equal(quiet.counts, with_record.counts)
+
+
+def test_new_settings_reach_the_compiled_update() -> None:
+    """Setting ``learner.settings`` changes what the next update does (the pack is rebuilt):
+    the learner then updates as one made with those settings."""
+    changed = LearnSettings(alpha=1.0, user_reward="linear", kappa=0.5)
+    learner, fresh = QLearner(tiny()), QLearner(tiny(), changed)
+    learner.settings = changed
+    for learning in (learner, fresh):
+        learning.record_command(0, 1)
+    for s, a in ((1, 2), (0, 1), (0, 2), (1, 0)):
+        assert learner.update(s, a) == fresh.update(s, a)
+    np.testing.assert_array_equal(learner.q, fresh.q)
+
+
+def test_the_update_takes_integers_and_arrays_of_its_shape_only() -> None:
+    """A transition of non-integers raises TypeError (never a truncated 1.5); Q, the bias
+    and the counts take any array of the graph's shape, converted to what the compiled
+    update reads, and refuse another shape naming it."""
+    learner = QLearner(tiny())
+    assert learner.update(np.int64(0), np.uint8(1)).state == 0
+    for s, a in ((1.5, 2), (1, "2"), (None, 2)):
+        with pytest.raises(TypeError):
+            learner.update(s, a)
+    learner.bias = [[0, 1, 0], [0, 0, 0], [0, 0, 0]]
+    learner.counts = np.ones((3, 3), dtype=np.int8)
+    assert learner.bias.dtype == np.float64 and learner.counts.dtype == np.int64
+    assert learner.update(0, 1).r_user_raw == learner.user_reward(0, 1)
+    with pytest.raises(ValueError, match=r"QLearner.counts must have shape \(3, 3\)"):
+        learner.counts = np.zeros((2, 2), dtype=np.int64)
+    with pytest.raises(ValueError, match=r"QLearner.q must have shape"):
+        learner.q = np.zeros(9)

@@ -240,7 +240,7 @@ def converge(learner: QLearner, sweeps: int = 500, tol: float = 1e-10) -> int:
     for k in range(1, sweeps + 1):
         before = learner.q.copy()
         for s, a in pairs:
-            learner.update(s, a)
+            learner.update(s, a, record=False)
         if np.max(np.abs(learner.q - before)) < tol:
             return k
     return sweeps

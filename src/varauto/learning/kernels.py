@@ -93,7 +93,8 @@ def workspace(n: int) -> np.ndarray:
     """Scratch of the invariant's restore for ``n`` states, made once per learner or per
     loop so that no update allocates: ``3 n`` floats, a flag per state (all 0 between
     calls), a list of states, and a value per state (one array: each array a kernel passes
-    on costs every update a little, even where the call is not made)."""
+    on costs every update a little, even where the call is not made). A longer array serves
+    too, its first ``3 n`` floats the scratch (``update_one`` passes its whole pack)."""
     return np.zeros(3 * n)
 
 
@@ -342,7 +343,16 @@ def learn(q: np.ndarray, s: int, a: int, raw: float, extra: float, links: np.nda
     ``raw`` (``QLearner._learn``). Returns ``(r_u, lower, upper, td, q_before, q_after,
     clipped)``.
     """
-    q_sa, r_task, g = q[s, a], task_reward[s, a], discount[s, a]
+    return learn_transition(q, s, a, raw, extra, links, task_reward[s, a], discount[s, a],
+                            goal, alpha, margin, bounds, work)
+
+
+@njit(**_INLINE)
+def learn_transition(q: np.ndarray, s: int, a: int, raw: float, extra: float,
+                     links: np.ndarray, r_task: float, g: float, goal: int, alpha: float,
+                     margin: float, bounds: bool, work: np.ndarray) -> tuple:
+    """:func:`learn` given the transition's task reward ``r_task`` and discount ``g``."""
+    q_sa = q[s, a]
     terminal = a == goal
     v_next = 0.0 if terminal else value(q, links, a, goal)
     r_u, lower, upper = bounded_user_reward(raw, q_sa, value(q, links, s, goal), r_task, g,
@@ -354,31 +364,67 @@ def learn(q: np.ndarray, s: int, a: int, raw: float, extra: float, links: np.nda
     return r_u, lower, upper, td, q_sa, q_new, clipped
 
 
-@njit(**_NJIT)
-def update_one(q: np.ndarray, bias: np.ndarray, counts: np.ndarray, adm: np.ndarray,
-               links: np.ndarray, n_actions: np.ndarray, packed: np.ndarray, goal: int,
-               s: int, a: int, commanded: bool, full: bool, alpha: float, margin: float,
-               bounds: bool, kappa: float, r_goal: float, mode: int,
-               work: np.ndarray) -> tuple:
-    """``QLearner.update`` of ``s -> a`` in one call: raw r_u (mode ``"full"``), then
-    :func:`learn`. ``packed`` is ``TransitionTables.packed``; ``work`` the learner's
-    :func:`workspace`.
+@njit(**_INLINE)
+def _update_packed(q: np.ndarray, bias: np.ndarray, counts: np.ndarray, ints: np.ndarray,
+                   floats: np.ndarray, s: int, a: int) -> tuple:
+    """``QLearner.update`` of ``s -> a``: raw r_u (mode ``"full"``), then :func:`learn`.
+    The learner's tables, settings and scratch come as two arrays, its pack
+    (``learning/update_pack.py``), since every argument costs every call its conversion;
+    each is read in place (a view of an array costs a little too):
 
-    Returns the fields of the ``UpdateRecord``, in order; its state is -1 (and Q is left
-    alone) when ``s -> a`` is not an admissible transition of the graph.
+    * ``ints``: ``TransitionTables.links``, then ``goal``, ``user_reward_mode``, mode
+      ``"full"`` (0/1) and ``bounds`` (0/1);
+    * ``floats``: the :func:`workspace` (``3 S``), then ``task_reward``, ``discount`` and
+      tau of ``TransitionTables.packed`` (``S * S`` each), then ``alpha``, ``margin``,
+      ``kappa`` and ``r_goal``.
+
+    Returns ``(tau, r_T, raw, r_u, lower, upper, td, q_before, q_after, clipped)``, clipped
+    -1 (and Q left alone) when ``s -> a`` is not an admissible transition of the graph.
     """
     n = q.shape[0]
-    if not (0 <= s < n and 0 <= a < n) or not adm[s, a]:
-        return -1, a, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, commanded, 0
+    lo, hi = 0, 0
+    if 0 <= s < n and 0 <= a < n:
+        lo, hi = ints[s], ints[s + 1]
+    k = lo
+    while k < hi and ints[k] != a:  # a in A(s) (ascending)
+        k += 1
+    if k == hi:
+        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1
+    head, nn = len(ints) - 4, n * n
+    goal, mode, full, bounds = ints[head], ints[head + 1], ints[head + 2], ints[head + 3]
+    sa = 3 * n + s * n + a  # (s, a) of task_reward; discount and tau follow, S * S apart
+    r_task, g, tau = floats[sa], floats[sa + nn], floats[sa + 2 * nn]
+    top = 3 * n + 3 * nn
+    alpha, margin, kappa, r_goal = floats[top], floats[top + 1], floats[top + 2], \
+        floats[top + 3]
     raw = 0.0
-    if full:
-        raw = raw_user_reward(bias[s, a], n_actions[s], float(counts[s].sum()), kappa, r_goal,
-                              mode)
-    r_u, lower, upper, td, q_sa, q_new, clipped = learn(
-        q, s, a, raw, 0.0, links, packed[0], packed[1], goal, alpha, margin, bounds,
-        work)
-    return (s, a, packed[2, s, a], packed[0, s, a], raw, r_u, lower, upper, td, q_sa, q_new,
-            commanded, clipped)
+    if full != 0:
+        total = 0  # counts[s].sum()
+        for b in range(n):
+            total += counts[s, b]
+        raw = raw_user_reward(bias[s, a], hi - lo, float(total), kappa, r_goal, mode)
+    r_u, lower, upper, td, q_sa, q_new, clipped = learn_transition(
+        q, s, a, raw, 0.0, ints, r_task, g, goal, alpha, margin, bounds != 0, floats)
+    return tau, r_task, raw, r_u, lower, upper, td, q_sa, q_new, clipped
+
+
+@njit(**_NJIT)
+def update_one(q: np.ndarray, bias: np.ndarray, counts: np.ndarray, ints: np.ndarray,
+               floats: np.ndarray, s: int, a: int) -> int:
+    """:func:`_update_packed`, returning only the entries the invariant clipped (-1: not a
+    transition): ``QLearner.update(record=False)``."""
+    return _update_packed(q, bias, counts, ints, floats, s, a)[9]
+
+
+@njit(**_NJIT)
+def update_one_record(q: np.ndarray, bias: np.ndarray, counts: np.ndarray, ints: np.ndarray,
+                      floats: np.ndarray, s: int, a: int, commanded: bool) -> tuple:
+    """:func:`_update_packed`, returning the fields of its ``UpdateRecord`` in order (state -1
+    when ``s -> a`` is not a transition): ``QLearner.update``."""
+    tau, r_task, raw, r_u, lower, upper, td, q_sa, q_new, clipped = _update_packed(
+        q, bias, counts, ints, floats, s, a)
+    return (s if clipped >= 0 else -1, a, tau, r_task, raw, r_u, lower, upper, td, q_sa,
+            q_new, commanded, clipped if clipped >= 0 else 0)
 
 
 @njit(**_NJIT)

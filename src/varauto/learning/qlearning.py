@@ -5,11 +5,12 @@ The update is docs/model.md §2, the user reward and its bounds §4.
 
 from __future__ import annotations
 
+import operator
 from typing import Any, NamedTuple
 
 import numpy as np
 
-from varauto.learning import kernels
+from varauto.learning import kernels, update_pack
 from varauto.learning.invariant import enforce_order, keep_factor
 from varauto.learning.policy import action_probabilities, sample_actions
 from varauto.learning.settings import LearnSettings
@@ -37,11 +38,15 @@ def smdp_update(q_sa: Any, r: Any, g: Any, v_next: Any, alpha: float) -> tuple[A
     return q_sa + alpha * td, td
 
 
+_compiled_update = update_pack.compiled_update
+_compiled_update_record = update_pack.compiled_update_record
+
+
 class UpdateRecord(NamedTuple):
     """The parts of one Q update, for logs and for plotting Q and r_u over time.
 
     A named tuple (immutable, fields by name), the cheapest record to build: the compiled
-    update returns its fields in this order (``kernels.update_one``).
+    update returns its fields in this order (``kernels.update_one_record``).
     """
 
     state: int
@@ -79,16 +84,19 @@ class QLearner:
     so learning a episodes then b episodes equals learning a + b.
     """
 
+    _hooked = False
+    """A subclass overrides ``_learn``: ``update`` then calls it (set per subclass)."""
+
     def __init__(self, graph: SMDPGraph, settings: LearnSettings | None = None, seed: int = 0):
-        self.settings = settings if settings is not None else LearnSettings()
+        self._settings = settings if settings is not None else LearnSettings()
         self.seed = int(seed)
         self.rng = np.random.default_rng(np.random.SeedSequence(self.seed))
-        n = graph.n_states
-        self.bias = np.zeros((n, n))
-        self.counts = np.zeros((n, n), dtype=np.int64)
         self.episodes = 0
         self.command_log: list[tuple[int, int, int]] = []
         self._set_tables(graph)
+        n = graph.n_states
+        self.bias = np.zeros((n, n))
+        self.counts = np.zeros((n, n), dtype=np.int64)
         self.q = np.where(graph.admissible, self.settings.q_init_abs, 0.0)
         self._enforce_order()
 
@@ -99,13 +107,56 @@ class QLearner:
 
     @q.setter
     def q(self, value: np.ndarray) -> None:
-        q = np.ascontiguousarray(value, dtype=np.float64)
-        self._q = q if q.flags.writeable else q.copy()
+        self._q = self._own("q", value, np.float64)
+
+    @property
+    def bias(self) -> np.ndarray:
+        """``(S, S)`` bias of the user's commands (float64, C-contiguous, writable)."""
+        return self._bias
+
+    @bias.setter
+    def bias(self, value: np.ndarray) -> None:
+        self._bias = self._own("bias", value, np.float64)
+
+    @property
+    def counts(self) -> np.ndarray:
+        """``(S, S)`` commands of a in s so far (int64, C-contiguous, writable)."""
+        return self._counts
+
+    @counts.setter
+    def counts(self, value: np.ndarray) -> None:
+        self._counts = self._own("counts", value, np.int64)
+
+    def _own(self, name: str, value: np.ndarray, dtype: type) -> np.ndarray:
+        """``value`` as the compiled update reads it: ``(S, S)`` of ``dtype``, C-contiguous,
+        writable (a copy only when it is not; the update's call checks no type)."""
+        array = np.ascontiguousarray(value, dtype=dtype)
+        n = self.graph.n_states
+        if array.shape != (n, n):
+            raise ValueError(f"QLearner.{name} must have shape ({n}, {n}), got {array.shape}")
+        return array if array.flags.writeable else array.copy()
+
+    @property
+    def settings(self) -> LearnSettings:
+        """The learner's settings; setting them rebuilds the compiled update's pack (the
+        tables stay those of the graph, as they were built)."""
+        return self._settings
+
+    @settings.setter
+    def settings(self, value: LearnSettings) -> None:
+        self._settings = value
+        self._repack()
 
     def _set_tables(self, graph: SMDPGraph) -> None:
         self.graph = graph
         self.tables = TransitionTables.from_graph(graph, self.settings)
-        self._work = kernels.workspace(graph.n_states)  # the invariant's scratch arrays
+        self._repack()
+
+    def _repack(self) -> None:
+        """The compiled update's arguments (learning/update_pack.py), of the current tables
+        and settings; the invariant's scratch is the start of ``floats``."""
+        self._ints, self._floats = update_pack.pack(self.tables, self.settings)
+        self._work = self._floats[:3 * self.graph.n_states]
 
     @property
     def epsilon(self) -> float:
@@ -154,36 +205,66 @@ class QLearner:
         add_command(self.bias[s], self.counts[s], self.tables.actions[s], a)
         self.command_log.append((self.episodes, s, a))
 
-    def update(self, s: int, a: int, *, commanded: bool = False) -> UpdateRecord | None:
+    def update(self, s: int, a: int, *, commanded: bool = False,
+               record: bool = True) -> UpdateRecord | None:
         """Learn from the executed transition s -> a, applying the mode (docs/model.md §2-§4).
 
         A commanded transition is, by mode: ``"guidance"`` not learned from (returns
         ``None``); ``"training"`` a sample updated with the task reward only; ``"full"``
         also recorded in the bias first. Every update uses ``r = r_T + r_u`` with r_u bounded.
+        With ``record=False`` the same update returns ``None`` instead of its
+        ``UpdateRecord``, which is then not built (the faster call, for callers that keep
+        no record: docs/benchmarks.md, "Learning").
+
+        Raises:
+            TypeError: s or a is not an integer.
+            ValueError: s -> a is not an admissible transition (naming the via points).
         """
+        if type(s) is not int or type(a) is not int:  # numpy integers: Python ints
+            s, a = operator.index(s), operator.index(a)  # (TypeError for 1.5, "1", ...)
+        if commanded or self._hooked:
+            return self._update_checked(s, a, commanded, record)
+        # user_reward, then _learn, in one compiled call that also checks s -> a
+        # (kernels.update_one, with the learner's pack: learning/update_pack.py).
+        if record:
+            fields = _compiled_update_record()(self._q, self._bias, self._counts, self._ints,
+                                               self._floats, s, a, False)
+            if fields[0] < 0:
+                self._refuse(s, a)
+            # UpdateRecord._make(fields) without its length check (the kernel returns all
+            # 13 fields), which cost every update a tenth of its time
+            return tuple.__new__(UpdateRecord, fields)
+        if _compiled_update()(self._q, self._bias, self._counts, self._ints, self._floats,
+                              s, a) < 0:
+            self._refuse(s, a)
+        return None
+
+    def _update_checked(self, s: int, a: int, commanded: bool,
+                        record: bool) -> UpdateRecord | None:
+        """:meth:`update` of a commanded transition, or of a learner whose ``_learn`` is
+        hooked (a subclass): the transition checked first, naming the via points."""
+        self._check(s, a)
         st = self.settings
         if commanded:
-            self._check(s, a)
             if st.mode == "guidance":
                 return None
             if st.mode == "full":
                 self.record_command(s, a)
-        if type(self)._learn is not QLearner._learn:  # a subclass hooks the update
-            self._check(s, a)
-            return self._learn(s, a, self.user_reward(s, a) if st.mode == "full" else 0.0,
-                               commanded)
-        t = self.tables
-        # user_reward, then _learn, in one compiled call that also checks s -> a
-        # (kernels.update_one; bit-equal, learning/kernels.py).
-        fields = kernels.update_one(
-            self._q, self.bias, self.counts, t.admissible, t.links, t.n_actions, t.packed, t.goal,
-            s, a,
-            commanded, st.mode == "full", st.alpha, st.margin, st.bounds, st.kappa, st.r_goal,
-            kernels.user_reward_mode(st), self._work)
-        if fields[0] < 0:
-            self._check(s, a)  # raises, naming the via points
-            raise ValueError(f"state {s} -> action {a} is not a transition of the graph")
-        return UpdateRecord._make(fields)
+        if self._hooked:
+            out = self._learn(s, a, self.user_reward(s, a) if st.mode == "full" else 0.0,
+                              commanded)
+            return out if record else None
+        fields = _compiled_update_record()(self._q, self._bias, self._counts, self._ints,
+                                           self._floats, s, a, True)
+        return tuple.__new__(UpdateRecord, fields) if record else None
+
+    def _refuse(self, s: int, a: int) -> None:
+        self._check(s, a)  # raises, naming the via points
+        raise ValueError(f"state {s} -> action {a} is not a transition of the graph")
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        cls._hooked = cls._learn is not QLearner._learn
 
     def _learn(self, s: int, a: int, raw: float, commanded: bool,
                extra: float = 0.0) -> UpdateRecord:

@@ -38,8 +38,8 @@ class TransitionTables:
     """Ascending via points other than the goal that can reach it (the random starts)."""
     packed: np.ndarray
     """``(3, S, S)`` float: ``task_reward``, ``discount`` and tau (run time, 0 off A(s))
-    stacked, one array for the compiled ``QLearner.update`` (``kernels.update_one``);
-    ``task_reward`` and ``discount`` are views of it."""
+    stacked (``QLearner.update``'s compiled call reads a copy, in its pack:
+    ``learning/update_pack.py``); ``task_reward`` and ``discount`` are views of it."""
     links: np.ndarray
     """int64 adjacency of A for the compiled kernels (``kernels.successors`` and
     ``kernels.predecessors``): the offsets of each state's actions (``S + 1``), of each

@@ -79,11 +79,12 @@ class AdviseLearner(QLearner):
         acts = self._actions(s)
         return int(acts[np.argmax(self.combined(s)[acts])])
 
-    def update(self, s: int, a: int, *, commanded: bool = False) -> UpdateRecord | None:
+    def update(self, s: int, a: int, *, commanded: bool = False,
+               record: bool = True) -> UpdateRecord | None:
         """Labels from a command (a right, the others wrong), then our training update."""
         self._check(s, a)
         if commanded:
             acts = self.tables.actions[s]
             self.delta[s, acts] -= 1.0
             self.delta[s, a] += 2.0
-        return super().update(s, a, commanded=commanded)
+        return super().update(s, a, commanded=commanded, record=record)

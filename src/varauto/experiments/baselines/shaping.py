@@ -62,10 +62,13 @@ class ShapingLearner(QLearner):
         n = float(self.advised_into[s])
         return self.shaping.scale * n / (n + 1.0)
 
-    def update(self, s: int, a: int, *, commanded: bool = False) -> UpdateRecord | None:
-        """The SMDP Q update with the shaped reward ``r_T + F`` (commands counted first)."""
+    def update(self, s: int, a: int, *, commanded: bool = False,
+               record: bool = True) -> UpdateRecord | None:
+        """The SMDP Q update with the shaped reward ``r_T + F`` (commands counted first);
+        ``record=False`` returns ``None`` instead of the record, as ``QLearner.update``."""
         self._check(s, a)
         if commanded:
             self.advised_into[a] += 1
         shaped = float(self.tables.discount[s, a]) * self.potential(a) - self.potential(s)
-        return self._learn(s, a, 0.0, commanded, extra=shaped)
+        done = self._learn(s, a, 0.0, commanded, extra=shaped)
+        return done if record else None
