@@ -24,10 +24,15 @@ def test_quick_learning_benchmark_learns_every_builtin_task(tmp_path, monkeypatc
     assert report["loops"]["unbounded"]["cases_with_a_loop"] > 0
     ref = report["reference"]
     assert ref["graph"] == "office"
-    for key in ("python_updates_per_s", "qlearner_updates_per_s", "batch_updates_per_s",
-                "train_decisions_per_s"):
+    for key in ("standard_python_updates_per_s", "standard_numba_updates_per_s",
+                "standard_numpy_updates_per_s", "qlearner_updates_per_s",
+                "qlearner_record_updates_per_s", "bounded_python_updates_per_s",
+                "batch_updates_per_s", "train_decisions_per_s"):
         assert ref[key] > 0
+    assert len(ref["load_average"]) == 2
     assert set(report["targets_met"]) == set(report["targets"])
     rows = {label: verdict for label, _, verdict in learn_rows(report)}
     assert rows["office: whole decisions in train, same run"].split()[-1] in ("met", "missed")
+    verdict = rows["office: QLearner.update(record=False), bounds on, same run"]
+    assert verdict.split()[-1] in ("met", "missed")
     assert "reference" in result.output and ("met" in result.output or "missed" in result.output)

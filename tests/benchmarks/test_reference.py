@@ -24,10 +24,14 @@ def test_the_plain_python_update_is_bit_equal_to_qlearner(n, seed, margin):
     np.testing.assert_array_equal(np.array(plain.q), learner.q)
 
 
-def test_reference_rates_reports_the_three_rates():
+def test_reference_rates_reports_every_rate_and_its_ratio_to_the_standard_update():
     rates = reference_rates(random_graph(6, 1), seconds=0.05, agents=16, steps=3)
-    assert set(rates) >= {"python_updates_per_s", "qlearner_updates_per_s", "batch_updates_per_s"}
-    assert all(v > 0 for v in rates.values())
+    names = ("standard_python", "standard_numba", "standard_numpy", "qlearner",
+             "qlearner_record", "bounded_python", "batch")
+    assert set(rates) >= {f"{name}_updates_per_s" for name in names}
+    assert rates["qlearner_vs_standard"] == (rates["qlearner_updates_per_s"]
+                                             / rates["standard_python_updates_per_s"])
+    assert all(v > 0 for k, v in rates.items() if k != "load_average")
 
 
 def test_every_agent_of_the_benchmarked_batch_learns_what_the_reference_learns():

@@ -3,8 +3,9 @@
 ``varauto bench learn`` runs :func:`run`; :func:`bench_learn` measures given graphs.
 Sections per graph (docs/benchmarks.md, "Learning"):
 
-* ``learner``: Q updates per second of one ``QLearner`` (``update`` alone, and whole
-  decisions: explore + update + log inside ``train``);
+* ``learner``: Q updates per second of one ``QLearner`` (``update(s, a, record=False)``
+  and ``update(s, a)``, which builds the record, and whole decisions: explore + update +
+  log inside ``train``);
 * ``batch``: whole decisions (each one Q update) per second of a ``BatchQLearner`` of
   ``agents`` learners learning from scratch (many seeds stepped together by the same
   update functions);
@@ -12,11 +13,15 @@ Sections per graph (docs/benchmarks.md, "Learning"):
   route for good (``window`` episodes in a row), learning autonomously from scratch from
   the graph's start, per seed; also the first episode it was one;
 * ``reference`` (from :func:`~varauto.benchmarks.reference.reference_rates`, on the first
-  graph): the plain-Python loop of the bounded update against one ``QLearner`` and every
-  agent of a batch, all on the same transitions, and whole decisions per second in
-  ``train`` and of a batch learning from scratch, in the same run (targets: the learner
-  >= 1x, the batch >= 20x, ``train`` >= 300k decisions/s; ``targets_met`` says which were
-  met);
+  graph), all on the same transitions in the same run: the standard SMDP update (no
+  bounds) in plain Python, in a numba loop and in a numpy batch
+  (:mod:`~varauto.benchmarks.standard`); ``QLearner.update`` without and with its record,
+  timed in turn with the standard plain-Python update; the project's bounded update in
+  plain Python (:mod:`~varauto.benchmarks.reference`) and every agent of a
+  ``BatchQLearner``; whole decisions per second in ``train`` and of a batch learning from
+  scratch; the load average (targets: ``QLearner.update`` >= 1x the standard plain-Python
+  update, issue 22; the batch >= 20x the bounded plain-Python update and ``train`` >= 300k
+  decisions/s, issue 8; ``targets_met`` says which were met);
 * ``loops`` (from :func:`loop_ablation`): share of start states that cannot reach the goal
   after a user commanded a two-state loop, without bounds, with bounds but no margin, and
   with the default margin (docs/model.md §4).
@@ -34,6 +39,7 @@ import numpy as np
 from varauto.benchmarks import machine_info
 from varauto.benchmarks.reference import (
     batch_decision_rate,
+    call_rate,
     reference_rates,
     train_decision_rate,
 )
@@ -47,8 +53,10 @@ from varauto.supervisor.plans import optimal_actions
 
 Progress = Callable[[str], None]
 
-TARGETS = {"qlearner_vs_python": 1.0, "batch_vs_python": 20.0, "decision_per_s": 300_000.0}
-"""Issue 8's targets: one learner as fast as plain Python, the batch 20x, train 300k/s."""
+TARGETS = {"qlearner_vs_standard": 1.0, "batch_vs_bounded": 20.0, "decision_per_s": 300_000.0}
+"""Issue 22's target, one ``QLearner.update`` (bounds on, no record) as fast as the standard
+plain-Python update; issue 8's, the batch 20x the bounded plain-Python update and
+``train`` 300k decisions/s."""
 
 
 def _is_fastest(graph: SMDPGraph, route: list[int], best: dict[int, set[int]]) -> bool:
@@ -63,14 +71,11 @@ def _learner_rates(graph: SMDPGraph, seconds: float) -> dict[str, float]:
     picks = [tuple(int(x) for x in pairs[i]) for i in rng.integers(len(pairs), size=20_000)]
     learner = QLearner(graph)
     learner.update(*picks[0])  # numba compiles (or loads) the kernels outside the timing
+    learner.update(*picks[0], record=False)
     train(QLearner(graph), 1, starts="random")
-    done, start = 0, time.perf_counter()
-    while time.perf_counter() - start < seconds:
-        for s, a in picks[:2000]:
-            learner.update(s, a)
-        done += 2000
-    update_rate = done / (time.perf_counter() - start)
-    return {"update_per_s": update_rate, "decision_per_s": train_decision_rate(graph, seconds)}
+    return {"update_per_s": call_rate(learner.update, picks[:2000], seconds, record=False),
+            "update_record_per_s": call_rate(learner.update, picks[:2000], seconds, record=True),
+            "decision_per_s": train_decision_rate(graph, seconds)}
 
 
 def _learn_from_scratch(
@@ -241,7 +246,8 @@ def run(
 def targets_met(reference: dict[str, Any]) -> dict[str, bool]:
     """Each of :data:`TARGETS` met or missed by the ``reference`` block (one run, one graph)."""
     return {
-        "qlearner_vs_python": reference["qlearner_vs_python"] >= TARGETS["qlearner_vs_python"],
-        "batch_vs_python": reference["batch_vs_python"] >= TARGETS["batch_vs_python"],
+        "qlearner_vs_standard": (reference["qlearner_vs_standard"]
+                                 >= TARGETS["qlearner_vs_standard"]),
+        "batch_vs_bounded": reference["batch_vs_bounded"] >= TARGETS["batch_vs_bounded"],
         "decision_per_s": reference["train_decisions_per_s"] >= TARGETS["decision_per_s"],
     }

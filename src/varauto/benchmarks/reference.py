@@ -1,24 +1,29 @@
-"""The plain-Python reference of the learning benchmark: the same bounded SMDP update.
+"""The project's bounded update in plain Python, and the learning benchmark's same-run rates.
 
-Issue 8's yardstick for the learner's speed is a loop of plain Python floats and lists
-doing what ``QLearner.update`` does for an autonomous transition: the SMDP update with the
-bounded user reward (raw ``r_u = 0``), then the order invariant restored (docs/model.md
-§4.2, §4.3). It is written for speed in plain Python (no numpy in the loop) and checked
-bit-equal to ``QLearner`` in ``tests/benchmarks/test_reference.py``, so the benchmark
-compares like with like: the reference, one ``QLearner`` and every agent of a
-``BatchQLearner`` learn the same transitions in the same order. It is a measuring stick,
-not used by the learners.
+:class:`PlainLearner` is a loop of plain Python floats and lists doing what
+``QLearner.update`` does for an autonomous transition: the SMDP update with the bounded
+user reward (raw ``r_u = 0``), then the order invariant restored (docs/model.md §4.2,
+§4.3). It is written for speed in plain Python (no numpy in the loop) and checked bit-equal
+to ``QLearner`` in ``tests/benchmarks/test_reference.py``: issue 8's yardstick for the
+batch, whose every agent learns the same transitions in the same order. It does more work
+per update than the field's standard update (no bounds, no invariant), which is the
+yardstick of ``QLearner.update`` (:mod:`varauto.benchmarks.standard`, issue 22);
+:func:`reference_rates` times all of them in one run. They are measuring sticks, not used
+by the learners.
 """
 
 from __future__ import annotations
 
 import heapq
 import math
+import os
+import statistics
 import time
 from typing import Any
 
 import numpy as np
 
+from varauto.benchmarks.standard import StandardLearner, numba_rate, numpy_rate
 from varauto.commands.episodes import train
 from varauto.learning.batch import BatchQLearner
 from varauto.learning.qlearning import QLearner
@@ -110,15 +115,45 @@ def _transitions(graph: SMDPGraph, count: int) -> list[tuple[int, int]]:
     return [(int(s), int(a)) for s, a in pairs[rng.integers(len(pairs), size=count)]]
 
 
-def _rate(update: Any, picks: list[tuple[int, int]], seconds: float) -> float:
+def call_rate(update: Any, picks: list[tuple[int, int]], seconds: float,
+          record: bool | None = None) -> float:
+    """Calls per second of ``update(s, a)`` (or ``update(s, a, record=record)``) over
+    ``picks``, over and over for ``seconds``: the call written out, no wrapper."""
     done, start = 0, time.perf_counter()
     while True:
-        for s, a in picks:
-            update(s, a)
+        if record is None:
+            for s, a in picks:
+                update(s, a)
+        else:
+            for s, a in picks:
+                update(s, a, record=record)
         done += len(picks)
         elapsed = time.perf_counter() - start
         if elapsed >= seconds:
             return done / elapsed
+
+
+def side_by_side(graph: SMDPGraph, picks: list[tuple[int, int]], seconds: float,
+                 rounds: int = 5) -> dict[str, float]:
+    """Updates per second, each the median of ``rounds`` timings of ``seconds / rounds``
+    taken in turn (so a change of load on a shared machine hits all alike), of: the
+    standard plain-Python update (:class:`~varauto.benchmarks.standard.StandardLearner`),
+    ``QLearner.update(s, a, record=False)``, ``QLearner.update(s, a)`` (the record built)
+    and the bounded plain-Python reference (:class:`PlainLearner`), all on ``picks``."""
+    learner = QLearner(graph)
+    QLearner(graph).update(*picks[0])  # compiles (or loads) the kernels outside the timing
+    QLearner(graph).update(*picks[0], record=False)
+    runs: dict[str, tuple[Any, bool | None]] = {
+        "standard": (StandardLearner(graph).update, None),
+        "qlearner": (learner.update, False),
+        "qlearner_record": (learner.update, True),
+        "bounded": (PlainLearner(graph).update, None),
+    }
+    rates: dict[str, list[float]] = {name: [] for name in runs}
+    for _ in range(rounds):
+        for name, (update, record) in runs.items():
+            rates[name].append(call_rate(update, picks, seconds / rounds, record))
+    return {name: statistics.median(values) for name, values in rates.items()}
 
 
 def train_decision_rate(graph: SMDPGraph, seconds: float) -> float:
@@ -159,25 +194,42 @@ def batch_decision_rate(graph: SMDPGraph, agents: int, steps: int) -> float:
 
 
 def reference_rates(graph: SMDPGraph, seconds: float = 1.0, agents: int = 4096,
-                    steps: int = 50) -> dict[str, float]:
-    """Measured one after the other in this run: updates per second of the plain-Python
-    reference, of one ``QLearner.update`` and of the batch learner, all three on the same
-    transitions; whole decisions per second in ``train`` (:func:`train_decision_rate`) and
-    of a batch of ``agents`` learning from scratch for ``steps`` decisions
-    (:func:`batch_decision_rate`)."""
+                    steps: int = 50) -> dict[str, Any]:
+    """Measured in this run, all on the same 2000 transitions: updates per second of the
+    standard SMDP update in plain Python, in a numba loop and in a numpy batch of 256 agents
+    (:mod:`~varauto.benchmarks.standard`), of ``QLearner.update`` without and with its
+    record and of the bounded plain-Python reference (:func:`side_by_side`), of a
+    ``BatchQLearner`` of 256 agents (:func:`batch_update_rate`); whole decisions per second
+    in ``train`` (:func:`train_decision_rate`) and of a batch of ``agents`` learning from
+    scratch for ``steps`` decisions (:func:`batch_decision_rate`); the ratios to the
+    standard plain-Python update and the load average before and after."""
+    load_before = os.getloadavg()
     picks = _transitions(graph, 2000)
-    python = _rate(PlainLearner(graph).update, picks, seconds)
-    learner = QLearner(graph)
-    learner.update(*picks[0])  # compiles the kernels (cached on disk) outside the timing
-    qlearner = _rate(lambda s, a: learner.update(s, a), picks, seconds)
+    rates = side_by_side(graph, picks, 4 * seconds)
+    standard = rates["standard"]
+    numba = numba_rate(StandardLearner(graph), picks, seconds)
+    numpy = numpy_rate(StandardLearner(graph), picks, seconds, agents=256)
     batch = batch_update_rate(graph, picks, seconds)
     train_decision_rate(graph, min(seconds, 0.05))  # compiles outside the timing
-    return {
-        "train_decisions_per_s": train_decision_rate(graph, seconds),
-        "python_updates_per_s": python,
-        "qlearner_updates_per_s": qlearner,
+    report = {
+        "standard_python_updates_per_s": standard,
+        "standard_numba_updates_per_s": numba,
+        "standard_numpy_updates_per_s": numpy,
+        "standard_numpy_agents": 256,
+        "qlearner_updates_per_s": rates["qlearner"],
+        "qlearner_record_updates_per_s": rates["qlearner_record"],
+        "bounded_python_updates_per_s": rates["bounded"],
         "batch_updates_per_s": batch,
+        "train_decisions_per_s": train_decision_rate(graph, seconds),
         "batch_decisions_per_s": batch_decision_rate(graph, agents, steps),
-        "qlearner_vs_python": qlearner / python,
-        "batch_vs_python": batch / python,
     }
+    report.update({
+        "qlearner_vs_standard": rates["qlearner"] / standard,
+        "qlearner_record_vs_standard": rates["qlearner_record"] / standard,
+        "numba_vs_standard": numba / standard,
+        "numpy_vs_standard": numpy / standard,
+        "bounded_vs_standard": rates["bounded"] / standard,
+        "batch_vs_bounded": batch / rates["bounded"],
+        "load_average": [list(load_before), list(os.getloadavg())],
+    })
+    return report

@@ -177,26 +177,43 @@ def learn_rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
     """``(measure, figure, target)`` rows of the learning report, for the table."""
     rows, targets = [], report["targets"]
     ref = report["reference"]
-    rows.append((f"{ref['graph']}: plain-Python bounded update (reference)",
-                 f"{ref['python_updates_per_s']:,.0f} /s", ""))
-    for key, label in (("qlearner", "QLearner.update"),
-                       ("batch", "BatchQLearner, every agent the reference's transitions")):
-        ratio, goal = ref[f"{key}_vs_python"], targets[f"{key}_vs_python"]
-        rows.append((f"{ref['graph']}: {label}, same run",
-                     f"{ref[f'{key}_updates_per_s']:,.0f} /s ({ratio:.1f}x reference)",
-                     met(ratio >= goal, f">= {goal:g}x")))
-    if "batch_decisions_per_s" in ref:
-        rows.append((f"{ref['graph']}: BatchQLearner from scratch, decisions, same run",
-                     f"{ref['batch_decisions_per_s']:,.0f} /s "
-                     f"({ref['batch_decisions_per_s'] / ref['python_updates_per_s']:.1f}x "
-                     "reference)", ""))
-    if "train_decisions_per_s" in ref:
-        rate = ref["train_decisions_per_s"]
-        rows.append((f"{ref['graph']}: whole decisions in train, same run", f"{rate:,.0f} /s",
-                     met(rate >= targets["decision_per_s"], ">= 300k/s")))
+    graph, standard = ref["graph"], ref["standard_python_updates_per_s"]
+
+    def versus(rate: float) -> str:
+        return f"{rate:,.0f} /s ({rate / standard:.2f}x standard)"
+
+    rows.append((f"{graph}: standard SMDP update, plain Python (reference)", f"{standard:,.0f} /s",
+                 ""))
+    rows.append((f"{graph}: standard SMDP update, numba loop",
+                 versus(ref["standard_numba_updates_per_s"]), ""))
+    rows.append((f"{graph}: standard SMDP update, numpy batch of {ref['standard_numpy_agents']}",
+                 versus(ref["standard_numpy_updates_per_s"]), ""))
+    goal = targets["qlearner_vs_standard"]
+    rows.append((f"{graph}: QLearner.update(record=False), bounds on, same run",
+                 versus(ref["qlearner_updates_per_s"]),
+                 met(ref["qlearner_vs_standard"] >= goal, f">= {goal:g}x")))
+    rows.append((f"{graph}: QLearner.update, record built, same run",
+                 versus(ref["qlearner_record_updates_per_s"]), ""))
+    bounded = ref["bounded_python_updates_per_s"]
+    rows.append((f"{graph}: bounded update, plain Python (the project's)", versus(bounded), ""))
+    goal = targets["batch_vs_bounded"]
+    rows.append((f"{graph}: BatchQLearner, every agent the same transitions",
+                 f"{ref['batch_updates_per_s']:,.0f} /s ({ref['batch_vs_bounded']:.1f}x bounded)",
+                 met(ref["batch_vs_bounded"] >= goal, f">= {goal:g}x bounded")))
+    rows.append((f"{graph}: BatchQLearner from scratch, decisions, same run",
+                 f"{ref['batch_decisions_per_s']:,.0f} /s "
+                 f"({ref['batch_decisions_per_s'] / bounded:.1f}x bounded)", ""))
+    rate = ref["train_decisions_per_s"]
+    rows.append((f"{graph}: whole decisions in train, same run", f"{rate:,.0f} /s",
+                 met(rate >= targets["decision_per_s"], ">= 300k/s")))
+    before, after = ref["load_average"]
+    rows.append((f"{graph}: load average (1 min) before / after", f"{before[0]:.2f} / "
+                 f"{after[0]:.2f}", ""))
     for name, g in report["graphs"].items():
         learn = g["learn"]
-        rows.append((f"{name}: QLearner.update", f"{g['learner']['update_per_s']:,.0f} /s", ""))
+        rows.append((f"{name}: QLearner.update(record=False) / with the record",
+                     f"{g['learner']['update_per_s']:,.0f} / "
+                     f"{g['learner']['update_record_per_s']:,.0f} /s", ""))
         decisions = g["learner"]["decision_per_s"]
         rows.append((f"{name}: whole decisions in train", f"{decisions:,.0f} /s",
                      met(decisions >= targets["decision_per_s"], ">= 300k/s")))
