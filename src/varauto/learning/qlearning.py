@@ -84,11 +84,11 @@ class QLearner:
     so learning a episodes then b episodes equals learning a + b.
     """
 
-    _hooked = False
-    """A subclass overrides ``_learn``: ``update`` then calls it (set per subclass)."""
-
     def __init__(self, graph: SMDPGraph, settings: LearnSettings | None = None, seed: int = 0):
         self._settings = settings if settings is not None else LearnSettings()
+        # a subclass hooks the update: update() then calls its _learn (an attribute of the
+        # instance, which the interpreter reads faster than one of the class)
+        self._hooked = type(self)._learn is not QLearner._learn
         self.seed = int(seed)
         self.rng = np.random.default_rng(np.random.SeedSequence(self.seed))
         self.episodes = 0
@@ -261,10 +261,6 @@ class QLearner:
     def _refuse(self, s: int, a: int) -> None:
         self._check(s, a)  # raises, naming the via points
         raise ValueError(f"state {s} -> action {a} is not a transition of the graph")
-
-    def __init_subclass__(cls, **kwargs: Any) -> None:
-        super().__init_subclass__(**kwargs)
-        cls._hooked = cls._learn is not QLearner._learn
 
     def _learn(self, s: int, a: int, raw: float, commanded: bool,
                extra: float = 0.0) -> UpdateRecord:
