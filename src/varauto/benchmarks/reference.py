@@ -134,7 +134,7 @@ def call_rate(update: Any, picks: list[tuple[int, int]], seconds: float,
 
 
 def side_by_side(graph: SMDPGraph, picks: list[tuple[int, int]], seconds: float,
-                 rounds: int = 5) -> dict[str, float]:
+                 rounds: int = 10) -> dict[str, float]:
     """Updates per second, each the median of ``rounds`` timings of ``seconds / rounds``
     taken in turn (so a change of load on a shared machine hits all alike), of: the
     standard plain-Python update (:class:`~varauto.benchmarks.standard.StandardLearner`),
