@@ -154,9 +154,8 @@ class QLearner:
 
     def _repack(self) -> None:
         """The compiled update's arguments (learning/update_pack.py), of the current tables
-        and settings; the invariant's scratch is the start of ``floats``."""
+        and settings; the start of ``floats`` is the invariant's scratch."""
         self._ints, self._floats = update_pack.pack(self.tables, self.settings)
-        self._work = self._floats[:3 * self.graph.n_states]
 
     @property
     def epsilon(self) -> float:
@@ -225,7 +224,7 @@ class QLearner:
         if commanded or self._hooked:
             return self._update_checked(s, a, commanded, record)
         # user_reward, then _learn, in one compiled call that also checks s -> a
-        # (kernels.update_one, with the learner's pack: learning/update_pack.py).
+        # (kernels.update_one_record or update_one, given the learner's pack).
         if record:
             fields = _compiled_update_record()(self._q, self._bias, self._counts, self._ints,
                                                self._floats, s, a, False)
@@ -273,7 +272,7 @@ class QLearner:
         # (restore_after_update): compiled, bit-equal (learning/kernels.py).
         r_u, lower, upper, td, q_sa, q_new, clipped = kernels.learn(
             self._q, s, a, raw, extra, t.links, t.task_reward, t.discount, t.goal,
-            st.alpha, st.margin, st.bounds, self._work)
+            st.alpha, st.margin, st.bounds, self._floats)  # its start: the scratch
         return UpdateRecord(s, a, float(self.graph.tau[s, a]), float(t.task_reward[s, a]), raw,
                             r_u, lower, upper, td, q_sa, q_new, commanded, clipped)
 
