@@ -48,8 +48,8 @@ def say_if_cold(names: tuple[str, ...] = MODULES[:3]) -> None:
 
 def compile_kernels(say: Callable[[str], None]) -> None:
     """Run every kernel once on the office map, so that numba compiles and caches it: the
-    controllers' descents and motions, the learner's episode loop, and the experiments'
-    compiled runs (a one-seed quick reproduction, written to a temporary folder)."""
+    controllers' descents and motions, the learner's episode loop and update, and the
+    experiments' compiled runs (a one-seed quick reproduction, written to a temporary folder)."""
     from varauto.commands.episodes import train
     from varauto.experiments.runner import reproduce
     from varauto.learning.qlearning import QLearner
@@ -58,8 +58,13 @@ def compile_kernels(say: Callable[[str], None]) -> None:
 
     say("the controllers' descents and motions (office map)")
     world = make_world("office", cache=False)
-    say("the learner's episode loop")
-    train(QLearner(world.task(), LearnSettings(), 0), 3)
+    say("the learner's episode loop and its update")
+    learner = QLearner(world.task(), LearnSettings(), 0)
+    train(learner, 3)
+    s = learner.graph.start
+    a = int(learner.tables.actions[s][0])
+    learner.update(s, a)  # kernels.update_one_record
+    learner.update(s, a, record=False)  # kernels.update_one
     say("the experiments' compiled runs (a one-seed quick reproduction)")
     with tempfile.TemporaryDirectory(prefix="varauto-compile-") as tmp:
         reproduce("all", Path(tmp) / "out", seeds=1, quick=True)
