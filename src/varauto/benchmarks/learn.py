@@ -68,7 +68,7 @@ def _is_fastest(graph: SMDPGraph, route: list[int], best: dict[int, set[int]]) -
 def _learner_rates(graph: SMDPGraph, seconds: float) -> dict[str, float]:
     rng = np.random.default_rng(0)
     pairs = np.argwhere(graph.admissible & (np.arange(graph.n_states) != graph.goal)[:, None])
-    picks = [tuple(int(x) for x in pairs[i]) for i in rng.integers(len(pairs), size=20_000)]
+    picks = [(int(pairs[i][0]), int(pairs[i][1])) for i in rng.integers(len(pairs), size=20_000)]
     learner = QLearner(graph)
     learner.update(*picks[0])  # numba compiles (or loads) the kernels outside the timing
     learner.update(*picks[0], record=False)

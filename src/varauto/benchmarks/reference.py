@@ -211,7 +211,7 @@ def reference_rates(graph: SMDPGraph, seconds: float = 1.0, agents: int = 4096,
     numpy = numpy_rate(StandardLearner(graph), picks, seconds, agents=256)
     batch = batch_update_rate(graph, picks, seconds)
     train_decision_rate(graph, min(seconds, 0.05))  # compiles outside the timing
-    report = {
+    report: dict[str, Any] = {
         "standard_python_updates_per_s": standard,
         "standard_numba_updates_per_s": numba,
         "standard_numpy_updates_per_s": numpy,

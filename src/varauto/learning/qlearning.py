@@ -130,7 +130,7 @@ class QLearner:
     def _own(self, name: str, value: np.ndarray, dtype: type) -> np.ndarray:
         """``value`` as the compiled update reads it: ``(S, S)`` of ``dtype``, C-contiguous,
         writable (a copy only when it is not; the update's call checks no type)."""
-        array = np.ascontiguousarray(value, dtype=dtype)
+        array: np.ndarray = np.ascontiguousarray(value, dtype=dtype)
         n = self.graph.n_states
         if array.shape != (n, n):
             raise ValueError(f"QLearner.{name} must have shape ({n}, {n}), got {array.shape}")
