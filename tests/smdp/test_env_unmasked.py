@@ -16,7 +16,7 @@ OFFICE = NavigationEnv("office", progress=False)
 
 
 def test_the_wrapped_env_passes_the_gymnasium_checker() -> None:
-    check_env(AdmissibleActions(NavigationEnv("office", progress=False)), skip_render_check=True)
+    check_env(AdmissibleActions(NavigationEnv("office", progress=False, render_mode="rgb_array")))
 
 
 @settings(max_examples=30, deadline=None)
