@@ -121,7 +121,7 @@ def test_reset_returns_to_the_start_and_can_forget_learning(grid: GridMap) -> No
     s.reset()
     assert s.at == "a" and s.learner.episodes == 5
     s.reset(learning=True)
-    assert s.learner.episodes == 0 and s.episode_durations == []
+    assert s.learner.episodes == 0 and s.episode_durations.episodes == 0
     assert np.all(s.learner.bias == 0)
 
 

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from varauto.commands.autonomy import Autonomy
+from varauto.commands.curve import Curve
 from varauto.commands.session import Event, RobotSession
 from varauto.commands.training import trained_records
 from varauto.control.robots import Pose
@@ -42,7 +43,7 @@ def snapshot(session: RobotSession) -> dict[str, Any]:
         "paused": s.paused,
         "goal": s.goal,
         "zones": {z.name: z.active for z in s.world.grid.zones},
-        "episode_durations": list(s.episode_durations),
+        "curve": s.episode_durations.to_dict(),
         "event_seq": s.event_seq,
         "agents": {goal: agent_to_dict(lrn) for goal, lrn in s.learners.items()},
         "patterns": None if s.patterns is None
@@ -66,7 +67,7 @@ def restore(
     session.speed = float(snap.get("speed", 1.0))
     session.paused = bool(snap.get("paused", False))
     session.time = float(snap.get("time", 0.0))
-    session.episode_durations = [float(d) for d in snap.get("episode_durations", [])]
+    session.episode_durations = Curve.from_snapshot(snap)
     _restore_events(session, events, int(snap.get("event_seq", 0)))
     session.to_start()
     at = snap.get("at")

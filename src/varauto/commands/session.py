@@ -25,6 +25,7 @@ import numpy as np
 
 from varauto.commands import zones
 from varauto.commands.autonomy import Autonomy, SessionSettings
+from varauto.commands.curve import Curve
 from varauto.commands.joystick import JoystickCommand, StopNotice
 from varauto.commands.steering import Leg, Steer, SteeringMixin
 from varauto.commands.subgoals import dead_end_note
@@ -103,7 +104,8 @@ class RobotSession(SteeringMixin):
         self.events: deque[Event] = deque(maxlen=self.settings.event_log)
         self.event_seq = 0
         self.journal: list[dict[str, Any]] = []
-        self.episode_durations: list[float] = []
+        self.episode_durations = Curve()
+        """Every episode's duration, thinned as it grows (:mod:`varauto.commands.curve`)."""
         self._episode_t0 = 0.0
         self.arrivals = 0
 

@@ -10,12 +10,14 @@ rewards of one via point's actions, docs/model.md §3), :func:`status`, :func:`p
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import asdict
 from typing import Any
 
 import numpy as np
 
 from varauto.commands.autonomy import Autonomy
+from varauto.commands.curve import Curve
 from varauto.commands.session import RobotSession
 from varauto.learning import kernels
 
@@ -73,22 +75,28 @@ def policy_arrows(session: RobotSession) -> list[dict[str, str]]:
             for a, b in session.learner.greedy_policy().items()]
 
 
-def learning_curve(durations: list[float], points: int = CURVE_POINTS) -> dict[str, Any]:
+def learning_curve(durations: Sequence[float] | Curve,
+                   points: int = CURVE_POINTS) -> dict[str, Any]:
     """Every episode's duration, downsampled to at most ``points`` values for the page.
 
     Point ``i`` is the mean duration of episodes ``i * stride + 1 ..`` ``(i + 1) * stride``
     (the last one may hold fewer), so the curve spans all ``episodes`` of the session, not
-    only the last few hundred.
+    only the last few hundred. ``durations`` is one value per episode, or a session's
+    :class:`~varauto.commands.curve.Curve` (already thinned: each of its values counts for
+    the episodes it stands for).
     """
-    n = len(durations)
-    stride = max(1, -(-n // points))
-    if stride == 1:
-        return {"episodes": n, "stride": 1, "durations": list(durations)}
+    blocks = durations.blocks() if isinstance(durations, Curve) else [(d, 1) for d in durations]
+    n = sum(w for _, w in blocks)
+    group = max(1, -(-len(blocks) // points))
+    full = blocks[0][1] if blocks else 1
+    if group == 1 and full == 1:
+        return {"episodes": n, "stride": 1, "durations": [v for v, _ in blocks]}
     means = []
-    for i in range(0, n, stride):  # plain slices and sums: ~0.6 ms for 100,000 episodes
-        part = durations[i:i + stride]
-        means.append(round(sum(part) / len(part), 3))
-    return {"episodes": n, "stride": stride, "durations": means}
+    for i in range(0, len(blocks), group):  # plain slices and sums: ~1 ms for 8,192 blocks
+        part = blocks[i:i + group]
+        weight = sum(w for _, w in part)
+        means.append(round(sum(v * w for v, w in part) / weight, 3))
+    return {"episodes": n, "stride": full * group, "durations": means}
 
 
 def events_after(session: RobotSession, seq: int, limit: int = FRAME_EVENTS) -> list[dict]:

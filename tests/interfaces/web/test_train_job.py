@@ -118,7 +118,7 @@ def test_a_train_record_expands_to_its_transitions_and_episodes(room_map) -> Non
     steps = [(names[a], names[b]) for r in routes(rec) for a, b in zip(r, r[1:], strict=False)]
     assert len(routes(rec)) == 4 and all(len(r) >= 2 for r in routes(rec))
     assert [(p["s"], p["a"]) for p in parts if p["kind"] == "transition"] == steps
-    assert [p["duration"] for p in parts if p["kind"] == "episode"] == s.episode_durations
+    assert [p["duration"] for p in parts if p["kind"] == "episode"] == s.episode_durations.values
     assert not any(p.get("commanded") for p in parts)
 
 

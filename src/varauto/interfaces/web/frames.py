@@ -90,7 +90,7 @@ def _panel_key(session: RobotSession, here: str | None) -> tuple[Any, ...]:
 
 def _curve_key(session: RobotSession) -> tuple[Any, ...]:
     d = session.episode_durations
-    return (d, len(d), d[0] if d else None, d[-1] if d else None)
+    return (d, d.episodes, d.stride, d.values[-1] if d.values else None, d.pending_sum)
 
 
 _SOURCES: dict[str, tuple[Callable[[RobotSession, str | None], tuple[Any, ...]],
