@@ -47,11 +47,13 @@ def open_page(browser: Any) -> Iterator[Callable[[str], Any]]:
     pages: list[Any] = []
     errors: list[str] = []
 
-    def open_(url: str) -> Any:
+    def open_(url: str, first_frame: bool = True) -> Any:
+        """The page at ``url``, once its first frame came (``first_frame``) or at once."""
         page = browser.new_page(viewport={"width": 1280, "height": 800})
         page.on("pageerror", lambda err: errors.append(str(err)))
         page.goto(url)
-        page.wait_for_function("window.varauto && window.varauto.state.frame !== null")
+        if first_frame:
+            page.wait_for_function("window.varauto && window.varauto.state.frame !== null")
         pages.append(page)
         return page
 
@@ -174,7 +176,7 @@ def test_choosing_another_robot_or_map_shows_its_progress_then_its_session(
 
 
 def test_the_page_shows_the_first_maps_build_while_the_server_already_answers(
-    make_config, browser, monkeypatch
+    make_config, open_page, monkeypatch
 ) -> None:
     import threading
 
@@ -189,10 +191,7 @@ def test_the_page_shows_the_first_maps_build_while_the_server_already_answers(
 
     monkeypatch.setattr(hub, "make_world", slow_world)
     with BackgroundServer(make_config(port=free_port(), build_first=False)) as server:
-        page = browser.new_page(viewport={"width": 1280, "height": 800})
-        errors: list[str] = []
-        page.on("pageerror", lambda err: errors.append(str(err)))
-        page.goto(server.url)  # the page loads, and says what is being built
+        page = open_page(server.url, first_frame=False)  # it loads, and says what is built
         page.wait_for_function("document.getElementById('job-text').textContent"
                                ".includes('factorising 1,000,000 free cells')", timeout=20000)
         assert page.is_visible("#job-progress") and page.is_disabled("#train")
@@ -204,8 +203,6 @@ def test_the_page_shows_the_first_maps_build_while_the_server_already_answers(
         assert page.inner_text("#session-id") == "session room-wheeled"
         assert page.is_enabled("#train")
         page.wait_for_function("window.varauto.state.frame !== null", timeout=10000)
-        page.close()
-    assert errors == [], f"the page raised: {errors}"
 
 
 def test_arrow_keys_steer_the_robot_even_when_a_control_has_the_focus(
