@@ -32,7 +32,9 @@ def start(room_map: Path, db: Path, port: int) -> subprocess.Popen:
     deadline = time.monotonic() + 90
     while time.monotonic() < deadline:
         try:
-            urllib.request.urlopen(f"http://127.0.0.1:{port}/api/maps", timeout=2).read()
+            # /api/status answers once the primary session is built (serve builds it in
+            # the background), so the drive below starts on a running session
+            urllib.request.urlopen(f"http://127.0.0.1:{port}/api/status", timeout=60).read()
             return proc
         except OSError:
             if proc.poll() is not None:
@@ -72,7 +74,7 @@ def test_kill_9_of_the_server_loses_no_consistency(room_map: Path, tmp_path: Pat
     for _ in range(KILLS):
         port = free_port()
         proc = start(room_map, db, port)
-        asyncio.run(drive(port, rng.uniform(1.5, 3.5), rng))  # saves come every 2 s
+        asyncio.run(drive(port, rng.uniform(2.5, 4.5), rng))  # saves come every 2 s
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait(timeout=30)
         con = sqlite3.connect(db)
