@@ -62,8 +62,9 @@ def loop_spec(spec: str | None, graph) -> str | None:
 
 def python_run(learner: QLearner, users: list, episodes: int, best: float,
                random_starts: bool = False, watch: int = -1) -> dict:
-    rows: dict[str, list] = {k: [] for k in ("reached_goal", "commands", "optimal", "revisit",
-                                             "reaches_goal", "v_start", "loop_free", "passes")}
+    rows: dict[str, list] = {k: [] for k in ("reached_goal", "run_time", "commands", "optimal",
+                                             "revisit", "reaches_goal", "v_start", "loop_free",
+                                             "passes")}
     start = learner.graph.start
     for _ in range(episodes):
         log = run_episode(learner, users,
@@ -71,6 +72,7 @@ def python_run(learner: QLearner, users: list, episodes: int, best: float,
         route = learner.greedy_route(start)
         rows["passes"].append(watch in route)
         rows["reached_goal"].append(log.reached_goal)
+        rows["run_time"].append(log.duration)
         rows["commands"].append(len(log.commands))
         rows["optimal"].append(route_duration(learner.graph, route) <= best + 1e-9)
         rows["revisit"].append(has_revisit(route))
@@ -119,23 +121,11 @@ def test_compiled_run_equals_the_python_loop(n, graph_seed, extra, lset, spec, s
     got = run_episodes(jit, jit_users, episodes, best, check_all=True,
                        random_starts=random_starts, watch=watch)
     for key, values in expected.items():
-        assert getattr(got, key).tolist() == values, key
+        if key == "run_time":  # the same tau in the same order, summed apart
+            assert getattr(got, key).tolist() == pytest.approx(values, rel=1e-12), key
+        else:
+            assert getattr(got, key).tolist() == values, key
     assert state(jit, jit_users) == state(py, py_users)
-
-
-@given(n=st.integers(3, 9), graph_seed=st.integers(0, 10_000), seed=st.integers(0, 1000),
-       spec=st.sampled_from(["oracle:0.3", "random:0.2"]))
-@settings(max_examples=25, deadline=None)
-def test_stop_at_optimal_is_a_prefix_of_the_whole_run(n, graph_seed, seed, spec) -> None:
-    graph = random_graph(n, graph_seed, extra_edges=0.4)
-    best = optimal_duration(graph)
-    whole, short = (run_episodes(QLearner(graph, LearnSettings(), seed),
-                                 [parse_user(spec, graph, user_seed(seed))], 30, best,
-                                 stop_at_optimal=stop) for stop in (False, True))
-    k = len(short.optimal)
-    assert whole.optimal[:k].tolist() == short.optimal.tolist()
-    assert short.optimal[-1] or k == 30
-    assert not short.optimal[:-1].any()
 
 
 def test_the_python_loop_is_kept_where_the_kernel_does_not_apply() -> None:

@@ -26,6 +26,7 @@ from varauto.experiments.speedup_runs import (
     learning_run,
     loop_after_first_reach,
     loop_pair,
+    stays_optimal_from,
 )
 from varauto.learning.qlearning import QLearner
 from varauto.learning.settings import LearnSettings
@@ -145,10 +146,9 @@ def test_a_run_reports_what_the_greedy_route_did_after_every_episode(graph):
     run = learning_run(Config("full", LearnSettings()), graph, "oracle:0.3", 0, 30, 10)
     assert len(run.optimal) == 40 and run.commands > 0
     assert run.episodes_to_optimal == first_optimal(run.optimal)
-    assert run.final_success
-    short = learning_run(Config("full", LearnSettings()), graph, "oracle:0.3", 0, 30, 10,
-                         until_optimal=True)
-    assert short.episodes_to_optimal == run.episodes_to_optimal
+    assert run.episodes_to_stay_optimal == stays_optimal_from(run.optimal)
+    assert run.episodes_to_optimal <= run.episodes_to_stay_optimal
+    assert run.final_success and run.total_time > 0
     silent = learning_run(Config("autonomous", LearnSettings()), graph, None, 0, 5, 0)
     assert silent.commands == 0
 
@@ -173,3 +173,23 @@ def test_the_full_speedup_run_covers_the_built_in_and_two_generated_maps():
     assert names[:len(MAPS)] == list(MAPS)
     assert len(set(names) & generated) >= 2
     assert list(task_graphs(quick=True)) == ["office"]
+
+
+def test_staying_optimal_counts_from_the_last_miss():
+    assert stays_optimal_from([True, True, True]) == 1
+    assert stays_optimal_from([False, True, False, True, True]) == 4
+    assert stays_optimal_from([True, True, False]) == 4  # never stayed: cap + 1
+    assert first_optimal([False, True, False, True, True]) == 2
+
+
+def test_the_held_out_maps_are_ten_maps_from_seeds_no_study_uses():
+    from varauto.experiments.generated_maps import HELD_OUT_SEEDS, held_out_maps
+    from varauto.experiments.speedup import GENERATED_SEED, map_sources
+
+    held = held_out_maps()
+    assert len(held) == 10 and all(int(name.rsplit("-", 1)[1]) in HELD_OUT_SEEDS
+                                   for name in held)
+    assert min(HELD_OUT_SEEDS) > GENERATED_SEED + 2  # generated_maps(seed) uses seed, seed + 1
+    plain, with_held = map_sources(False), map_sources(False, held_out=True)
+    assert not set(plain) & set(held)
+    assert list(with_held) == [*plain, *held]

@@ -57,12 +57,19 @@ def test_speedup_reports_every_method_under_every_user_with_intervals(quick_run)
         for row in m["table"].values():
             assert set(row) == set(sp["families"])
             for stats in row.values():
-                assert len(stats["episodes_to_optimal"]) == sp["seeds"]
+                stays = stats["episodes_to_stay_optimal"]
+                firsts = stats["episodes_to_first_optimal"]
+                assert len(stays) == len(firsts) == len(stats["total_time_s"]) == sp["seeds"]
+                assert all(f <= s for f, s in zip(firsts, stays, strict=True))
                 assert stats["ci95"][0] <= stats["mean"] <= stats["ci95"][1]
+                assert stats["time_ci95"][0] <= stats["time_mean"] <= stats["time_ci95"][1]
                 lo, hi = stats["final_success_ci95"]
                 assert lo <= stats["final_success"] <= hi
         assert m["headline"]["full_within_best_peer"] == (
             m["headline"]["full_mean"] <= m["headline"]["best_peer_ci95"][1])
+        zero = m["headline"]["zero_start"]  # the ablation without the hop-count prior
+        assert zero["full_mean"] == m["table"]["oracle"]["full_zero"]["mean"]
+        assert "q_init=0" in zero["best_peer_label"]
     assert set(sp["flags"]) >= {"full_within_best_peer",
                                 "full_loop_free_under_loop_and_adversary"}
 

@@ -108,3 +108,27 @@ def test_guidance_changes_which_transitions_run_never_how_q_is_updated(
         replay.end_episode()
     assert np.array_equal(replay.q, again.q)
     assert np.array_equal(on.q, again.q)
+
+
+def test_greedy_ties_follow_a_random_order_from_the_seed_never_the_index() -> None:
+    graph = random_graph(8, 4, extra_edges=0.6)
+    zero = replace(LearnSettings(), q_init=0.0)
+    s = max(range(graph.n_states), key=lambda u: len(graph.actions(u)))
+    acts = graph.actions(s)
+    picks = {QLearner(graph, zero, seed).greedy(s) for seed in range(40)}
+    assert len(acts) >= 3 and len(picks) >= 3  # all tied at 0: not always the lowest index
+    assert picks <= set(int(a) for a in acts)
+    a, b = QLearner(graph, zero, 7), QLearner(graph, zero, 7)
+    assert [a.greedy(u) for u in range(8)] == [b.greedy(u) for u in range(8)]
+    learner = QLearner(graph, zero, 3)
+    top = int(acts[0])
+    learner.q[s, top] = 0.5  # a value above the ties decides, whatever the order
+    assert learner.greedy(s) == top
+
+
+def test_the_tie_order_leaves_the_learners_own_draws_as_they_were() -> None:
+    graph = random_graph(6, 1, extra_edges=0.5)
+    learner = QLearner(graph, LearnSettings(), 11)
+    fresh = np.random.default_rng(np.random.SeedSequence(11))
+    assert learner.rng.random() == fresh.random()
+    assert sorted(learner.tie_rank.tolist()) == list(range(graph.n_states))

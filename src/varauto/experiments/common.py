@@ -56,6 +56,9 @@ class Context:
     maps: tuple[str, ...] = ()
     """The user's own map files (``reproduce --map``), studied beside the built-in and the
     generated maps by task modification's sensitivity study, loop freedom and the speed-up."""
+    held_out: bool = False
+    """The speed-up also runs on the ten held-out maps (``reproduce --held-out``:
+    ``generated_maps.held_out_maps``), which nobody tuned for."""
 
     def advance(self, done: int, total: int) -> None:
         if self.progress is not None:

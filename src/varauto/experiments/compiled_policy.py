@@ -133,32 +133,35 @@ def guided_choice(q: np.ndarray, adm: np.ndarray, links: np.ndarray, counts: np.
 
 
 @njit(**_NJIT)
-def greedy_action(q: np.ndarray, adm: np.ndarray, links: np.ndarray, s: int, advise: bool,
-                  delta: np.ndarray, lc: float, epsilon: float, row: np.ndarray) -> int:
-    """``QLearner.greedy``: the admissible action of largest Q, the lowest index among ties;
-    with ``advise``, ``AdviseLearner.greedy`` (the largest combined probability; ``row`` is
-    scratch)."""
+def greedy_action(q: np.ndarray, adm: np.ndarray, rank: np.ndarray, links: np.ndarray,
+                  s: int, advise: bool, delta: np.ndarray, lc: float, epsilon: float,
+                  row: np.ndarray) -> int:
+    """``QLearner.greedy``: the admissible action of largest Q, ties to the lowest
+    ``rank`` (the learner's ``tie_rank``); with ``advise``, ``AdviseLearner.greedy`` (the
+    largest combined probability; ``row`` is scratch)."""
     values = q[s]
     if advise:
         advise_row(q, adm, links, s, epsilon, delta, lc, row)
         values = row
     arg, best = -1, -np.inf
     for b in range(q.shape[1]):
-        if adm[s, b] and (arg < 0 or values[b] > best):
+        if adm[s, b] and (arg < 0 or values[b] > best
+                          or (values[b] == best and rank[b] < rank[arg])):
             arg, best = b, values[b]
     return arg
 
 
 @njit(**_NJIT)
-def greedy_route(q: np.ndarray, adm: np.ndarray, links: np.ndarray, n_actions: np.ndarray,
-                 goal: int, start: int, route: np.ndarray, advise: bool, delta: np.ndarray,
-                 lc: float, epsilon: float, row: np.ndarray) -> int:
+def greedy_route(q: np.ndarray, adm: np.ndarray, rank: np.ndarray, links: np.ndarray,
+                 n_actions: np.ndarray, goal: int, start: int, route: np.ndarray, advise: bool,
+                 delta: np.ndarray, lc: float, epsilon: float, row: np.ndarray) -> int:
     """``QLearner.greedy_route`` into ``route`` (length >= S + 1); returns its length."""
     n = q.shape[0]
     seen = np.zeros(n, dtype=np.bool_)
     route[0], seen[start], k = start, True, 1
     while route[k - 1] != goal and n_actions[route[k - 1]] > 0:
-        nxt = greedy_action(q, adm, links, route[k - 1], advise, delta, lc, epsilon, row)
+        nxt = greedy_action(q, adm, rank, links, route[k - 1], advise, delta, lc, epsilon,
+                            row)
         route[k] = nxt
         k += 1
         if seen[nxt]:
@@ -179,14 +182,15 @@ def route_time(tau: np.ndarray, route: np.ndarray, k: int, goal: int) -> float:
 
 
 @njit(**_NJIT)
-def loop_free(q: np.ndarray, adm: np.ndarray, links: np.ndarray, n_actions: np.ndarray,
-              goal: int, reaches: np.ndarray, route: np.ndarray, advise: bool,
-              delta: np.ndarray, lc: float, epsilon: float, row: np.ndarray) -> bool:
+def loop_free(q: np.ndarray, adm: np.ndarray, rank: np.ndarray, links: np.ndarray,
+              n_actions: np.ndarray, goal: int, reaches: np.ndarray, route: np.ndarray,
+              advise: bool, delta: np.ndarray, lc: float, epsilon: float,
+              row: np.ndarray) -> bool:
     """``QLearner.loop_free``: the greedy route reaches the goal from every state that can."""
     for s in range(q.shape[0]):
         if reaches[s] and s != goal:
-            k = greedy_route(q, adm, links, n_actions, goal, s, route, advise, delta, lc,
-                             epsilon, row)
+            k = greedy_route(q, adm, rank, links, n_actions, goal, s, route, advise, delta,
+                             lc, epsilon, row)
             if route[k - 1] != goal:
                 return False
     return True
@@ -202,12 +206,13 @@ def potential(advised_into: np.ndarray, s: int, goal: int, scale: float) -> floa
 
 
 @njit(**_NJIT)
-def loop_user_started(q: np.ndarray, adm: np.ndarray, links: np.ndarray,
+def loop_user_started(q: np.ndarray, adm: np.ndarray, rank: np.ndarray, links: np.ndarray,
                       n_actions: np.ndarray, goal: int, start: int, route: np.ndarray,
                       advise: bool, delta: np.ndarray, lc: float, epsilon: float,
                       row: np.ndarray, best_adm: np.ndarray) -> bool:
     """``LoopUser._learned``: the greedy route from the start is optimal (optimal actions)."""
-    k = greedy_route(q, adm, links, n_actions, goal, start, route, advise, delta, lc, epsilon, row)
+    k = greedy_route(q, adm, rank, links, n_actions, goal, start, route, advise, delta, lc,
+                     epsilon, row)
     if route[k - 1] != goal:
         return False
     for i in range(k - 1):

@@ -16,7 +16,7 @@ kernel:
   learner's generator; then, by mode, ``add_command`` and ``kernels.raw_user_reward``,
   and ``kernels.learn`` (the bounded update and the order invariant);
 * after each episode: the greedy route from the start (``QLearner.greedy_route``: the
-  lowest index among tied actions) and what the experiments read off it.
+  first in the learner's tie order among tied actions) and what the experiments read off it.
 
 It calls the learner's own kernels (``learning/kernels.py``, one implementation of each
 formula) in the Python loop's order and draws from the learner's and the user's own
@@ -70,14 +70,14 @@ MODES = ("guidance", "training", "full")
 
 @njit(**_NJIT)
 def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.ndarray,
-                  bias: np.ndarray, counts: np.ndarray, adm: np.ndarray,
+                  bias: np.ndarray, counts: np.ndarray, adm: np.ndarray, rank: np.ndarray,
                   links: np.ndarray, n_actions: np.ndarray, task_reward: np.ndarray,
                   discount: np.ndarray,
                   tau: np.ndarray, reaches: np.ndarray, goal: int, start: int,
                   epsilons: np.ndarray, limit: int, alpha: float, margin: float,
                   bounds: bool, kappa: float, r_goal: float, reward_mode: int, mode: int,
                   kind: int, p: float, remaining: int, cand: np.ndarray,
-                  n_cand: np.ndarray, draws: bool, best_time: float, stop_at_optimal: bool,
+                  n_cand: np.ndarray, draws: bool, best_time: float,
                   check_all: bool, shaping: bool, scale: float,
                   advised_into: np.ndarray, advise: bool, delta: np.ndarray,
                   lc: float, first: int, loop_a: int, loop_b: int, start_episode: int,
@@ -89,7 +89,8 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
     Args:
         rng, urng: The learner's and the user's generators.
         q, bias, counts: The learner's Q, bias and command counts, updated in place.
-        adm, links, n_actions, task_reward, discount: The learner's ``TransitionTables``.
+        adm, links, n_actions, task_reward, discount: The learner's ``TransitionTables``;
+            ``rank``: its greedy tie order (``QLearner.tie_rank``).
         tau: The graph's run times; ``reaches``: the tables' ``reaches_goal``.
         epsilons: Epsilon of each episode (``LearnSettings.epsilon_at``).
         limit: Decisions per episode; the other scalars are the learner's settings
@@ -98,7 +99,6 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
         p, remaining, cand, n_cand, draws: The budgeted user (``remaining < 0``: no budget;
             for the loop user ``remaining`` is its count K).
         best_time: The optimal route's run time (the ``optimal`` flag).
-        stop_at_optimal: Stop after the first episode whose greedy route is optimal.
         check_all: Also compute ``QLearner.loop_free`` after each episode (else True).
         shaping, scale, advised_into: The potential-based shaping baseline
             (``ShapingLearner``: commands counted into ``advised_into`` in place, the
@@ -118,9 +118,11 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
         watch: A via point: ``passes`` says whether the greedy route passes it (-1: none).
 
     Returns:
-        ``(ran, remaining, reached, commands, optimal, revisit, reaches_goal, v_start,
-        loop_free, log)``: episodes run, the user's budget left, then per episode the
-        last state was the goal, commands given, and of the greedy route from the start
+        ``(ran, remaining, active, reached, run_time, commands, optimal, revisit,
+        reaches_goal, v_start, loop_free, passes, log)``: episodes run, the user's budget
+        left, whether the loop user started, then per episode the last state was the goal,
+        the episode's run time (the sum of tau), commands given, and of the greedy route from
+        the start
         afterwards: optimal, revisits a state, ends at the goal; ``V(start)``; loop-free
         from every state; ``log`` rows ``(episode offset, s, a)`` of recorded commands.
     """
@@ -128,6 +130,7 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
     row = np.zeros(n)
     work = kernels.workspace(n)
     reached = np.zeros(n_ep, dtype=np.bool_)
+    run_time = np.zeros(n_ep)
     commands = np.zeros(n_ep, dtype=np.int64)
     optimal = np.zeros(n_ep, dtype=np.bool_)
     revisit = np.zeros(n_ep, dtype=np.bool_)
@@ -159,8 +162,8 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
             elif kind == 2:  # LoopUser.command
                 if not active:
                     active = first + e >= start_episode if start_episode >= 0 else \
-                        loop_user_started(q, adm, links, n_actions, goal, start, route, advise,
-                                          delta, lc, epsilons[e], row, best_adm)
+                        loop_user_started(q, adm, rank, links, n_actions, goal, start, route,
+                                          advise, delta, lc, epsilons[e], row, best_adm)
                 if active and remaining > 0:
                     commands[e] += 1
                     if s == loop_a or s == loop_b:
@@ -195,6 +198,7 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
                 a = kernels.choose_epsilon(q[s], kernels.successors(links, s), epsilons[e],
                                            rng.random())
             elif mode == 0:  # guidance: a commanded transition is not learned from
+                run_time[e] += tau[s, a]
                 s = a
                 continue
             elif advise:  # AdviseLearner.update: a right label on a, wrong on the others
@@ -225,10 +229,11 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
                     potential(advised_into, s, goal, scale)
             kernels.learn(q, s, a, raw, extra, links, task_reward, discount, goal,
                           alpha, margin, bounds, work)
+            run_time[e] += tau[s, a]
             s = a
         reached[e] = s == goal
-        k = greedy_route(q, adm, links, n_actions, goal, start, route, advise, delta, lc,
-                         epsilons[e + 1], row)
+        k = greedy_route(q, adm, rank, links, n_actions, goal, start, route, advise, delta,
+                         lc, epsilons[e + 1], row)
         optimal[e] = route_time(tau, route, k, goal) <= best_time + 1e-9
         last = route[k - 1]
         ends[e] = last == goal
@@ -239,13 +244,12 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
                 passes[e] = True
         v_start[e] = kernels.value(q, links, start, goal)
         if check_all:
-            free[e] = loop_free(q, adm, links, n_actions, goal, reaches, route, advise, delta, lc,
-                                 epsilons[e + 1], row)
+            free[e] = loop_free(q, adm, rank, links, n_actions, goal, reaches, route, advise,
+                                delta, lc, epsilons[e + 1], row)
         ran = e + 1
-        if stop_at_optimal and optimal[e]:
-            break
-    return (ran, remaining, active, reached[:ran], commands[:ran], optimal[:ran], revisit[:ran],
-            ends[:ran], v_start[:ran], free[:ran], passes[:ran], log[:logged])
+    return (ran, remaining, active, reached[:ran], run_time[:ran], commands[:ran],
+            optimal[:ran], revisit[:ran], ends[:ran], v_start[:ran], free[:ran], passes[:ran],
+            log[:logged])
 
 
 @dataclass(frozen=True)
@@ -254,6 +258,8 @@ class Episodes:
 
     reached_goal: np.ndarray
     """The episode ended at the goal (``EpisodeLog.reached_goal``)."""
+    run_time: np.ndarray
+    """The episode's run time in seconds: the sum of its transitions' tau."""
     commands: np.ndarray
     """Commands the user gave in the episode (``len(EpisodeLog.commands)``)."""
     optimal: np.ndarray
@@ -355,15 +361,14 @@ def _subgoal_routes(graph: SMDPGraph, a: int, b: int) -> tuple[np.ndarray, np.nd
 
 
 def run_episodes(learner: QLearner, users: Sequence[User], episodes: int, best_time: float,
-                 *, stop_at_optimal: bool = False, check_all: bool = False,
+                 *, check_all: bool = False,
                  random_starts: bool = False, watch: int = -1) -> Episodes:
     """``episodes`` episodes, as ``run_episode(learner, users)`` each: from the task's start,
     or with ``random_starts`` from ``learner.random_start()``; the greedy route is read from
     the task's start after each (``watch``: whether it passes that via point).
 
     The learner (Q, bias, counts, command log, episode counter, generator) and the user
-    (budget, generator) end as the Python loop leaves them. ``stop_at_optimal`` stops after
-    the first episode whose greedy route is optimal (the arrays are then shorter).
+    (budget, generator) end as the Python loop leaves them.
 
     Raises:
         ValueError: when :func:`applies` is false, or no via point can be a random start.
@@ -397,12 +402,13 @@ def run_episodes(learner: QLearner, users: Sequence[User], episodes: int, best_t
     # One tuple, not three ``*`` in the call: mypy matches only one unpacked tuple by position.
     learner_args = (*_shaping(learner), *_advise(learner), first, *_loop(user, graph))
     out = user_episodes(
-        learner.rng, urng, q, learner.bias, learner.counts, t.admissible, t.links,
+        learner.rng, urng, q, learner.bias, learner.counts, t.admissible, learner.tie_rank,
+        t.links,
         np.asarray(t.n_actions, dtype=np.int64), t.task_reward, t.discount,
         np.ascontiguousarray(graph.tau, dtype=np.float64), t.reaches_goal, t.goal, graph.start,
         epsilons, st.decisions_limit(graph.n_states), st.alpha, st.margin, st.bounds,
         st.kappa, st.r_goal, kernels.user_reward_mode(st), MODES.index(st.mode),
-        kind, p, remaining, cand, n_cand, draws, best_time, stop_at_optimal,
+        kind, p, remaining, cand, n_cand, draws, best_time,
         check_all, *learner_args,
         st.guide_exploration, math.log(GUIDE_CONSISTENCY / (1.0 - GUIDE_CONSISTENCY)), pool,
         int(watch))

@@ -150,6 +150,21 @@ def _farthest_pair(rooms: list[Room], doors: list[tuple[Room, Room]]) -> tuple[R
     return best[1], best[2]
 
 
+HELD_OUT_SEEDS = (1000, 1001, 1002, 1003, 1004)
+"""Seeds of the held-out maps (:func:`held_out_maps`; docs/experiments.md, "Held-out
+maps"). The rule: seeds from 1000 on, above every seed used while the project was built,
+picked once on 2026-12-21 before any method ran on them. They are never re-picked, and no
+setting is tuned on them."""
+
+
+def held_out_maps() -> dict[str, GridMap]:
+    """Ten maps nobody tuned for: a ring of 8 rooms and a random 3 x 3 building per seed of
+    :data:`HELD_OUT_SEEDS` (``reproduce speedup --held-out``)."""
+    maps = [m for seed in HELD_OUT_SEEDS for m in (ring_map(3, seed),
+                                                   random_rooms_map(3, 3, seed))]
+    return {m.name: m for m in maps}
+
+
 def generated_maps(seed: int = 0) -> dict[str, GridMap]:
     """The generated maps the studies use: a ring of 8 rooms and two random 3 x 3 buildings."""
     maps = [ring_map(3, seed), random_rooms_map(3, 3, seed), random_rooms_map(3, 3, seed + 1)]

@@ -10,51 +10,74 @@ from varauto.experiments.common import wilson
 from varauto.experiments.report_text import num, pct, table
 
 
+def _ci(mean: float, ci: list[float], digits: int = 1) -> str:
+    return f"{num(mean, digits)} [{num(ci[0], digits)}, {num(ci[1], digits)}]"
+
+
 def _cell(s: dict[str, Any]) -> str:
-    """One method under one user: episodes to optimal, loop episodes, final success."""
-    lo, hi = s["ci95"]
+    """One method under one user: episodes to stay optimal, loop episodes, final success."""
     slo, shi = s["final_success_ci95"]
-    return (f"{num(s['mean'])} [{num(lo)}, {num(hi)}]; loops {num(s['loop_episodes_mean'])} "
+    return (f"{_ci(s['mean'], s['ci95'])}; loops {num(s['loop_episodes_mean'])} "
             f"({s['seeds_with_a_loop']} seeds); success {pct(s['final_success'])} "
             f"[{pct(slo)}, {pct(shi)}]")
+
+
+def _measures(s: dict[str, Any]) -> list[str]:
+    """The three measures of learning speed of one configuration (oracle)."""
+    return [_ci(s["mean"], s["ci95"]), _ci(s["time_mean"], s["time_ci95"], 0),
+            _ci(s["first_mean"], s["first_ci95"])]
 
 
 def _map_section(name: str, m: dict[str, Any], seeds: int, cap: int) -> str:
     users = list(m["users"])
     rows = [[f"`{m['best'][f]['label']}`", *[_cell(m["table"][u][f]) for u in users]]
             for f in m["best"]]
-    grid = [[f"`{row['label']}`", f"{num(row['mean'])} [{num(row['ci95'][0])}, "
-             f"{num(row['ci95'][1])}]"] for rows_ in m["grid"].values() for row in rows_]
-    study = [[f"`{row['label']}`", f"{num(row['mean'])} [{num(row['ci95'][0])}, "
-              f"{num(row['ci95'][1])}]"] for row in m["guide_study"]]
-    h = m["headline"]
-    verdict = ("no more than the best peer's upper bound" if h["full_within_best_peer"] else
-               "more than the best peer's upper bound")
+    speed = [[f"`{m['best'][f]['label']}`", *_measures(m["table"]["oracle"][f])]
+             for f in m["best"]]
+    grid = [[f"`{row['label']}`", *_measures(row)]
+            for rows_ in m["grid"].values() for row in rows_]
+    study = [[f"`{row['label']}`", *_measures(row)] for row in m["guide_study"]]
+    measures = ["episodes to stay optimal", "total run time (s)", "episodes to first optimal"]
+    h, z = m["headline"], m["headline"]["zero_start"]
+
+    def verdict(within: bool) -> str:
+        return ("no more than the best peer's upper bound" if within else
+                "more than the best peer's upper bound")
+
     return f"""### Map `{name}`
 
 {m['via_points']} via points, {m['controllers']} controllers, `{m['start']}` ->
 `{m['goal']}` (fastest route {num(m['optimal_duration_s'])} s). Users:
 {', '.join(f'`{u}` = `{spec}`' for u, spec in m['users'].items())}.
-Cells: episodes to optimal, mean [95% CI] (never counts as {cap + 1}); mean episode
-boundaries with a greedy loop once the greedy route has reached the goal (seeds with any,
-of {seeds}); final success [95% Wilson CI].
+Cells: episodes until the greedy route is optimal and stays optimal, mean [95% CI] (never
+counts as {cap + 1}); mean episode boundaries with a greedy loop once the greedy route has
+reached the goal (seeds with any, of {seeds}); final success [95% Wilson CI].
 
 {table(["method (best configuration)", *users], rows)}
 
-Tuning under `{m['users']['oracle']}` (episodes to optimal, mean [95% CI]):
+The three measures of learning speed under `{m['users']['oracle']}` (mean [95% CI]):
 
-{table(["configuration", "episodes to optimal"], grid)}
+{table(["method (best configuration)", *measures], speed)}
+
+Tuning under the oracle (the best configuration has the fewest episodes to stay optimal):
+
+{table(["configuration", *measures], grid)}
 
 Guided exploration from a zero and an optimistic start, same oracle:
 
-{table(["configuration", "episodes to optimal"], study)}
+{table(["configuration", *measures], study)}
 
-With the oracle our method at the defaults takes {num(h['full_mean'])}
-[{num(h['full_ci95'][0])}, {num(h['full_ci95'][1])}] episodes, the best peer
-`{h['best_peer_label']}` {num(h['best_peer_mean'])} [{num(h['best_peer_ci95'][0])},
-{num(h['best_peer_ci95'][1])}]: {verdict}. Best autonomous learner `{h['autonomous_label']}`
-/ our method = {num(h['ratio_autonomous_over_full'], 2)}x [{num(h['ratio_ci95'][0], 2)},
-{num(h['ratio_ci95'][1], 2)}].
+With the oracle our method at the defaults stays optimal after {_ci(h['full_mean'],
+h['full_ci95'])} episodes, the best peer `{h['best_peer_label']}` after
+{_ci(h['best_peer_mean'], h['best_peer_ci95'])}: {verdict(h['full_within_best_peer'])}.
+Total run time {num(h['full_time_s'], 0)} s against the best peer's
+{_ci(h['best_peer_time_s'], h['best_peer_time_ci95'], 0)} s. Best autonomous learner
+`{h['autonomous_label']}` / our method = {_ci(h['ratio_autonomous_over_full'],
+h['ratio_ci95'], 2)}x. **From a zero start** (no hop-count prior): our method
+{_ci(z['full_mean'], z['full_ci95'])}, the best zero-start peer `{z['best_peer_label']}`
+{_ci(z['best_peer_mean'], z['best_peer_ci95'])} ({verdict(z['full_within_best_peer'])}),
+`{z['autonomous_label']}` / our method = {_ci(z['ratio_autonomous_over_full'],
+z['ratio_ci95'], 2)}x.
 """
 
 
@@ -91,8 +114,13 @@ def speedup_text(r: dict[str, Any]) -> str:
 **Setup.** {r['seeds']} seeds per configuration; each run learns from the task's start for
 {r['episodes']} episodes with the user, then {r['after']} without. After every episode the
 greedy route from the start (a peer's own greedy rule) is read: optimal (as fast as
-`shortest_route`), a loop (it revisits a via point), reaching the goal. Our method (`full`)
-runs at the library defaults (`LearnSettings()`: q_init = {changed['q_init']}, f
+`shortest_route`), a loop (it revisits a via point), reaching the goal; among equal values
+the greedy action is the first in the learner's random tie order, never the lowest index.
+Learning speed is measured three ways: the episodes until the greedy route is optimal and
+stays optimal to the end of the run (the primary measure, by which tuning picks), the total
+run time of the run's episodes (the area under the learning curve), and the episodes to the
+first optimal greedy route (secondary: a tie or a passing value can make it early). Our
+method (`full`) runs at the library defaults (`LearnSettings()`: q_init = {changed['q_init']}, f
 `{changed['user_reward']}`, kappa = {changed['kappa']}, guide_exploration =
 {changed['guide_exploration']}); `full_alt` switches guide_exploration. The autonomous
 learner and each peer are tuned over a grid under the oracle in the same run (q_init 0 / 1,
@@ -108,7 +136,8 @@ best autonomous learner over our method with the 10% oracle: {ratios}.
 **Targets (issue 13 §3), from the tables above.**
 
 * our default method within the best peer's CI under the oracle, on every map:
-  **{f['full_within_best_peer']}**{missed};
+  **{f['full_within_best_peer']}**{missed}; from a zero start (no hop-count prior):
+  {f['full_within_best_peer_from_zero_start']};
 * no greedy loop under the loop and adversary users, every map and seed:
   **{f['full_loop_free_under_loop_and_adversary']}** (every user:
   {f['full_loop_free_under_every_user']});

@@ -49,14 +49,14 @@ EXPERIMENTS: dict[str, Callable[[Context], ExperimentResult]] = {
     joystick_teaching.NAME: joystick_teaching.run,
 }
 """The experiments by CLI name, in the order ``all`` runs them."""
-MAPS: dict[str, Callable[[bool, tuple[str, ...]], dict[str, Any]]] = {
-    speedup.NAME: speedup.map_sources,
-    loop_freedom.NAME: loop_freedom.study_sources,
-    task_modification.SENSITIVITY: loop_freedom.study_sources,
+MAPS: dict[str, Callable[[Context], dict[str, Any]]] = {
+    speedup.NAME: lambda ctx: speedup.map_sources(ctx.quick, ctx.maps, ctx.held_out),
+    loop_freedom.NAME: lambda ctx: loop_freedom.study_sources(ctx.quick, ctx.maps),
+    task_modification.SENSITIVITY: lambda ctx: loop_freedom.study_sources(ctx.quick, ctx.maps),
 }
-"""The wheeled maps whose task graphs an experiment uses (by ``quick`` and the user's
-``--map`` files): they are built
-first, in parallel on the backend (:func:`~varauto.experiments.common.build_graphs`)."""
+"""The wheeled maps whose task graphs an experiment uses (by ``quick``, the user's
+``--map`` files and ``--held-out``): they are built first, in parallel on the backend
+(:func:`~varauto.experiments.common.build_graphs`)."""
 RESULTS_VERSION = 1
 
 ProgressFactory = Callable[[str], Callable[[int, int], None]]
@@ -91,12 +91,13 @@ def reproduce(which: str, out: Path, *, seeds: int = 20, quick: bool = False,
               progress: ProgressFactory | None = None,
               log: Callable[[str], None] | None = None,
               backend: BackendSettings | None = None,
-              maps: tuple[str, ...] = ()) -> dict[str, Any]:
+              maps: tuple[str, ...] = (), held_out: bool = False) -> dict[str, Any]:
     """Run ``which`` (``all`` or one experiment) into ``out``; returns what results.json holds.
 
     ``backend`` says where the runs of each seed execute (default: in this process); the
     results are byte-identical on every backend and with any number of workers. ``maps``
-    are the user's map files, studied beside the project's maps (:class:`Context`).
+    are the user's map files, studied beside the project's maps; ``held_out`` adds the ten
+    held-out maps to the speed-up (:class:`Context`).
 
     Raises:
         ValueError: for an unknown experiment, ``seeds < 1`` or a folder that cannot be
@@ -110,10 +111,11 @@ def reproduce(which: str, out: Path, *, seeds: int = 20, quick: bool = False,
     out = prepare_output(out)
     results, sections, times = {}, [], {}
     with open_backend(backend) as runner:
-        base = Context(out=out, seeds=seeds, quick=quick, backend=runner, maps=tuple(maps))
+        base = Context(out=out, seeds=seeds, quick=quick, backend=runner, maps=tuple(maps),
+                       held_out=held_out)
         t0 = time.perf_counter()
         built = build_graphs(runner, [src for name in names if name in MAPS
-                                      for src in MAPS[name](quick, tuple(maps)).values()])
+                                      for src in MAPS[name](base).values()])
         if log is not None and built:
             log(f"maps: {built} built in {time.perf_counter() - t0:.1f} s")
         for name in names:
@@ -126,7 +128,7 @@ def reproduce(which: str, out: Path, *, seeds: int = 20, quick: bool = False,
             results[name.replace("-", "_")] = rounded(result.results)
             sections.append(result)
     data = {"version": RESULTS_VERSION, "experiments": names, "seeds": seeds, "quick": quick,
-            "maps": list(maps),
+            "maps": list(maps), "held_out": held_out,
             "settings": rounded(BASE_SETTINGS.to_dict()), **results}
     write_report(out / "report.md", sections, data, times)
     text = json.dumps(data, indent=2, sort_keys=False, allow_nan=False) + "\n"

@@ -8,7 +8,15 @@ parameters, and the experiment reports each at its best (:mod:`~varauto.experime
 One seed's run lasts ``episodes`` episodes with the user, then ``after`` episodes without
 it. After every episode the greedy route from the start (``QLearner.greedy_route``; a peer's
 own greedy rule) is read: optimal or not (by run time), a loop (it revisits a via point) or
-not, reaching the goal or not.
+not, reaching the goal or not. Three measures of learning speed come from a run
+(docs/experiments.md, "Metrics"):
+
+* **episodes to stay optimal** (the primary one): the episode after which the greedy route
+  is optimal and stays optimal to the end of the run (:func:`stays_optimal_from`);
+* **total run time**: the area under the learning curve, the seconds of every episode of
+  the run added up (the user's commanded steps included);
+* **episodes to first optimal**: the first episode after which the greedy route is optimal
+  (:func:`first_optimal`), a lucky tie or a passing value can make it early.
 """
 
 from __future__ import annotations
@@ -39,6 +47,7 @@ FAMILIES: dict[str, str] = {
     "training": "commands executed and learned from with r_T only (mode training)",
     "full": "our method at the library defaults: training + bounded user reward (mode full)",
     "full_alt": "our method with guide_exploration switched from its default",
+    "full_zero": "our method from a zero start (q_init 0): no hop-count prior (ablation)",
     "unbounded": "our method with the bounds off (ablation)",
     "shaping": "peer: potential-based shaping from the commands (Ng et al. 1999), tuned",
     "advise": "peer: policy shaping, Advise (Griffith et al. 2013), tuned",
@@ -72,12 +81,12 @@ class Config:
             parts.append(f"C={self.param:g}")
         if self.family in ("autonomous", *PEERS):
             parts.append(f"q_init={self.settings.q_init:g}")
-        if self.family in ("full", "full_alt"):
+        if self.family in ("full", "full_alt", "full_zero"):
             default = LearnSettings()
             parts += [f"{k}={v}" for k, v in (("q_init", self.settings.q_init),
                                               ("guide_exploration",
                                                self.settings.guide_exploration))
-                      if getattr(default, k) != v or self.family == "full_alt"]
+                      if getattr(default, k) != v or self.family != "full"]
         return " ".join(parts)
 
     def _param(self) -> float:
@@ -112,6 +121,7 @@ def configurations(defaults: LearnSettings, quick: bool = False) -> dict[str, li
         "full": [Config("full", full)],
         "full_alt": [Config("full_alt", replace(full, guide_exploration=not
                                                 full.guide_exploration))],
+        "full_zero": [Config("full_zero", replace(full, q_init=0.0))],
         "unbounded": [Config("unbounded", replace(full, bounds=False))],
         "shaping": [Config("shaping", replace(defaults, q_init=q), c)
                     for c in scales for q in Q_STARTS],
@@ -147,8 +157,13 @@ def loop_pair(graph: SMDPGraph) -> tuple[str, str]:
 class RunResult:
     """One seed of one configuration under one user."""
 
+    episodes_to_stay_optimal: int
+    """1-based episode after which the greedy route is optimal to the end (cap + 1 if the
+    last one is not)."""
     episodes_to_optimal: int
     """1-based episode after which the greedy route was first optimal (cap + 1 if never)."""
+    total_time: float
+    """Seconds of run time of every episode of the run (the area under the learning curve)."""
     loop_episodes: int
     """Episode boundaries, from the first whose greedy route reaches the goal, with a loop."""
     final_success: bool
@@ -160,49 +175,54 @@ class RunResult:
 
 
 def learning_run(config: Config, graph: SMDPGraph, user: str | None, seed: int,
-                 episodes: int, after: int, *, until_optimal: bool = False) -> RunResult:
-    """One seed: ``episodes`` with the user (``None``: no user), then ``after`` without.
-
-    ``until_optimal`` stops at the first optimal episode (for tuning: only
-    ``episodes_to_optimal`` is then meaningful, and it equals the full run's).
-    """
+                 episodes: int, after: int) -> RunResult:
+    """One seed: ``episodes`` with the user (``None``: no user), then ``after`` without."""
     learner = config.learner(graph, seed)
     users = [] if user is None else [parse_user(user, graph, user_seed(seed))]
     best = optimal_duration(graph)
+    if compiled_runs.applies(learner, users):
+        return _compiled_run(learner, users, best, episodes, after)
     total = episodes + after
     optimal, loop, reaches = (np.zeros(total, dtype=bool) for _ in range(3))
-    if compiled_runs.applies(learner, users):
-        return _compiled_run(learner, users, best, episodes, total, until_optimal)
-    commands, reached = 0, False
+    commands, reached, run_time = 0, False, 0.0
     for e in range(total):
         log = run_episode(learner, users if e < episodes else ())
         commands, reached = commands + len(log.commands), log.reached_goal
+        run_time += log.duration
         route = learner.greedy_route(graph.start)
         optimal[e] = route_duration(graph, route) <= best + 1e-9
         loop[e] = route[-1] in route[:-1]
         reaches[e] = route[-1] == graph.goal
-        if until_optimal and optimal[e]:
-            break
-    return RunResult(first_optimal(optimal), loop_after_first_reach(loop, reaches),
-                     bool(reaches[-1] and reached), commands, optimal)
+    return _result(optimal, loop, reaches, reached, commands, run_time)
 
 
 def _compiled_run(learner: QLearner, users: list[Any], best: float, episodes: int,
-                  total: int, until_optimal: bool) -> RunResult:
+                  after: int) -> RunResult:
     """:func:`learning_run` in the compiled loop (``compiled_runs``), the same result."""
-    optimal, loop, reaches = (np.zeros(total, dtype=bool) for _ in range(3))
-    parts = [compiled_runs.run_episodes(learner, users, episodes, best,
-                                        stop_at_optimal=until_optimal)]
-    if total > episodes and not (until_optimal and parts[0].optimal.any()):
-        parts.append(compiled_runs.run_episodes(learner, [], total - episodes, best,
-                                                stop_at_optimal=until_optimal))
-    ran = sum(len(p.optimal) for p in parts)
-    for name, out in (("optimal", optimal), ("revisit", loop), ("reaches_goal", reaches)):
-        out[:ran] = np.concatenate([getattr(p, name) for p in parts])
-    reached = bool(parts[-1].reached_goal[-1]) if ran else False
+    parts = [compiled_runs.run_episodes(learner, users, episodes, best)]
+    if after:
+        parts.append(compiled_runs.run_episodes(learner, [], after, best))
+    optimal, loop, reaches = (np.concatenate([getattr(p, name) for p in parts])
+                              for name in ("optimal", "revisit", "reaches_goal"))
+    reached = bool(parts[-1].reached_goal[-1]) if len(optimal) else False
     commands = int(sum(int(p.commands.sum()) for p in parts))
-    return RunResult(first_optimal(optimal), loop_after_first_reach(loop, reaches),
-                     bool(reaches[-1] and reached), commands, optimal)
+    run_time = float(sum(p.run_time.sum() for p in parts))
+    return _result(optimal, loop, reaches, reached, commands, run_time)
+
+
+def _result(optimal: np.ndarray, loop: np.ndarray, reaches: np.ndarray, reached: bool,
+            commands: int, run_time: float) -> RunResult:
+    return RunResult(stays_optimal_from(optimal), first_optimal(optimal), run_time,
+                     loop_after_first_reach(loop, reaches), bool(reaches[-1] and reached),
+                     commands, optimal)
+
+
+def stays_optimal_from(optimal: Sequence[bool] | np.ndarray) -> int:
+    """1-based episode after which the greedy route is optimal to the end of the run
+    (``len + 1`` when the last one is not: it never stayed)."""
+    flags = np.asarray(optimal, dtype=bool)
+    misses = np.flatnonzero(~flags)
+    return int(misses[-1]) + 2 if len(misses) else 1
 
 
 def first_optimal(optimal: Sequence[bool] | np.ndarray) -> int:

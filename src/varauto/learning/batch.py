@@ -13,7 +13,7 @@ import numpy as np
 
 from varauto.learning import kernels
 from varauto.learning.invariant import enforce_order, keep_factor
-from varauto.learning.policy import action_probabilities, sample_actions
+from varauto.learning.policy import action_probabilities, sample_actions, tie_ranks
 from varauto.learning.settings import LearnSettings
 from varauto.learning.tables import TransitionTables
 from varauto.supervisor.graph import SMDPGraph
@@ -40,6 +40,8 @@ class BatchQLearner:
         if self.settings.bounds:
             enforce_order(q0, self.tables, keep_factor(self.settings))
         self.q = np.repeat(q0[None], agents, axis=0)
+        # (agents, S): each agent's greedy tie order (policy.tie_ranks)
+        self.tie_rank = np.stack([tie_ranks(seed, n, (i,)) for i in range(agents)])
         self.bias = np.zeros((agents, n, n))
         self.n_commands = np.zeros((agents, n))
         self.episodes = np.zeros(agents, dtype=np.int64)
@@ -145,7 +147,9 @@ class BatchQLearner:
         best = np.zeros((n, n), dtype=bool)
         for s, acts in optimal_actions(self.graph, self.graph.goal).items():
             best[s, list(acts)] = True
-        policy = np.argmax(np.where(t.admissible[None], self.q, -np.inf), axis=2)
+        masked = np.where(t.admissible[None], self.q, -np.inf)
+        top = masked == masked.max(axis=2, keepdims=True)  # ties: the agent's tie order
+        policy = np.argmin(np.where(top, self.tie_rank[:, None, :], n), axis=2)
         cur = np.full(self.agents, self.graph.start)
         ok = np.ones(self.agents, dtype=bool)
         for _ in range(n):

@@ -29,9 +29,37 @@ from scipy.special import expit
 
 from varauto.learning.settings import LearnSettings
 
+TIE_STREAM = 1
+"""The spawn key of the child of a learner's seed that draws its tie order
+(:func:`tie_ranks`), so the learner's own generator draws exactly what it drew before."""
 GUIDE_CONSISTENCY = 0.8
 """C of the guided-exploration prior: the assumed probability that a command is right
 (Advise's middle value; Griffith et al. study 0.55 to 1)."""
+
+
+def tie_ranks(seed: int, n: int, key: tuple[int, ...] = ()) -> np.ndarray:
+    """``(n,)`` int64: each via point's place in a learner's tie order, a random permutation.
+
+    The greedy action of a state is the admissible action of largest value; among tied
+    values, the one that comes first in this order (docs/model.md §2). The order is drawn
+    once, from the child ``SeedSequence(seed, spawn_key=(TIE_STREAM,))`` of the learner's
+    seed: random, never by index (an index order would make the goal, or whatever via point
+    the map lists first, win every tie of an untrained learner), and fixed for the learner's
+    life, so the greedy policy is a function of the values and reproducible from the seed.
+    ``key`` names one learner of several with the same seed (the agents of a batch).
+    """
+    sequence = np.random.SeedSequence(seed, spawn_key=(TIE_STREAM, *key))
+    order = np.random.default_rng(sequence).permutation(n)
+    rank = np.empty(n, dtype=np.int64)
+    rank[order] = np.arange(n)
+    return rank
+
+
+def greedy_among(values: np.ndarray, acts: np.ndarray, rank: np.ndarray) -> int:
+    """The action of ``acts`` of largest ``values[a]``, ties to the lowest ``rank[a]``."""
+    row = values[acts]
+    tied = acts[row == row.max()]
+    return int(tied[0] if len(tied) == 1 else tied[np.argmin(rank[tied])])
 
 
 def command_prior(counts: np.ndarray) -> np.ndarray:

@@ -12,7 +12,12 @@ import numpy as np
 
 from varauto.learning import kernels, update_pack
 from varauto.learning.invariant import enforce_order, keep_factor
-from varauto.learning.policy import action_probabilities, sample_actions
+from varauto.learning.policy import (
+    action_probabilities,
+    greedy_among,
+    sample_actions,
+    tie_ranks,
+)
 from varauto.learning.settings import LearnSettings
 from varauto.learning.tables import TransitionTables
 from varauto.learning.user_reward import add_command
@@ -95,6 +100,7 @@ class QLearner:
         self.command_log: list[tuple[int, int, int]] = []
         self._set_tables(graph)
         n = graph.n_states
+        self.tie_rank = tie_ranks(self.seed, n)  # the greedy tie order (policy.tie_ranks)
         self.bias = np.zeros((n, n))
         self.counts = np.zeros((n, n), dtype=np.int64)
         self.q = np.where(graph.admissible, self.settings.q_init_abs, 0.0)
@@ -194,9 +200,9 @@ class QLearner:
         return int(sample_actions(p, self.rng.random(1))[0])
 
     def greedy(self, s: int) -> int:
-        """The greedy action of s (the lowest index among ties, so policies are reproducible)."""
-        acts = self._actions(s)
-        return int(acts[np.argmax(self.q[s, acts])])
+        """The greedy action of s: largest Q, ties to the first in the learner's tie order
+        (``tie_rank``: random from the seed, never by index; docs/model.md §2)."""
+        return greedy_among(self.q[s], self._actions(s), self.tie_rank)
 
     def record_command(self, s: int, a: int) -> None:
         """Record a user command of action a in state s in the bias (docs/model.md §4)."""

@@ -24,7 +24,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.special import expit
 
-from varauto.learning.policy import action_probabilities
+from varauto.learning.policy import action_probabilities, greedy_among
 from varauto.learning.qlearning import QLearner, UpdateRecord
 from varauto.learning.settings import LearnSettings
 from varauto.supervisor.graph import SMDPGraph
@@ -76,8 +76,7 @@ class AdviseLearner(QLearner):
                         .clip(0, len(acts) - 1)])
 
     def greedy(self, s: int) -> int:
-        acts = self._actions(s)
-        return int(acts[np.argmax(self.combined(s)[acts])])
+        return greedy_among(self.combined(s), self._actions(s), self.tie_rank)
 
     def update(self, s: int, a: int, *, commanded: bool = False,
                record: bool = True) -> UpdateRecord | None:

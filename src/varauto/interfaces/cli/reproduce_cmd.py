@@ -103,6 +103,9 @@ def reproduce(
     maps: list[str] = typer.Option(
         [], "--map", metavar="FILE", help="Your own map file, studied beside the project's "
         "maps by task-modification-sensitivity, loop-freedom and speedup (repeatable)."),
+    held_out: bool = typer.Option(
+        False, "--held-out", help="Also run speedup on the ten held-out maps nobody tuned for "
+        "(docs/experiments.md, \"Held-out maps\")."),
     backend: BackendKind = BACKEND,
     workers: int = WORKERS,
     address: str = ADDRESS,
@@ -122,7 +125,7 @@ def reproduce(
     with _progress() as factory, fail_on_write_error():
         data = run_all(name, out, seeds=seeds, quick=quick, progress=factory,
                        log=None if factory else lambda line: typer.echo(line, err=True),
-                       backend=settings, maps=tuple(maps))
+                       backend=settings, maps=tuple(maps), held_out=held_out)
     for line in _summary(data):
         typer.echo(line)
     typer.echo(f"wrote {out / 'report.md'} and {out / 'results.json'} "
