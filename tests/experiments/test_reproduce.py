@@ -134,6 +134,17 @@ def test_seeds_below_one_is_bad_input(tmp_path, cli):
     assert not (tmp_path / "out").exists()
 
 
+def test_a_missing_or_bad_map_file_is_bad_input_before_any_work(tmp_path, cli):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("image: nowhere.pgm\nresolution: -1\n", encoding="utf-8")
+    for path, reason in ((tmp_path / "gone.yaml", "no such file"), (bad, "resolution")):
+        result = cli("reproduce", "speedup", "--out", str(tmp_path / "out"), "--map", str(path))
+        assert result.exit_code == 2, result.output
+        assert result.output.startswith(f"error: {path}") and reason in result.output
+        assert "Traceback" not in result.output
+        assert not (tmp_path / "out").exists()
+
+
 def test_unwritable_folder_is_bad_input_and_nothing_is_written(tmp_path, cli):
     blocker = tmp_path / "a-file"
     blocker.write_text("not a folder", encoding="utf-8")

@@ -72,6 +72,21 @@ def selected(which: str) -> list[str]:
     return [which]
 
 
+def check_inputs(which: str, seeds: int, maps: tuple[str, ...]) -> list[str]:
+    """The experiments ``which`` stands for, once the seeds and every map file are checked.
+
+    Raises:
+        ValueError: an unknown experiment, ``seeds < 1``, or a map file that is missing or
+            bad (a ``MapError``, naming the file, the field and the reason).
+    """
+    names = selected(which)
+    if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
+        raise ValueError(f"--seeds {seeds!r}: must be an integer >= 1")
+    for path in maps:
+        load_map(path)
+    return names
+
+
 def prepare_output(out: Path) -> Path:
     """Create ``out`` if needed and prove it writable; ``ValueError`` naming it otherwise."""
     out = Path(out)
@@ -103,11 +118,7 @@ def reproduce(which: str, out: Path, *, seeds: int = 20, quick: bool = False,
         ValueError: for an unknown experiment, ``seeds < 1`` or a folder that cannot be
             written; nothing is run then.
     """
-    names = selected(which)
-    for path in maps:
-        load_map(path)  # a bad file: MapError (a ValueError) before any work
-    if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
-        raise ValueError(f"--seeds {seeds!r}: must be an integer >= 1")
+    names = check_inputs(which, seeds, maps)
     out = prepare_output(out)
     results, sections, times = {}, [], {}
     with open_backend(backend) as runner:

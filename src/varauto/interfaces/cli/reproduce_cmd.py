@@ -12,7 +12,7 @@ from typing import Any
 
 import typer
 
-from varauto.experiments.runner import EXPERIMENTS, prepare_output, selected
+from varauto.experiments.runner import EXPERIMENTS, check_inputs, prepare_output
 from varauto.experiments.runner import reproduce as run_all
 from varauto.interfaces.cli.common import fail_on_bad_input, fail_on_write_error
 from varauto.interfaces.cli.compile_cmd import MODULES, say_if_cold
@@ -113,9 +113,7 @@ def reproduce(
     """Reproduce the paper's experiments, measured against baselines, with figures and a report."""
     with fail_on_bad_input():
         name = str(experiment)
-        selected(name)
-        if seeds < 1:
-            raise ValueError(f"--seeds {seeds}: must be at least 1")
+        check_inputs(name, seeds, tuple(maps))  # a bad --map file: exit 2 before any work
         prepare_output(out)
         settings = backend_options(backend, workers, address)
     if quick:
