@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 
 from varauto.experiments.common import Context
 from varauto.experiments.joystick_teaching import (
+    METHODS,
     JoystickTeaching,
     StickUser,
     TeachingResult,
@@ -60,13 +61,19 @@ def test_the_result_has_cis_that_contain_the_means_and_a_figure(tmp_path, office
     ctx = Context(out=tmp_path, seeds=2)
     result = run(ctx, JoystickTeaching(episodes=8, rate=0.3))
     r = result.results
-    assert len(r["autonomous"]) == len(r["joystick"]) == 2
-    assert all(1 <= e <= 9 for e in r["autonomous"] + r["joystick"])
-    for key in ("autonomous", "joystick"):
-        lo, hi = r[f"{key}_ci95"]
-        assert lo <= r[f"{key}_mean"] <= hi
+    assert set(r["stays"]) == set(r["firsts"]) == set(METHODS) == set(r["methods"])
+    for m in METHODS:
+        assert len(r["stays"][m]) == len(r["firsts"][m]) == 2
+        assert all(1 <= f <= e <= 9 for f, e in zip(r["firsts"][m], r["stays"][m], strict=True))
+        stats = r["methods"][m]
+        for key in ("stay", "first"):
+            lo, hi = stats[f"{key}_ci95"]
+            assert lo <= stats[f"{key}_mean"] <= hi
+    autos = [m for m, (_, person) in METHODS.items() if not person]
+    assert r["baseline"] in autos  # the tuned one: the fewest episodes to stay optimal
+    assert r["autonomous_mean"] == min(r["methods"][m]["stay_mean"] for m in autos)
     assert r["collisions"] == 0 and (tmp_path / "joystick_teaching.png").stat().st_size > 0
-    assert "episodes to optimal" in result.markdown
+    assert "episodes to stay optimal" in result.markdown
     assert set(TeachingResult.__dataclass_fields__) <= set(r)
 
 

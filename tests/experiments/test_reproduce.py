@@ -44,7 +44,7 @@ def test_joystick_teaching_is_safe_and_measured_against_autonomous_learning(quic
     jt = quick_run["results"]["joystick_teaching"]
     assert jt["collisions"] == 0
     assert jt["steered_legs"] > 0 and jt["moved_steps"] > 0
-    assert len(jt["autonomous"]) == len(jt["joystick"]) == jt["seeds"]
+    assert all(len(v) == jt["seeds"] for v in jt["stays"].values())
     assert jt["ratio_ci95"][0] <= jt["ratio_autonomous_over_joystick"] <= jt["ratio_ci95"][1]
     assert "joystick_teaching.png" in (quick_run["out"] / "report.md").read_text()
 

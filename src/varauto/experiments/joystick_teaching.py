@@ -9,7 +9,14 @@ direction. Every stick sample goes through the session: the supervisor lets the 
 slide along a wall, or stop; a steered robot that comes within the capture radius of a via
 point has arrived there, and the leg is credited with the time it really took
 (docs/model.md §3). If the robot is stuck for ``stuck_s`` the person lets go and the robot
-resumes on its own. The same seeds without the person are the autonomous baseline.
+resumes on its own. The same seeds without the person are the autonomous baseline, tuned
+as the speed-up experiment tunes it: from a zero and an optimistic start (``q_init`` 0 and
+1), the one with fewer episodes to stay optimal reported. The person teaches our learner at
+the library's defaults (``LearnSettings()``, as ``varauto train`` runs it) and, as an
+ablation without the hop-count prior (docs/model.md §4.3), from a zero start.
+
+Measures, per run (as the speed-up's, ``speedup_runs``): the episodes until the greedy
+route is optimal and stays optimal (primary) and the episodes to the first optimal one.
 """
 
 from __future__ import annotations
@@ -24,7 +31,6 @@ from varauto.commands.joystick import JoystickCommand
 from varauto.commands.session import RobotSession
 from varauto.experiments import plots
 from varauto.experiments.common import (
-    BASE_SETTINGS,
     Context,
     ExperimentResult,
     is_optimal,
@@ -36,7 +42,9 @@ from varauto.experiments.common import (
     wilson,
 )
 from varauto.experiments.report_text import num, table
+from varauto.experiments.speedup_runs import Q_STARTS, first_optimal, stays_optimal_from
 from varauto.learning.qlearning import QLearner
+from varauto.learning.settings import LearnSettings
 from varauto.smdp.world import World
 from varauto.supervisor.plans import optimal_actions
 from varauto.supervisor.safety import first_unsafe_cell
@@ -70,14 +78,25 @@ class JoystickTeaching:
     """The person lets go after this long on one leg without arriving."""
 
 
+METHODS: dict[str, tuple[float, bool]] = {
+    **{f"autonomous q_init={q:g}": (q, False) for q in Q_STARTS},
+    "joystick": (LearnSettings().q_init, True),
+    "joystick q_init=0": (0.0, True),
+}
+"""The runs of every seed: ``(q_init, with the person)``; the rest are the library defaults."""
+
+
 @dataclass(frozen=True)
 class TeachingResult:
-    """Per seed: episodes to optimal with and without the person; the steering's safety."""
+    """Per seed and method: episodes to stay optimal and to the first optimal episode; the
+    steering's safety."""
 
     seeds: int
     episodes: int
-    autonomous: list[int]
-    joystick: list[int]
+    stays: dict[str, list[int]]
+    """Per method, per seed: episodes until the greedy route is optimal to the end."""
+    firsts: dict[str, list[int]]
+    """Per method, per seed: episodes to the first optimal greedy route."""
     steered_legs: int
     """Steered segments that arrived at a via point (credited transitions)."""
     released: int
@@ -94,13 +113,25 @@ class TeachingResult:
     """Fraction of seeds optimal after each episode, per method."""
 
     def summary(self) -> dict[str, Any]:
-        """The JSON-able figures: means with 95% bootstrap CIs and the speed-up ratio."""
-        auto, joy = mean_interval(self.autonomous), mean_interval(self.joystick)
-        ratio = ratio_interval(self.autonomous, self.joystick)
+        """The JSON-able figures: means with 95% bootstrap CIs, the tuned autonomous learner
+        and the speed-up ratios (tuned autonomous over each joystick method)."""
+        stats = {m: {"stay_mean": (st := mean_interval(v))[0], "stay_ci95": list(st[1:]),
+                     "first_mean": (fi := mean_interval(self.firsts[m]))[0],
+                     "first_ci95": list(fi[1:]),
+                     "never_stays": int(sum(x > self.episodes for x in v))}
+                 for m, v in self.stays.items()}
+        autos = [m for m, (_, person) in METHODS.items() if not person]
+        best = min(autos, key=lambda m: (stats[m]["stay_mean"], stats[m]["stay_ci95"][1]))
+        ratios = {m: list(ratio_interval(self.stays[best], self.stays[m]))
+                  for m, (_, person) in METHODS.items() if person}
         return asdict(self) | {
-            "autonomous_mean": auto[0], "autonomous_ci95": list(auto[1:]),
-            "joystick_mean": joy[0], "joystick_ci95": list(joy[1:]),
-            "ratio_autonomous_over_joystick": ratio[0], "ratio_ci95": list(ratio[1:]),
+            "methods": stats, "baseline": best,
+            "autonomous_mean": stats[best]["stay_mean"],
+            "autonomous_ci95": stats[best]["stay_ci95"],
+            "joystick_mean": stats["joystick"]["stay_mean"],
+            "joystick_ci95": stats["joystick"]["stay_ci95"],
+            "ratio_autonomous_over_joystick": ratios["joystick"][0],
+            "ratio_ci95": ratios["joystick"][1:], "ratios": ratios,
             "collisions": self.unsafe_steps,
         }
 
@@ -152,19 +183,22 @@ def _new_tally() -> dict[str, Any]:
 
 
 def _teach_seed(shared: tuple[World, JoystickTeaching],
-                seed: int) -> tuple[list[bool], list[bool], dict[str, Any]]:
-    """One seed without and with the person (a pure function: it runs on any backend)."""
+                seed: int) -> tuple[dict[str, list[bool]], dict[str, Any]]:
+    """One seed, every method of :data:`METHODS` (a pure function: it runs on any backend)."""
     world, cfg = shared
     tally = _new_tally()
-    auto = teach(world, cfg, seed, 0.0, tally)
-    return auto, teach(world, cfg, seed, cfg.rate, tally), tally
+    runs = {m: teach(world, cfg, seed, cfg.rate if person else 0.0, tally,
+                     LearnSettings(q_init=q))
+            for m, (q, person) in METHODS.items()}
+    return runs, tally
 
 
 def teach(world: World, cfg: JoystickTeaching, seed: int, rate: float,
-          tally: dict[str, Any]) -> list[bool]:
+          tally: dict[str, Any], settings: LearnSettings | None = None) -> list[bool]:
     """One run: ``cfg.episodes`` episodes in a session; whether optimal after each."""
     clock = _Clock()
-    session = RobotSession(world, QLearner(world.task(), BASE_SETTINGS, seed=seed), clock=clock)
+    learner = QLearner(world.task(), settings or LearnSettings(), seed=seed)
+    session = RobotSession(world, learner, clock=clock)
     user = StickUser(world, np.random.default_rng(user_seed(seed, 7)), replace(cfg, rate=rate))
     best, optimal = optimal_duration(world.task()), []
     while session.learner.episodes < cfg.episodes:
@@ -235,15 +269,16 @@ def run(ctx: Context, cfg: JoystickTeaching | None = None) -> ExperimentResult:
         ctx = replace(ctx, seeds=min(ctx.seeds, QUICK_SEEDS))
     world = shared_world(cfg.map_name)
     tally = _new_tally()
-    curves: dict[str, list[list[bool]]] = {"autonomous": [], "joystick": []}
-    for auto, joystick, part in ctx.map(_teach_seed, (world, cfg), range(ctx.seeds)):
-        curves["autonomous"].append(auto)
-        curves["joystick"].append(joystick)
+    curves: dict[str, list[list[bool]]] = {m: [] for m in METHODS}
+    for runs, part in ctx.map(_teach_seed, (world, cfg), range(ctx.seeds)):
+        for m, optimal in runs.items():
+            curves[m].append(optimal)
         for key, value in part.items():  # merged in seed order, as one run would add them
             tally[key] += value
-    first = {k: [_first(c) for c in v] for k, v in curves.items()}
+    stays = {k: [stays_optimal_from(c) for c in v] for k, v in curves.items()}
+    firsts = {k: [first_optimal(c) for c in v] for k, v in curves.items()}
     result = TeachingResult(
-        ctx.seeds, cfg.episodes, first["autonomous"], first["joystick"], tally["legs"],
+        ctx.seeds, cfg.episodes, stays, firsts, tally["legs"],
         tally["released"], tally["moved"], tally["slid"], tally["stopped"], tally["unsafe"],
         float(np.mean(tally["ratios"])) if tally["ratios"] else float("nan"),
         {k: np.mean(np.array(v, dtype=float), axis=0).tolist() for k, v in curves.items()})
@@ -254,16 +289,12 @@ def run(ctx: Context, cfg: JoystickTeaching | None = None) -> ExperimentResult:
                             _markdown(results))
 
 
-def _first(optimal: list[bool]) -> int:
-    hits = np.flatnonzero(optimal)
-    return int(hits[0]) + 1 if len(hits) else len(optimal) + 1
-
-
 def _figure(ctx: Context, result: TeachingResult) -> tuple[str, str]:
     fig = plots.figure(7.0, 3.6)
     fig.subplots_adjust(left=0.1, right=0.98, top=0.9, bottom=0.14)
     ax = fig.add_subplot()
-    for label, colour in (("autonomous", plots.GREY), ("joystick", "#1f77b4")):
+    for label, colour in ((result.summary()["baseline"], plots.GREY), ("joystick", "#1f77b4"),
+                          ("joystick q_init=0", "#9467bd")):
         frac = np.asarray(result.curves[label])
         lo, hi = wilson(np.round(frac * result.seeds), result.seeds)
         x = np.arange(1, len(frac) + 1)
@@ -282,28 +313,35 @@ def _figure(ctx: Context, result: TeachingResult) -> tuple[str, str]:
 
 
 def _markdown(r: dict[str, Any]) -> str:
-    def ci(key: str) -> str:
-        lo, hi = r[f"{key}_ci95"]
-        return f"{num(r[f'{key}_mean'])} [{num(lo)}, {num(hi)}]"
+    def ci(stats: dict[str, Any], key: str) -> str:
+        lo, hi = stats[f"{key}_ci95"]
+        return f"{num(stats[f'{key}_mean'])} [{num(lo)}, {num(hi)}]"
 
-    ratio_lo, ratio_hi = r["ratio_ci95"]
+    rows = [[f"`{m}`" + (" (the tuned baseline)" if m == r["baseline"] else ""),
+             ci(st, "stay"), ci(st, "first"), f"{st['never_stays']} of {r['seeds']}"]
+            for m, st in r["methods"].items()]
+    ratios = "; ".join(f"`{m}` {num(v[0], 2)}x (95% CI {num(v[1], 2)}-{num(v[2], 2)})"
+                       for m, v in r["ratios"].items())
     steps = r["moved_steps"] + r["slid_steps"] + r["stopped_steps"]
     return f"""
 **Setup.** The wheeled robot on `{r['map']}`, {r['seeds']} seeds, {r['episodes']} episodes
-each, in a live session (continuous time, every motion checked by the supervisor), at the
-shared settings. At {100 * r['rate']:.0f}% of the decisions a simulated person takes the
-joystick and drives towards the next via point of the fastest route: stick pushed to
-{r['push']}, aimed 0.6 m ahead on the controller's path, with an aiming error that drifts
-(AR(1), correlation {DRIFT} per 0.1 s sample, spread {r['noise_rad']} rad). Arrival within
-the capture radius credits the transition with the time it really took. No other
-commands; the same seeds without the person are the autonomous runs.
+each, in a live session (continuous time, every motion checked by the supervisor). At
+{100 * r['rate']:.0f}% of the decisions a simulated person takes the joystick and drives
+towards the next via point of the fastest route: stick pushed to {r['push']}, aimed 0.6 m
+ahead on the controller's path, with an aiming error that drifts (AR(1), correlation
+{DRIFT} per 0.1 s sample, spread {r['noise_rad']} rad). Arrival within the capture radius
+credits the transition with the time it really took. No other commands. The person
+teaches our learner at the library defaults (`joystick`) and from a zero start
+(`joystick q_init=0`, no hop-count prior); the same seeds without the person, from a zero
+and an optimistic start, are the autonomous runs, and the better of the two is the baseline
+(as in the speed-up experiment).
 
-{table(["method", "episodes to optimal (95% CI)"], [
-    ["autonomous", ci("autonomous")], ["joystick teaching", ci("joystick")]])}
+{table(["method", "episodes to stay optimal (95% CI)", "episodes to first optimal",
+        "never stays optimal"], rows)}
 
-Speed-up autonomous / joystick: {num(r['ratio_autonomous_over_joystick'], 2)}x (95% CI
-{num(ratio_lo, 2)}-{num(ratio_hi, 2)}). Steered legs credited: {r['steered_legs']}, at
-{num(r['steered_over_controller_time'], 2)}x the harmonic controller's tau on average;
+Speed-up, tuned autonomous (`{r["baseline"]}`) over each joystick method, episodes to
+stay optimal: {ratios}. Steered legs credited (both joystick methods): {r['steered_legs']},
+at {num(r['steered_over_controller_time'], 2)}x the harmonic controller's tau on average;
 legs given up (the robot resumed): {r['released']}. Safety: of {steps} stick samples the
 supervisor executed {r['moved_steps']} as steered, slid {r['slid_steps']} along a wall and
 stopped {r['stopped_steps']}; executed steps entering a blocked cell: {r['collisions']}.

@@ -56,9 +56,9 @@ class LoopFiltering:
 
 
 def _order(learner: QLearner, s: int) -> list[int]:
-    """Actions of s from best to worst (stable, so ties keep index order)."""
+    """Actions of s from best to worst (ties in the learner's tie order, as ``greedy``)."""
     acts = learner.tables.actions[s]
-    return [int(a) for a in acts[np.argsort(-learner.q[s, acts], kind="stable")]]
+    return [int(a) for a in acts[np.lexsort((learner.tie_rank[acts], -learner.q[s, acts]))]]
 
 
 def settled(history: list[bool]) -> int | None:
@@ -131,6 +131,12 @@ def run(ctx: Context, cfg: LoopFiltering | None = None) -> ExperimentResult:
             for label, rs in over_runs.items()}
     until = {label: [settled(r["loop_free_history"]) for r in over_runs[label]]
              for label in ("bounded", "normalised")}
+    # Fig. 7's claim, per seed: the order of A's actions by Q after the commands and the
+    # autonomous episodes is the order before them (the whole order, and its first action)
+    order = {label: sum(r["order_after"] == r["order_before"] for r in rs) / seeds
+             for label, rs in over_runs.items()}
+    best = {label: sum(r["order_after"][0] == r["order_before"][0] for r in rs) / seeds
+            for label, rs in over_runs.items()}
     ctx.advance(2, 2)
     bounded, free = runs["bounded"], runs["unbounded"]
     results = {
@@ -156,7 +162,8 @@ def run(ctx: Context, cfg: LoopFiltering | None = None) -> ExperimentResult:
                        "loop_free_unbounded": over["unbounded"],
                        "episodes_until_loop_free": until["bounded"],
                        "loop_free_normalised": over["normalised"],
-                       "episodes_until_loop_free_normalised": until["normalised"]},
+                       "episodes_until_loop_free_normalised": until["normalised"],
+                       "order_restored": order, "best_action_restored": best},
     }
     figures = _figures(ctx, world, graph, cfg, runs, traces)
     return ExperimentResult(NAME, "Filtering inconsistent commands (Figs. 6, 7)", results,

@@ -141,6 +141,11 @@ is the ablation.
      pct(over["loop_free_bounded"]), pct(over["loop_free_unbounded"])],
     ["episodes until loop-free for good, over seeds", spread, "never"],
     ["the same with the normalised f", spread_normalised, ""],
+    [f"seeds whose action order at `{a}` is the one before the commands (of {over['seeds']})",
+     pct(over["order_restored"]["bounded"]), pct(over["order_restored"]["unbounded"])],
+    [f"seeds whose best action at `{a}` is the one before the commands",
+     pct(over["best_action_restored"]["bounded"]),
+     pct(over["best_action_restored"]["unbounded"])],
 ])}
 
 **Paper vs this run.**
@@ -156,7 +161,12 @@ is the ablation.
      "again, as soon as no further commands are received.",
      f"The user reward of `{a} -> {b}` is clipped at the upper bound in "
      f"{r['commands_at_bound']} of {r['loop_steps_executed']} commanded updates and the "
-     f"original best, `{r['order_before'][0]}`, is best again at the end; autonomous "
+     f"original best, `{r['order_before'][0]}`, is best again at the end; over "
+     f"{over['seeds']} seeds the whole order at `{a}` is re-established in "
+     f"{pct(over['order_restored']['bounded'])} and the best action in "
+     f"{pct(over['best_action_restored']['bounded'])} (without the bounds: "
+     f"{pct(over['order_restored']['unbounded'])} and "
+     f"{pct(over['best_action_restored']['unbounded'])}); autonomous "
      f"episodes after the commands with a greedy loop: {r['episodes_with_a_loop_after']}."],
 ])}
 
