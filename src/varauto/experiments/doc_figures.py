@@ -26,7 +26,7 @@ from varauto.outputs import write_output
 
 RESULTS = Path("docs/results/results.json")
 """The committed results the docs are written from (relative to the repository)."""
-DOCS = (Path("docs/experiments.md"), Path("README.md"))
+DOCS = (Path("docs/experiments.md"), Path("README.md"), Path("docs/model.md"))
 """The docs with marked parts."""
 REPORT_MAPS = ("office", "loop", "mavhome-lab", "building", "ring-3-0", "rooms-3x3-0")
 """The speed-up's own maps (the built-in ones and the two generated at seed 0)."""
@@ -69,8 +69,8 @@ def speedup_oracle(r: dict[str, Any]) -> str:
             "yes" if h["full_within_best_peer"] else "**no**",
             f"{num(h['full_time_s'], 0)} / {num(h['best_peer_time_s'], 0)}",
             f"{_ci(h['ratio_autonomous_over_full'], h['ratio_ci95'], 2)}x",
-            f"{_ci(z['full_mean'], z['full_ci95'])} / {_ci(z['best_peer_mean'], z['best_peer_ci95'])}"
-            f" (`{z['best_peer_label']}`)",
+            f"{_ci(z['full_mean'], z['full_ci95'])} / "
+            f"{_ci(z['best_peer_mean'], z['best_peer_ci95'])} (`{z['best_peer_label']}`)",
             "yes" if z["full_within_best_peer"] else "**no**",
             f"{o['full']['never_stays']} / {o[h['best_peer']]['never_stays']}",
         ])
@@ -115,6 +115,15 @@ def speedup_users(r: dict[str, Any]) -> str:
     return (f"Over the {len(sp['maps'])} maps x {sp['seeds']} seeds of the run (seeds with a "
             "greedy loop once the greedy route reached the goal; mean final success):\n\n"
             + table(["user", *[f"`{f}`" for f in methods]], rows))
+
+
+def guide_study(r: dict[str, Any]) -> str:
+    """Guided exploration off and on, from a zero and the optimistic start, per map."""
+    maps = r["speedup"]["maps"]
+    labels = [row["label"] for row in next(iter(maps.values()))["guide_study"]]
+    rows = [[f"`{name}`", *[_ci(row["mean"], row["ci95"]) for row in m["guide_study"]]]
+            for name, m in maps.items()]
+    return table(["map", *[f"`{label}`" for label in labels]], rows)
 
 
 def loop_freedom(r: dict[str, Any]) -> str:
@@ -192,24 +201,47 @@ def robustness(r: dict[str, Any]) -> str:
                   "optimal at the end", "goal reached in every episode after"], rows)
 
 
+def _users_line(sp: dict[str, Any], family: str, user: str) -> tuple[int, float]:
+    """Seeds with a greedy loop and mean final success of a method under a user, all maps."""
+    runs = [m["table"][user][family] for m in sp["maps"].values()]
+    return (sum(s["seeds_with_a_loop"] for s in runs),
+            sum(s["final_success"] for s in runs) / len(runs))
+
+
 def readme_headline(r: dict[str, Any]) -> str:
     """The README's promises, as the results say them."""
     sp, groups = r["speedup"], _groups(r["speedup"])
-    every = [sp["maps"][n]["headline"] for n in sp["maps"]]
-    within = sum(h["full_within_best_peer"] for h in every)
+    heads = [m["headline"] for m in sp["maps"].values()]
+    within = sum(h["full_within_best_peer"] for h in heads)
+    ratios = [h["ratio_autonomous_over_full"] for h in heads]
+    peers = [h["best_peer"] for h in heads]
+    peer = max(sorted(set(peers)), key=peers.count)
     kinds = ", ".join(f"{len(v)} {k}" for k, v in groups.items() if v)
+    users = ("random", "adversary", "loop")
+    looped = sum(_users_line(sp, "full", u)[0] for u in users)
+    success = sum(_users_line(sp, "full", u)[1] for u in users) / len(users)
+    _, advise = _users_line(sp, "advise", "adversary")
     return (f"* **loop-free:** {loop_freedom(r)};\n"
             f"* **subgoals stick:** {subgoals(r)};\n"
             f"* **learning speed:** with a user who gives the optimal action at 10% of the "
-            f"decisions, the default learner is within the best tuned peer's 95% interval, "
-            f"or better, on **{within} of {len(every)}** maps ({kinds}; episodes until the "
-            f"greedy route is optimal and stays optimal, {sp['seeds']} seeds; "
-            "[docs/experiments.md](docs/experiments.md), \"Results\").")
+            f"decisions, the best tuned autonomous learner needs {num(min(ratios), 2)}x to "
+            f"{num(max(ratios), 2)}x as many episodes as the default learner until its greedy "
+            f"route is optimal for good; the default learner is within the best tuned peer's "
+            f"95% interval, or better, on **{within} of {len(heads)}** maps ({kinds}; "
+            f"{sp['seeds']} seeds), and the best peer is `{peer}` on {peers.count(peer)} of "
+            "them;\n"
+            f"* **unreliable users:** under random, adversarial and loop-commanding users the "
+            f"default learner's greedy policy looped in {looped} of "
+            f"{len(users) * len(heads) * sp['seeds']:,} runs and reached the goal at the end "
+            f"in {pct(success)} of them; tuned Advise ended at the goal in {pct(advise)} of "
+            "the runs under the adversary ([docs/experiments.md](docs/experiments.md), "
+            "\"Results\").")
 
 
 BLOCKS: dict[str, Callable[[dict[str, Any]], str]] = {
     "command": command, "speedup-oracle": speedup_oracle, "speedup-verdict": speedup_verdict,
-    "speedup-users": speedup_users, "loop-freedom": loop_freedom, "subgoals": subgoals,
+    "speedup-users": speedup_users, "guide-study": guide_study,
+    "loop-freedom": loop_freedom, "subgoals": subgoals,
     "task-modification": task_modification, "loop-filtering": loop_filtering,
     "joystick": joystick, "multi-level": multi_level, "robustness": robustness,
     "readme-headline": readme_headline,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import sys
 import time
 from collections.abc import Callable, Iterator
@@ -12,6 +13,7 @@ from typing import Any
 
 import typer
 
+from varauto.experiments.doc_figures import DOCS, write_docs
 from varauto.experiments.runner import EXPERIMENTS, check_inputs, prepare_output
 from varauto.experiments.runner import reproduce as run_all
 from varauto.interfaces.cli.common import fail_on_bad_input, fail_on_write_error
@@ -61,7 +63,7 @@ def _summary(data: dict[str, Any]) -> list[str]:
             for name, m in data["multi_level"]["maps"].items()))
     if "joystick_teaching" in data:
         t = data["joystick_teaching"]
-        lines.append(f"joystick-teaching: autonomous / joystick = "
+        lines.append(f"joystick-teaching: tuned autonomous ({t['baseline']}) / joystick = "
                      f"{t['ratio_autonomous_over_joystick']:.2f}x (95% CI {t['ratio_ci95'][0]:.2f}"
                      f"-{t['ratio_ci95'][1]:.2f}), collisions {t['collisions']}")
     if "speedup" in data:
@@ -72,6 +74,26 @@ def _summary(data: dict[str, Any]) -> list[str]:
                      "(default settings; the first version's linear f: "
                      f"{t['adversary_linear_f']['never_loops']})")
     return lines
+
+
+def _report_only(out: Path, docs: tuple[Path, ...]) -> None:
+    """``--report-only``: the docs' marked figures from ``out/results.json``; runs nothing."""
+    with fail_on_bad_input():
+        source = out / "results.json"
+        try:
+            results = json.loads(source.read_text(encoding="utf-8"))
+        except OSError as err:
+            raise ValueError(f"{source}: cannot read ({err.strerror or err})") from None
+        except json.JSONDecodeError as err:
+            raise ValueError(f"{source}: not JSON ({err.msg}, line {err.lineno})") from None
+        for doc in docs:
+            if not doc.is_file():
+                raise ValueError(f"{doc}: no such file")
+    with fail_on_write_error(), fail_on_bad_input():
+        changed = write_docs(docs, results)
+    for doc in docs:
+        typer.echo(f"{doc}: {'rewritten' if doc in changed else 'already up to date'} "
+                   f"from {source}")
 
 
 def _speedup_summary(t: dict[str, Any]) -> list[str]:
@@ -103,6 +125,12 @@ def reproduce(
     maps: list[str] = typer.Option(
         [], "--map", metavar="FILE", help="Your own map file, studied beside the project's "
         "maps by task-modification-sensitivity, loop-freedom and speedup (repeatable)."),
+    report_only: bool = typer.Option(
+        False, "--report-only", help="Run nothing: rewrite the measured figures of the docs "
+        "(--doc files) from DIR/results.json (docs/results is the committed run)."),
+    docs: list[Path] = typer.Option(
+        list(DOCS), "--doc", metavar="FILE", help="A doc whose marked figures --report-only "
+        "rewrites (repeatable)."),
     held_out: bool = typer.Option(
         False, "--held-out", help="Also run speedup on the ten held-out maps nobody tuned for "
         "(docs/experiments.md, \"Held-out maps\")."),
@@ -111,6 +139,9 @@ def reproduce(
     address: str = ADDRESS,
 ) -> None:
     """Reproduce the paper's experiments, measured against baselines, with figures and a report."""
+    if report_only:
+        _report_only(out, tuple(docs))
+        return
     with fail_on_bad_input():
         name = str(experiment)
         check_inputs(name, seeds, tuple(maps))  # a bad --map file: exit 2 before any work
