@@ -21,7 +21,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from varauto.experiments.report_text import num, pct, table
+from varauto.experiments.report_text import interval, num, pct, table
 from varauto.outputs import write_output
 
 RESULTS = Path("docs/results/results.json")
@@ -31,10 +31,6 @@ DOCS = (Path("docs/experiments.md"), Path("README.md"), Path("docs/model.md"))
 REPORT_MAPS = ("office", "loop", "mavhome-lab", "building", "ring-3-0", "rooms-3x3-0")
 """The speed-up's own maps (the built-in ones and the two generated at seed 0)."""
 _BLOCK = re.compile(r"(<!-- results: ([a-z0-9-]+) -->\n)(.*?)(<!-- /results -->)", re.S)
-
-
-def _ci(mean: float, ci: list[float], digits: int = 1) -> str:
-    return f"{num(mean, digits)} [{num(ci[0], digits)}, {num(ci[1], digits)}]"
 
 
 def _groups(sp: dict[str, Any]) -> dict[str, list[str]]:
@@ -64,13 +60,13 @@ def speedup_oracle(r: dict[str, Any]) -> str:
     for name, m in sp["maps"].items():
         h, z, o = m["headline"], m["headline"]["zero_start"], m["table"]["oracle"]
         rows.append([
-            f"`{name}`", kinds[name], _ci(h["full_mean"], h["full_ci95"]),
-            f"{_ci(h['best_peer_mean'], h['best_peer_ci95'])} (`{h['best_peer_label']}`)",
+            f"`{name}`", kinds[name], interval(h["full_mean"], h["full_ci95"]),
+            f"{interval(h['best_peer_mean'], h['best_peer_ci95'])} (`{h['best_peer_label']}`)",
             "yes" if h["full_within_best_peer"] else "**no**",
             f"{num(h['full_time_s'], 0)} / {num(h['best_peer_time_s'], 0)}",
-            f"{_ci(h['ratio_autonomous_over_full'], h['ratio_ci95'], 2)}x",
-            f"{_ci(z['full_mean'], z['full_ci95'])} / "
-            f"{_ci(z['best_peer_mean'], z['best_peer_ci95'])} (`{z['best_peer_label']}`)",
+            f"{interval(h['ratio_autonomous_over_full'], h['ratio_ci95'], 2)}x",
+            f"{interval(z['full_mean'], z['full_ci95'])} / "
+            f"{interval(z['best_peer_mean'], z['best_peer_ci95'])} (`{z['best_peer_label']}`)",
             "yes" if z["full_within_best_peer"] else "**no**",
             f"{o['full']['never_stays']} / {o[h['best_peer']]['never_stays']}",
         ])
@@ -121,7 +117,7 @@ def guide_study(r: dict[str, Any]) -> str:
     """Guided exploration off and on, from a zero and the optimistic start, per map."""
     maps = r["speedup"]["maps"]
     labels = [row["label"] for row in next(iter(maps.values()))["guide_study"]]
-    rows = [[f"`{name}`", *[_ci(row["mean"], row["ci95"]) for row in m["guide_study"]]]
+    rows = [[f"`{name}`", *[interval(row["mean"], row["ci95"]) for row in m["guide_study"]]]
             for name, m in maps.items()]
     return table(["map", *[f"`{label}`" for label in labels]], rows)
 
@@ -172,9 +168,9 @@ def loop_filtering(r: dict[str, Any]) -> str:
 def joystick(r: dict[str, Any]) -> str:
     jt = r["joystick_teaching"]
     rows = [[f"`{m}`" + (" (tuned baseline)" if m == jt["baseline"] else ""),
-             _ci(s["stay_mean"], s["stay_ci95"]), _ci(s["first_mean"], s["first_ci95"]),
+             interval(s["stay_mean"], s["stay_ci95"]), interval(s["first_mean"], s["first_ci95"]),
              f"{s['never_stays']} of {jt['seeds']}"] for m, s in jt["methods"].items()]
-    ratios = "; ".join(f"`{m}` {_ci(v[0], v[1:], 2)}x" for m, v in jt["ratios"].items())
+    ratios = "; ".join(f"`{m}` {interval(v[0], v[1:], 2)}x" for m, v in jt["ratios"].items())
     return (table(["method", "episodes to stay optimal", "episodes to first optimal",
                    "never stays optimal"], rows)
             + f"\n\nTuned autonomous over each joystick method: {ratios}. Executed steps "
@@ -184,8 +180,8 @@ def joystick(r: dict[str, Any]) -> str:
 
 def multi_level(r: dict[str, Any]) -> str:
     ml = r["multi_level"]
-    rows = [[f"`{n}`", num(m["before_s"]), num(m["after_s"]), _ci(m["fall_s"], m["fall_ci95"]),
-             pct(m["fell_fraction"]), _ci(m["gain_over_subgoals_only_s"], m["gain_ci95"]),
+    rows = [[f"`{n}`", num(m["before_s"]), num(m["after_s"]), interval(m["fall_s"], m["fall_ci95"]),
+             pct(m["fell_fraction"]), interval(m["gain_over_subgoals_only_s"], m["gain_ci95"]),
              str(m["unsafe_steered_legs"])] for n, m in ml["maps"].items()]
     return table(["map", "duration before (s)", "after (s)", "fall (s)", "seeds faster",
                   "gain over subgoals only (s)", "unsafe steered legs"], rows)

@@ -7,25 +7,21 @@ from typing import Any
 import numpy as np
 
 from varauto.experiments.common import wilson
-from varauto.experiments.report_text import num, pct, table
-
-
-def _ci(mean: float, ci: list[float], digits: int = 1) -> str:
-    return f"{num(mean, digits)} [{num(ci[0], digits)}, {num(ci[1], digits)}]"
+from varauto.experiments.report_text import interval, num, pct, table
 
 
 def _cell(s: dict[str, Any]) -> str:
     """One method under one user: episodes to stay optimal, loop episodes, final success."""
     slo, shi = s["final_success_ci95"]
-    return (f"{_ci(s['mean'], s['ci95'])}; loops {num(s['loop_episodes_mean'])} "
+    return (f"{interval(s['mean'], s['ci95'])}; loops {num(s['loop_episodes_mean'])} "
             f"({s['seeds_with_a_loop']} seeds); success {pct(s['final_success'])} "
             f"[{pct(slo)}, {pct(shi)}]")
 
 
 def _measures(s: dict[str, Any]) -> list[str]:
     """The three measures of learning speed of one configuration (oracle)."""
-    return [_ci(s["mean"], s["ci95"]), _ci(s["time_mean"], s["time_ci95"], 0),
-            _ci(s["first_mean"], s["first_ci95"])]
+    return [interval(s["mean"], s["ci95"]), interval(s["time_mean"], s["time_ci95"], 0),
+            interval(s["first_mean"], s["first_ci95"])]
 
 
 def _map_section(name: str, m: dict[str, Any], seeds: int, cap: int) -> str:
@@ -67,16 +63,16 @@ Guided exploration from a zero and an optimistic start, same oracle:
 
 {table(["configuration", *measures], study)}
 
-With the oracle our method at the defaults stays optimal after {_ci(h['full_mean'],
+With the oracle our method at the defaults stays optimal after {interval(h['full_mean'],
 h['full_ci95'])} episodes, the best peer `{h['best_peer_label']}` after
-{_ci(h['best_peer_mean'], h['best_peer_ci95'])}: {verdict(h['full_within_best_peer'])}.
+{interval(h['best_peer_mean'], h['best_peer_ci95'])}: {verdict(h['full_within_best_peer'])}.
 Total run time {num(h['full_time_s'], 0)} s against the best peer's
-{_ci(h['best_peer_time_s'], h['best_peer_time_ci95'], 0)} s. Best autonomous learner
-`{h['autonomous_label']}` / our method = {_ci(h['ratio_autonomous_over_full'],
+{interval(h['best_peer_time_s'], h['best_peer_time_ci95'], 0)} s. Best autonomous learner
+`{h['autonomous_label']}` / our method = {interval(h['ratio_autonomous_over_full'],
 h['ratio_ci95'], 2)}x. **From a zero start** (no hop-count prior): our method
-{_ci(z['full_mean'], z['full_ci95'])}, the best zero-start peer `{z['best_peer_label']}`
-{_ci(z['best_peer_mean'], z['best_peer_ci95'])} ({verdict(z['full_within_best_peer'])}),
-`{z['autonomous_label']}` / our method = {_ci(z['ratio_autonomous_over_full'],
+{interval(z['full_mean'], z['full_ci95'])}, the best zero-start peer `{z['best_peer_label']}`
+{interval(z['best_peer_mean'], z['best_peer_ci95'])} ({verdict(z['full_within_best_peer'])}),
+`{z['autonomous_label']}` / our method = {interval(z['ratio_autonomous_over_full'],
 z['ratio_ci95'], 2)}x.
 """
 

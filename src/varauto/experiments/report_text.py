@@ -21,6 +21,11 @@ def num(x: Any, digits: int = 1) -> str:
     return "n/a" if x is None else f"{float(x):.{digits}f}"
 
 
+def interval(mean: Any, ci: Sequence[Any], digits: int = 1) -> str:
+    """A mean with its interval for prose and tables: ``12.3 [10.1, 14.8]``."""
+    return f"{num(mean, digits)} [{num(ci[0], digits)}, {num(ci[1], digits)}]"
+
+
 def pct(x: Any) -> str:
     """A fraction as a percentage."""
     return "n/a" if x is None else f"{100.0 * float(x):.0f}%"
