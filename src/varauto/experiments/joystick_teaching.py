@@ -115,11 +115,12 @@ class TeachingResult:
     def summary(self) -> dict[str, Any]:
         """The JSON-able figures: means with 95% bootstrap CIs, the tuned autonomous learner
         and the speed-up ratios (tuned autonomous over each joystick method)."""
-        stats = {m: {"stay_mean": (st := mean_interval(v))[0], "stay_ci95": list(st[1:]),
-                     "first_mean": (fi := mean_interval(self.firsts[m]))[0],
-                     "first_ci95": list(fi[1:]),
-                     "never_stays": int(sum(x > self.episodes for x in v))}
-                 for m, v in self.stays.items()}
+        stats: dict[str, dict[str, Any]] = {}
+        for m, stays in self.stays.items():
+            stay, first = mean_interval(stays), mean_interval(self.firsts[m])
+            stats[m] = {"stay_mean": stay[0], "stay_ci95": list(stay[1:]),
+                        "first_mean": first[0], "first_ci95": list(first[1:]),
+                        "never_stays": int(sum(x > self.episodes for x in stays))}
         autos = [m for m, (_, person) in METHODS.items() if not person]
         best = min(autos, key=lambda m: (stats[m]["stay_mean"], stats[m]["stay_ci95"][1]))
         ratios = {m: list(ratio_interval(self.stays[best], self.stays[m]))
