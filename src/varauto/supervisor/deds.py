@@ -18,6 +18,7 @@ import numpy as np
 
 from varauto.control.domains import DomainSettings, controller_paths
 from varauto.control.follow import Trajectory, follow_path
+from varauto.control.geometry import world_to_ij
 from varauto.control.harmonic import controller_fields
 from varauto.control.paths import Path
 from varauto.control.patterns import Pattern, straight_path, two_segment_path
@@ -27,6 +28,11 @@ from varauto.supervisor.checks import check_on_graph
 from varauto.supervisor.graph import SMDPGraph
 from varauto.supervisor.safety import first_unsafe_cell
 from varauto.supervisor.verdicts import Reason, Verdict
+
+_KEPT_MARGIN = 3
+"""Cells round a motion's box that a changed cell must stay out of for the motion to be
+taken over after a zone toggle (a segment's cells reach one cell past its ends; a
+pursuit step ends within a tick, well under a cell, of a pose)."""
 
 
 @dataclass(frozen=True)
@@ -56,16 +62,24 @@ class Supervisor:
         *,
         cache: bool = True,
         progress: Callable[[str], None] | None = None,
+        previous: Supervisor | None = None,
     ) -> None:
         grid, self.robot = fit_robot(grid, robot)
         self.domain = domain or DomainSettings()
         self._cache = cache
         self._progress = progress  # told each step of the first build (docs/benchmarks.md)
-        self._rebuild(grid)
+        self._rebuild(grid, previous)
         self._progress = None
 
     # ------------------------------------------------------------------ building
-    def _rebuild(self, grid: GridMap) -> None:
+    def _rebuild(self, grid: GridMap, previous: Supervisor | None = None) -> None:
+        """Every field, path and motion of ``grid``. With ``previous`` (the supervisor of the
+        same map before a zone toggle) a motion is taken over where it cannot have changed
+        (:meth:`_kept`), instead of simulated again."""
+        old = None
+        if previous is not None and previous.grid.shape == grid.shape \
+                and type(previous.robot) is type(self.robot):
+            old = (previous.motions, np.argwhere(previous.grid.blocked != grid.blocked))
         self.grid = grid
         self.names: tuple[str, ...] = tuple(grid.via_points)
         self.usable = {n for n in self.names if not grid.blocked[grid.via_points[n].cell]}
@@ -84,18 +98,27 @@ class Supervisor:
         for k, ((src, dst), path) in enumerate(pairs.items()):
             if say is not None:
                 say(f"simulating motion {k + 1} of {len(pairs)}")
-            harmonic = self._motion(src, dst, Pattern.HARMONIC, path)
+            before = old[0].get((src, dst), {}) if old is not None else {}
+            changed = old[1] if old is not None else None
+            harmonic = self._motion(src, dst, Pattern.HARMONIC, path,
+                                    before.get(Pattern.HARMONIC), changed)
             if harmonic is None:
                 continue
             self.motions[(src, dst)] = {Pattern.HARMONIC: harmonic}
             if isinstance(self.robot, LeggedRobot):
-                self._add_patterns(src, dst)
+                self._add_patterns(src, dst, before, changed)
         self.graph = self._graph()
 
-    def _motion(self, src: str, dst: str, pattern: Pattern, path: Path | None) -> Motion | None:
-        """The motion along ``path``, or ``None`` when it is not safe to execute."""
+    def _motion(self, src: str, dst: str, pattern: Pattern, path: Path | None,
+                before: Motion | None = None,
+                changed: np.ndarray | None = None) -> Motion | None:
+        """The motion along ``path``, or ``None`` when it is not safe to execute; ``before``
+        is taken over when it is this motion (:meth:`_kept`, ``changed`` the cells whose
+        ``blocked`` changed since it was simulated)."""
         if path is None or not path.reached:
             return None
+        if before is not None and changed is not None and self._kept(before, path, changed):
+            return Motion(src, dst, pattern, path, before.trajectory)
         traj = follow_path(self.robot, self.grid, path)
         if not traj.reached or traj.collided:
             return None
@@ -103,13 +126,39 @@ class Supervisor:
             return None
         return Motion(src, dst, pattern, path, traj)
 
-    def _add_patterns(self, src: str, dst: str) -> None:
+    def _kept(self, before: Motion, path: Path, changed: np.ndarray) -> bool:
+        """Whether simulating ``path`` again would give ``before``'s trajectory exactly.
+
+        The follower reads the grid only through ``blocked``, along segments between its
+        poses and the path's points (and a step's end, within a tick of a pose), and the
+        trajectory's clearance reads only the walls. So when the path's points are the same
+        and no cell whose ``blocked`` changed lies in the box round the path and the
+        trajectory (widened by ``_KEPT_MARGIN`` cells), the simulation reads the same cells
+        and gives the same trajectory, which was checked safe on them
+        (``tests/supervisor/test_zone_reuse.py`` checks it against a fresh build).
+        """
+        if not np.array_equal(before.path.points, path.points):
+            return False
+        if not len(changed):
+            return True
+        xy = np.vstack([path.points, before.trajectory.poses[:, :2]])
+        i, j = world_to_ij(self.grid, xy[:, 0], xy[:, 1])
+        lo_i, hi_i = np.floor(i.min()) - _KEPT_MARGIN, np.ceil(i.max()) + _KEPT_MARGIN
+        lo_j, hi_j = np.floor(j.min()) - _KEPT_MARGIN, np.ceil(j.max()) + _KEPT_MARGIN
+        inside = ((changed[:, 0] >= lo_i) & (changed[:, 0] <= hi_i)
+                  & (changed[:, 1] >= lo_j) & (changed[:, 1] <= hi_j))
+        return not inside.any()
+
+    def _add_patterns(self, src: str, dst: str, before: dict[Pattern, Motion] | None = None,
+                      changed: np.ndarray | None = None) -> None:
         a, b = self.grid.via_xy(src), self.grid.via_xy(dst)
+        before = before or {}
         for pattern, planner in (
             (Pattern.STRAIGHT, straight_path),
             (Pattern.TWO_SEGMENT, two_segment_path),
         ):
-            motion = self._motion(src, dst, pattern, planner(self.grid, a, b))
+            motion = self._motion(src, dst, pattern, planner(self.grid, a, b),
+                                  before.get(pattern), changed)
             if motion is not None:
                 self.motions[(src, dst)][pattern] = motion
 
@@ -129,7 +178,9 @@ class Supervisor:
 
     def set_zone(self, name: str, active: bool) -> None:
         """Switch a forbidden zone on or off and recompute every admissible set."""
-        self._rebuild(self.grid.with_zone(name, active))
+        previous = Supervisor.__new__(Supervisor)
+        previous.grid, previous.robot, previous.motions = self.grid, self.robot, self.motions
+        self._rebuild(self.grid.with_zone(name, active), previous)
 
     def with_zone(self, name: str, active: bool) -> Supervisor:
         """A new supervisor for this map with zone ``name`` switched; ``self`` is untouched.
@@ -141,7 +192,7 @@ class Supervisor:
             ValueError: naming the unknown zone and listing the map's zones.
         """
         return Supervisor(self.grid.with_zone(name, bool(active)), self.robot, self.domain,
-                          cache=self._cache)
+                          cache=self._cache, previous=self)
 
     # ------------------------------------------------------------------- queries
     def motion(self, src: str, dst: str, pattern: Pattern = Pattern.HARMONIC) -> Motion:
