@@ -77,10 +77,11 @@ class Supervisor:
         same map before a zone toggle) a motion is taken over where it cannot have changed
         (:meth:`_kept`), instead of simulated again."""
         old = None
-        if previous is not None and previous.grid.shape == grid.shape \
+        old_grid: GridMap | None = previous.grid if previous is not None else None
+        if previous is not None and old_grid is not None and old_grid.shape == grid.shape \
                 and type(previous.robot) is type(self.robot):
-            old = (previous.motions, np.argwhere(previous.grid.blocked != grid.blocked))
-        self.grid = grid
+            old = (previous.motions, np.argwhere(old_grid.blocked != grid.blocked))
+        self.grid: GridMap = grid
         self.names: tuple[str, ...] = tuple(grid.via_points)
         self.usable = {n for n in self.names if not grid.blocked[grid.via_points[n].cell]}
         reachable_grid = replace(  # in the map's order: nothing may depend on string hashing
