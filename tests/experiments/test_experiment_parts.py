@@ -124,10 +124,10 @@ def test_loops_count_only_from_the_first_greedy_route_to_the_goal():
 
 def test_grid_tunes_the_peers_and_the_autonomous_start_and_nothing_of_ours():
     grid = configurations(LearnSettings())
-    assert {c.settings.q_init for c in grid["autonomous"]} == {0.0, 1.0}
+    assert {c.settings.q_init for c in grid["autonomous"]} == {0.0, 0.25, 1.0}
     for peer in ("shaping", "advise"):
-        assert len(grid[peer]) == 6 and len({c.label for c in grid[peer]}) == 6
-    for ours in ("training", "full", "full_alt", "unbounded"):
+        assert len(grid[peer]) == 9 and len({c.label for c in grid[peer]}) == 9
+    for ours in ("training", "full", "full_alt", "full_zero", "unbounded"):
         assert len(grid[ours]) == 1
     assert grid["full"][0].settings == LearnSettings()
     assert grid["full_alt"][0].settings.guide_exploration != LearnSettings().guide_exploration

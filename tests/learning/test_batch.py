@@ -43,7 +43,7 @@ def test_a_batch_learns_the_fastest_route_and_checks_it_like_the_learner() -> No
     best = optimal_actions(graph, graph.goal)
     for i in range(8):
         learner = QLearner(graph)
-        learner.q = batch.q[i].copy()
+        learner.q, learner.tie_rank = batch.q[i].copy(), batch.tie_rank[i]
         route = learner.greedy_route(graph.start)
         expect = route[-1] == graph.goal and all(
             v in best[u] for u, v in zip(route, route[1:], strict=False))

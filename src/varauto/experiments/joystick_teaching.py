@@ -10,8 +10,8 @@ slide along a wall, or stop; a steered robot that comes within the capture radiu
 point has arrived there, and the leg is credited with the time it really took
 (docs/model.md §3). If the robot is stuck for ``stuck_s`` the person lets go and the robot
 resumes on its own. The same seeds without the person are the autonomous baseline, tuned
-as the speed-up experiment tunes it: from a zero and an optimistic start (``q_init`` 0 and
-1), the one with fewer episodes to stay optimal reported. The person teaches our learner at
+as the speed-up experiment tunes it: from each ``q_init`` of ``speedup_runs.Q_STARTS``, the
+one with the fewest episodes to stay optimal reported. The person teaches our learner at
 the library's defaults (``LearnSettings()``, as ``varauto train`` runs it) and, as an
 ablation without the hop-count prior (docs/model.md §4.3), from a zero start.
 
@@ -333,9 +333,9 @@ ahead on the controller's path, with an aiming error that drifts (AR(1), correla
 {DRIFT} per 0.1 s sample, spread {r['noise_rad']} rad). Arrival within the capture radius
 credits the transition with the time it really took. No other commands. The person
 teaches our learner at the library defaults (`joystick`) and from a zero start
-(`joystick q_init=0`, no hop-count prior); the same seeds without the person, from a zero
-and an optimistic start, are the autonomous runs, and the better of the two is the baseline
-(as in the speed-up experiment).
+(`joystick q_init=0`, no hop-count prior); the same seeds without the person, from each
+start of the speed-up experiment's grid, are the autonomous runs, and the best of them is
+the baseline (as in the speed-up experiment).
 
 {table(["method", "episodes to stay optimal (95% CI)", "episodes to first optimal",
         "never stays optimal"], rows)}

@@ -119,7 +119,7 @@ first optimal greedy route (secondary: a tie or a passing value can make it earl
 method (`full`) runs at the library defaults (`LearnSettings()`: q_init = {changed['q_init']}, f
 `{changed['user_reward']}`, kappa = {changed['kappa']}, guide_exploration =
 {changed['guide_exploration']}); `full_alt` switches guide_exploration. The autonomous
-learner and each peer are tuned over a grid under the oracle in the same run (q_init 0 / 1,
+learner and each peer are tuned over a grid under the oracle in the same run (q_init 0 / 0.25 / 1,
 shaping's scale, Advise's C), and their best configuration meets every user. Intervals:
 percentile bootstrap of the mean (2000 resamples) and Wilson for proportions. Methods:
 {'; '.join(f'`{k}`: {v}' for k, v in r['families'].items())}.

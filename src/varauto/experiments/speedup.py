@@ -3,9 +3,10 @@
 On every map of :data:`MAPS` (built-in and generated), every method of
 :data:`~varauto.experiments.speedup_runs.FAMILIES` learns the task from its start. Our
 method runs at the library's :class:`LearnSettings` defaults; the autonomous learner and
-the two peers are run over a small grid (q_init 0 / 1, and each peer's own parameter) with
-the 10% oracle, *in the same run*, and each is reported at its best configuration (fewest
-mean episodes to optimal); that configuration then also meets the other users. Users:
+the two peers are run over a small grid (q_init 0 / 0.25 / 1, and each peer's own
+parameter) with the 10% oracle, *in the same run*, and each is reported at its best
+configuration (fewest mean episodes to stay optimal); that configuration then also meets
+the other users. Users:
 ``oracle:0.1`` (an optimal action at 10% of the decisions), ``random:0.1``,
 ``adversary:0.1`` (the action leading away from the goal) and a loop user
 ``loop:A,B:40`` (starts once the greedy route is optimal). After the user's episodes the

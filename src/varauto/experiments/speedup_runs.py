@@ -54,8 +54,10 @@ FAMILIES: dict[str, str] = {
 }
 """The methods, by the key results.json uses."""
 PEERS = ("shaping", "advise")
-Q_STARTS = (0.0, 1.0)
-"""The ``q_init`` grid of the autonomous learner and the peers: zero start, optimistic start."""
+Q_STARTS = (0.0, 0.25, 1.0)
+"""The ``q_init`` grid of the autonomous learner and the peers: a zero start, a quarter of
+``r_goal`` (faster with the oracle on the development maps, but not optimistic on short
+tasks: docs/learning.md, "Defaults") and the library's default, ``r_goal``."""
 SHAPING_SCALES = (1.0, 5.0, 25.0)
 ADVISE_CONSISTENCIES = (0.6, 0.8, 0.95)
 
