@@ -10,6 +10,7 @@ and resume the whole session, with the learners in the agent-file format of
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Iterable, Mapping
 from typing import Any
 
@@ -22,16 +23,25 @@ from varauto.commands.training import trained_records
 from varauto.control.robots import Pose
 from varauto.learning.agent_file import agent_from_dict, agent_to_dict, patterns_from_dict
 from varauto.learning.patterns import PatternLearner
+from varauto.learning.qlearning import QLearner
 from varauto.learning.timing import timed_update
 
 SNAPSHOT_FORMAT = "varauto-session"
 SNAPSHOT_VERSION = 1
 SOURCE = "session snapshot"
 """How errors in a snapshot's agent documents name where they come from."""
+SNAPSHOT_COMMANDS = 100
+"""Most recent commands of each learner's command log a snapshot keeps. The log only
+informs (no update reads it), and whole it would grow every snapshot with use."""
 
 
 def snapshot(session: RobotSession) -> dict[str, Any]:
-    """The whole session as JSON-able data (the event log is kept separately)."""
+    """The whole session as JSON-able data (the event log is kept separately).
+
+    Its size is set by the map (via points, goals learned), not by how long the session
+    ran: the learning curve is thinned (:class:`Curve`) and each learner's command log cut
+    to its last :data:`SNAPSHOT_COMMANDS` commands.
+    """
     s = session
     return {
         "format": SNAPSHOT_FORMAT,
@@ -45,10 +55,18 @@ def snapshot(session: RobotSession) -> dict[str, Any]:
         "zones": {z.name: z.active for z in s.world.grid.zones},
         "curve": s.episode_durations.to_dict(),
         "event_seq": s.event_seq,
-        "agents": {goal: agent_to_dict(lrn) for goal, lrn in s.learners.items()},
+        "agents": {goal: _agent(lrn) for goal, lrn in s.learners.items()},
         "patterns": None if s.patterns is None
         else agent_to_dict(s.learner, s.patterns)["patterns"],
     }
+
+
+def _agent(learner: QLearner) -> dict[str, Any]:
+    """A learner in the agent-file format with only its last commands (a shallow copy
+    carries them, so that a long log is not turned into JSON-able data whole)."""
+    recent = copy.copy(learner)
+    recent.command_log = learner.command_log[-SNAPSHOT_COMMANDS:]
+    return agent_to_dict(recent)
 
 
 def restore(

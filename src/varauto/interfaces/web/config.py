@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from varauto.commands.autonomy import SessionSettings
-from varauto.interfaces.web.store import KEEP_RECORDS
+from varauto.interfaces.web.retention import KEEP_BYTES, KEEP_RECORDS
 from varauto.learning.settings import LearnSettings
 from varauto.maps import builtin_names
 
@@ -42,7 +42,11 @@ class ServerConfig:
     """How often a changed session is written to the store."""
     keep_records: int | None = KEEP_RECORDS
     """Journal records kept per session; older ones are folded into a base snapshot
-    (``None`` keeps everything). Bounds the file and what an export returns."""
+    (``None`` keeps everything: no cap on a session's size). Bounds the file and what an
+    export returns (``retention.py``)."""
+    keep_bytes: int = KEEP_BYTES
+    """Bytes of journal kept per session (with ``keep_records`` set); older records are
+    folded into the base snapshot too."""
     learn: LearnSettings = field(default_factory=LearnSettings)
     """Learning settings of a new session."""
     session: SessionSettings = field(default_factory=SessionSettings)

@@ -63,6 +63,8 @@ class LiveSession:
         self._task: asyncio.Task[None] | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
         self._saving = False
+        self._saved_snapshot: dict[str, Any] | None = None
+        """The snapshot last written: a save with nothing new writes nothing."""
 
     # ----------------------------------------------------------------- viewers
     def hello(self, maps: list[str]) -> dict[str, Any]:
@@ -166,7 +168,8 @@ class LiveSession:
             self.task_problem = s.world.task_problem(s.start, s.goal)
 
     def save(self) -> None:
-        """Write what changed since the last save (journal, events, a snapshot)."""
+        """Write what changed since the last save (journal, events, a snapshot); nothing
+        when nothing did (a paused session that nobody commands)."""
         records: list[dict[str, Any]] = []
         saved_seq = self._saved_seq
         try:
@@ -176,7 +179,9 @@ class LiveSession:
                 events = [asdict(e) for e in s.events if e.seq > self._saved_seq]
                 snapshot = persistence.snapshot(s)
                 self._saved_seq = s.event_seq
-            self.store.save(self.sid, records, events, snapshot)
+            if records or events or snapshot != self._saved_snapshot:
+                self.store.save(self.sid, records, events, snapshot)
+                self._saved_snapshot = snapshot
         except Exception:  # noqa: BLE001 - keep what was not written for the next save
             log.exception("session %s: saving failed; will retry", self.sid)
             with self.lock:

@@ -21,6 +21,7 @@ from pydantic import (
 
 from varauto.commands.autonomy import Autonomy
 from varauto.commands.session import MAX_SPEED
+from varauto.interfaces.web.retention import KEEP_RECORDS, KEEP_ZONE_TOGGLES
 from varauto.maps.errors import validation_reason
 
 MAX_TRAIN_EPISODES = 100_000
@@ -188,10 +189,12 @@ class CommandBody(_Message):
     via: str = Field(min_length=1, max_length=200, examples=["cubicle"])
 
 
-MAX_REPLAY_RECORDS = 20_000
-"""Most journal records one replay may apply (docs/web.md, "Limits")."""
-MAX_REPLAY_ZONE_TOGGLES = 200
-"""Most zone toggles one replay may apply (each rebuilds the supervisor's fields)."""
+MAX_REPLAY_RECORDS = KEEP_RECORDS
+"""Most journal records one replay may apply (docs/web.md, "Limits"): what the default
+retention keeps, so that every export of a default server replays."""
+MAX_REPLAY_ZONE_TOGGLES = KEEP_ZONE_TOGGLES
+"""Most zone toggles one replay may apply (each rebuilds the supervisor's fields): what the
+retention keeps."""
 MAX_SEED = 2**63 - 1
 
 

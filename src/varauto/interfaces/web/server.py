@@ -94,7 +94,8 @@ def create_app(config: ServerConfig | None = None) -> Any:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        store = Store(config.db, keep_records=config.keep_records)
+        store = Store(config.db, keep_records=config.keep_records,
+                      keep_bytes=config.keep_bytes)
         hub = Hub(config, store)
         app.state.store, app.state.hub = store, hub
         # The primary session is built while the server already answers: a big map takes a

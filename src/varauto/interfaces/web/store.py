@@ -8,8 +8,9 @@ Four tables, one row per thing a user relies on (and two that keep them sound):
 * ``events``: the event log people read, with the supervisor's overrides and reasons;
 * ``snapshots``: the whole session (Q, bias, counts per goal in the agent-file format,
   position, zones, speed); the newest is what a restart resumes from;
-* ``bases``: with a retention limit (``keep_records``), the snapshot the oldest kept
-  journal record follows: older records are compacted into it, so a replay starts there;
+* ``bases``: with retention on (:mod:`~varauto.interfaces.web.retention`: records, bytes
+  and zone toggles of the journal, bytes of events), the snapshot the oldest kept journal
+  record follows: older records are compacted into it, so a replay starts there;
 * ``quarantine``: rows that could not be read (corrupt JSON, not an object), moved out of
   their table and logged, so one bad row never stops the server from serving the rest.
 
@@ -28,18 +29,22 @@ from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
+from varauto.interfaces.web.retention import (
+    KEEP_BYTES,
+    KEEP_RECORDS,
+    KEEP_SNAPSHOTS,
+    Retention,
+    compact,
+    trim_events,
+)
 from varauto.interfaces.web.store_file import StoreError, connect
 
-__all__ = ["Store", "StoreError"]
+__all__ = ["KEEP_BYTES", "KEEP_RECORDS", "Store", "StoreError"]
 
 EXPORT_FORMAT = "varauto-session-export"
 EXPORT_VERSION = 1
-KEEP_SNAPSHOTS = 20
-"""Snapshots kept per session (older ones are pruned)."""
 RESUME_EVENTS = 200
 """Events loaded back into a resumed session's log."""
-KEEP_RECORDS = 20_000
-"""Default retention: journal records (and events) kept per session; older are compacted."""
 BATCH = 2_000
 """Rows read at a time while streaming an export."""
 log = logging.getLogger(__name__)
@@ -58,14 +63,22 @@ def _parse(text: Any) -> dict[str, Any]:
 class Store:
     """The SQLite file of the web app's sessions."""
 
-    def __init__(self, path: str | Path, keep_records: int | None = KEEP_RECORDS) -> None:
+    def __init__(self, path: str | Path, keep_records: int | None = KEEP_RECORDS,
+                 keep_bytes: int = KEEP_BYTES) -> None:
         """Open (or create) the sessions file ``path``.
+
+        Args:
+            path: The file (``:memory:`` keeps nothing).
+            keep_records: Journal records (and events) kept per session; ``None`` keeps
+                everything, with no cap on a session's size.
+            keep_bytes: Bytes of journal kept per session (with ``keep_records`` set).
 
         Raises:
             StoreError: ``path`` is not SQLite, is damaged, or holds another program's
                 tables; nothing was written into it.
         """
         self.path, self.keep_records = Path(path), keep_records
+        self.retention = None if keep_records is None else Retention(keep_records, keep_bytes)
         if str(path) != ":memory:":
             self.path.parent.mkdir(parents=True, exist_ok=True)
         self._lock = threading.Lock()
@@ -116,26 +129,10 @@ class Store:
                     "snapshots WHERE session = ? ORDER BY id DESC LIMIT ?)",
                     (sid, sid, KEEP_SNAPSHOTS),
                 )
-            self._compact(sid, count + len(rows))
+            if self.retention is not None:
+                compact(self._db, sid, count + len(rows), self.retention)
+                trim_events(self._db, sid, self.retention)
             self._db.execute("UPDATE sessions SET updated = ? WHERE id = ?", (time.time(), sid))
-
-    def _compact(self, sid: str, total: int) -> None:
-        """Keep at most ``keep_records`` records: fold older ones into the base snapshot."""
-        if self.keep_records is None:
-            return
-        row = self._db.execute("SELECT records FROM bases WHERE session = ?", (sid,)).fetchone()
-        if total - (row[0] if row else 0) <= self.keep_records:
-            return
-        cut = self._db.execute(
-            "SELECT records, data FROM snapshots WHERE session = ? AND records >= ? "
-            "ORDER BY records, id LIMIT 1", (sid, total - self.keep_records)).fetchone()
-        if cut is None or (row is not None and cut[0] <= row[0]):
-            return
-        self._db.execute("INSERT OR REPLACE INTO bases VALUES (?, ?, ?)", (sid, cut[0], cut[1]))
-        self._db.execute("DELETE FROM records WHERE session = ? AND seq <= ?", (sid, cut[0]))
-        self._db.execute(
-            "DELETE FROM events WHERE session = ? AND seq <= "
-            "(SELECT MAX(seq) FROM events WHERE session = ?) - ?", (sid, sid, self.keep_records))
 
     def quarantine(self, source: str, sid: str | None, key: Any, data: Any, reason: str) -> None:
         """Move an unreadable row out of the way (it is kept in ``quarantine``) and log it."""
