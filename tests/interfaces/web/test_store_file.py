@@ -37,3 +37,17 @@ def test_an_existing_file_keeps_its_mode(tmp_path: Path) -> None:
     db.chmod(0o640)  # the user's choice: shared with a group
     Store(db).close()
     assert modes(db)[db.name] == 0o640
+
+
+def test_the_write_ahead_log_is_cut_back_after_a_checkpoint(tmp_path: Path) -> None:
+    from varauto.interfaces.web.store_file import WAL_LIMIT
+
+    db = tmp_path / "sessions.sqlite"
+    store = Store(db, keep_records=None)
+    store.create("loop-wheeled", "loop", "wheeled", {})
+    big = [{"kind": "note", "pad": "x" * 100_000} for _ in range(3 * WAL_LIMIT // 100_000)]
+    store.save("loop-wheeled", big, [], None)  # one transaction of 3 x the limit
+    store._db.execute("PRAGMA wal_checkpoint(PASSIVE)")
+    store.save("loop-wheeled", [{"kind": "note"}], [], None)  # the log starts over
+    assert db.with_name(db.name + "-wal").stat().st_size <= WAL_LIMIT
+    store.close()

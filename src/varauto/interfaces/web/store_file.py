@@ -116,6 +116,7 @@ def connect(path: str | Path) -> sqlite3.Connection:
         if problem is not None:
             raise StoreError(Path(path), problem)
         db.execute("PRAGMA journal_mode=WAL")
+        db.execute(f"PRAGMA journal_size_limit={WAL_LIMIT}")
         db.execute("PRAGMA synchronous=NORMAL")
         db.executescript(SCHEMA)
     except sqlite3.DatabaseError as err:
@@ -127,6 +128,9 @@ def connect(path: str | Path) -> sqlite3.Connection:
     return db
 
 
+WAL_LIMIT = 4 * 1024 * 1024
+"""Bytes the write-ahead log is cut back to after each checkpoint (SQLite otherwise keeps
+it at the largest it ever was: 13.5 MB after heavy training)."""
 MODE = 0o600
 """The mode of a new sessions file (SQLite gives its ``-wal`` and ``-shm`` files the same)."""
 
