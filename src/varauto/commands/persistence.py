@@ -11,8 +11,8 @@ and resume the whole session, with the learners in the agent-file format of
 from __future__ import annotations
 
 import copy
-from collections.abc import Iterable, Mapping
-from typing import Any
+from collections.abc import Callable, Iterable, Mapping
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -25,6 +25,9 @@ from varauto.learning.agent_file import agent_from_dict, agent_to_dict, patterns
 from varauto.learning.patterns import PatternLearner
 from varauto.learning.qlearning import QLearner
 from varauto.learning.timing import timed_update
+
+if TYPE_CHECKING:
+    from varauto.supervisor.deds import Supervisor
 
 SNAPSHOT_FORMAT = "varauto-session"
 SNAPSHOT_VERSION = 1
@@ -135,33 +138,49 @@ def _restore_events(
     session.event_seq = max(event_seq, last)
 
 
-def replay(session: RobotSession, records: Iterable[Mapping[str, Any]]) -> dict[str, int]:
+CHECK_EVERY = 4096
+"""A replay calls its ``check`` every this many transitions of a training job."""
+
+
+def replay(session: RobotSession, records: Iterable[Mapping[str, Any]],
+           check: Callable[[], None] | None = None) -> dict[str, int]:
     """Apply a journal to this (fresh) session: the same learning, in the same order.
 
     Transitions are re-learned (a training job's too, :func:`trained_records`), episodes
     counted, zones toggled, tasks switched and resets done exactly as recorded; commands and
-    autonomy changes are informational.
+    autonomy changes are informational. A zone toggled back reuses the supervisor it left
+    (toggling one zone on and off rebuilds its fields once, not at every toggle).
+    ``check``, if given, is called before each record and every :data:`CHECK_EVERY`
+    transitions of a training job; a ``ValueError`` it raises stops the replay there (the
+    web app's CPU budget).
     Returns how many records of each kind were applied.
 
     Raises:
-        ValueError: naming the first record that does not fit this session's map.
+        ValueError: naming the first record that does not fit this session's map, or the
+            record ``check`` stopped at.
     """
     applied: dict[str, int] = {}
+    zones = _Supervisors()
     for i, rec in enumerate(records):
         kind = rec.get("kind")
         try:
-            _apply(session, rec)
+            if check is not None:
+                check()
+            _apply(session, rec, zones, check)
         except (KeyError, ValueError) as err:
             raise ValueError(f"journal record {i} ({kind}): {err}") from None
         applied[str(kind)] = applied.get(str(kind), 0) + 1
     return applied
 
 
-def _apply(session: RobotSession, rec: Mapping[str, Any]) -> None:
+def _apply(session: RobotSession, rec: Mapping[str, Any], zones: _Supervisors,
+           check: Callable[[], None] | None = None) -> None:
     kind = rec.get("kind")
     if kind == "train":
-        for part in trained_records(session, rec):
-            _apply(session, part)
+        for k, part in enumerate(trained_records(session, rec)):
+            if check is not None and k % CHECK_EVERY == CHECK_EVERY - 1:
+                check()
+            _apply(session, part, zones)
     elif kind == "transition":
         index = session.world.graph.index
         s, a = index(rec["s"]), index(rec["a"])
@@ -171,8 +190,7 @@ def _apply(session: RobotSession, rec: Mapping[str, Any]) -> None:
         session.learner.end_episode()
         session.episode_durations.append(float(rec.get("duration", 0.0)))
     elif kind == "zone":
-        session.world.supervisor.set_zone(str(rec["name"]), bool(rec["active"]))
-        session.adopt_graph()
+        zones.toggle(session, str(rec["name"]), bool(rec["active"]))
     elif kind == "task":
         session.switch_task(str(rec["goal"]))
     elif kind == "steered" and session.patterns is not None:
@@ -182,3 +200,27 @@ def _apply(session: RobotSession, rec: Mapping[str, Any]) -> None:
         )
     elif kind == "reset" and rec.get("learning"):
         session.forget()
+
+
+class _Supervisors:
+    """The supervisor a replay's last zone toggle left, with its active zones: toggling
+    back reuses it instead of rebuilding its fields (seconds each on a big map)."""
+
+    def __init__(self) -> None:
+        self.left: tuple[frozenset[str], Supervisor] | None = None
+
+    def toggle(self, session: RobotSession, name: str, active: bool) -> None:
+        sup = session.world.supervisor
+        now = frozenset(z.name for z in sup.grid.zones if z.active)
+        after = now | {name} if active else now - {name}
+        if name not in {z.name for z in sup.grid.zones}:
+            sup.with_zone(name, active)  # raises ValueError naming the map's zones
+        if after == now:
+            new = sup  # nothing changes
+        elif self.left is not None and self.left[0] == after:
+            new = self.left[1]
+        else:
+            new = sup.with_zone(name, active)
+        self.left = (now, sup)
+        session.world.supervisor = new
+        session.adopt_graph()

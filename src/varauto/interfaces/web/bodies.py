@@ -2,10 +2,13 @@
 
 * :class:`BodyLimit` (ASGI) refuses a body over its route's limit with 413 before the app
   reads it: :data:`BODY_LIMIT` for commands, ``ServerConfig.max_replay_bytes`` for a replay.
+* :class:`OneAtATime` (ASGI) answers 429 to a request on a route that is already busy
+  (a replay), before its body is read.
 * :class:`StrictRoute` parses a body as strict JSON (RFC 8259): no ``NaN`` or
   ``Infinity``, no number that overflows to infinity (``1e400``), no lone surrogate
   (``"\\ud800"``), nothing nested deeper than :data:`MAX_DEPTH`. Such a body is malformed:
-  422, like one that fits no schema.
+  422, like one that fits no schema. A body over :data:`BODY_LIMIT` (a replay's, up to
+  8 MiB: about a second) is parsed in a worker thread, so the loop goes on sending frames.
 * :func:`validation_failed` answers 422 with ``loc``, ``msg`` and ``type`` of each problem
   and never echoes the input (which may not even be representable as JSON).
 * :class:`StrictJSONResponse` writes every answer with ``allow_nan=False`` in ASCII.
@@ -22,6 +25,7 @@ from fastapi import Request, Response
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from fastapi.routing import APIRoute
+from starlette.concurrency import run_in_threadpool
 
 BODY_LIMIT = 64 * 1024
 """Largest body of a command or task request, in bytes."""
@@ -82,6 +86,36 @@ class BodyLimit:
         await self.app(scope, replayed, send)
 
 
+class OneAtATime:
+    """ASGI middleware: while a request on one of ``paths`` runs, another on that path gets
+    429 at once, its body unread (two replays would parse and work side by side).
+
+    Args:
+        app: The app behind it.
+        paths: The routes that take one request at a time.
+        detail: What the 429 says.
+    """
+
+    def __init__(self, app: Any, paths: set[str], detail: str) -> None:
+        self.app, self.paths, self.detail = app, frozenset(paths), detail
+        self.running: set[str] = set()
+
+    async def __call__(self, scope: dict[str, Any], receive: Any, send: Any) -> None:
+        path = scope.get("path", "")
+        if scope["type"] != "http" or path not in self.paths:
+            await self.app(scope, receive, send)
+            return
+        if path in self.running:
+            await StrictJSONResponse({"detail": self.detail}, status_code=429)(
+                scope, receive, send)
+            return
+        self.running.add(path)
+        try:
+            await self.app(scope, receive, send)
+        finally:
+            self.running.discard(path)
+
+
 async def _too_large(scope: dict[str, Any], receive: Any, send: Any, limit: int) -> None:
     response = StrictJSONResponse(
         {"error": "too-large", "detail": f"the body exceeds this route's limit of {limit} bytes"},
@@ -136,8 +170,12 @@ def _check(value: Any, text: str, depth: int) -> None:
 class _StrictRequest(Request):
     async def json(self) -> Any:
         if not hasattr(self, "_json"):
+            body = await self.body()
             try:
-                self._json = strict_loads(await self.body())
+                if len(body) > BODY_LIMIT:  # a replay's: aside, so that frames go on
+                    self._json = await run_in_threadpool(strict_loads, body)
+                else:
+                    self._json = strict_loads(body)
             except UnicodeDecodeError as err:
                 raise json.JSONDecodeError(f"not UTF-8 ({err.reason})", "", 0) from None
         return self._json

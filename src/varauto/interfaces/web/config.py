@@ -32,6 +32,9 @@ class ServerConfig:
     """More names a request's ``Host`` may carry, beside loopback and ``host`` (gate.py)."""
     max_replay_bytes: int = 8 * 1024 * 1024
     """Largest replay document ``POST /api/sessions/replay`` takes (bytes; others: 64 KiB)."""
+    max_replay_cpu_s: float = 60.0
+    """CPU time one replay may use (its worker thread's); past it, the replay stops with
+    422. Every export of a server with the default retention replays well within it."""
     fps: float = 32.0
     """State frames per second sent to every viewer."""
     speed: float = 1.0

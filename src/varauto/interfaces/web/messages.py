@@ -16,7 +16,6 @@ from pydantic import (
     Field,
     TypeAdapter,
     ValidationError,
-    model_validator,
 )
 
 from varauto.commands.autonomy import Autonomy
@@ -195,6 +194,9 @@ retention keeps, so that every export of a default server replays."""
 MAX_REPLAY_ZONE_TOGGLES = KEEP_ZONE_TOGGLES
 """Most zone toggles one replay may apply (each rebuilds the supervisor's fields): what the
 retention keeps."""
+MAX_REPLAY_TRANSITIONS = 2_000_000
+"""Most transitions one replay may learn again (about 10 s of one core): more than the
+default retention keeps (4 MiB of journal, at least 3 bytes a transition)."""
 MAX_SEED = 2**63 - 1
 
 
@@ -265,10 +267,28 @@ class ExportBody(_Loose):
     snapshot: ExportedSnapshot | None = None
     base: ExportedBase | None = None
 
-    @model_validator(mode="after")
-    def _few_zone_toggles(self) -> ExportBody:
+    def work_problem(self) -> str | None:
+        """Why replaying this document is more work than one request may do, in plain
+        words (which field, what limit), or ``None``. Counted before any work starts."""
         zones = sum(1 for r in self.records if r.kind == "zone")
         if zones > MAX_REPLAY_ZONE_TOGGLES:
-            raise ValueError(f"{zones} zone toggles; a replay applies at most "
-                             f"{MAX_REPLAY_ZONE_TOGGLES}")
-        return self
+            return (f"field 'records': {zones} zone toggles; a replay applies at most "
+                    f"{MAX_REPLAY_ZONE_TOGGLES} (each rebuilds the supervisor's fields, "
+                    "seconds on a big map)")
+        transitions = sum(_transitions(r) for r in self.records)
+        if transitions > MAX_REPLAY_TRANSITIONS:
+            return (f"field 'records': {transitions:,} transitions to learn again; a replay "
+                    f"learns at most {MAX_REPLAY_TRANSITIONS:,}")
+        return None
+
+
+def _transitions(rec: JournalRecord) -> int:
+    """The transitions a journal record has a replay learn (a training job's: one fewer
+    than the via points each of its episodes visited)."""
+    if rec.kind == "transition":
+        return 1
+    extra = rec.model_extra or {}
+    states, lengths = extra.get("states"), extra.get("lengths")
+    if rec.kind == "train" and isinstance(states, list) and isinstance(lengths, list):
+        return max(0, len(states) - len(lengths))
+    return 0

@@ -17,6 +17,7 @@ import asyncio
 import logging
 import re
 import secrets
+import time
 from collections.abc import AsyncIterator, Callable
 from contextlib import asynccontextmanager
 from importlib import resources
@@ -35,6 +36,7 @@ from varauto.commands.types import ActionCommand, SubgoalCommand
 from varauto.interfaces.web import messages as m
 from varauto.interfaces.web.bodies import (
     BodyLimit,
+    OneAtATime,
     StrictJSONResponse,
     StrictRoute,
     validation_failed,
@@ -124,10 +126,12 @@ def create_app(config: ServerConfig | None = None) -> Any:
     )
     app.router.route_class = StrictRoute
     app.add_exception_handler(RequestValidationError, validation_failed)
-    app.state.replaying = asyncio.Lock()
+    app.state.config = config
     _routes(app)
     app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
     app.add_middleware(BodyLimit, limits={"/api/sessions/replay": config.max_replay_bytes})
+    app.add_middleware(OneAtATime, paths={"/api/sessions/replay"},  # outside: before the body
+                       detail="another replay is running; try again when it ends")
     return AccessGate(app, config.host, config.token, config.allowed_hosts)
 
 
@@ -258,20 +262,22 @@ def _routes(app: FastAPI) -> None:  # noqa: C901 - one place that lists every ro
 
     @app.post("/api/sessions/replay", summary="Replay an export on a fresh session and compare",
               responses={413: {"description": "the document is larger than the limit"},
-                         422: {"description": "not an export, or it does not fit its map"},
+                         422: {"description": "not an export, it does not fit its map, it "
+                               "is more work than a replay may do, or the replay used up its "
+                               "CPU time"},
                          429: {"description": "another replay is running"}})
     async def replay(doc: m.ExportBody) -> Any:
         hub = _hub(app)
         if doc.session.map not in hub.maps:
             raise HTTPException(422, detail=f"unknown map {doc.session.map!r}")
-        if app.state.replaying.locked():
-            raise HTTPException(429, detail="another replay is running; try again when it ends")
-        async with app.state.replaying:
-            try:
-                return await asyncio.get_running_loop().run_in_executor(
-                    None, _replay, hub, doc.model_dump())
-            except (KeyError, TypeError, ValueError, OverflowError, AttributeError) as err:
-                raise HTTPException(422, detail=m.error_text(err)) from None
+        problem = doc.work_problem()
+        if problem is not None:
+            raise HTTPException(422, detail=problem)
+        try:
+            return await asyncio.get_running_loop().run_in_executor(
+                None, _replay, hub, doc, app.state.config.max_replay_cpu_s)
+        except (KeyError, TypeError, ValueError, OverflowError, AttributeError) as err:
+            raise HTTPException(422, detail=m.error_text(err)) from None
 
 
 async def _live(app: FastAPI, session: str | None) -> LiveSession:
@@ -281,13 +287,20 @@ async def _live(app: FastAPI, session: str | None) -> LiveSession:
         raise HTTPException(404, detail=m.error_text(err)) from None
 
 
-def _replay(hub: Hub, doc: dict[str, Any]) -> dict[str, Any]:
-    """Apply an export's journal to a fresh session; compare with the export's snapshot."""
+def _replay(hub: Hub, body: m.ExportBody, cpu_s: float) -> dict[str, Any]:
+    """Apply an export's journal to a fresh session; compare with the export's snapshot.
+
+    Runs in a worker thread, and stops (``ValueError``) once it has used ``cpu_s`` seconds
+    of that thread's CPU time: building the session, restoring the base, the journal.
+    """
+    check = cpu_budget(cpu_s)
+    doc = body.model_dump()
     info = doc["session"]
     fresh = new_session(hub.maps[info["map"]], info["robot"], info.get("settings", {}))
     if doc.get("base") is not None:  # the journal before it was compacted into this snapshot
         persistence.restore(fresh, doc["base"]["snapshot"])
-    applied = persistence.replay(fresh, doc.get("records", []))
+    check()
+    applied = persistence.replay(fresh, doc.get("records", []), check)
     replayed = views.learning_state(fresh)
     snapshot = doc.get("snapshot")
     if snapshot is None:
@@ -315,6 +328,19 @@ def _replay(hub: Hub, doc: dict[str, Any]) -> dict[str, Any]:
         result["patterns"] = {"matches": same, "pairs": len(replayed_patterns or [])}
         result["matches"] = bool(matches) and same
     return result
+
+
+def cpu_budget(seconds: float) -> Callable[[], None]:
+    """A check that raises ``ValueError`` once the calling thread has used ``seconds`` of
+    CPU time from now (time waiting for other threads or processes does not count)."""
+    end = time.thread_time() + seconds
+
+    def check() -> None:
+        if time.thread_time() > end:
+            raise ValueError(f"the replay used up its {seconds:g} s of CPU time "
+                             "(ServerConfig.max_replay_cpu_s) and stopped here")
+
+    return check
 
 
 def _max_diff(a: list[list[float]], b: list[list[float]]) -> float | None:
