@@ -75,16 +75,14 @@ def test_the_default_retention_keeps_fewer_transitions_than_a_replay_learns() ->
 
 def test_a_replay_that_uses_up_its_cpu_time_stops_with_where_and_why(make_config) -> None:
     with TestClient(create_app(make_config(max_replay_cpu_s=0.3))) as c:
-        doc = trained(c, 100_000)  # about 1.5 s of replay
-        t0 = time.monotonic()
+        doc = trained(c, 100_000)  # about 1.5 s of CPU to replay
         answer = post(c, doc)
-        took = time.monotonic() - t0
         assert answer.status_code == 422, answer.text
         detail = answer.json()["detail"]
-        assert detail.startswith("journal record ") and "(train)" in detail
         assert detail.endswith("the replay used up its 0.3 s of CPU time "
                                "(ServerConfig.max_replay_cpu_s) and stopped here")
-        assert took < 1.5
+        at = int(detail.removeprefix("journal record ").split()[0])
+        assert doc["records"][at]["kind"] == "train" and at < len(doc["records"]) // 2
         small = c.get(f"/api/sessions/{SID}/export").json()
         small["records"] = small["records"][:1]
         assert post(c, small).status_code == 200  # the next replay runs

@@ -17,7 +17,8 @@ session stores is bounded by these limits, applied at every save (:func:`compact
 
 So a session's rows hold at most :meth:`Retention.cap` bytes, and its export (base,
 snapshot, journal, events) at most :meth:`Retention.export_cap`: with the defaults and the
-built-in maps, under the 8 MiB a replay takes (docs/web.md, "Limits").
+built-in maps, 14 MB and 6.1 MB, under the 8 MiB a replay takes (docs/web.md,
+"Retention").
 """
 
 from __future__ import annotations
