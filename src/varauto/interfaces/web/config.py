@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from varauto.commands.autonomy import SessionSettings
-from varauto.interfaces.web.store import KEEP_RECORDS
+from varauto.interfaces.web.retention import KEEP_BYTES, KEEP_RECORDS
 from varauto.learning.settings import LearnSettings
 from varauto.maps import builtin_names
 
@@ -32,6 +32,9 @@ class ServerConfig:
     """More names a request's ``Host`` may carry, beside loopback and ``host`` (gate.py)."""
     max_replay_bytes: int = 8 * 1024 * 1024
     """Largest replay document ``POST /api/sessions/replay`` takes (bytes; others: 64 KiB)."""
+    max_replay_cpu_s: float = 60.0
+    """CPU time one replay may use (its worker thread's); past it, the replay stops with
+    422. Every export of a server with the default retention replays well within it."""
     fps: float = 32.0
     """State frames per second sent to every viewer."""
     speed: float = 1.0
@@ -42,7 +45,11 @@ class ServerConfig:
     """How often a changed session is written to the store."""
     keep_records: int | None = KEEP_RECORDS
     """Journal records kept per session; older ones are folded into a base snapshot
-    (``None`` keeps everything). Bounds the file and what an export returns."""
+    (``None`` keeps everything: no cap on a session's size). Bounds the file and what an
+    export returns (``retention.py``)."""
+    keep_bytes: int = KEEP_BYTES
+    """Bytes of journal kept per session (with ``keep_records`` set); older records are
+    folded into the base snapshot too."""
     learn: LearnSettings = field(default_factory=LearnSettings)
     """Learning settings of a new session."""
     session: SessionSettings = field(default_factory=SessionSettings)
