@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import stat
 from pathlib import Path
@@ -57,6 +58,23 @@ def test_save_load_and_go_on_equals_never_stopping(tmp_path: Path) -> None:
     doc = json.loads(path.read_text())
     assert (doc["format"], doc["version"]) == ("varauto-agent", 1)
     assert doc["command_log"][0].keys() == {"episode", "state", "action"}
+
+
+def test_max_detour_is_saved_and_a_file_from_before_it_keeps_the_papers_bounds(
+        tmp_path: Path) -> None:
+    path = tmp_path / "agent.json"
+    saved = trained(path)
+    assert json.loads(path.read_text())["settings"]["max_detour"] == 2.0
+    saved.settings = LearnSettings(max_detour=math.inf)
+    save_agent(path, saved)
+    doc = json.loads(path.read_text())
+    assert doc["settings"]["max_detour"] is None  # JSON has no infinity
+    assert load_agent(path, GRAPH).settings.max_detour == math.inf
+    del doc["settings"]["max_detour"]  # a file written before the setting existed
+    path.write_text(json.dumps(doc))
+    old = load_agent(path, GRAPH)
+    assert old.settings.max_detour == math.inf and old.budget_factor == -1.0
+    assert state(old) == state(saved)
 
 
 def test_the_pattern_learner_travels_in_the_same_file(tmp_path: Path) -> None:

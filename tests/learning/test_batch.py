@@ -12,6 +12,7 @@ from varauto.learning.batch import BatchQLearner
 from varauto.learning.qlearning import QLearner
 from varauto.learning.settings import LearnSettings
 from varauto.learning.synthetic import grid_graph, random_graph
+from varauto.learning.user_reward import budget_factor
 from varauto.supervisor.plans import optimal_actions
 
 
@@ -145,7 +146,8 @@ def test_an_agent_of_a_batch_does_not_depend_on_the_others() -> None:
               batch.episodes[i:i + 1].copy(), batch.decisions[i:i + 1].copy())
              for i in (0, 64, 129)]
     args = (t.links, t.n_actions, t.task_reward, t.discount, t.goal, st.alpha, st.margin,
-            st.bounds, st.kappa, st.r_goal, kernels.user_reward_mode(st), epsilons)
+            st.bounds, st.kappa, st.r_goal, kernels.user_reward_mode(st),
+            budget_factor(st, t.task_time), epsilons)
     limit = st.decisions_limit(graph.n_states)
     kernels.batch_run(batch.q, batch.bias, batch.n_commands, batch.state, batch.episodes,
                       batch.decisions, *args, u, starts, -1, limit)

@@ -1,7 +1,7 @@
 """The order invariant holds after EVERY update, whatever the user commands (docs/model.md §4.3).
 
 Random graphs, random command streams (loop, random and adversary users, and random
-``q_init``/``alpha``/``user_reward``), checked after each single update: no positive
+``q_init``/``alpha``/``user_reward``/``max_detour``), checked after each single update: no positive
 ``Q(p,s)`` above ``keep * V(s)``, no value above the goal reward (docs/model.md §4.2, the
 bound into the goal), a positive ``V(start)`` never returns to 0, and whenever
 ``V(start) > 0`` the greedy route from the start reaches the goal without a revisit. The
@@ -9,6 +9,8 @@ batch learner, fed the same transitions and biases, stays bit-equal to the singl
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from hypothesis import given, settings
@@ -68,11 +70,13 @@ streams = st.lists(st.tuples(st.sampled_from(["loop", "random", "adversary", "no
 @given(n=st.integers(3, 12), graph_seed=st.integers(0, 2**32 - 1), pick=st.integers(0, 10**6),
        stream=streams, q_init=st.sampled_from([0.0, 1.0]), alpha=st.sampled_from([0.5, 1.0]),
        f=st.sampled_from(["linear", "normalised", "share"]),
-       kappa=st.sampled_from([1.0, 5.0, 100.0]))
+       kappa=st.sampled_from([1.0, 5.0, 100.0]),
+       max_detour=st.one_of(st.just(math.inf), st.just(1.0), st.floats(1.0, 10.0)))
 def test_the_invariant_holds_after_every_update(n, graph_seed, pick, stream, q_init, alpha, f,
-                                                kappa) -> None:
+                                                kappa, max_detour) -> None:
     graph, a, b = two_way(random_graph(n, graph_seed), pick)
-    s = LearnSettings(q_init=q_init, alpha=alpha, user_reward=f, kappa=kappa)
+    s = LearnSettings(q_init=q_init, alpha=alpha, user_reward=f, kappa=kappa,
+                      max_detour=max_detour)
     learner = Checked(graph, s, seed=pick)
     for kind, episodes, p in stream:
         spec = {"loop": f"loop:{a},{b}:50@0", "none": "random:0"}.get(kind, f"{kind}:{p}")

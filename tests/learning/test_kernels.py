@@ -8,6 +8,7 @@ and transitions (hypothesis).
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -20,7 +21,7 @@ from varauto.learning.qlearning import QLearner, smdp_update
 from varauto.learning.settings import LearnSettings
 from varauto.learning.synthetic import random_graph, with_two_way
 from varauto.learning.tables import TransitionTables
-from varauto.learning.user_reward import bounded_user_reward, raw_user_reward
+from varauto.learning.user_reward import bounded_user_reward, budget_factor, raw_user_reward
 
 SETTINGS = st.builds(
     LearnSettings,
@@ -29,6 +30,7 @@ SETTINGS = st.builds(
     user_reward=st.sampled_from(["linear", "normalised", "share"]),
     alpha=st.sampled_from([0.1, 0.5, 1.0]),
     mode=st.sampled_from(["full", "training"]),
+    max_detour=st.sampled_from([1.0, 1.5, 2.0, 5.0, math.inf]),
 )
 
 
@@ -42,7 +44,7 @@ def numpy_batch_update(q, bias, n_commands, s, a, t: TransitionTables, lset: Lea
     q_sa, r_task, g = q[ar, s, a], t.task_reward[s, a], t.discount[s, a]
     raw = raw_user_reward(bias[ar, s, a], t.n_actions[s], n_commands[ar, s], lset)
     r_u, _, _ = bounded_user_reward(raw, q_sa, q_s.max(axis=1), r_task, g, terminal, lset,
-                                    v_next)
+                                    v_next, t.task_time)
     q_new, td = smdp_update(q_sa, r_task + r_u, g, v_next, lset.alpha)
     q[ar, s, a] = q_new
     invariant.restore_after_update(q, t, s, a, lset)
@@ -93,7 +95,7 @@ def test_batch_update_kernel_equals_the_numpy_update(case, agents, steps):
         td_kernel = kernels.batch_update(
             got, bias, n_commands, s[:, None], a[:, None], t.links, t.n_actions, t.task_reward,
             t.discount, t.goal, lset.alpha, lset.margin, lset.bounds, lset.kappa, lset.r_goal,
-            kernels.user_reward_mode(lset))[:, 0]
+            kernels.user_reward_mode(lset), budget_factor(lset, t.task_time))[:, 0]
         np.testing.assert_array_equal(td_kernel, td_numpy)
         np.testing.assert_array_equal(got, expected)
 
@@ -121,7 +123,8 @@ def test_one_learner_records_what_the_numpy_formulas_give(case, steps):
         v_next = 0.0 if terminal else learner_value(q, t, a)
         r_u, lower, upper = bounded_user_reward(raw, q[s, a], learner_value(q, t, s),
                                                 float(t.task_reward[s, a]),
-                                                float(t.discount[s, a]), terminal, lset, v_next)
+                                                float(t.discount[s, a]), terminal, lset, v_next,
+                                                t.task_time)
         q_new, td = smdp_update(q[s, a], float(t.task_reward[s, a]) + r_u,
                                 float(t.discount[s, a]), v_next, lset.alpha)
         q[s, a] = q_new
@@ -164,13 +167,15 @@ def test_epsilon_greedy_choice_kernel_equals_numpy(case, epsilon, draws):
 
 
 @given(st.floats(-50, 50), st.floats(-10, 110), st.floats(0, 110), st.floats(-5, 100),
-       st.floats(0.5, 1.0), st.booleans(), st.floats(0, 110), SETTINGS)
-@settings(max_examples=200, deadline=None)
+       st.floats(0.5, 1.0), st.booleans(), st.floats(-10, 110), SETTINGS,
+       st.sampled_from([0.0, 3.0, 27.9, 150.0, math.inf]))
+@settings(max_examples=300, deadline=None)
 def test_bounded_user_reward_kernel_equals_numpy(raw, q_sa, v_s, r_task, g, terminal, v_next,
-                                                 lset):
-    expected = bounded_user_reward(raw, q_sa, v_s, r_task, g, terminal, lset, v_next)
+                                                 lset, task_time):
+    expected = bounded_user_reward(raw, q_sa, v_s, r_task, g, terminal, lset, v_next,
+                                   task_time)
     got = kernels.bounded_user_reward(raw, q_sa, v_s, r_task, g, terminal, lset.margin,
-                                      lset.bounds, v_next)
+                                      lset.bounds, v_next, budget_factor(lset, task_time))
     assert got == tuple(float(x) for x in expected)
 
 

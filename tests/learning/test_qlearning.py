@@ -43,7 +43,7 @@ def is_optimal(graph: SMDPGraph, route: list[int]) -> bool:
 
 
 def test_update_follows_the_formula_by_hand() -> None:
-    learner = QLearner(tiny(), LearnSettings(alpha=0.5, q_init=0.0))
+    learner = QLearner(tiny(), LearnSettings(alpha=0.5, q_init=0.0, max_detour=math.inf))
     # into the goal: r_T = 100 * 0.95**1 on arrival, max Q(goal) = 0, upper bound r_u <= 0
     rec = learner.update(0, 2)
     assert math.isclose(rec.r_task, 95.0) and rec.upper == 0.0

@@ -17,6 +17,8 @@ from varauto.learning.settings import LearnSettings
         ("max_decisions", 1_000_001), ("r_goal", 1e308), ("time_cost", 2e9), ("q_init", -1e4),
         ("kappa", 1e4),
         ("bounds", "yes"), ("alpha", float("nan")), ("q_init", float("inf")),
+        ("max_detour", 0.5), ("max_detour", float("nan")), ("max_detour", "2"),
+        ("max_detour", True), ("max_detour", None), ("max_detour", -float("inf")),
     ],
 )
 def test_bad_values_are_rejected_naming_the_field(field: str, value: object) -> None:
@@ -44,3 +46,12 @@ def test_round_trip_and_unknown_fields() -> None:
 def test_default_episode_length_is_four_decisions_per_state() -> None:
     assert LearnSettings().decisions_limit(12) == 48
     assert LearnSettings(max_decisions=200).decisions_limit(12) == 200
+
+
+def test_max_detour_inf_is_null_in_json_and_comes_back() -> None:
+    paper = LearnSettings(max_detour=float("inf"))
+    assert paper.to_dict()["max_detour"] is None
+    assert LearnSettings.from_dict(paper.to_dict()) == paper
+    assert LearnSettings.from_dict({"max_detour": 1}).max_detour == 1
+    with pytest.raises(ValueError, match=r"max_detour = 0.9: must be >= 1"):
+        LearnSettings(max_detour=0.9)

@@ -44,9 +44,12 @@ def test_linear_and_normalised_f() -> None:
     assert raw_user_reward(0.0, 4, 0, norm) == 0.0
 
 
-def _clip(raw, q_sa=50.0, v_s=60.0, r_task=0.0, g=0.9, terminal=False, v_next=0.0, **kw):
-    r_u, lo, hi = bounded_user_reward(raw, q_sa, v_s, r_task, g, terminal, LearnSettings(**kw),
-                                      v_next)
+def _clip(raw, q_sa=50.0, v_s=60.0, r_task=0.0, g=0.9, terminal=False, v_next=0.0,
+          task_time=None, **kw):
+    """The paper's bounds (``max_detour = inf``) unless ``max_detour`` is given."""
+    lset = LearnSettings(**{"max_detour": math.inf, **kw})
+    r_u, lo, hi = bounded_user_reward(raw, q_sa, v_s, r_task, g, terminal, lset, v_next,
+                                      task_time)
     return float(r_u), float(lo), float(hi)
 
 
@@ -93,7 +96,7 @@ def test_the_ablation_switch_turns_the_clip_off() -> None:
 def test_bounds_work_elementwise_on_arrays() -> None:
     raw = np.array([1000.0, 1.0, -1000.0])
     r_u, _, _ = bounded_user_reward(raw, 50.0, 60.0, 0.0, 0.9, np.array([True, False, False]),
-                                    LearnSettings())
+                                    LearnSettings(max_detour=math.inf))
     assert np.allclose(r_u, [0.0, 1.0, -59.94])
 
 

@@ -40,6 +40,7 @@ class PlainLearner:
         t = TransitionTables.from_graph(graph, st)
         self.n, self.goal = graph.n_states, t.goal
         self.alpha, self.margin, self.keep = st.alpha, st.margin, 1.0 - st.margin
+        self.budget = math.isfinite(st.max_detour)  # the command budget's rule (raw r_u 0)
         self.acts = [[int(b) for b in row] for row in t.actions]
         self.preds = [[p for p in range(self.n) if t.admissible[p, s]] for s in range(self.n)]
         self.reward = t.task_reward.tolist()
@@ -60,10 +61,13 @@ class PlainLearner:
         v_next = 0.0 if terminal else self.value(a)
         v_s = self.value(s)
         natural = r_task + g * (0.0 if terminal else v_next)
-        worth = -keep * natural if natural > 0.0 else -math.inf
-        lo = max(-v_s + margin * abs(v_s) - r_task, worth)
         hi = 0.0 if terminal else (1.0 - g) * (q_sa - margin * abs(q_sa)) - r_task
-        r_u = min(max(0.0, lo), hi)
+        if self.budget:  # lower <= 0 and upper = min(hi, 0): raw 0 gives min(0, hi)
+            r_u = min(0.0, hi)
+        else:
+            worth = -keep * natural if natural > 0.0 else -math.inf
+            lo = max(-v_s + margin * abs(v_s) - r_task, worth)
+            r_u = min(max(0.0, lo), hi)
         td = r_task + r_u + 0.0 + g * v_next - q_sa
         q[s][a] = q_new = q_sa + self.alpha * td
         if self._broken(s, a):

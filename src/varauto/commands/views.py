@@ -122,7 +122,7 @@ def action_panel(session: RobotSession, here: str) -> list[dict[str, Any]]:
         # bounded_user_reward, compiled and bit-equal (learning/kernels.py)
         r_u, lo, hi = kernels.bounded_user_reward(
             raw, float(lrn.q[s, a]), v_s, float(t.task_reward[s, a]), float(t.discount[s, a]),
-            a == t.goal, lrn.settings.margin, lrn.settings.bounds, lrn.value(a),
+            a == t.goal, lrn.settings.margin, lrn.settings.bounds, lrn.value(a), lrn.budget_factor,
         )
         rows.append({
             "action": names[a],

@@ -83,7 +83,7 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
                   lc: float, first: int, loop_a: int, loop_b: int, start_episode: int,
                   active: bool, best_adm: np.ndarray, sub_plan: np.ndarray,
                   sub_len: np.ndarray, guide: bool, glc: float, pool: np.ndarray,
-                  watch: int) -> tuple:
+                  watch: int, rho: float) -> tuple:
     """``len(epsilons) - 1`` episodes from ``start`` with the user (``kind``), in place.
 
     Args:
@@ -116,6 +116,7 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
             episode); empty: every episode from ``start``. The greedy route is read from
             ``start`` either way.
         watch: A via point: ``passes`` says whether the greedy route passes it (-1: none).
+        rho: The learner's command budget (``QLearner.budget_factor``; -1: the paper's bounds).
 
     Returns:
         ``(ran, remaining, active, reached, run_time, commands, optimal, revisit,
@@ -228,7 +229,7 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
                 extra = discount[s, a] * potential(advised_into, a, goal, scale) - \
                     potential(advised_into, s, goal, scale)
             kernels.learn(q, s, a, raw, extra, links, task_reward, discount, goal,
-                          alpha, margin, bounds, work)
+                          alpha, margin, bounds, rho, work)
             run_time[e] += tau[s, a]
             s = a
         reached[e] = s == goal
@@ -411,7 +412,7 @@ def run_episodes(learner: QLearner, users: Sequence[User], episodes: int, best_t
         kind, p, remaining, cand, n_cand, draws, best_time,
         check_all, *learner_args,
         st.guide_exploration, math.log(GUIDE_CONSISTENCY / (1.0 - GUIDE_CONSISTENCY)), pool,
-        int(watch))
+        int(watch), learner.budget_factor)
     ran, left, active, *per_episode, log = out
     learner.episodes += int(ran)
     learner.command_log.extend((first + int(e), int(s), int(a)) for e, s, a in log.tolist())

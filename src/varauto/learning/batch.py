@@ -16,6 +16,7 @@ from varauto.learning.invariant import enforce_order, keep_factor
 from varauto.learning.policy import action_probabilities, sample_actions, tie_ranks
 from varauto.learning.settings import LearnSettings
 from varauto.learning.tables import TransitionTables
+from varauto.learning.user_reward import budget_factor
 from varauto.supervisor.graph import SMDPGraph
 from varauto.supervisor.plans import optimal_actions
 
@@ -81,7 +82,7 @@ class BatchQLearner:
         td = kernels.batch_update(
             self.q, self.bias, self.n_commands, s_k, a_k, t.links, t.n_actions, t.task_reward,
             t.discount, t.goal, st.alpha, st.margin, st.bounds, st.kappa, st.r_goal,
-            kernels.user_reward_mode(st))
+            kernels.user_reward_mode(st), budget_factor(st, t.task_time))
         return td.reshape(s.shape)
 
     def step(self) -> None:
@@ -107,7 +108,7 @@ class BatchQLearner:
                     self.q, self.bias, self.n_commands, self.state, self.episodes,
                     self.decisions, t.links, t.n_actions, t.task_reward, t.discount, t.goal,
                     st.alpha, st.margin, st.bounds, st.kappa, st.r_goal,
-                    kernels.user_reward_mode(st),
+                    kernels.user_reward_mode(st), budget_factor(st, t.task_time),
                     self._epsilon(np.arange(int(self.episodes.max()) + k + 1)), u, starts,
                     -1 if self.random_starts else self.graph.start, limit)
             else:

@@ -125,6 +125,7 @@ def run_compiled(learner: QLearner, episodes: int, start: int | None) -> tuple:
         np.ascontiguousarray(learner.counts, dtype=np.int64), t.links,
         np.asarray(t.n_actions, dtype=np.int64), t.task_reward, t.discount, tau, t.goal, first,
         np.asarray(pool, dtype=np.int64), epsilons, st.decisions_limit(n), st.alpha, st.margin,
-        st.bounds, st.kappa, st.r_goal, kernels.user_reward_mode(st), st.mode == "full")
+        st.bounds, st.kappa, st.r_goal, kernels.user_reward_mode(st), st.mode == "full",
+        learner.budget_factor)
     learner.episodes += episodes  # QLearner.end_episode per episode
     return states.tolist(), ends.tolist(), durations.tolist(), records, clipped

@@ -74,11 +74,19 @@ def raw_user_reward(bias: float, n_actions: int, n_commands: float, kappa: float
 
 @njit(**_INLINE)
 def bounded_user_reward(raw: float, q_sa: float, v_s: float, r_task: float, g: float,
-                        terminal: bool, margin: float, bounds: bool,
-                        v_next: float) -> tuple[float, float, float]:
-    """:func:`~varauto.learning.user_reward.bounded_user_reward` of one transition."""
+                        terminal: bool, margin: float, bounds: bool, v_next: float,
+                        rho: float) -> tuple[float, float, float]:
+    """:func:`~varauto.learning.user_reward.bounded_user_reward` of one transition; ``rho``
+    is :func:`~varauto.learning.user_reward.budget_factor` (-1: the paper's bounds)."""
     keep = 1.0 - margin
     natural = r_task + g * (0.0 if terminal else v_next)
+    if rho >= 0.0:  # the command budget (docs/model.md §4.4)
+        lower = max((rho - 1.0) * natural, -keep * natural) if natural > 0.0 else 0.0
+        upper = min(0.0 if terminal else (1.0 - g) * q_sa - r_task, 0.0)
+        if not bounds:
+            return raw, lower, upper
+        hi = min(0.0 if terminal else (1.0 - g) * (q_sa - margin * abs(q_sa)) - r_task, 0.0)
+        return min(max(raw, lower), hi), lower, upper
     worth = -keep * natural if natural > 0.0 else -np.inf
     lower = max(-v_s - r_task, worth)
     upper = 0.0 if terminal else (1.0 - g) * q_sa - r_task
@@ -336,28 +344,28 @@ def _check_then_sweep(q: np.ndarray, links: np.ndarray, goal: int, s: int, a: in
 @njit(**_INLINE)
 def learn(q: np.ndarray, s: int, a: int, raw: float, extra: float, links: np.ndarray,
           task_reward: np.ndarray, discount: np.ndarray, goal: int, alpha: float,
-          margin: float, bounds: bool, work: np.ndarray) -> tuple:
+          margin: float, bounds: bool, rho: float, work: np.ndarray) -> tuple:
     """One bounded SMDP update of ``Q(s,a)`` in place, then the invariant restored (in the
     scratch ``work``, :func:`workspace`).
 
     ``Q(s,a) <- Q(s,a) + alpha (r_T + r_u + extra + g V(s') - Q(s,a))`` with r_u the bounded
-    ``raw`` (``QLearner._learn``). Returns ``(r_u, lower, upper, td, q_before, q_after,
-    clipped)``.
+    ``raw`` (``QLearner._learn``; ``rho``: the budget factor, -1 for the paper's bounds).
+    Returns ``(r_u, lower, upper, td, q_before, q_after, clipped)``.
     """
     return learn_transition(q, s, a, raw, extra, links, task_reward[s, a], discount[s, a],
-                            goal, alpha, margin, bounds, work)
+                            goal, alpha, margin, bounds, rho, work)
 
 
 @njit(**_INLINE)
 def learn_transition(q: np.ndarray, s: int, a: int, raw: float, extra: float,
                      links: np.ndarray, r_task: float, g: float, goal: int, alpha: float,
-                     margin: float, bounds: bool, work: np.ndarray) -> tuple:
+                     margin: float, bounds: bool, rho: float, work: np.ndarray) -> tuple:
     """:func:`learn` given the transition's task reward ``r_task`` and discount ``g``."""
     q_sa = q[s, a]
     terminal = a == goal
     v_next = 0.0 if terminal else value(q, links, a, goal)
     r_u, lower, upper = bounded_user_reward(raw, q_sa, value(q, links, s, goal), r_task, g,
-                                            terminal, margin, bounds, v_next)
+                                            terminal, margin, bounds, v_next, rho)
     td = r_task + r_u + extra + g * v_next - q_sa
     q_new = q_sa + alpha * td
     q[s, a] = q_new
@@ -377,7 +385,7 @@ def _update_packed(q: np.ndarray, bias: np.ndarray, counts: np.ndarray, ints: np
       ``"full"`` (0/1) and ``bounds`` (0/1);
     * ``floats``: the :func:`workspace` (``3 S``), then ``task_reward``, ``discount`` and
       tau of ``TransitionTables.packed`` (``S * S`` each), then ``alpha``, ``margin``,
-      ``kappa`` and ``r_goal``.
+      ``kappa``, ``r_goal`` and ``rho`` (``user_reward.budget_factor``).
 
     Returns ``(tau, r_T, raw, r_u, lower, upper, td, q_before, q_after, clipped)``, clipped
     -1 (and Q left alone) when ``s -> a`` is not an admissible transition of the graph.
@@ -398,6 +406,7 @@ def _update_packed(q: np.ndarray, bias: np.ndarray, counts: np.ndarray, ints: np
     top = 3 * n + 3 * nn
     alpha, margin, kappa, r_goal = floats[top], floats[top + 1], floats[top + 2], \
         floats[top + 3]
+    rho = floats[top + 4]
     raw = 0.0
     if full != 0:
         total = 0  # counts[s].sum()
@@ -405,7 +414,7 @@ def _update_packed(q: np.ndarray, bias: np.ndarray, counts: np.ndarray, ints: np
             total += counts[s, b]
         raw = raw_user_reward(bias[s, a], hi - lo, float(total), kappa, r_goal, mode)
     r_u, lower, upper, td, q_sa, q_new, clipped = learn_transition(
-        q, s, a, raw, 0.0, ints, r_task, g, goal, alpha, margin, bounds != 0, floats)
+        q, s, a, raw, 0.0, ints, r_task, g, goal, alpha, margin, bounds != 0, rho, floats)
     return tau, r_task, raw, r_u, lower, upper, td, q_sa, q_new, clipped
 
 
@@ -433,7 +442,7 @@ def batch_update(q: np.ndarray, bias: np.ndarray, n_commands: np.ndarray, s: np.
                  a: np.ndarray, links: np.ndarray, n_actions: np.ndarray,
                  task_reward: np.ndarray, discount: np.ndarray, goal: int, alpha: float,
                  margin: float, bounds: bool, kappa: float, r_goal: float,
-                 mode: int) -> np.ndarray:
+                 mode: int, rho: float) -> np.ndarray:
     """``BatchQLearner.update``: agent ``i`` learns ``s[i, k] -> a[i, k]`` for k = 0, 1, ...
     in turn (all of an agent's transitions at once, as :func:`batch_run`); returns the
     ``(agents, k)`` TD errors."""
@@ -444,7 +453,7 @@ def batch_update(q: np.ndarray, bias: np.ndarray, n_commands: np.ndarray, s: np.
             raw = raw_user_reward(bias[i, si, ai], n_actions[si], n_commands[i, si], kappa,
                                   r_goal, mode)
             td[i, k] = learn(q[i], si, ai, raw, 0.0, links, task_reward, discount, goal,
-                             alpha, margin, bounds, work)[3]
+                             alpha, margin, bounds, rho, work)[3]
     return td
 
 
@@ -453,8 +462,8 @@ def batch_run(q: np.ndarray, bias: np.ndarray, n_commands: np.ndarray, state: np
               episodes: np.ndarray, decisions: np.ndarray, links: np.ndarray,
               n_actions: np.ndarray, task_reward: np.ndarray, discount: np.ndarray, goal: int,
               alpha: float, margin: float, bounds: bool, kappa: float, r_goal: float,
-              mode: int, epsilons: np.ndarray, u: np.ndarray, starts: np.ndarray, start: int,
-              limit: int) -> None:
+              mode: int, rho: float, epsilons: np.ndarray, u: np.ndarray, starts: np.ndarray,
+              start: int, limit: int) -> None:
     """``BatchQLearner.run``: ``u.shape[1]`` decisions of every agent, all in place.
 
     At decision ``k`` agent ``i`` in ``state[i]`` chooses (:func:`choose_epsilon` with
@@ -472,7 +481,7 @@ def batch_run(q: np.ndarray, bias: np.ndarray, n_commands: np.ndarray, state: np
             raw = raw_user_reward(bias[i, s, a], n_actions[s], n_commands[i, s], kappa,
                                   r_goal, mode)
             learn(q[i], s, a, raw, 0.0, links, task_reward, discount, goal, alpha, margin,
-                  bounds, work)
+                  bounds, rho, work)
             decisions[i] += 1
             if a == goal or decisions[i] >= limit or n_actions[a] == 0:
                 episodes[i] += 1
@@ -562,7 +571,7 @@ def autonomous_episodes(rng: np.random.Generator, q: np.ndarray, bias: np.ndarra
                         task_reward: np.ndarray, discount: np.ndarray, tau: np.ndarray,
                         goal: int, start: int, pool: np.ndarray, epsilons: np.ndarray,
                         limit: int, alpha: float, margin: float, bounds: bool, kappa: float,
-                        r_goal: float, reward_mode: int, full: bool) -> tuple:
+                        r_goal: float, reward_mode: int, full: bool, rho: float) -> tuple:
     """``len(epsilons)`` autonomous episodes of one learner, Q updated in place.
 
     Args:
@@ -580,6 +589,7 @@ def autonomous_episodes(rng: np.random.Generator, q: np.ndarray, bias: np.ndarra
         alpha, margin, bounds, kappa, r_goal: The learner's settings.
         reward_mode: ``kernels.user_reward_mode`` of the settings.
         full: The settings' mode is ``"full"`` (the raw user reward is applied).
+        rho: The budget factor (``user_reward.budget_factor``; -1: the paper's bounds).
 
     Returns:
         ``(states, ends, durations, records, clipped)``: episode ``e`` visited
@@ -612,7 +622,7 @@ def autonomous_episodes(rng: np.random.Generator, q: np.ndarray, bias: np.ndarra
             clipped = _grown(clipped, m + 1)
             r_u, lower, upper, td, q_sa, q_new, n_clipped = learn(
                 q, s, a, raw, 0.0, links, task_reward, discount, goal, alpha, margin,
-                bounds, work)
+                bounds, rho, work)
             row = records[m]
             row[0], row[1], row[2], row[3] = raw, r_u, lower, upper
             row[4], row[5], row[6] = td, q_sa, q_new

@@ -20,7 +20,7 @@ from varauto.learning.policy import (
 )
 from varauto.learning.settings import LearnSettings
 from varauto.learning.tables import TransitionTables
-from varauto.learning.user_reward import add_command
+from varauto.learning.user_reward import add_command, budget_factor
 from varauto.supervisor.graph import SMDPGraph
 
 
@@ -162,6 +162,13 @@ class QLearner:
         """The compiled update's arguments (learning/update_pack.py), of the current tables
         and settings; the start of ``floats`` is the invariant's scratch."""
         self._ints, self._floats = update_pack.pack(self.tables, self.settings)
+        self._rho = budget_factor(self.settings, self.tables.task_time)
+
+    @property
+    def budget_factor(self) -> float:
+        """The command budget's factor ``rho`` (``user_reward.budget_factor``; -1 with
+        ``max_detour = inf``, the paper's bounds): of the learner's settings and graph."""
+        return self._rho
 
     @property
     def epsilon(self) -> float:
@@ -278,7 +285,7 @@ class QLearner:
         # (restore_after_update): compiled, bit-equal (learning/kernels.py).
         r_u, lower, upper, td, q_sa, q_new, clipped = kernels.learn(
             self._q, s, a, raw, extra, t.links, t.task_reward, t.discount, t.goal,
-            st.alpha, st.margin, st.bounds, self._floats)  # its start: the scratch
+            st.alpha, st.margin, st.bounds, self._rho, self._floats)  # its start: the scratch
         return UpdateRecord(s, a, float(self.graph.tau[s, a]), float(t.task_reward[s, a]), raw,
                             r_u, lower, upper, td, q_sa, q_new, commanded, clipped)
 

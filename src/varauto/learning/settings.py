@@ -71,6 +71,13 @@ class LearnSettings:
     margin: float = 0.001
     """Relative margin that makes each bound strict (``margin * |bound term|`` inside it) and
     the order invariant's ``keep = 1 - margin`` (docs/model.md §4.2-§4.3), >= 0."""
+    max_detour: float = 2.0
+    """How much a command may cost (docs/model.md §4.4): a route the user commanded is kept
+    while it takes at most ``max_detour`` times the task's fastest time, i.e. a command may
+    buy at most ``max_detour - 1`` times that time in extra run time; a costlier one is
+    followed when commanded and then ignored. >= 1 (1: a command buys nothing through the
+    reward); ``inf`` is the paper's bounds alone, with no budget (written ``null`` in
+    JSON)."""
     mode: str = "full"
     """How commands are used: ``"guidance"``, ``"training"`` or ``"full"`` (docs/learning.md)."""
     max_decisions: int | None = None
@@ -117,6 +124,10 @@ class LearnSettings:
         for name in ("bounds", "discount_goal_reward", "guide_exploration"):
             if not isinstance(getattr(self, name), bool):
                 raise bad(name, "must be true or false")
+        if isinstance(self.max_detour, bool) or not isinstance(self.max_detour, int | float):
+            raise bad("max_detour", "must be a number")
+        if not self.max_detour >= 1.0:  # NaN fails too
+            raise bad("max_detour", "must be >= 1 (inf: the paper's bounds, no budget)")
         if self.max_decisions is not None and (
             isinstance(self.max_decisions, bool)
             or not isinstance(self.max_decisions, int)
@@ -138,14 +149,21 @@ class LearnSettings:
         return self.q_init * self.r_goal
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain JSON-able values, the inverse of ``from_dict``."""
-        return asdict(self)
+        """Plain JSON-able values, the inverse of ``from_dict`` (``max_detour = inf`` as
+        ``None``: JSON has no infinity)."""
+        data = asdict(self)
+        if math.isinf(self.max_detour):
+            data["max_detour"] = None
+        return data
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> LearnSettings:
-        """Settings from ``to_dict`` output; unknown keys raise ``ValueError`` naming them."""
+        """Settings from ``to_dict`` output (``max_detour: None`` is ``inf``); unknown keys
+        raise ``ValueError`` naming them."""
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(data) - known)
         if unknown:
             raise ValueError(f"LearnSettings: unknown field(s) {', '.join(unknown)}")
+        if "max_detour" in data and data["max_detour"] is None:
+            data = {**data, "max_detour": math.inf}
         return cls(**data)

@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
 
 from varauto.learning.settings import LearnSettings
 from varauto.supervisor.graph import SMDPGraph
@@ -36,6 +38,11 @@ class TransitionTables:
     """The terminal state."""
     starts: np.ndarray
     """Ascending via points other than the goal that can reach it (the random starts)."""
+    task_time: float
+    """The fastest time from the graph's start to the goal, in the discount's units (seconds
+    with ``discount="smdp"``, decisions with ``"step"``; ``inf`` when the goal cannot be
+    reached): the unit of a command's budget (``LearnSettings.max_detour``,
+    docs/model.md §4.4)."""
     packed: np.ndarray
     """``(3, S, S)`` float: ``task_reward``, ``discount`` and tau (run time, 0 off A(s))
     stacked (``QLearner.update``'s compiled call reads a copy, in its pack:
@@ -64,6 +71,7 @@ class TransitionTables:
         starts = np.flatnonzero(reaches).astype(np.int64)
         starts = starts[starts != graph.goal]
         links = _links(adm)
+        task_time = _fastest(adm, steps, graph.start, graph.goal)
         for array in (adm, packed, starts, links):
             array.setflags(write=False)
         return cls(
@@ -75,9 +83,20 @@ class TransitionTables:
             reaches_goal=reaches,
             goal=graph.goal,
             starts=starts,
+            task_time=task_time,
             packed=packed,
             links=links,
         )
+
+
+def _fastest(adm: np.ndarray, steps: np.ndarray, start: int, goal: int) -> float:
+    """The smallest total of ``steps`` over admissible routes ``start -> goal``."""
+    if start == goal:
+        return 0.0
+    rows, cols = np.nonzero(adm)
+    n = adm.shape[0]
+    weights = csr_matrix((steps[rows, cols], (rows, cols)), shape=(n, n))
+    return float(dijkstra(weights, indices=start)[goal])
 
 
 def _links(adm: np.ndarray) -> np.ndarray:

@@ -21,6 +21,7 @@ from numba import types
 from varauto.learning import kernels
 from varauto.learning.settings import LearnSettings
 from varauto.learning.tables import TransitionTables
+from varauto.learning.user_reward import budget_factor
 
 SIGNATURE = (types.float64[:, ::1], types.float64[:, ::1], types.int64[:, ::1],
              types.int64[::1], types.float64[::1], types.int64, types.int64)
@@ -37,8 +38,8 @@ def pack(tables: TransitionTables, settings: LearnSettings) -> tuple[np.ndarray,
     ints = np.concatenate([tables.links, np.array(head, dtype=np.int64)])
     floats = np.concatenate([
         kernels.workspace(n), tables.packed.ravel(),
-        np.array([settings.alpha, settings.margin, settings.kappa, settings.r_goal],
-                 dtype=np.float64)])
+        np.array([settings.alpha, settings.margin, settings.kappa, settings.r_goal,
+                  budget_factor(settings, tables.task_time)], dtype=np.float64)])
     return ints, floats
 
 

@@ -25,6 +25,7 @@ When the interval is empty the upper bound wins.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -74,18 +75,41 @@ def raw_user_reward(bias: Any, n_actions: Any, n_commands: Any, settings: LearnS
     return np.where(denom > 0.0, settings.kappa * bias / safe, 0.0)
 
 
+def budget_factor(settings: LearnSettings, task_time: float) -> float:
+    """``rho = gamma ** ((max_detour - 1) * T_task)``, the command budget's factor
+    (docs/model.md §4.4): a penalty may scale an action's worth down to ``rho`` times it, as
+    if it arrived ``(max_detour - 1) * T_task`` later. ``-1`` for ``max_detour = inf``: the
+    paper's bounds, no budget. ``task_time`` is ``TransitionTables.task_time``."""
+    m = settings.max_detour
+    if math.isinf(m):
+        return -1.0
+    if m == 1.0 or task_time == 0.0:
+        return 1.0
+    return float(settings.gamma ** ((m - 1.0) * task_time))  # 0.0 when task_time is inf
+
+
 def bounded_user_reward(
     raw: Any, q_sa: Any, v_s: Any, r_task: Any, g: Any, terminal: Any, settings: LearnSettings,
-    v_next: Any = 0.0,
+    v_next: Any = 0.0, task_time: float | None = None,
 ) -> tuple[Any, Any, Any]:
-    """Clip r_u into ``lower < r_u < upper`` (docs/model.md §4.2).
+    """Clip r_u into ``lower < r_u < upper`` (docs/model.md §4.2, §4.4).
 
-    ``upper = (1 - g) Q(s,a) - r_T`` (the paper's; ``0`` into the goal) and
-    ``lower = max(-V(s) - r_T, -keep * (r_T + g V(s')))``: the paper's lower bound, and, where
-    the transition is worth something without the user (``r_T + g V(s') > 0``), a penalty
-    may take away at most the fraction ``keep = 1 - margin`` of it, so a positive target stays
-    positive. Both are made strict by the relative margin (``|bound| * margin`` inside), the
-    upper one wins when the interval is empty, and ``bounds=False`` switches the clip off.
+    With ``natural = r_T + g V(s')`` (``V(s') = 0`` into the goal), the worth of the
+    transition without the user:
+
+    * ``max_detour = inf``, the paper's bounds: ``upper = (1 - g) Q(s,a) - r_T`` (``0`` into
+      the goal) and ``lower = max(-V(s) - r_T, -keep * natural)``, the second term only where
+      ``natural > 0``: a penalty may take away at most the fraction ``keep = 1 - margin`` of
+      the worth, so a positive target stays positive. Both are made strict by the relative
+      margin (``|bound| * margin`` inside).
+    * finite ``max_detour``, the command budget: ``upper = min(paper's upper, 0)`` (a command
+      never raises a value) and, where ``natural > 0``, ``lower = max((rho - 1) natural,
+      -keep * natural)`` with ``rho = budget_factor(settings, task_time)``: the target is at
+      least ``rho`` times the worth (the action looks ``(max_detour - 1) T_task`` slower, at
+      most), and never below ``(1 - keep)`` times it; where ``natural <= 0``, ``lower = 0``
+      (nothing to take). The upper bound keeps the paper's margin.
+
+    The upper one wins when the interval is empty, and ``bounds=False`` switches the clip off.
 
     Args:
         raw: ``f(bias(s,a))``.
@@ -94,8 +118,10 @@ def bounded_user_reward(
         r_task: The task reward r_T of the transition.
         g: ``gamma ** tau`` of the transition.
         terminal: Whether the transition enters the goal.
-        settings: ``bounds`` and ``margin``.
+        settings: ``bounds``, ``margin``, ``max_detour`` and ``gamma``.
         v_next: ``V(s')`` (ignored into the goal).
+        task_time: ``TransitionTables.task_time`` of the learner's graph; needed unless
+            ``max_detour`` is ``inf``.
 
     Returns:
         ``(r_u, lower, upper)``, the bounds before the margin; ``upper`` is ``0`` into the goal.
@@ -103,6 +129,17 @@ def bounded_user_reward(
     q_sa, v_s = np.asarray(q_sa, dtype=float), np.asarray(v_s, dtype=float)
     keep, margin = 1.0 - settings.margin, settings.margin
     natural = r_task + g * np.where(terminal, 0.0, v_next)
+    if not math.isinf(settings.max_detour):
+        if task_time is None:
+            raise ValueError("bounded_user_reward: a finite max_detour needs the task_time")
+        rho = budget_factor(settings, task_time)
+        lower = np.where(natural > 0.0, np.maximum((rho - 1.0) * natural, -keep * natural), 0.0)
+        upper = np.minimum(np.where(terminal, 0.0, (1.0 - g) * q_sa - r_task), 0.0)
+        if not settings.bounds:
+            return np.asarray(raw, dtype=float), lower, upper
+        hi = np.minimum(np.where(terminal, 0.0, (1.0 - g) * (q_sa - margin * np.abs(q_sa))
+                                 - r_task), 0.0)
+        return np.minimum(np.maximum(raw, lower), hi), lower, upper
     worth = np.where(natural > 0.0, -keep * natural, -np.inf)
     lower = np.maximum(-v_s - r_task, worth)
     upper = np.where(terminal, 0.0, (1.0 - g) * q_sa - r_task)
