@@ -76,6 +76,34 @@ def test_accepted_subgoal_drives_the_robot_there_and_learns(grid: GridMap) -> No
     assert any(r["kind"] == "transition" and r["commanded"] for r in s.journal)
 
 
+def test_an_accepted_subgoal_says_what_its_route_costs_and_whether_it_is_kept(
+        grid: GridMap) -> None:
+    s = new_session(grid)
+    assert s.command(SubgoalCommand("b")).detail.startswith(
+        "this route is as fast as the fastest from here")  # b lies on the fastest route
+    s = new_session(grid)
+    s.set_zone("hazard", False)  # nook, off the way from a to c
+    verdict = s.command(SubgoalCommand("nook"))
+    cost, tables = verdict.cost, s.learner.tables
+    assert cost is not None and cost["kept"] is True and 1.1 < cost["factor"] < 2.0
+    assert math.isclose(cost["budget_s"], tables.task_time, abs_tol=1e-3)  # (2 - 1) T_task
+    assert verdict.detail == (
+        f"this route takes {cost['extra_s']:.1f} s longer, {cost['factor']:.2f}x the fastest "
+        f"from here; within max_detour 2x (a command may add up to {cost['budget_s']:.1f} s to "
+        "this task): it will be kept")
+    assert verdict.to_dict()["cost"] == cost
+    assert any(e.text == f"go via nook: accepted: {verdict.detail}" for e in s.events)
+    strict = new_session(grid)
+    strict.set_zone("hazard", False)
+    strict.learner.settings = replace(strict.learner.settings, max_detour=1.0)
+    refused_later = strict.command(SubgoalCommand("nook"))
+    assert refused_later.accepted and refused_later.cost["kept"] is False
+    assert refused_later.detail.endswith(
+        "more than max_detour 1x allows (a command may add up to 0.0 s to this task): the "
+        "robot will follow it now but return to the fastest route as it learns")
+    assert s.command(ActionCommand("a")).cost is None
+
+
 def test_subgoal_in_an_active_zone_is_refused_and_not_executed(grid: GridMap) -> None:
     s = new_session(grid)
     s.pause()

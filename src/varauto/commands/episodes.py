@@ -20,7 +20,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from varauto.commands.subgoals import subgoal_route
+from varauto.commands.subgoals import cost_sentence, subgoal_cost, subgoal_route
 from varauto.commands.types import Command, SubgoalCommand
 from varauto.commands.users import Decision, User
 from varauto.learning.episode_loop import CompiledRecords, compiled_loop_applies, run_compiled
@@ -61,6 +61,27 @@ def check_command(graph: SMDPGraph, state: int, command: Command) -> CheckResult
     if subgoal:
         route = subgoal_route(graph, state, route[-1]) or route
     return CheckResult("ok", tuple(route[1:]))
+
+
+def subgoal_costs(learner: QLearner, specs: Sequence[str]) -> list[dict[str, Any]]:
+    """For every ``subgoal:V@E`` spec, what its route from the start (where it is given)
+    is expected to cost and whether the learner keeps it (``subgoals.subgoal_cost``):
+    ``spec``, ``at``, ``route``, the cost's figures and ``detail``, its sentence."""
+    graph, out = learner.graph, []
+    for spec in specs:
+        kind, _, rest = spec.partition(":")
+        name = rest.partition("@")[0]
+        if kind != "subgoal" or name not in graph.names:
+            continue
+        check = check_command(graph, graph.start, SubgoalCommand(name))
+        route = [graph.start, *check.route]
+        cost = subgoal_cost(graph, route, learner.settings, learner.tables.task_time) \
+            if check.accepted else None
+        if cost is not None:
+            out.append({"spec": spec, "at": graph.names[graph.start],
+                        "route": [graph.names[s] for s in route], **cost.to_dict(),
+                        "detail": cost_sentence(cost, learner.settings)})
+    return out
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,7 @@ import math
 import time as wallclock
 from collections import Counter, deque
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -28,7 +28,7 @@ from varauto.commands.autonomy import Autonomy, SessionSettings
 from varauto.commands.curve import Curve
 from varauto.commands.joystick import JoystickCommand, StopNotice
 from varauto.commands.steering import Leg, Steer, SteeringMixin
-from varauto.commands.subgoals import dead_end_note
+from varauto.commands.subgoals import cost_sentence, dead_end_note, subgoal_cost
 from varauto.commands.types import ActionCommand, SubgoalCommand
 from varauto.control.robots import LeggedRobot, Pose
 from varauto.learning.patterns import PatternLearner
@@ -188,14 +188,27 @@ class RobotSession(SteeringMixin):
             accepted=verdict.accepted,
             reason=verdict.reason.value if verdict.reason else None,
         )
+        if verdict.accepted and isinstance(cmd, SubgoalCommand) and not verdict.detail:
+            verdict = self._costed(verdict)
         if verdict.accepted:
             self.route = list(verdict.route[1:])
-            self._log("command", f"{cmd.name}: accepted", commanded=target)
+            said = f": {verdict.detail}" if verdict.cost is not None else ""
+            self._log("command", f"{cmd.name}: accepted{said}", commanded=target)
             if isinstance(cmd, SubgoalCommand):
                 self._note_dead_end(verdict.route[0], cmd.target)
         else:
             self._log_refused(cmd.name, verdict, commanded=target)
         return verdict
+
+    def _costed(self, verdict: Verdict) -> Verdict:
+        """An accepted subgoal's verdict with what its route is expected to cost, and
+        whether the learner's settings keep it, as its detail (docs/learning.md)."""
+        lrn = self.learner
+        cost = subgoal_cost(lrn.graph, [lrn.graph.index(v) for v in verdict.route],
+                            lrn.settings, lrn.tables.task_time)
+        if cost is None:
+            return verdict
+        return replace(verdict, detail=cost_sentence(cost, lrn.settings), cost=cost.to_dict())
 
     def _note_dead_end(self, at: str, target: str) -> None:
         """Say when a subgoal can only be passed by coming back (it will not stick)."""

@@ -5,14 +5,21 @@ The learned greedy route never visits a via point twice (docs/model.md §4.3). A
 via point through V to the goal that repeats no via point. This module finds such a route
 (``simple_route_through``), the route the robot should be led along to V so that it can
 go on to the goal without coming back (``subgoal_route``), and, for a dead end, the
-sentence that says why the subgoal will not stick (``dead_end_note``).
+sentence that says why the subgoal will not stick (``dead_end_note``), and what an accepted
+subgoal is expected to cost and whether one command may buy it (``subgoal_cost``,
+``cost_sentence``; docs/model.md §4.4).
 """
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+
 import networkx as nx
 import numpy as np
 
+from varauto.learning.settings import LearnSettings
+from varauto.learning.user_reward import budget_time
 from varauto.supervisor.graph import SMDPGraph
 from varauto.supervisor.plans import cost_to_go, shortest_route
 
@@ -164,3 +171,97 @@ def dead_end_note(graph: SMDPGraph, at: int, via: int) -> str | None:
     names = graph.names
     return (f"a route through {names[via]} must come back through {names[again]}; "
             "the learned task cannot keep it without a loop")
+
+
+@dataclass(frozen=True)
+class SubgoalCost:
+    """What the route of an accepted subgoal is expected to cost (docs/learning.md, "What a
+    command may cost"), and whether the learner's settings let one command buy it."""
+
+    route_s: float
+    """Run time of the led route to the subgoal and on to the goal by the fastest way that
+    does not come back through it (the route the learned task can keep)."""
+    fastest_s: float
+    """Run time of the fastest route from the same via point."""
+    budget_s: float | None
+    """The most extra time one command may buy on this task (``budget_time``: ``(max_detour
+    - 1)`` times the task's fastest time); ``None`` with ``max_detour = inf`` or step
+    discounting (a budget in decisions)."""
+    kept: bool | None
+    """The learned task keeps the route (``extra_s < budget_s``), or not (also a dead end);
+    ``None`` where the settings make no such promise (the paper's bounds, another mode, no
+    bounds, a time cost, step discounting, or a user reward that does not reach the budget)."""
+
+    @property
+    def extra_s(self) -> float:
+        return self.route_s - self.fastest_s
+
+    @property
+    def factor(self) -> float:
+        return self.route_s / self.fastest_s if self.fastest_s > 0.0 else 1.0
+
+    def to_dict(self) -> dict[str, float | bool | None]:
+        return {"route_s": round(self.route_s, 3), "fastest_s": round(self.fastest_s, 3),
+                "extra_s": round(self.extra_s, 3), "factor": round(self.factor, 4),
+                "budget_s": None if self.budget_s is None else round(self.budget_s, 3),
+                "kept": self.kept}
+
+
+def route_through_time(graph: SMDPGraph, route: list[int] | tuple[int, ...]) -> float | None:
+    """Run time of ``route`` (the current via point first, the subgoal last) and on from the
+    subgoal to the goal by the fastest way not back through it (else the fastest way);
+    ``None`` when the goal cannot be reached from the subgoal."""
+    via = route[-1]
+    on = _head(graph, via, graph.goal, set(route) - {via}) if via != graph.goal else [via]
+    if on is None:
+        on = shortest_route(graph, via, graph.goal)
+    return None if on is None else _duration(graph, list(route)) + _duration(graph, on)
+
+
+def subgoal_cost(graph: SMDPGraph, route: list[int] | tuple[int, ...],
+                 settings: LearnSettings, task_time: float) -> SubgoalCost | None:
+    """The cost of leading the robot along ``route`` (current via point first, the subgoal
+    last), against the fastest route from there, for a learner of ``settings`` on a task
+    whose fastest time is ``task_time`` (``TransitionTables.task_time``); ``None`` when
+    either route cannot reach the goal."""
+    at = route[0]
+    through = route_through_time(graph, route)
+    fastest = shortest_route(graph, at, graph.goal)
+    if through is None or fastest is None:
+        return None
+    fastest_s = _duration(graph, fastest)
+    exact = (settings.mode == "full" and settings.bounds and settings.discount == "smdp"
+             and settings.time_cost == 0.0 and settings.user_reward == "share"
+             and settings.kappa >= 1.0)
+    if math.isinf(settings.max_detour) or settings.discount != "smdp":
+        return SubgoalCost(through, fastest_s, None, None)  # no budget in seconds
+    budget = budget_time(settings, task_time)
+    kept: bool | None = through - fastest_s < budget if exact else None
+    if dead_end_note(graph, at, route[-1]) is not None:
+        kept = False
+    return SubgoalCost(through, fastest_s, budget, kept)
+
+
+def cost_sentence(cost: SubgoalCost, settings: LearnSettings) -> str:
+    """The verdict's sentence: "this route takes 12.3 s longer, 1.44x the fastest from here;
+    within max_detour 2x ...: it will be kept" (docs/learning.md)."""
+    if cost.extra_s <= 1e-9:
+        head = f"this route is as fast as the fastest from here ({cost.route_s:.1f} s)"
+    else:
+        head = (f"this route takes {cost.extra_s:.1f} s longer, {cost.factor:.2f}x the "
+                "fastest from here")
+    m = settings.max_detour
+    if cost.budget_s is None and math.isinf(m):
+        return (f"{head}; max_detour inf (the paper's bounds) sets no budget: its cost does "
+                "not decide whether the robot keeps it")
+    if cost.budget_s is None:
+        return f"{head}; max_detour {m:g}x counts decisions here (discount step), not seconds"
+    budget = f"a command may add up to {cost.budget_s:.1f} s to this task"
+    if cost.kept is None:
+        return f"{head}; max_detour {m:g}x: {budget}"
+    if cost.kept:
+        return f"{head}; within max_detour {m:g}x ({budget}): it will be kept"
+    if cost.extra_s < cost.budget_s:  # within the budget, but a dead end
+        return f"{head}; it cannot be kept: every way on from it comes back"
+    return (f"{head}; more than max_detour {m:g}x allows ({budget}): the robot will follow "
+            "it now but return to the fastest route as it learns")

@@ -88,6 +88,22 @@ def budget_factor(settings: LearnSettings, task_time: float) -> float:
     return float(settings.gamma ** ((m - 1.0) * task_time))  # 0.0 when task_time is inf
 
 
+def budget_time(settings: LearnSettings, task_time: float) -> float:
+    """The most extra time a command may buy, in the discount's units (seconds with
+    ``discount="smdp"``): ``(max_detour - 1) T_task``, and never more than the floor of the
+    penalty allows, ``ln(1 / margin) / ln(1 / gamma)`` (134.7 s at the defaults: a penalty
+    leaves at least ``1 - keep = margin`` of the worth). ``inf`` for ``max_detour = inf``
+    (the paper's bounds set no budget) and for a task that cannot be done (docs/model.md
+    §4.4)."""
+    m = settings.max_detour
+    if math.isinf(m):
+        return math.inf
+    budget = 0.0 if m == 1.0 else (m - 1.0) * task_time
+    floor = math.inf if settings.margin == 0.0 else \
+        math.log(1.0 / settings.margin) / math.log(1.0 / settings.gamma)
+    return min(budget, floor)
+
+
 def bounded_user_reward(
     raw: Any, q_sa: Any, v_s: Any, r_task: Any, g: Any, terminal: Any, settings: LearnSettings,
     v_next: Any = 0.0, task_time: float | None = None,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from enum import StrEnum
 
@@ -37,6 +38,10 @@ class Verdict:
     """A sentence for people: what was wrong, naming the via point or zone."""
     route: tuple[str, ...] = ()
     """For an accepted subgoal: the planned via points, current one first."""
+    cost: Mapping[str, object] | None = None
+    """For an accepted subgoal, what its route is expected to cost and whether the learner
+    keeps it (``commands.subgoals.SubgoalCost.to_dict``: ``route_s``, ``fastest_s``,
+    ``extra_s``, ``factor``, ``budget_s``, ``kept``); ``None`` otherwise."""
 
     @classmethod
     def ok(cls, route: tuple[str, ...] = ()) -> Verdict:
@@ -52,4 +57,5 @@ class Verdict:
             "reason": self.reason.value if self.reason else None,
             "detail": self.detail,
             "route": list(self.route),
+            "cost": None if self.cost is None else dict(self.cost),
         }

@@ -235,3 +235,35 @@ def test_on_a_held_out_ring_a_subgoal_sticks_and_a_commanded_loop_leaves_no_loop
     assert code == 0 and sum(h["commands"] for h in data["history"]) >= 60
     assert all(h["greedy_loop_free"] and h["greedy_route"][-1] == "east"
                for h in data["history"])
+
+
+def test_train_says_what_a_subgoal_costs_and_whether_max_detour_keeps_it(
+        tmp_path: Path) -> None:
+    """The verdict of ``--user subgoal:V@E`` (docs/learning.md, "What a command may cost"):
+    the route through s on the ring's longer side takes 1.34x the fastest; at the default
+    max_detour 2 it is kept, at 1.2 it is followed once and dropped."""
+    ring = str(ring_yaml(tmp_path / "ring.yaml"))
+    code, data, output = train(tmp_path, ring, "--episodes", "100", "--user", "subgoal:s@40")
+    cost = data["subgoal_costs"][0]
+    assert code == 0 and cost["spec"] == "subgoal:s@40" and cost["at"] == "west"
+    assert cost["route"][0] == "west" and cost["route"][-1] == "s"
+    assert abs(cost["route_s"] - cost["fastest_s"] - cost["extra_s"]) < 1e-3
+    assert 1.3 < cost["factor"] < 1.4 and cost["kept"] is True
+    assert cost["budget_s"] == cost["fastest_s"]  # (2 - 1) T_task: the command is at the start
+    said = (f"note: --user subgoal:s@40: go via s from west: this route takes "
+            f"{cost['extra_s']:.1f} s longer, {cost['factor']:.2f}x the fastest from here; "
+            f"within max_detour 2x (a command may add up to {cost['budget_s']:.1f} s to this "
+            "task): it will be kept")
+    assert said in " ".join(output.split())
+    assert all("s" in h["greedy_route"] for h in data["history"][41:])
+    code, data, output = train(tmp_path, ring, "--episodes", "100", "--user", "subgoal:s@40",
+                               "--max-detour", "1.2")
+    assert code == 0 and data["subgoal_costs"][0]["kept"] is False
+    assert ("more than max_detour 1.2x allows" in " ".join(output.split())
+            and "return to the fastest route as it learns" in " ".join(output.split()))
+    assert "s" in data["history"][40]["route"] and "s" not in data["route"]
+    agent = tmp_path / "agent.json"
+    assert train(tmp_path, ring, "--episodes", "1", "--save", str(agent))[0] == 0
+    resumed = runner.invoke(app, ["train", ring, "--resume", str(agent), "--max-detour", "3"])
+    assert resumed.exit_code == 2 and "--max-detour" in resumed.output
+    assert runner.invoke(app, ["train", ring, "--max-detour", "0.5"]).exit_code == 2

@@ -8,7 +8,12 @@ from typing import Any
 import numpy as np
 import typer
 
-from varauto.commands.episodes import episode_history, has_revisit, history_summary
+from varauto.commands.episodes import (
+    episode_history,
+    has_revisit,
+    history_summary,
+    subgoal_costs,
+)
 from varauto.commands.episodes import train as train_episodes
 from varauto.commands.users import parse_users, subgoal_warnings
 from varauto.interfaces.cli.common import (
@@ -66,6 +71,10 @@ def train(
     user: list[str] = typer.Option([], "--user", metavar="SPEC",
                                     help="Simulated user (repeatable; docs/learning.md)."),
     no_bounds: bool = typer.Option(False, "--no-bounds", help="Ablation: unbounded user reward."),
+    max_detour: float = typer.Option(
+        None, "--max-detour", min=1.0, metavar="M",
+        help="A commanded route is kept while it takes at most M times the task's fastest "
+             "time (default 2; inf: the paper's bounds, no budget; docs/learning.md)."),
     mode: CommandMode = typer.Option(
         None, help="How commands are used (default: full, as guidance and training)."
     ),
@@ -98,15 +107,17 @@ def train(
         users = parse_users(tuple(user), graph, seed=seed)
         warnings = subgoal_warnings(graph, user)
         if resume is None:
+            chosen = {} if max_detour is None else {"max_detour": max_detour}
             learner = QLearner(
-                graph, LearnSettings(bounds=not no_bounds, mode=mode or "full"), seed=seed
+                graph, LearnSettings(bounds=not no_bounds, mode=mode or "full", **chosen),
+                seed=seed,
             )
-        elif no_bounds or mode is not None:
-            raise ValueError(
-                "--resume: the settings come from the agent file; drop --no-bounds and --mode"
-            )
+        elif no_bounds or mode is not None or max_detour is not None:
+            raise ValueError("--resume: the settings come from the agent file; drop "
+                             "--no-bounds, --mode and --max-detour")
         else:
             learner = load_agent(resume, graph)
+    costs = subgoal_costs(learner, user)
     greedy_routes: list[list[int]] = []
 
     def after_episode(done: int, total: int) -> None:
@@ -128,6 +139,7 @@ def train(
         "overrides": log.overrides,
         "summary": summary,
         "warnings": warnings,
+        "subgoal_costs": costs,
         "history": history,
     }
     if save is not None:
@@ -135,6 +147,9 @@ def train(
             save_agent(save, learner)
     if json_out is not None:
         write_json(json_out, result)
+    for cost in costs:
+        typer.echo(f"note: --user {cost['spec']}: go via {cost['route'][-1]} from {cost['at']}: "
+                   f"{cost['detail']}")
     for warning in warnings:
         typer.echo(f"note: {warning}")
     typer.echo(_summary_line(result, graph.names[graph.goal]))

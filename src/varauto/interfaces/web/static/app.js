@@ -95,7 +95,8 @@ const handlers = {
   },
   verdict(msg) {
     state.lastVerdict = msg;
-    if (msg.accepted) toast(`${msg.command}: accepted`, "accepted");
+    // an accepted subgoal says what its route costs and whether it will be kept (msg.cost)
+    if (msg.accepted) toast(`${msg.command}: accepted${msg.cost ? `; ${msg.detail}` : ""}`, "accepted");
     else toast(`Refused: ${msg.command}: ${msg.detail} (${msg.reason})`, "refused");
   },
   error(msg) {
@@ -208,7 +209,8 @@ function toast(text, kind) {
   el.textContent = text;
   el.className = kind;
   clearTimeout(toastTimer);
-  toastTimer = setTimeout(() => el.classList.add("hidden"), kind === "refused" ? 6000 : 2500);
+  const long = kind === "refused" || text.length > 80; // a sentence needs time to be read
+  toastTimer = setTimeout(() => el.classList.add("hidden"), long ? 6000 : 2500);
 }
 
 // ------------------------------------------------------------------ controls
