@@ -55,3 +55,9 @@ def test_max_detour_inf_is_null_in_json_and_comes_back() -> None:
     assert LearnSettings.from_dict({"max_detour": 1}).max_detour == 1
     with pytest.raises(ValueError, match=r"max_detour = 0.9: must be >= 1"):
         LearnSettings(max_detour=0.9)
+
+
+def test_settings_saved_before_max_detour_get_the_papers_bounds() -> None:
+    assert LearnSettings.from_saved({"alpha": 0.3}) == LearnSettings(alpha=0.3,
+                                                                     max_detour=float("inf"))
+    assert LearnSettings.from_saved(LearnSettings().to_dict()) == LearnSettings()

@@ -223,8 +223,11 @@ def subgoal_cost(graph: SMDPGraph, route: list[int] | tuple[int, ...],
     """The cost of leading the robot along ``route`` (current via point first, the subgoal
     last), against the fastest route from there, for a learner of ``settings`` on a task
     whose fastest time is ``task_time`` (``TransitionTables.task_time``); ``None`` when
-    either route cannot reach the goal."""
+    either route cannot reach the goal, or when ``route`` passes the goal (the episode ends
+    there: the cost of the rest is no route's)."""
     at = route[0]
+    if graph.goal in route[:-1]:
+        return None
     through = route_through_time(graph, route)
     fastest = shortest_route(graph, at, graph.goal)
     if through is None or fastest is None:

@@ -7,6 +7,8 @@ studies (and branch ``peers``' speed-up study) use them beside the built-in maps
 
 * ``ring_map(rooms_per_side, seed)``: the rooms around a solid core, each with a door to the
   next, so there are two ways round from the start (a corner) to the goal (the opposite one).
+* ``long_ring_map(rows, cols, goal_steps, seed)``: the rooms round a rectangle, the goal
+  ``goal_steps`` rooms from the start, so the longer way round is a detour of a chosen factor.
 * ``random_rooms_map(rows, cols, seed)``: a random spanning tree of doors between
   neighbouring rooms (so every room is reachable, and leaves are dead ends) plus a few
   extra doors that close cycles; start and goal are two rooms far apart.
@@ -92,6 +94,28 @@ def ring_map(rooms_per_side: int = 3, seed: int = 0) -> GridMap:
     doors = list(pairwise(ring)) + [(ring[-1], ring[0])]
     rng = np.random.default_rng(seed)
     return _build(f"ring-{k}-{seed}", k, k, ring, doors, (0, 0), (k - 1, k - 1), rng)
+
+
+def long_ring_map(rows: int, cols: int, goal_steps: int, seed: int = 0) -> GridMap:
+    """Rooms round the border of a ``rows x cols`` grid, each with a door to the next, the
+    goal ``goal_steps`` rooms from the start (the top-left room) going clockwise.
+
+    The two ways round take about ``goal_steps`` and ``2 (rows + cols) - 4 - goal_steps``
+    rooms, so every via point on the longer way is a detour of about their ratio: detours
+    of a chosen factor (the command-cost study, docs/learning.md).
+    """
+    if rows < 2 or cols < 2:
+        raise ValueError(f"long_ring_map: a {rows} x {cols} ring needs at least 2 x 2 rooms")
+    ring = ([(0, c) for c in range(cols)] + [(r, cols - 1) for r in range(1, rows)]
+            + [(rows - 1, c) for c in range(cols - 2, -1, -1)]
+            + [(r, 0) for r in range(rows - 2, 0, -1)])
+    if not 1 <= goal_steps < len(ring):
+        raise ValueError(f"long_ring_map: goal_steps = {goal_steps} must be in "
+                         f"1..{len(ring) - 1}")
+    doors = list(pairwise(ring)) + [(ring[-1], ring[0])]
+    rng = np.random.default_rng(seed)
+    return _build(f"ring-{rows}x{cols}-{goal_steps}-{seed}", rows, cols, ring, doors, ring[0],
+                  ring[goal_steps], rng)
 
 
 def random_rooms_map(rows: int = 3, cols: int = 3, seed: int = 0,

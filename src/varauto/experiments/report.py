@@ -31,6 +31,8 @@ SETTING_NOTES = {
     "bounds": "r_u clipped to the loop bounds (docs/model.md §4)",
     "margin": "relative margin inside each bound; the order invariant keeps 1 - margin",
     "mode": "how commands are used",
+    "max_detour": "a commanded route is kept while it takes at most this many times the task's "
+                  "fastest time; null: the paper's bounds, no budget (docs/model.md §4.4)",
 }
 
 

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from varauto.experiments import (
+    command_cost,
     joystick_teaching,
     loop_filtering,
     loop_freedom,
@@ -47,12 +48,16 @@ EXPERIMENTS: dict[str, Callable[[Context], ExperimentResult]] = {
     loop_freedom.NAME: loop_freedom.run,
     task_modification.SENSITIVITY: task_modification.run_sensitivity,
     joystick_teaching.NAME: joystick_teaching.run,
+    command_cost.NAME: command_cost.run,
 }
 """The experiments by CLI name, in the order ``all`` runs them."""
 MAPS: dict[str, Callable[[Context], dict[str, Any]]] = {
     speedup.NAME: lambda ctx: speedup.map_sources(ctx.quick, ctx.maps, ctx.held_out),
     loop_freedom.NAME: lambda ctx: loop_freedom.study_sources(ctx.quick, ctx.maps),
     task_modification.SENSITIVITY: lambda ctx: loop_freedom.study_sources(ctx.quick, ctx.maps),
+    command_cost.NAME: lambda ctx: {**command_cost.map_sources(ctx.quick),
+                                    **command_cost.price_sources(ctx.quick),
+                                    **({} if ctx.quick else {n: n for n in command_cost.BUILTIN})},
 }
 """The wheeled maps whose task graphs an experiment uses (by ``quick``, the user's
 ``--map`` files and ``--held-out``): they are built first, in parallel on the backend

@@ -116,12 +116,6 @@ class _AgentFile(_Strict):
     patterns: _Patterns | None = None
 
 
-PRE_BUDGET = {"max_detour": None}
-"""The settings an agent file written before ``LearnSettings.max_detour`` existed lacks:
-it learned under the paper's bounds, so it loads with them (``inf``) and goes on exactly as
-it would have (docs/model.md §4.4), not with today's default."""
-
-
 def agent_to_dict(learner: QLearner, patterns: PatternLearner | None = None) -> dict[str, Any]:
     """The learner (and optionally the pattern learner) as the agent file's JSON document."""
     names, adm = learner.graph.names, learner.tables.admissible
@@ -220,7 +214,7 @@ def _learner(doc: _AgentFile, fail: Callable[[str, str], AgentFileError]) -> QLe
         if len(rows) != n or any(len(row) != n for row in rows):
             raise fail(field, f"must be {n} x {n}")
     try:
-        settings = LearnSettings.from_dict({**PRE_BUDGET, **doc.settings})
+        settings = LearnSettings.from_saved(doc.settings)  # before max_detour: inf
     except (TypeError, ValueError) as err:
         raise fail("settings", str(err)) from None
     old_adm = np.array(doc.admissible, dtype=bool)

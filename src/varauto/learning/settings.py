@@ -157,6 +157,14 @@ class LearnSettings:
         return data
 
     @classmethod
+    def from_saved(cls, data: dict[str, Any]) -> LearnSettings:
+        """:meth:`from_dict` of settings a learner was saved with (an agent file, a stored or
+        replayed web session). Saved before ``max_detour`` existed, they lack it: that
+        learner learned under the paper's bounds, so it gets them back (``inf``) and goes on
+        as it would have, rather than today's default (docs/model.md §4.4)."""
+        return cls.from_dict({"max_detour": None, **data})
+
+    @classmethod
     def from_dict(cls, data: dict[str, Any]) -> LearnSettings:
         """Settings from ``to_dict`` output (``max_detour: None`` is ``inf``); unknown keys
         raise ``ValueError`` naming them."""

@@ -99,3 +99,13 @@ def test_a_tab_switched_to_another_session_gets_no_frame_of_the_one_it_left(
     kinds = [(m["type"], m["session"]) for m in sent]
     assert kinds[:2] == [("hello", "room-wheeled"), ("hello", "room-legged")], kinds
     assert kinds[2:] == [("frame", "room-legged")], kinds
+
+
+def test_a_session_stored_before_max_detour_keeps_the_papers_bounds(room_map) -> None:
+    """Stored settings without ``max_detour`` were learned under the paper's bounds; a new
+    session gets today's default (docs/model.md §4.4)."""
+    old = new_session(str(room_map), "wheeled", {"seed": 0, "learn": {"alpha": 0.5}})
+    assert old.learner.settings.max_detour == float("inf")
+    assert new_session(str(room_map), "wheeled", {}).learner.settings.max_detour == 2.0
+    stored = new_session(str(room_map), "wheeled", {"learn": {"max_detour": 3.0}})
+    assert stored.learner.settings.max_detour == 3.0

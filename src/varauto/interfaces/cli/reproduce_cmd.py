@@ -66,6 +66,10 @@ def _summary(data: dict[str, Any]) -> list[str]:
         lines.append(f"joystick-teaching: tuned autonomous ({t['baseline']}) / joystick = "
                      f"{t['ratio_autonomous_over_joystick']:.2f}x (95% CI {t['ratio_ci95'][0]:.2f}"
                      f"-{t['ratio_ci95'][1]:.2f}), collisions {t['collisions']}")
+    if "command_cost" in data:
+        t = data["command_cost"]
+        lines.append(f"command-cost: kept iff detour factor < max_detour in {t['as_predicted']} "
+                     f"of {t['trials_with_a_prediction']} trials")
     if "speedup" in data:
         lines += _speedup_summary(data["speedup"])
     if "robustness" in data:

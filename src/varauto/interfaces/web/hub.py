@@ -169,7 +169,9 @@ def new_session(source: str, robot: str, settings: dict[str, Any],
                 progress: BuildProgress | None = None) -> RobotSession:
     """A fresh robot session of a map and robot with stored settings (for new and replay)."""
     world = make_world(source, robot, progress=progress)
-    learn = LearnSettings.from_dict(settings.get("learn", {}))
+    # stored before max_detour existed: the paper's bounds it learned with (LearnSettings)
+    learn = LearnSettings.from_saved(settings["learn"]) if "learn" in settings else \
+        LearnSettings()
     raw = dict(settings.get("session", {}))
     if "autonomy" in raw:
         raw["autonomy"] = Autonomy(raw["autonomy"])
