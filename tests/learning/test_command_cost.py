@@ -85,6 +85,39 @@ def test_the_default_ignores_a_3x_detour_that_the_papers_bounds_keep() -> None:
     assert kept(5.0, near_goal=True, max_detour=math.inf)
 
 
+def overridden(factor: float, max_detour: float, most: int = 30) -> tuple[int, bool]:
+    """The robot has learned the task; each time it would take start -> a, the user commands
+    start -> b instead (a is never executed again): how many commands until b is greedy by
+    itself (``most`` if never), and is it then?"""
+    learner = converged(QLearner(detour_graph(factor, near_goal=False),
+                                 LearnSettings(max_detour=max_detour)))
+    assert learner.greedy(0) == 1
+    for n in range(most):
+        if learner.greedy(0) == 2:
+            return n, True
+        learner.update(0, 2, commanded=True)
+        learner.update(2, 3)
+    return most, learner.greedy(0) == 2
+
+
+def test_an_overridden_action_learns_the_commands_penalty_without_being_executed() -> None:
+    # QLearner._learn_others: the command's other actions are updated at once
+    commands, kept = overridden(1.5, 2.0)
+    assert kept and commands <= 3
+    assert overridden(2.5, 2.0) == (30, False)  # beyond the budget: it is never taken over
+    # the paper's bounds lift the commanded leg only up to V(b) = R gamma**14, below the
+    # never-updated Q(start, a) = R gamma**10: the override teaches nothing
+    assert overridden(1.5, math.inf) == (30, False)
+
+
+def test_the_papers_bounds_keep_by_where_the_detour_lies_not_by_its_cost() -> None:
+    # detour in the commanded leg: the leg looks instantaneous, any cost is kept; detour
+    # after the subgoal: kept while that part is under 10 s + ln 2 / ln(1/0.95) = 23.5 s
+    assert all(kept(d, near_goal=True, max_detour=math.inf) for d in (3.0, 5.0, 8.0))
+    assert kept(2.4, near_goal=False, max_detour=math.inf)
+    assert not kept(2.5, near_goal=False, max_detour=math.inf)
+
+
 def test_contradictory_commands_cancel() -> None:
     # a 1.5x detour would be kept after one command; "go to a" once more cancels it
     assert kept(1.5, near_goal=False, max_detour=2.0)

@@ -131,7 +131,24 @@ def test_one_learner_records_what_the_numpy_formulas_give(case, steps):
         clipped = invariant.restore_after_update(q[None], t, np.array([s]), np.array([a]), lset)
         assert (record.r_user, record.lower, record.upper) == (r_u, lower, upper)
         assert (record.td_error, record.q_after, record.clipped) == (td, q_new, clipped[0])
+        if commanded and lset.mode == "full" and math.isfinite(lset.max_detour):
+            for b in t.actions[s]:  # the command's other actions (QLearner._learn_others)
+                if b != a:
+                    numpy_update(q, t, lset, s, int(b), raw_user_reward(
+                        learner.bias[s, b], t.n_actions[s], learner.counts[s].sum(), lset))
         np.testing.assert_array_equal(learner.q, q)
+
+
+def numpy_update(q, t: TransitionTables, lset: LearnSettings, s: int, a: int, raw) -> None:
+    """One bounded update of ``s -> a`` with the numpy formulas, in place."""
+    terminal = a == t.goal
+    v_next = 0.0 if terminal else learner_value(q, t, a)
+    r_u, _, _ = bounded_user_reward(raw, q[s, a], learner_value(q, t, s),
+                                    float(t.task_reward[s, a]), float(t.discount[s, a]),
+                                    terminal, lset, v_next, t.task_time)
+    q[s, a] = smdp_update(q[s, a], float(t.task_reward[s, a]) + r_u, float(t.discount[s, a]),
+                          v_next, lset.alpha)[0]
+    invariant.restore_after_update(q[None], t, np.array([s]), np.array([a]), lset)
 
 
 def learner_value(q, t: TransitionTables, s: int) -> float:

@@ -14,7 +14,9 @@ kernel:
   A budgeted user's command is always admissible, so the supervisor accepts it;
 * the learner: the commanded action, or ``kernels.choose_epsilon`` with a draw of the
   learner's generator; then, by mode, ``add_command`` and ``kernels.raw_user_reward``,
-  and ``kernels.learn`` (the bounded update and the order invariant);
+  and ``kernels.learn`` (the bounded update and the order invariant); after a command in
+  mode full with a finite ``max_detour``, the update of the state's other actions
+  (``QLearner._learn_others``);
 * after each episode: the greedy route from the start (``QLearner.greedy_route``: the
   first in the learner's tie order among tied actions) and what the experiments read off it.
 
@@ -230,6 +232,15 @@ def user_episodes(rng: np.random.Generator, urng: np.random.Generator, q: np.nda
                     potential(advised_into, s, goal, scale)
             kernels.learn(q, s, a, raw, extra, links, task_reward, discount, goal,
                           alpha, margin, bounds, rho, work)
+            if commanded and mode == 2 and rho >= 0.0:  # QLearner._learn_others
+                for k in range(links[s], links[s + 1]):
+                    b = links[k]
+                    if b != a:
+                        raw = kernels.raw_user_reward(bias[s, b], n_actions[s],
+                                                      float(counts[s].sum()), kappa, r_goal,
+                                                      reward_mode)
+                        kernels.learn(q, s, b, raw, 0.0, links, task_reward, discount, goal,
+                                      alpha, margin, bounds, rho, work)
             run_time[e] += tau[s, a]
             s = a
         reached[e] = s == goal

@@ -379,7 +379,8 @@ def run_sensitivity(ctx: Context) -> ExperimentResult:
             f"{cfg.learn_episodes} episodes, gets one `go via` command from the start, learns "
             f"{cfg.after_episodes} more; kept = the final greedy route passes the subgoal. "
             f"{len(seeds)} seeds. Cells: trials kept of trials (95% Wilson CI of the "
-            "fraction); issue 13's target is >= 90% at the default.\n\n" + head + "\n"
+            "fraction); issue 13's target is >= 90% at the default, for the subgoals "
+            "the default max_detour lets one command buy (docs/model.md §4.4).\n\n" + head + "\n"
             + "\n".join(lines) + "\n")
     return ExperimentResult(SENSITIVITY, "One subgoal command: sensitivity to f and kappa",
                             {"rows": rows, "seeds": len(seeds)},

@@ -223,7 +223,9 @@ class QLearner:
 
         A commanded transition is, by mode: ``"guidance"`` not learned from (returns
         ``None``); ``"training"`` a sample updated with the task reward only; ``"full"``
-        also recorded in the bias first. Every update uses ``r = r_T + r_u`` with r_u bounded.
+        also recorded in the bias first, and, with a finite ``max_detour``, followed by the
+        update of every other admissible action of s (:meth:`_learn_others`; not in the
+        returned record). Every update uses ``r = r_T + r_u`` with r_u bounded.
         With ``record=False`` the same update returns ``None`` instead of its
         ``UpdateRecord``, which is then not built (the faster call, for callers that keep
         no record: docs/benchmarks.md, "Learning").
@@ -265,10 +267,31 @@ class QLearner:
         if self._hooked:
             out = self._learn(s, a, self.user_reward(s, a) if st.mode == "full" else 0.0,
                               commanded)
-            return out if record else None
-        fields = _compiled_update_record()(self._q, self._bias, self._counts, self._ints,
-                                           self._floats, s, a, True)
-        return tuple.__new__(UpdateRecord, fields) if record else None
+        else:
+            fields = _compiled_update_record()(self._q, self._bias, self._counts, self._ints,
+                                               self._floats, s, a, True)
+            out = tuple.__new__(UpdateRecord, fields)
+        if commanded and st.mode == "full" and self._rho >= 0.0:
+            self._learn_others(s, a)
+        return out if record else None
+
+    def _learn_others(self, s: int, a: int) -> None:
+        """After a command of ``a`` in ``s`` with a finite ``max_detour``: the ordinary update
+        of every other admissible action of ``s``, ascending (docs/model.md §4.4).
+
+        The command changed their biases, and the budget lets it act only through them (a
+        command never raises a value): without these updates an action the user overrides
+        each time the robot picks it would never be executed, so never learn its penalty.
+        The transitions are deterministic and in the tables, so no execution is needed."""
+        for b in self.tables.actions[s]:
+            b = int(b)
+            if b == a:
+                continue
+            if self._hooked:
+                self._learn(s, b, self.user_reward(s, b), False)
+            else:
+                _compiled_update()(self._q, self._bias, self._counts, self._ints, self._floats,
+                                   s, b)
 
     def _refuse(self, s: int, a: int) -> None:
         self._check(s, a)  # raises, naming the via points

@@ -198,13 +198,21 @@ def test_rest_status_policy_task_and_command(client) -> None:
     assert client.post("/api/task", json={"where": "b"}).status_code == 422
     cmd = client.post("/api/command", json={"type": "subgoal", "via": "nook"})
     assert cmd.status_code == 409
-    ok = client.post("/api/command", json={"type": "subgoal", "via": "a"})
+
+    assert client.get("/api/status", params={"session": "nope"}).status_code == 404
+
+
+def test_an_accepted_subgoal_says_what_it_costs(client) -> None:
+    with client.websocket_connect("/ws") as ws:
+        ws.receive_json()
+        ws.send_json({"type": "zone", "name": "hazard", "active": False})
+        reply(ws, "scene")
+    ok = client.post("/api/command", json={"type": "subgoal", "via": "nook"})
     assert ok.status_code == 200 and ok.json()["accepted"], ok.json()
     cost = ok.json()["cost"]  # what the route costs against the fastest, and the verdict
     assert set(cost) == {"route_s", "fastest_s", "extra_s", "factor", "budget_s", "kept"}
-    assert ok.json()["detail"].startswith(("this route takes", "this route is as fast"))
+    assert ok.json()["detail"].startswith("this route takes")
     assert ok.json()["detail"].endswith(("it will be kept", "as it learns"))
-    assert client.get("/api/status", params={"session": "nope"}).status_code == 404
 
 
 def test_token_rule() -> None:
