@@ -41,6 +41,7 @@ SETTINGS = st.builds(
     mode=st.sampled_from(["full", "training", "guidance"]),
     epsilon=st.sampled_from([0.05, 0.3, 1.0]),
     guide_exploration=st.booleans(),
+    max_detour=st.sampled_from([1.0, 2.0, 3.5, float("inf")]),
 )
 USERS = st.sampled_from(["oracle:0.1", "random:0.3", "adversary:0.3", "random:1.0",
                          "adversary:1.0:7", "oracle:0.5:3", "loop:{a},{b}:5",
