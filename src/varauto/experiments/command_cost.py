@@ -19,7 +19,9 @@ finite ``max_detour = m`` the model predicts *kept iff factor < m* (docs/model.m
 the study counts where the trials agree.
 
 Beside the curves, the built-in maps ``office`` and ``building`` (whose detours are
-1.1x-2.4x) with every eligible subgoal.
+1.1x-2.4x) with every eligible subgoal, and the price of the budget for the speed-up
+question: episodes to a lasting optimal route under a 10% oracle on the speed-up
+experiment's six maps, the default against the paper's bounds (:func:`price`).
 """
 
 from __future__ import annotations
