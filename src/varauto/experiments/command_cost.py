@@ -348,7 +348,8 @@ def _figure(results: dict[str, Any], path: Path) -> None:
     plots.save(fig, path)
 
 
-def _text(results: dict[str, Any], cfg: CostStudy) -> str:
+def keep_table(results: dict[str, Any]) -> str:
+    """The keep-rate per detour-factor bin and setting, as a Markdown table."""
     head = ("| detour factor | subgoals (maps) | " + " | ".join(results["curves"])
             + " |\n|---|---|" + "---|" * len(results["curves"]))
     lines = []
@@ -364,6 +365,35 @@ def _text(results: dict[str, Any], cfg: CostStudy) -> str:
         mean = "no subgoal" if row["factor_mean"] is None else f"mean {row['factor_mean']:.2f}"
         lines.append(f"| {lo:g}-{hi:g}x ({mean}) | {subs} ({maps}) | " + " | ".join(cells)
                      + " |")
+    return (head + "\n" + "\n".join(lines) + "\n\n"
+            f"With a finite max_detour m the model predicts *kept iff factor < m*: "
+            f"{results['as_predicted']} of {results['trials_with_a_prediction']} trials as "
+            "predicted.")
+
+
+def price_table(results: dict[str, Any]) -> str:
+    """Episodes to stay optimal (first optimal in brackets) per map and setting, oracle."""
+    labels = list(next(iter(results["price"].values())))
+    rows = ["| map | " + " | ".join(labels) + " |", "|---|" + "---|" * len(labels)]
+    for name, cells in results["price"].items():
+        rows.append(f"| {name} | " + " | ".join(
+            f"{c['stays_optimal']:.1f} [{c['stays_ci'][0]:.1f}, {c['stays_ci'][1]:.1f}] "
+            f"({c['first_optimal']:.1f})" for c in cells.values()) + " |")
+    return "\n".join(rows)
+
+
+def builtin_table(results: dict[str, Any]) -> str:
+    """Kept / trials of every eligible subgoal of the built-in maps, per setting."""
+    labels = list(results["curves"])
+    rows = ["| subgoal | factor | extra s | " + " | ".join(labels) + " |",
+            "|---|---|---|" + "---|" * len(labels)]
+    for name, cells in results["builtin"].items():
+        rows.append(f"| {name} | {cells[0]['factor']:.2f}x | {cells[0]['extra_s']:.1f} | "
+                    + " | ".join(f"{c['kept']}/{c['trials']}" for c in cells) + " |")
+    return "\n".join(rows)
+
+
+def _text(results: dict[str, Any], cfg: CostStudy) -> str:
     text = (f"\n**Setup.** Generated maps ({len(results['maps'])}: rings of rooms round a "
             "rectangle with the goal a chosen number of rooms on, and random buildings); per "
             "trial the robot learns for "
@@ -372,30 +402,15 @@ def _text(results: dict[str, Any], cfg: CostStudy) -> str:
             "the start passes V. Detour factor = (the led route to V and on to the goal) / the "
             f"fastest route. {results['seeds']} trials per cell (trial k: the k-th subgoal of "
             "the bin, learner seed k, the same trials in every column). Cells: kept / trials "
-            "(95% Wilson interval).\n\n" + head + "\n" + "\n".join(lines) + "\n\n"
-            f"With a finite max_detour m the model predicts *kept iff factor < m*: "
-            f"{results['as_predicted']} of {results['trials_with_a_prediction']} trials as "
-            "predicted.\n")
+            "(95% Wilson interval).\n\n" + keep_table(results) + "\n")
     if results["price"]:
-        labels = list(next(iter(results["price"].values())))
-        rows = ["| map | " + " | ".join(labels) + " |", "|---|" + "---|" * len(labels)]
-        for name, cells in results["price"].items():
-            rows.append(f"| {name} | " + " | ".join(
-                f"{c['stays_optimal']:.1f} [{c['stays_ci'][0]:.1f}, {c['stays_ci'][1]:.1f}] "
-                f"({c['first_optimal']:.1f})" for c in cells.values()) + " |")
         with_oracle, after = results["price_episodes"]
         text += ("\n**The price** (the speed-up's question, `oracle:0.1` for "
                  f"{with_oracle} episodes from the start, then {after} without, "
                  f"{results['price_seeds']} seeds): mean episodes until the greedy route is "
                  "optimal and stays so [95% bootstrap interval] (first optimal in "
-                 "brackets):\n\n" + "\n".join(rows) + "\n")
+                 "brackets):\n\n" + price_table(results) + "\n")
     if results["builtin"]:
-        labels = list(results["curves"])
-        rows = ["| subgoal | factor | extra s | " + " | ".join(labels) + " |",
-                "|---|---|---|" + "---|" * len(labels)]
-        for name, cells in results["builtin"].items():
-            rows.append(f"| {name} | {cells[0]['factor']:.2f}x | {cells[0]['extra_s']:.1f} | "
-                        + " | ".join(f"{c['kept']}/{c['trials']}" for c in cells) + " |")
         text += ("\n**Built-in maps** (every eligible subgoal, "
-                 f"{cfg.builtin_seeds} seeds):\n\n" + "\n".join(rows) + "\n")
+                 f"{cfg.builtin_seeds} seeds):\n\n" + builtin_table(results) + "\n")
     return text

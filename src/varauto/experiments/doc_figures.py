@@ -21,12 +21,14 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from varauto.experiments import command_cost
 from varauto.experiments.report_text import interval, num, pct, table
 from varauto.outputs import write_output
 
 RESULTS = Path("docs/results/results.json")
 """The committed results the docs are written from (relative to the repository)."""
-DOCS = (Path("docs/experiments.md"), Path("README.md"), Path("docs/model.md"))
+DOCS = (Path("docs/experiments.md"), Path("README.md"), Path("docs/model.md"),
+        Path("docs/learning.md"))
 """The docs with marked parts."""
 REPORT_MAPS = ("office", "loop", "mavhome-lab", "building", "ring-3-0", "rooms-3x3-0")
 """The speed-up's own maps (the built-in ones and the two generated at seed 0)."""
@@ -92,6 +94,18 @@ def speedup_verdict(r: dict[str, Any]) -> str:
                      + (f" (not on {', '.join(missed)})" if missed else "")
                      + f"; from a zero start {zero} of {len(names)}.")
     return "\n".join(parts)
+
+
+def speedup_autonomous(r: dict[str, Any]) -> str:
+    """On how many maps our method stays optimal sooner than the best tuned autonomous
+    learner, and where not."""
+    maps = r["speedup"]["maps"]
+    ratios = {n: m["headline"]["ratio_autonomous_over_full"] for n, m in maps.items()}
+    faster = [n for n, x in ratios.items() if x > 1]
+    slower = [f"`{n}` {num(x, 2)}x" for n, x in ratios.items() if x <= 1]
+    return (f"sooner than the best tuned autonomous learner on {len(faster)} of {len(maps)} "
+            f"maps (it needs up to {num(max(ratios.values()), 2)}x as many episodes)"
+            + (f", not on {', '.join(slower)}" if slower else ""))
 
 
 def speedup_users(r: dict[str, Any]) -> str:
@@ -204,6 +218,21 @@ def _users_line(sp: dict[str, Any], family: str, user: str) -> tuple[int, float]
             sum(s["final_success"] for s in runs) / len(runs))
 
 
+def cost_price_verdict(r: dict[str, Any]) -> str:
+    """How the default budget's learning speed compares with the paper's bounds (oracle)."""
+    price = r["command_cost"]["price"]
+    default, paper = (f"{label}, q_init 1" for label in command_cost.PRICE_VARIANTS)
+    slower = [n for n, c in price.items()
+              if c[default]["stays_optimal"] > c[paper]["stays_optimal"]]
+    worst = max(price, key=lambda n: price[n][default]["stays_optimal"]
+                / price[n][paper]["stays_optimal"])
+    w = price[worst]
+    return (f"From the optimistic start the budget settles later than the paper's bounds on "
+            f"{len(slower)} of {len(price)} maps (`{worst}` most: "
+            f"{num(w[default]['stays_optimal'])} episodes against "
+            f"{num(w[paper]['stays_optimal'])})")
+
+
 def readme_headline(r: dict[str, Any]) -> str:
     """The README's promises, as the results say them."""
     sp, groups = r["speedup"], _groups(r["speedup"])
@@ -236,11 +265,16 @@ def readme_headline(r: dict[str, Any]) -> str:
 
 BLOCKS: dict[str, Callable[[dict[str, Any]], str]] = {
     "command": command, "speedup-oracle": speedup_oracle, "speedup-verdict": speedup_verdict,
-    "speedup-users": speedup_users, "guide-study": guide_study,
+    "speedup-users": speedup_users, "speedup-autonomous": speedup_autonomous,
+    "guide-study": guide_study,
     "loop-freedom": loop_freedom, "subgoals": subgoals,
     "task-modification": task_modification, "loop-filtering": loop_filtering,
     "joystick": joystick, "multi-level": multi_level, "robustness": robustness,
     "readme-headline": readme_headline,
+    "command-cost-keep": lambda r: command_cost.keep_table(r["command_cost"]),
+    "command-cost-builtin": lambda r: command_cost.builtin_table(r["command_cost"]),
+    "command-cost-price": lambda r: command_cost.price_table(r["command_cost"]),
+    "command-cost-price-verdict": cost_price_verdict,
 }
 """Every marked part's writer, by the name in its marker."""
 
