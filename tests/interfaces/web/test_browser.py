@@ -319,6 +319,10 @@ def test_the_field_overlay_follows_a_zone_toggle(make_config, open_page) -> None
         page.wait_for_function(f"{in_zone} > 0")
         page.check("input[data-zone=hazard]")
         page.wait_for_function(f"{in_zone} === 0", timeout=20000)  # the zone cuts a hole
+        # the frame that says the zone is on may come after the new field: wait for it, or
+        # it would set the box back to on just after the click below
+        page.wait_for_function(
+            "document.querySelector('input[data-zone=hazard]').dataset.server === 'true'")
         page.uncheck("input[data-zone=hazard]")
         page.wait_for_function(f"{in_zone} > 0", timeout=20000)  # and the hole goes again
         assert page.is_visible("#field-scale")

@@ -82,7 +82,8 @@ def test_a_replay_that_uses_up_its_cpu_time_stops_with_where_and_why(make_config
         assert detail.endswith("the replay used up its 0.3 s of CPU time "
                                "(ServerConfig.max_replay_cpu_s) and stopped here")
         at = int(detail.removeprefix("journal record ").split()[0])
-        assert doc["records"][at]["kind"] == "train" and at < len(doc["records"]) // 2
+        # where it stopped depends on this machine's speed; that it stopped does not
+        assert doc["records"][at]["kind"] == "train" and at < len(doc["records"]) - 1
         small = c.get(f"/api/sessions/{SID}/export").json()
         small["records"] = small["records"][:1]
         assert post(c, small).status_code == 200  # the next replay runs
