@@ -7,7 +7,6 @@ from __future__ import annotations
 import asyncio
 import json
 import threading
-import time
 
 import pytest
 from fastapi.testclient import TestClient
@@ -40,14 +39,20 @@ def trained(client, episodes: int) -> dict:
 
 
 def test_a_replay_with_more_zone_toggles_than_it_applies_is_refused_at_once(
-        make_config) -> None:
+        make_config, monkeypatch) -> None:
+    from varauto.supervisor import deds
+
+    builds = []
+    rebuild = deds.Supervisor._rebuild
+    monkeypatch.setattr(deds.Supervisor, "_rebuild",
+                        lambda self, *a, **k: (builds.append(1), rebuild(self, *a, **k)))
     with TestClient(create_app(make_config())) as c:
         doc = c.get(f"/api/sessions/{SID}/export").json()
         doc["records"] = [{"kind": "zone", "name": "hazard", "active": i % 2 == 0}
                           for i in range(m.MAX_REPLAY_ZONE_TOGGLES + 1)]
-        t0 = time.monotonic()
+        before = len(builds)
         answer = post(c, doc)
-        assert time.monotonic() - t0 < 1.0
+        assert len(builds) == before  # refused before any work: no supervisor was built
         assert answer.status_code == 422
         assert answer.json()["detail"] == (
             f"field 'records': {m.MAX_REPLAY_ZONE_TOGGLES + 1} zone toggles; a replay applies "
