@@ -51,6 +51,10 @@ class Motion:
         return float(self.trajectory.duration_s)
 
 
+Motions = dict[tuple[str, str], dict[Pattern, Motion]]
+"""A supervisor's motions: per ``(source, target)`` activation, by pattern."""
+
+
 class Supervisor:
     """Admissible activations per via point, topological plans and command checks."""
 
@@ -68,19 +72,19 @@ class Supervisor:
         self.domain = domain or DomainSettings()
         self._cache = cache
         self._progress = progress  # told each step of the first build (docs/benchmarks.md)
-        self._rebuild(grid, previous)
+        same_robot = previous is not None and type(previous.robot) is type(self.robot)
+        self._rebuild(grid, (previous.grid, previous.motions)
+                      if previous is not None and same_robot else None)
         self._progress = None
 
     # ------------------------------------------------------------------ building
-    def _rebuild(self, grid: GridMap, previous: Supervisor | None = None) -> None:
-        """Every field, path and motion of ``grid``. With ``previous`` (the supervisor of the
-        same map before a zone toggle) a motion is taken over where it cannot have changed
-        (:meth:`_kept`), instead of simulated again."""
+    def _rebuild(self, grid: GridMap, previous: tuple[GridMap, Motions] | None = None) -> None:
+        """Every field, path and motion of ``grid``. With ``previous`` (the grid and motions
+        of the same map, robot alike, before a zone toggle) a motion is taken over where it
+        cannot have changed (:meth:`_kept`), instead of simulated again."""
         old = None
-        old_grid: GridMap | None = previous.grid if previous is not None else None
-        if previous is not None and old_grid is not None and old_grid.shape == grid.shape \
-                and type(previous.robot) is type(self.robot):
-            old = (previous.motions, np.argwhere(old_grid.blocked != grid.blocked))
+        if previous is not None and previous[0].shape == grid.shape:
+            old = (previous[1], np.argwhere(previous[0].blocked != grid.blocked))
         self.grid: GridMap = grid
         self.names: tuple[str, ...] = tuple(grid.via_points)
         self.usable = {n for n in self.names if not grid.blocked[grid.via_points[n].cell]}
@@ -92,7 +96,7 @@ class Supervisor:
             if self.usable
             else {}
         )
-        self.motions: dict[tuple[str, str], dict[Pattern, Motion]] = {}
+        self.motions: Motions = {}
         if say is not None:
             say(f"controller paths between {len(self.usable)} via points")
         pairs = controller_paths(reachable_grid, self.fields, self.domain)
@@ -179,9 +183,7 @@ class Supervisor:
 
     def set_zone(self, name: str, active: bool) -> None:
         """Switch a forbidden zone on or off and recompute every admissible set."""
-        previous = Supervisor.__new__(Supervisor)
-        previous.grid, previous.robot, previous.motions = self.grid, self.robot, self.motions
-        self._rebuild(self.grid.with_zone(name, active), previous)
+        self._rebuild(self.grid.with_zone(name, active), (self.grid, self.motions))
 
     def with_zone(self, name: str, active: bool) -> Supervisor:
         """A new supervisor for this map with zone ``name`` switched; ``self`` is untouched.
